@@ -1,0 +1,415 @@
+"""Scenario files: TOML validated by strict pydantic v2 models.
+
+Units are SI; angles in files carry a ``_deg`` suffix and are converted to radians by the
+accessors (``*_rad`` properties). UAV ids are 1-based. Every model forbids unknown keys.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+TRIGGER_NAMES: dict[str, str] = {
+    "E1": "every instant (time-triggered baseline)",
+    "E2": "predictive state error above eps_x",
+    "E3": "distance error to a neighbour above eps_p",
+    "E4": "cost of the stored plan with the newest neighbour predictions above rho x last cost",
+    "E5": "stored plan used up (N_max instants since the last solve)",
+    "E6": "a new obstacle was detected",
+    "E7": "this UAV's tracker role changed",
+}
+
+Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+PositiveFloat = Annotated[float, Field(gt=0.0)]
+NonNegFloat = Annotated[float, Field(ge=0.0)]
+Point = tuple[float, float]
+
+
+class Strict(BaseModel):
+    """Base: unknown keys are errors, NaN/inf are errors, models are frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class RunConfig(Strict):
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_-]+$")
+    seed: int = Field(ge=0)
+    duration_s: PositiveFloat
+    ts_s: PositiveFloat = Field(description="sample time Ts, s")
+
+    @property
+    def ticks(self) -> int:
+        return int(round(self.duration_s / self.ts_s))
+
+
+class UavConfig(Strict):
+    id: int = Field(ge=1)
+    position_m: Point
+    speed_mps: NonNegFloat
+    heading_deg: float
+    detection_range_m: PositiveFloat | None = None
+
+    @property
+    def heading_rad(self) -> float:
+        return math.radians(self.heading_deg)
+
+
+class EdgeConfig(Strict):
+    a: int = Field(ge=1)
+    b: int = Field(ge=1)
+    distance_m: PositiveFloat
+    angle_deg: float = Field(description="bearing of p_b - p_a from the reference heading, CCW")
+
+    @property
+    def angle_rad(self) -> float:
+        return math.radians(self.angle_deg)
+
+    @model_validator(mode="after")
+    def _distinct(self) -> EdgeConfig:
+        if self.a == self.b:
+            raise ValueError(f"edge joins UAV {self.a} to itself")
+        return self
+
+
+class FormationConfig(Strict):
+    edges: list[EdgeConfig] = Field(min_length=1)
+    settle_threshold_m: PositiveFloat = 20.0
+    settle_hold_s: PositiveFloat = 10.0
+
+
+class LimitsConfig(Strict):
+    a_max: PositiveFloat = 2.0
+    omega_max: PositiveFloat = 0.25
+    v_min: NonNegFloat = 15.0
+    v_max: PositiveFloat = 35.0
+
+    @model_validator(mode="after")
+    def _band(self) -> LimitsConfig:
+        if self.v_min >= self.v_max:
+            raise ValueError(f"v_min ({self.v_min}) must be below v_max ({self.v_max})")
+        return self
+
+
+class WeightsConfig(Strict):
+    distance: NonNegFloat = 1.0
+    angle: NonNegFloat = 30000.0
+    tracking: NonNegFloat = 5.0
+    speed: NonNegFloat = 2.0
+    heading: NonNegFloat = 200.0
+    effort: NonNegFloat = 5.0
+    speed_band: NonNegFloat = 1000.0
+    separation: NonNegFloat = 100.0
+    obstacle: NonNegFloat = 1000.0
+
+
+class MpcConfig(Strict):
+    horizon: int = Field(default=10, ge=2, le=100)
+    v_cruise_mps: PositiveFloat = 25.0
+    separation_m: PositiveFloat = Field(default=60.0, description="d_safe")
+    limits: LimitsConfig = LimitsConfig()
+    weights: WeightsConfig = WeightsConfig()
+
+    @model_validator(mode="after")
+    def _cruise(self) -> MpcConfig:
+        if not self.limits.v_min <= self.v_cruise_mps <= self.limits.v_max:
+            raise ValueError("v_cruise_mps must lie within [limits.v_min, limits.v_max]")
+        return self
+
+
+class PsoConfig(Strict):
+    particles: int = Field(default=40, ge=2, le=2000)
+    iterations: int = Field(default=40, ge=1, le=2000)
+    inertia_start: Annotated[float, Field(ge=0.0, le=1.5)] = 0.9
+    inertia_end: Annotated[float, Field(ge=0.0, le=1.5)] = 0.4
+    c1: Annotated[float, Field(ge=0.0, le=4.0)] = 1.8
+    c2: Annotated[float, Field(ge=0.0, le=4.0)] = 1.8
+    velocity_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    warm_start_fraction: Probability = 0.5
+    warm_start_spread: Probability = 0.1
+
+
+class LineSpec(Strict):
+    kind: Literal["line"]
+    length_m: PositiveFloat
+
+
+class ArcSpec(Strict):
+    kind: Literal["arc"]
+    radius_m: PositiveFloat
+    angle_deg: float = Field(description="signed sweep: + left (CCW), - right")
+
+    @field_validator("angle_deg")
+    @classmethod
+    def _nonzero(cls, value: float) -> float:
+        if value == 0.0 or abs(value) >= 360.0:
+            raise ValueError("arc angle_deg must be non-zero and below 360 in magnitude")
+        return value
+
+
+class VtgConfig(Strict):
+    start_m: Point = (0.0, 0.0)
+    start_heading_deg: float = 0.0
+    segments: list[Annotated[LineSpec | ArcSpec, Field(discriminator="kind")]] = Field(
+        min_length=1
+    )
+    t_h_line_s: PositiveFloat = 1.0
+    t_h_arc_s: PositiveFloat = 2.0
+    k_v: PositiveFloat = 0.5
+    default_tracker: int = Field(ge=1)
+
+
+class TriggerConfig(Strict):
+    conditions: list[str] = Field(min_length=1)
+    eps_x_m: PositiveFloat = 8.0
+    state_error_speed_weight_s: NonNegFloat = 1.0
+    state_error_heading_weight_m: NonNegFloat = 25.0
+    eps_p_m: PositiveFloat = 30.0
+    rho: Annotated[float, Field(gt=1.0)] = 1.2
+    cost_floor: NonNegFloat = 50.0
+    n_max: int | None = Field(default=None, ge=1)
+
+    @field_validator("conditions")
+    @classmethod
+    def _known(cls, names: list[str]) -> list[str]:
+        unknown = [n for n in names if n not in TRIGGER_NAMES]
+        if unknown:
+            raise ValueError(
+                f"unknown trigger condition(s) {unknown}; known: {sorted(TRIGGER_NAMES)}"
+            )
+        if len(set(names)) != len(names):
+            raise ValueError("trigger conditions listed twice")
+        return names
+
+
+class ObstacleConfig(Strict):
+    id: int = Field(ge=1)
+    center_m: Point
+    radius_m: PositiveFloat
+    safe_distance_m: PositiveFloat
+
+
+class ObstaclesConfig(Strict):
+    detection_range_m: PositiveFloat = 350.0
+    items: list[ObstacleConfig] = []
+    handover_margin_ticks: int = Field(default=12, ge=1)
+
+    @model_validator(mode="after")
+    def _unique(self) -> ObstaclesConfig:
+        ids = [o.id for o in self.items]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"duplicate obstacle ids in {ids}")
+        return self
+
+
+class BernoulliSpec(Strict):
+    model: Literal["bernoulli"]
+    probability: Probability = 0.0
+
+
+class GilbertElliottSpec(Strict):
+    model: Literal["gilbert_elliott"]
+    p_good_to_bad: Probability
+    p_bad_to_good: Probability
+    loss_in_good: Probability = 0.0
+    loss_in_bad: Probability = 1.0
+
+
+LossSpec = Annotated[BernoulliSpec | GilbertElliottSpec, Field(discriminator="model")]
+
+
+class LinkConfig(Strict):
+    delay_ticks: int = Field(default=0, ge=0)
+    jitter_ticks: int = Field(default=0, ge=0)
+    loss: LossSpec | None = None
+    duplicate_probability: Probability = 0.0
+    reorder_probability: Probability = 0.0
+    reorder_extra_ticks: int = Field(default=2, ge=1)
+
+
+class LinkOverride(LinkConfig):
+    sender: int = Field(ge=1)
+    receiver: int = Field(ge=1)
+
+
+class NetworkConfig(Strict):
+    default: LinkConfig = LinkConfig()
+    links: list[LinkOverride] = []
+    max_message_bytes: int = Field(default=65536, ge=1024)
+
+
+class ClockConfig(Strict):
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    speed: PositiveFloat = Field(default=1.0, description="realtime: simulated s per wall s")
+    deadline_s: PositiveFloat = Field(default=5.0, description="lockstep: wall-time wait, s")
+
+
+class TransportConfig(Strict):
+    kind: Literal["memory", "zenoh"] = "zenoh"
+    base_port: int | None = Field(default=None, ge=1024, le=65000)
+
+
+class WorldConfig(Strict):
+    integrator: Literal["rk4", "euler"] = "rk4"
+    accel_noise_std: NonNegFloat = 0.0
+    turn_noise_std: NonNegFloat = 0.0
+
+
+class Scenario(Strict):
+    """A whole scenario file."""
+
+    run: RunConfig
+    uavs: list[UavConfig] = Field(min_length=1)
+    formation: FormationConfig
+    mpc: MpcConfig = MpcConfig()
+    pso: PsoConfig = PsoConfig()
+    vtg: VtgConfig
+    trigger: TriggerConfig
+    obstacles: ObstaclesConfig = ObstaclesConfig()
+    network: NetworkConfig = NetworkConfig()
+    clock: ClockConfig = ClockConfig()
+    transport: TransportConfig = TransportConfig()
+    world: WorldConfig = WorldConfig()
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        ids = [u.id for u in self.uavs]
+        if len(set(ids)) != len(ids):
+            dupes = sorted({i for i in ids if ids.count(i) > 1})
+            raise ValueError(f"duplicate UAV ids: {dupes}")
+        known = set(ids)
+        for k, edge in enumerate(self.formation.edges):
+            for end in ("a", "b"):
+                if getattr(edge, end) not in known:
+                    raise ValueError(
+                        f"formation.edges.{k}.{end}: UAV {getattr(edge, end)} is not in uavs"
+                    )
+        pairs = [frozenset((e.a, e.b)) for e in self.formation.edges]
+        if len(set(pairs)) != len(pairs):
+            raise ValueError("formation.edges: the same pair of UAVs appears twice")
+        if self.vtg.default_tracker not in known:
+            raise ValueError(f"vtg.default_tracker: UAV {self.vtg.default_tracker} is not in uavs")
+        for k, link in enumerate(self.network.links):
+            for end in ("sender", "receiver"):
+                if getattr(link, end) not in known:
+                    raise ValueError(
+                        f"network.links.{k}.{end}: UAV {getattr(link, end)} is not in uavs"
+                    )
+        n_max = self.trigger.n_max
+        if n_max is not None and n_max > self.mpc.horizon:
+            raise ValueError(f"trigger.n_max ({n_max}) must not exceed mpc.horizon")
+        return self
+
+    @property
+    def uav_ids(self) -> list[int]:
+        return sorted(u.id for u in self.uavs)
+
+    def neighbours(self, uav: int) -> list[int]:
+        """Ids of the UAVs joined to ``uav`` by a formation edge, sorted."""
+        out = {e.b for e in self.formation.edges if e.a == uav}
+        out |= {e.a for e in self.formation.edges if e.b == uav}
+        return sorted(out)
+
+    @property
+    def n_max(self) -> int:
+        return self.trigger.n_max or self.mpc.horizon
+
+    def summary_line(self) -> str:
+        return (
+            f"{self.run.name}: {len(self.uavs)} UAVs, {len(self.formation.edges)} edges, "
+            f"{self.run.duration_s:g} s at Ts={self.run.ts_s:g} s ({self.run.ticks} ticks), "
+            f"trigger {{{', '.join(self.trigger.conditions)}}}, "
+            f"{len(self.vtg.segments)} path segments, {len(self.obstacles.items)} obstacles, "
+            f"seed {self.run.seed}"
+        )
+
+
+class ScenarioError(Exception):
+    """A scenario file that cannot be used; ``problems`` lists every one (path: message)."""
+
+    def __init__(self, file: Path, problems: list[str]) -> None:
+        self.file = file
+        self.problems = problems
+        super().__init__(f"{file}: " + "; ".join(problems))
+
+    def render(self) -> str:
+        lines = [f"{self.file}: {len(self.problems)} problem(s)"]
+        lines += [f"  {self.file}: {p}" for p in self.problems]
+        return "\n".join(lines)
+
+
+def _format_errors(error: ValidationError) -> list[str]:
+    problems = []
+    for item in error.errors():
+        loc = ".".join(str(p) for p in item["loc"] if not str(p).startswith("function-"))
+        # discriminated unions put the tag in the path; keep the path readable
+        msg = item["msg"].removeprefix("Value error, ")
+        problems.append(f"{loc or '<root>'}: {msg}")
+    return problems
+
+
+def parse_scenario(data: dict, file: Path | str = "<scenario>") -> Scenario:
+    """Validate an already-parsed mapping; raises :class:`ScenarioError`."""
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(Path(file), _format_errors(exc)) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a TOML scenario file; raises :class:`ScenarioError`."""
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(file, [f"cannot read file: {exc.strerror or exc}"]) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(file, [f"not valid TOML: {exc}"]) from None
+    return parse_scenario(data, file)
+
+
+def with_overrides(
+    scenario: Scenario,
+    *,
+    seed: int | None = None,
+    trigger: list[str] | None = None,
+    loss: float | None = None,
+    delay_ticks: int | None = None,
+    transport: str | None = None,
+    clock: str | None = None,
+    speed: float | None = None,
+    duration_s: float | None = None,
+) -> Scenario:
+    """A re-validated copy with command-line overrides applied (loss/delay on every link)."""
+    data = scenario.model_dump(mode="json")
+    if seed is not None:
+        data["run"]["seed"] = seed
+    if duration_s is not None:
+        data["run"]["duration_s"] = duration_s
+    if trigger is not None:
+        data["trigger"]["conditions"] = trigger
+    links = [data["network"]["default"], *data["network"]["links"]]
+    for link in links:
+        if loss is not None:
+            link["loss"] = {"model": "bernoulli", "probability": loss}
+        if delay_ticks is not None:
+            link["delay_ticks"] = delay_ticks
+    if transport is not None:
+        data["transport"]["kind"] = transport
+    if clock is not None:
+        data["clock"]["mode"] = clock
+    if speed is not None:
+        data["clock"]["speed"] = speed
+    return parse_scenario(data, "<command line>")
