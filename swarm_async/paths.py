@@ -1,0 +1,525 @@
+"""Virtual trajectories made of straight lines and circular arcs.
+
+Units are SI throughout: metres for positions, lengths and radii, radians for angles.
+Angles are measured counter-clockwise from east (the +x axis).
+
+A :class:`VirtualPath` is parameterised by arc length ``s`` (m). Every evaluation method
+is vectorised over arrays of ``s``: the only Python loop is over segments, never over
+points. Beyond its ends the path is extrapolated straight along its first/last tangent,
+so a virtual target that runs past the end keeps moving in a straight line.
+
+The heading returned by :meth:`VirtualPath.heading` is *unwrapped*: it is continuous
+along the path (a left turn of 90 deg followed by a right turn of 90 deg goes
+0 -> pi/2 -> 0, never jumps by 2 pi), so differences of headings are meaningful.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal, TypeAlias
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "LineSegment",
+    "ArcSegment",
+    "Segment",
+    "VirtualPath",
+]
+
+TWO_PI = 2.0 * math.pi
+#: Pieces shorter than this (m) are dropped when a path is split.
+EPS_LENGTH = 1e-9
+
+
+def _as_point(value: object, name: str) -> tuple[float, float]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a pair of numbers (x, y) in m, got {value!r}") from exc
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite pair of numbers (x, y) in m, got {value!r}")
+    return (float(arr[0]), float(arr[1]))
+
+
+def _as_finite(value: object, name: str) -> float:
+    try:
+        out = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a number, got {value!r}") from exc
+    if not math.isfinite(out):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class LineSegment:
+    """Straight segment from ``start`` (m) along ``heading`` (rad) for ``length`` (m > 0)."""
+
+    start: tuple[float, float]
+    heading: float
+    length: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _as_point(self.start, "line start"))
+        object.__setattr__(self, "heading", _as_finite(self.heading, "line heading"))
+        length = _as_finite(self.length, "line length")
+        if length <= 0.0:
+            raise ValueError(f"line length must be > 0 m, got {length!r}")
+        object.__setattr__(self, "length", length)
+
+    @property
+    def kind(self) -> Literal["line"]:
+        return "line"
+
+    @property
+    def start_heading(self) -> float:
+        """Tangent angle at the start (rad)."""
+        return self.heading
+
+    @property
+    def end_heading(self) -> float:
+        """Tangent angle at the end (rad)."""
+        return self.heading
+
+    @property
+    def direction(self) -> NDArray[np.float64]:
+        """Unit direction vector, shape (2,)."""
+        return np.array([math.cos(self.heading), math.sin(self.heading)])
+
+    @property
+    def end(self) -> tuple[float, float]:
+        """End point (x, y), m."""
+        x, y = self.point_at(self.length)
+        return (float(x), float(y))
+
+    def point_at(self, u: ArrayLike) -> NDArray[np.float64]:
+        """Point at local arc length ``u`` (m); shape ``u.shape + (2,)``. Extrapolates straight."""
+        u = np.asarray(u, dtype=float)
+        return np.asarray(self.start) + u[..., None] * self.direction
+
+    def heading_at(self, u: ArrayLike) -> NDArray[np.float64]:
+        """Tangent angle at local arc length ``u`` (rad), same shape as ``u``."""
+        return np.full(np.shape(u), self.heading, dtype=float)
+
+    def sub(self, u0: float, u1: float) -> LineSegment:
+        """The part of this segment between local arc lengths ``u0 < u1`` (m)."""
+        if u0 <= EPS_LENGTH and u1 >= self.length - EPS_LENGTH:
+            return self
+        x, y = self.point_at(u0)
+        return LineSegment((float(x), float(y)), self.heading, u1 - u0)
+
+
+@dataclass(frozen=True)
+class ArcSegment:
+    """Circular arc about ``center`` (m) of ``radius`` (m > 0).
+
+    ``start_angle`` is the polar angle (rad) of the start point about the centre and
+    ``sweep`` the signed swept angle (rad, non-zero): positive = counter-clockwise
+    (left turn), negative = clockwise (right turn). Length = radius * |sweep|.
+    """
+
+    center: tuple[float, float]
+    radius: float
+    start_angle: float
+    sweep: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _as_point(self.center, "arc center"))
+        radius = _as_finite(self.radius, "arc radius")
+        if radius <= 0.0:
+            raise ValueError(f"arc radius must be > 0 m, got {radius!r}")
+        object.__setattr__(self, "radius", radius)
+        object.__setattr__(self, "start_angle", _as_finite(self.start_angle, "arc start_angle"))
+        sweep = _as_finite(self.sweep, "arc sweep")
+        if sweep == 0.0:
+            raise ValueError("arc sweep must be non-zero (rad; + = left/CCW, - = right/CW)")
+        object.__setattr__(self, "sweep", sweep)
+
+    @property
+    def kind(self) -> Literal["arc"]:
+        return "arc"
+
+    @property
+    def turn(self) -> float:
+        """+1.0 for a left (CCW) turn, -1.0 for a right (CW) turn."""
+        return 1.0 if self.sweep > 0 else -1.0
+
+    @property
+    def length(self) -> float:
+        """Arc length, m."""
+        return self.radius * abs(self.sweep)
+
+    @property
+    def curvature(self) -> float:
+        """Signed curvature, 1/m (+ = turning left)."""
+        return self.turn / self.radius
+
+    @property
+    def start_heading(self) -> float:
+        """Tangent angle at the start (rad)."""
+        return self.start_angle + self.turn * (math.pi / 2.0)
+
+    @property
+    def end_heading(self) -> float:
+        """Tangent angle at the end (rad) = start_heading + sweep."""
+        return self.start_heading + self.sweep
+
+    @property
+    def start(self) -> tuple[float, float]:
+        """Start point (x, y), m."""
+        x, y = self.point_at(0.0)
+        return (float(x), float(y))
+
+    @property
+    def end(self) -> tuple[float, float]:
+        """End point (x, y), m."""
+        x, y = self.point_at(self.length)
+        return (float(x), float(y))
+
+    def angle_at(self, u: ArrayLike) -> NDArray[np.float64]:
+        """Polar angle about the centre (rad) at local arc length ``u`` (m)."""
+        return self.start_angle + self.turn * np.asarray(u, dtype=float) / self.radius
+
+    def point_at(self, u: ArrayLike) -> NDArray[np.float64]:
+        """Point at local arc length ``u`` (m); shape ``u.shape + (2,)``. Continues on the circle."""
+        ang = self.angle_at(u)
+        return np.asarray(self.center) + self.radius * np.stack((np.cos(ang), np.sin(ang)), axis=-1)
+
+    def heading_at(self, u: ArrayLike) -> NDArray[np.float64]:
+        """Tangent angle at local arc length ``u`` (rad), same shape as ``u``."""
+        return self.start_heading + self.turn * np.asarray(u, dtype=float) / self.radius
+
+    def sub(self, u0: float, u1: float) -> ArcSegment:
+        """The part of this arc between local arc lengths ``u0 < u1`` (m)."""
+        if u0 <= EPS_LENGTH and u1 >= self.length - EPS_LENGTH:
+            return self
+        return ArcSegment(
+            self.center,
+            self.radius,
+            self.start_angle + self.turn * u0 / self.radius,
+            self.turn * (u1 - u0) / self.radius,
+        )
+
+
+Segment: TypeAlias = LineSegment | ArcSegment
+
+
+@dataclass(frozen=True)
+class VirtualPath:
+    """A chain of line and arc segments, parameterised by arc length ``s`` (m).
+
+    Segments are expected to join end to start (use :meth:`from_pieces` for a
+    tangent-continuous chain); this is not enforced, so detours may introduce corners
+    (see :meth:`joint_gaps`).
+    """
+
+    segments: tuple[Segment, ...]
+
+    def __post_init__(self) -> None:
+        segs = tuple(self.segments)
+        if not segs:
+            raise ValueError("a VirtualPath needs at least one segment")
+        for k, seg in enumerate(segs):
+            if not isinstance(seg, (LineSegment, ArcSegment)):
+                raise ValueError(f"segment {k} is {type(seg).__name__}, expected LineSegment or ArcSegment")
+        object.__setattr__(self, "segments", segs)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_pieces(
+        cls,
+        start: tuple[float, float],
+        heading: float,
+        pieces: Sequence[tuple[str, float] | tuple[str, float, float]],
+    ) -> VirtualPath:
+        """Build a tangent-continuous path from ``start`` (m) with initial ``heading`` (rad).
+
+        Pieces: ``("line", length_m)`` and ``("arc", radius_m, signed_sweep_rad)``
+        (+ sweep = left/CCW). Each piece starts where the previous one ends, with the
+        same heading.
+        """
+        pos = _as_point(start, "path start")
+        psi = _as_finite(heading, "path heading")
+        if len(pieces) == 0:
+            raise ValueError("a VirtualPath needs at least one piece")
+        segs: list[Segment] = []
+        for k, piece in enumerate(pieces):
+            if not isinstance(piece, (tuple, list)) or len(piece) == 0:
+                raise ValueError(f"piece {k} must be ('line', length) or ('arc', radius, sweep), got {piece!r}")
+            kind = piece[0]
+            seg: Segment
+            if kind == "line":
+                if len(piece) != 2:
+                    raise ValueError(f"piece {k}: a line piece is ('line', length_m), got {piece!r}")
+                seg = LineSegment(pos, psi, piece[1])
+            elif kind == "arc":
+                if len(piece) != 3:
+                    raise ValueError(f"piece {k}: an arc piece is ('arc', radius_m, sweep_rad), got {piece!r}")
+                radius = _as_finite(piece[1], f"piece {k} arc radius")
+                sweep = _as_finite(piece[2], f"piece {k} arc sweep")  # type: ignore[misc]
+                if radius <= 0.0:
+                    raise ValueError(f"piece {k}: arc radius must be > 0 m, got {radius!r}")
+                if sweep == 0.0:
+                    raise ValueError(f"piece {k}: arc sweep must be non-zero (rad), got {sweep!r}")
+                turn = 1.0 if sweep > 0 else -1.0
+                # centre lies to the left of travel for a left turn, to the right for a right turn
+                cx = pos[0] - turn * radius * math.sin(psi)
+                cy = pos[1] + turn * radius * math.cos(psi)
+                seg = ArcSegment((cx, cy), radius, psi - turn * math.pi / 2.0, sweep)
+            else:
+                raise ValueError(f"piece {k}: unknown piece kind {kind!r} (expected 'line' or 'arc')")
+            segs.append(seg)
+            pos = seg.end
+            psi = seg.end_heading
+        return cls(tuple(segs))
+
+    # ------------------------------------------------------------------ cached tables
+    @cached_property
+    def _lengths(self) -> NDArray[np.float64]:
+        return np.array([seg.length for seg in self.segments], dtype=float)
+
+    @cached_property
+    def segment_starts(self) -> NDArray[np.float64]:
+        """Cumulative arc length (m) at the start of each segment, shape (n_segments,)."""
+        starts = np.zeros(len(self.segments))
+        starts[1:] = np.cumsum(self._lengths)[:-1]
+        starts.flags.writeable = False
+        return starts
+
+    @cached_property
+    def length(self) -> float:
+        """Total arc length, m."""
+        return float(np.sum(self._lengths))
+
+    @cached_property
+    def _heading_offsets(self) -> NDArray[np.float64]:
+        """Per-segment multiples of 2 pi making the heading continuous along the path."""
+        offsets = np.zeros(len(self.segments))
+        prev_end = self.segments[0].start_heading
+        for k, seg in enumerate(self.segments):
+            off = TWO_PI * round((prev_end - seg.start_heading) / TWO_PI)
+            offsets[k] = off
+            prev_end = seg.end_heading + off
+        return offsets
+
+    @cached_property
+    def _is_arc_table(self) -> NDArray[np.bool_]:
+        return np.array([seg.kind == "arc" for seg in self.segments], dtype=bool)
+
+    @property
+    def start(self) -> tuple[float, float]:
+        """Start point (x, y), m."""
+        seg = self.segments[0]
+        x, y = seg.point_at(0.0)
+        return (float(x), float(y))
+
+    @property
+    def end(self) -> tuple[float, float]:
+        """End point (x, y), m."""
+        return self.segments[-1].end
+
+    @property
+    def start_heading(self) -> float:
+        """Tangent angle at s = 0 (rad)."""
+        return float(self.segments[0].start_heading + self._heading_offsets[0])
+
+    @property
+    def end_heading(self) -> float:
+        """Tangent angle at s = length (rad), unwrapped along the path."""
+        return float(self.segments[-1].end_heading + self._heading_offsets[-1])
+
+    # ------------------------------------------------------------------ evaluation
+    def segment_index(self, s: ArrayLike) -> NDArray[np.intp]:
+        """Index of the segment containing ``s`` (m), clipped to valid segments.
+
+        At a joint the later segment is returned.
+        """
+        s = np.asarray(s, dtype=float)
+        idx = np.searchsorted(self.segment_starts, s, side="right") - 1
+        return np.clip(idx, 0, len(self.segments) - 1)
+
+    def _locate(self, s: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.float64]]:
+        s_arr = np.asarray(s, dtype=float)
+        idx = self.segment_index(s_arr)
+        u = s_arr - self.segment_starts[idx]
+        return s_arr, idx, u
+
+    def position(self, s: ArrayLike) -> NDArray[np.float64]:
+        """Position (m) at arc length ``s``; shape ``s.shape + (2,)``.
+
+        ``s < 0`` and ``s > length`` extrapolate straight along the first/last tangent.
+        """
+        s_arr, idx, u = self._locate(s)
+        out = np.empty(s_arr.shape + (2,))
+        L = self.length
+        inside = (s_arr >= 0.0) & (s_arr <= L)
+        for k, seg in enumerate(self.segments):
+            m = (idx == k) & inside
+            if np.any(m):
+                out[m] = seg.point_at(u[m])
+        before = s_arr < 0.0
+        if np.any(before):
+            h0 = self.start_heading
+            out[before] = np.asarray(self.start) + s_arr[before][:, None] * np.array([math.cos(h0), math.sin(h0)])
+        after = s_arr > L
+        if np.any(after):
+            h1 = self.end_heading
+            out[after] = np.asarray(self.end) + (s_arr[after] - L)[:, None] * np.array([math.cos(h1), math.sin(h1)])
+        return out
+
+    def heading(self, s: ArrayLike) -> NDArray[np.float64]:
+        """Tangent angle psi(s) (rad, unwrapped along the path); constant beyond the ends."""
+        s_arr = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
+        _, idx, u = self._locate(s_arr)
+        out = np.empty(s_arr.shape)
+        offsets = self._heading_offsets
+        for k, seg in enumerate(self.segments):
+            m = idx == k
+            if np.any(m):
+                out[m] = seg.heading_at(u[m]) + offsets[k]
+        return out
+
+    def tangent(self, s: ArrayLike) -> NDArray[np.float64]:
+        """Unit tangent vector at ``s`` (m); shape ``s.shape + (2,)``."""
+        psi = self.heading(s)
+        return np.stack((np.cos(psi), np.sin(psi)), axis=-1)
+
+    def is_arc(self, s: ArrayLike) -> NDArray[np.bool_]:
+        """True where ``s`` (m) lies on an arc segment (False on the straight extrapolations)."""
+        s_arr = np.asarray(s, dtype=float)
+        return self._is_arc_table[self.segment_index(s_arr)] & (s_arr >= 0.0) & (s_arr <= self.length)
+
+    def joint_gaps(self) -> NDArray[np.float64]:
+        """Distance (m) between each segment's end and the next one's start, shape (n-1,)."""
+        gaps = [
+            math.dist(a.end, b.point_at(0.0).tolist()) for a, b in zip(self.segments[:-1], self.segments[1:])
+        ]
+        return np.array(gaps, dtype=float)
+
+    # ------------------------------------------------------------------ projection
+    def _critical_points(self, p: NDArray[np.float64]) -> list[float]:
+        """Arc lengths where the distance to ``p`` is stationary (min or max) or non-smooth."""
+        cands: list[float] = [float(x) for x in self.segment_starts] + [self.length]
+        starts = self.segment_starts
+        for k, seg in enumerate(self.segments):
+            s0 = float(starts[k])
+            if isinstance(seg, LineSegment):
+                u = float(np.dot(p - np.asarray(seg.start), seg.direction))
+                if 0.0 < u < seg.length:
+                    cands.append(s0 + u)
+            else:
+                rel = p - np.asarray(seg.center)
+                if float(np.hypot(rel[0], rel[1])) <= 1e-12 * max(1.0, seg.radius):
+                    continue  # at the centre: every arc point is equally far
+                phi = math.atan2(rel[1], rel[0])
+                for alpha in (phi, phi + math.pi):  # nearest and farthest point on the circle
+                    u = seg.radius * ((seg.turn * (alpha - seg.start_angle)) % TWO_PI)
+                    while u < seg.length:
+                        if u > 0.0:
+                            cands.append(s0 + u)
+                        u += TWO_PI * seg.radius
+        # straight extrapolations beyond the ends
+        t0 = self.tangent(0.0)
+        u0 = float(np.dot(p - np.asarray(self.start), t0))
+        if u0 < 0.0:
+            cands.append(u0)
+        t1 = self.tangent(self.length)
+        u1 = float(np.dot(p - np.asarray(self.end), t1))
+        if u1 > 0.0:
+            cands.append(self.length + u1)
+        return cands
+
+    def project(
+        self,
+        point: ArrayLike,
+        s_hint: float | None = None,
+        *,
+        extrapolate: bool = True,
+    ) -> float:
+        """Arc length (m) of the point of the path nearest to ``point`` (x, y in m).
+
+        Without ``s_hint`` the global nearest point is returned (ties: smallest s).
+        With ``s_hint`` the distance is descended from ``s_hint`` along the path and the
+        local minimum of that basin is returned — on paths that come back near themselves
+        this keeps a tracker on its own branch. With ``extrapolate`` (default) the straight
+        continuations beyond the ends count, so the result may be < 0 or > length.
+        """
+        p = np.asarray(point, dtype=float)
+        if p.shape != (2,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"point must be a finite (x, y) pair in m, got {point!r}")
+        cands = np.unique(np.array(self._critical_points(p)))
+        if not extrapolate:
+            cands = cands[(cands >= 0.0) & (cands <= self.length)]
+        d = np.linalg.norm(self.position(cands) - p, axis=-1)
+        if s_hint is None:
+            return float(cands[int(np.argmin(d))])
+        hint = float(np.clip(_as_finite(s_hint, "s_hint"), cands[0], cands[-1]))
+        # d is monotone between consecutive candidates: start from the lower end of the
+        # interval holding the hint and walk downhill through the candidates.
+        k = int(np.searchsorted(cands, hint))
+        if k == 0:
+            j = 0
+        elif k >= len(cands):
+            j = len(cands) - 1
+        else:
+            j = k - 1 if d[k - 1] <= d[k] else k
+        n = len(cands)
+        while True:
+            if j > 0 and d[j - 1] < d[j]:
+                j -= 1
+            elif j < n - 1 and d[j + 1] < d[j]:
+                j += 1
+            else:
+                break
+        return float(cands[j])
+
+    # ------------------------------------------------------------------ editing
+    def replace_between(self, s_a: float, s_b: float, replacement: Sequence[Segment]) -> VirtualPath:
+        """Cut the part [s_a, s_b] (m) out and splice in ``replacement`` segments.
+
+        Segments are split at ``s_a`` and ``s_b``; arc lengths before ``s_a`` are unchanged.
+        The result is continuous at the splice only if ``replacement`` starts at
+        position(s_a) and ends at position(s_b) (not checked).
+        """
+        s_a = _as_finite(s_a, "s_a")
+        s_b = _as_finite(s_b, "s_b")
+        L = self.length
+        tol = 1e-9 * max(1.0, L)
+        if not (-tol <= s_a <= s_b <= L + tol):
+            raise ValueError(f"need 0 <= s_a <= s_b <= length ({L:.6g} m), got s_a={s_a!r}, s_b={s_b!r}")
+        s_a = min(max(s_a, 0.0), L)
+        s_b = min(max(s_b, s_a), L)
+        for k, seg in enumerate(replacement):
+            if not isinstance(seg, (LineSegment, ArcSegment)):
+                raise ValueError(f"replacement {k} is {type(seg).__name__}, expected LineSegment or ArcSegment")
+        starts = self.segment_starts
+        ka = int(self.segment_index(s_a))
+        kb = int(self.segment_index(s_b))
+        out: list[Segment] = list(self.segments[:ka])
+        ua = s_a - float(starts[ka])
+        if ua > EPS_LENGTH:
+            out.append(self.segments[ka].sub(0.0, ua))
+        out.extend(replacement)
+        seg_b = self.segments[kb]
+        ub = s_b - float(starts[kb])
+        if seg_b.length - ub > EPS_LENGTH:
+            out.append(seg_b.sub(max(ub, 0.0), seg_b.length))
+        out.extend(self.segments[kb + 1 :])
+        if not out:
+            raise ValueError("replace_between would leave an empty path")
+        return VirtualPath(tuple(out))
+
+    # ------------------------------------------------------------------ sampling
+    def sample(self, spacing: float = 5.0) -> NDArray[np.float64]:
+        """Rows (s, x, y) in m, evenly spaced at most ``spacing`` (m) apart, both ends included."""
+        spacing = _as_finite(spacing, "spacing")
+        if spacing <= 0.0:
+            raise ValueError(f"spacing must be > 0 m, got {spacing!r}")
+        n = max(int(math.ceil(self.length / spacing - 1e-9)), 1) + 1
+        s = np.linspace(0.0, self.length, n)
+        return np.column_stack((s, self.position(s)))
