@@ -1,0 +1,253 @@
+"""``report.md``: the run's summary numbers as tables, then the figures with captions.
+
+Numbers come from ``summary.json``; when it lacks one (a killed run leaves no summary), the
+simple counts are taken from ``trajectory.csv`` and marked with a dagger.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .figures import FIGURES
+from .loader import RunData
+
+_DAGGER = "†"
+_MISSING = "–"
+_COUNTERS = ("sent", "received", "dropped", "late", "rejected")
+
+
+def fmt(value: Any, unit: str = "") -> str:
+    """A number with at most two decimals and no trailing zeros; '–' for None/NaN."""
+    if value is None:
+        return _MISSING
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        text = str(int(value))
+    elif isinstance(value, (float, np.floating)):
+        if not math.isfinite(value):
+            return _MISSING
+        text = f"{float(value):.2f}".rstrip("0").rstrip(".")
+        if text in ("-0", ""):
+            text = "0"
+    else:
+        text = str(value)
+    return f"{text} {unit}".rstrip() if unit else text
+
+
+class _Numbers:
+    """Summary values with fallbacks from the trajectory, remembering which were derived."""
+
+    def __init__(self, data: RunData) -> None:
+        self.data = data
+        self.summary: Mapping[str, Any] = data.summary
+        self.derived = False
+        start = next(iter(data.events_of("run_start")), {})
+        self.start: Mapping[str, Any] = start
+
+    def get(self, key: str, fallback: Any = None) -> tuple[Any, bool]:
+        """(value, derived?) from summary.json, else run_start, else ``fallback``."""
+        if key in self.summary:
+            return self.summary[key], False
+        if key in self.start:
+            return self.start[key], False
+        if fallback is not None:
+            self.derived = True
+        return fallback, fallback is not None
+
+    def cell(self, key: str, fallback: Any = None, unit: str = "") -> str:
+        value, derived = self.get(key, fallback)
+        return fmt(value, unit) + (_DAGGER if derived else "")
+
+
+def _solves(data: RunData, uid: int) -> tuple[int, Counter[str]]:
+    u = data.uavs[uid]
+    solved = np.nan_to_num(u.solved) > 0.5
+    fired: Counter[str] = Counter(c for j in np.flatnonzero(solved) for c in u.fired[j])
+    return int(solved.sum()), fired
+
+
+def _tracker_switches(data: RunData) -> list[dict[str, Any]]:
+    tid = data.tracker_id
+    finite = np.flatnonzero(np.isfinite(tid))
+    return [
+        {"t_s": float(data.t[j]), "from": int(tid[i]), "to": int(tid[j])}
+        for i, j in zip(finite, finite[1:])
+        if tid[j] != tid[i]
+    ]
+
+
+def _min_separation(data: RunData) -> float | None:
+    ids = data.uav_ids
+    best = math.inf
+    for n, a in enumerate(ids):
+        for b in ids[n + 1:]:
+            d = np.hypot(data.uavs[a].px - data.uavs[b].px, data.uavs[a].py - data.uavs[b].py)
+            if np.isfinite(d).any():
+                best = min(best, float(np.nanmin(d)))
+    return best if math.isfinite(best) else None
+
+
+def _solve_times(data: RunData) -> dict[str, float] | None:
+    ms = np.concatenate([data.uavs[u].solve_ms for u in data.uav_ids])
+    ms = ms[np.isfinite(ms)]
+    if not ms.size:
+        return None
+    return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95))}
+
+
+def _fired_text(fired: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k} {fmt(v)}" for k, v in sorted(fired.items())) or _MISSING
+
+
+def run_table(data: RunData, nums: _Numbers) -> list[str]:
+    """The run-level summary table."""
+    ticks = len(data.ticks)
+    status = "complete"
+    if not data.complete:
+        reason = data.end_reason
+        status = "interrupted" + (f" ({reason})" if reason and reason != "interrupted" else "")
+    trigger, trig_derived = nums.get("trigger", None)
+    if trigger is None:
+        seen = sorted({c for u in data.uav_ids for f in data.uavs[u].fired for c in f})
+        trigger, trig_derived = (seen or None), bool(seen)
+        nums.derived |= bool(seen)
+    trigger_text = (" + ".join(trigger) if isinstance(trigger, list) else fmt(trigger))
+    total = sum(_solves(data, u)[0] for u in data.uav_ids)
+    form = nums.summary.get("formation") or {}
+    settle = form.get("settle_time_s") if "settle_time_s" in form else None
+    settle_text = fmt(settle, "s") if settle is not None else (
+        "not settled" if "settle_time_s" in form else _MISSING)
+    switches, sw_derived = nums.get("tracker_switches", _tracker_switches(data))
+    switch_text = ", ".join(
+        f"{fmt(s.get('t_s'), 's')}: {s.get('from')} → {s.get('to')}" for s in switches
+    ) if switches else "none"
+    solve_t, st_derived = nums.get("solve_time_ms", _solve_times(data))
+    solve_t = solve_t or {}
+    dag = lambda d: _DAGGER if d else ""  # noqa: E731
+    rows = [
+        ("Status", status),
+        ("Scenario", fmt(data.scenario_name)),
+        ("Seed", nums.cell("seed")),
+        ("Ticks", nums.cell("ticks", ticks)),
+        ("Sample time Ts", fmt(data.ts, "s")),
+        ("Simulated time", nums.cell("sim_time_s", ticks * data.ts, "s")),
+        ("Wall time", nums.cell("wall_time_s", unit="s")),
+        ("Transport", nums.cell("transport")),
+        ("Clock", nums.cell("clock")),
+        ("Deployment", nums.cell("deployment")),
+        ("Trigger set", trigger_text + dag(trig_derived)),
+        ("FHOCP solves (total)", nums.cell("solves_total", total)),
+        ("Settle time (all edge errors < 20 m for 10 s)", settle_text),
+        ("Max distance error after settle", fmt(form.get("max_distance_error_after_settle_m"), "m")),
+        ("Max shape error after settle", fmt(form.get("max_shape_error_after_settle_m"), "m")),
+        ("RMS distance error", fmt(form.get("rms_distance_error_m"), "m")),
+        ("Min separation between UAVs", nums.cell("min_separation_m", _min_separation(data), "m")),
+        ("Min obstacle clearance (to R)", _clearance(nums, "min_obstacle_clearance_m", data)),
+        ("Min obstacle clearance (to R + ΔR)", _clearance(nums, "min_obstacle_safe_clearance_m", data)),
+        ("Tracker switches", switch_text + dag(sw_derived)),
+        ("Ticks without a single tracker", nums.cell(
+            "ticks_without_single_tracker", int(np.isnan(data.tracker_id).sum()))),
+        ("Solve time median / p95",
+         f"{fmt(solve_t.get('median'), 'ms')} / {fmt(solve_t.get('p95'), 'ms')}" + dag(st_derived)),
+    ]
+    if not form and nums.summary:
+        rows.insert(12, ("Formation metrics", "not in summary.json"))
+    out = ["| quantity | value |", "|---|---|"]
+    out += [f"| {k} | {v} |" for k, v in rows]
+    return out
+
+
+def _clearance(nums: _Numbers, key: str, data: RunData) -> str:
+    value, _ = nums.get(key)
+    if value is None:
+        return "no obstacles" if not data.obstacles and key in nums.summary else _MISSING
+    return fmt(value, "m")
+
+
+def uav_table(data: RunData, nums: _Numbers) -> list[str]:
+    """Per-UAV solves, fired counts and message counters."""
+    per = nums.summary.get("uavs") or {}
+    out = [
+        "| UAV | solves | fired (count per condition) | sent | received | dropped (lost) "
+        "| late | rejected |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for uid in data.uav_ids:
+        s = per.get(str(uid)) or per.get(uid) or {}
+        solves, fired = _solves(data, uid)
+        cells = []
+        cells.append(fmt(s["solves"]) if "solves" in s else fmt(solves) + _DAGGER)
+        cells.append(_fired_text(s["fired"]) if "fired" in s else _fired_text(fired) + _DAGGER)
+        msgs = s.get("messages") or {}
+        for c in _COUNTERS:
+            if c in msgs:
+                cells.append(fmt(msgs[c]))
+            else:
+                col = data.uavs[uid].columns[f"msg_{c}"]
+                last = col[np.isfinite(col)]
+                cells.append(fmt(int(last[-1])) + _DAGGER if last.size else _MISSING)
+        if any(_DAGGER in c for c in cells):
+            nums.derived = True
+        out.append(f"| {uid} | " + " | ".join(cells) + " |")
+    return out
+
+
+def render_markdown(
+    data: RunData,
+    figures: Mapping[str, Path],
+    skipped: Mapping[str, str],
+    warnings: list[str],
+) -> str:
+    """The text of report.md (figure links are relative to the report folder)."""
+    nums = _Numbers(data)
+    state = "" if data.complete else " (interrupted run)"
+    lines = [f"# {data.scenario_name}{state}", ""]
+    lines.append(f"Results folder: `{data.run_dir}`")
+    lines.append("")
+    if not data.complete:
+        lines += [
+            f"> **This run was interrupted** ({data.end_reason or 'no run_end'}): "
+            f"the report covers the {len(data.ticks)} ticks it simulated.",
+            "",
+        ]
+    lines += ["## Summary", ""]
+    lines += run_table(data, nums)
+    lines += ["", "### Per UAV", ""]
+    lines += uav_table(data, nums)
+    if nums.derived:
+        lines += ["", f"{_DAGGER} computed from trajectory.csv (not in summary.json)."]
+    lines += ["", "## Figures", ""]
+    for spec in FIGURES:
+        if spec.name in figures:
+            path = figures[spec.name]
+            caption = spec.caption.replace("*", "\\*")
+            lines += [f"### {spec.title}", "", f"![{spec.title}]({path.name})", "",
+                      f"*{caption}*", ""]
+    if skipped:
+        lines += ["Not drawn:", ""]
+        lines += [f"- `{name}.png`: {why}" for name, why in skipped.items()]
+        lines.append("")
+    if warnings:
+        lines += ["## Warnings", ""]
+        lines += [f"- {w}" for w in warnings]
+        lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def write_markdown(
+    data: RunData,
+    report_dir: Path,
+    figures: Mapping[str, Path],
+    skipped: Mapping[str, str],
+    warnings: list[str],
+) -> Path:
+    """Write ``report.md`` into ``report_dir``; returns its path."""
+    path = report_dir / "report.md"
+    path.write_text(render_markdown(data, figures, skipped, warnings), encoding="utf-8")
+    return path
