@@ -1,0 +1,471 @@
+"""Seeded network impairments per directed link, applied on the receive side of one receiver.
+
+Time is simulated: every delay is in *ticks*, and held deliveries are released only when the
+agent calls :meth:`ImpairedTransport.advance_to` (at the start of each tick), so lockstep runs
+stay deterministic whatever the wall-clock timing.
+
+For a delivery on a key naming a sending UAV (``keys.sender_of(key)`` not None and not the
+receiver itself), in this order:
+
+1. the link's random draws are taken (always five uniforms per message, so streams stay
+   aligned whatever the parameters): loss, Gilbert-Elliott transition, jitter, reorder,
+   duplicate;
+2. a loss draw drops it (counted ``lost``);
+3. ``release = base + 1 + delay_ticks + jitter`` (+ ``reorder_extra_ticks`` when the reorder
+   draw hits), with ``base = sent_tick`` if the sender gave one, else the receiver's current
+   tick (0 before the first ``advance_to``). Delay 0 therefore means "usable at the next
+   tick", the natural one-step delay of distributed MPC;
+4. a duplicate draw adds a second copy released one tick later (counted ``duplicated``);
+5. a copy whose release tick is ``<=`` the last tick given to ``advance_to`` (its release
+   point has already gone by) is delivered at once and counted ``late``; others are held.
+
+Everything else (world keys, liveliness, the receiver's own keys) passes straight through.
+
+Randomness: each directed link (sender, receiver) has its own ``numpy`` Generator seeded by
+``SeedSequence(entropy=seed, spawn_key=(sender, receiver))``; links are independent and the
+same seed plus the same arrival order gives identical decisions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import itertools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Union
+
+import numpy as np
+
+from transport.base import (
+    Delivery,
+    DeliveryCallback,
+    LivelinessCallback,
+    Subscription,
+    Transport,
+    TransportClosedError,
+)
+from transport.keys import sender_of
+
+__all__ = [
+    "BernoulliLoss",
+    "GilbertElliottLoss",
+    "LossModel",
+    "LinkImpairment",
+    "ImpairmentPolicy",
+    "LinkCounters",
+    "ImpairedTransport",
+]
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _check_probability(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a probability (float in [0, 1]), got {value!r}")
+    if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+        raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+
+
+def _check_ticks(name: str, value: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative int (ticks), got {value!r}")
+
+
+def _check_uav(name: str, value: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative int (UAV id), got {value!r}")
+
+
+# --------------------------------------------------------------------------- policy
+
+
+@dataclass(frozen=True)
+class BernoulliLoss:
+    """Independent loss: each message is dropped with ``probability``."""
+
+    probability: float
+
+    def __post_init__(self) -> None:
+        _check_probability("BernoulliLoss.probability", self.probability)
+
+    @property
+    def mean_loss_rate(self) -> float:
+        """Long-run fraction of messages lost."""
+        return float(self.probability)
+
+
+@dataclass(frozen=True)
+class GilbertElliottLoss:
+    """Bursty loss: a Good/Bad Markov chain stepped once per message on the link.
+
+    The chain starts in Good. A message is lost with ``loss_in_good`` / ``loss_in_bad``
+    according to the state it meets; the chain then moves G->B with ``p_good_to_bad`` or
+    B->G with ``p_bad_to_good``. With ``loss_in_bad=1`` and ``loss_in_good=0`` the mean
+    burst length (consecutive losses) is ``1 / p_bad_to_good`` messages.
+    """
+
+    p_good_to_bad: float
+    p_bad_to_good: float
+    loss_in_good: float = 0.0
+    loss_in_bad: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in ("p_good_to_bad", "p_bad_to_good", "loss_in_good", "loss_in_bad"):
+            _check_probability(f"GilbertElliottLoss.{f}", getattr(self, f))
+
+    @property
+    def mean_burst_length(self) -> float:
+        """Mean number of consecutive messages spent in Bad (``1/p_bad_to_good``)."""
+        return math.inf if self.p_bad_to_good == 0 else 1.0 / self.p_bad_to_good
+
+    @property
+    def mean_loss_rate(self) -> float:
+        """Stationary fraction of messages lost."""
+        total = self.p_good_to_bad + self.p_bad_to_good
+        pi_bad = 0.0 if total == 0 else self.p_good_to_bad / total
+        return pi_bad * self.loss_in_bad + (1.0 - pi_bad) * self.loss_in_good
+
+
+LossModel = Union[BernoulliLoss, GilbertElliottLoss]
+
+
+@dataclass(frozen=True)
+class LinkImpairment:
+    """Impairment of one directed link. All times in ticks of simulated time.
+
+    Attributes:
+        delay_ticks: fixed extra delay beyond the natural one tick.
+        jitter_ticks: extra delay drawn uniformly from the integers ``0..jitter_ticks``.
+        loss: loss model, or None for no loss.
+        duplicate_probability: chance that a second copy is delivered one tick later.
+        reorder_probability: chance that a message is held ``reorder_extra_ticks`` more,
+            letting later messages overtake it.
+        reorder_extra_ticks: extra hold of a reordered message.
+    """
+
+    delay_ticks: int = 0
+    jitter_ticks: int = 0
+    loss: LossModel | None = None
+    duplicate_probability: float = 0.0
+    reorder_probability: float = 0.0
+    reorder_extra_ticks: int = 2
+
+    def __post_init__(self) -> None:
+        _check_ticks("LinkImpairment.delay_ticks", self.delay_ticks)
+        _check_ticks("LinkImpairment.jitter_ticks", self.jitter_ticks)
+        _check_ticks("LinkImpairment.reorder_extra_ticks", self.reorder_extra_ticks)
+        _check_probability("LinkImpairment.duplicate_probability", self.duplicate_probability)
+        _check_probability("LinkImpairment.reorder_probability", self.reorder_probability)
+        if self.loss is not None and not isinstance(self.loss, (BernoulliLoss, GilbertElliottLoss)):
+            raise ValueError(
+                f"LinkImpairment.loss must be BernoulliLoss, GilbertElliottLoss or None, got {self.loss!r}"
+            )
+
+    @property
+    def max_release_delay(self) -> int:
+        """Largest possible ``release - base`` in ticks (including the natural 1 and duplicates)."""
+        reorder = self.reorder_extra_ticks if self.reorder_probability > 0 else 0
+        dup = 1 if self.duplicate_probability > 0 else 0
+        return 1 + self.delay_ticks + self.jitter_ticks + reorder + dup
+
+
+@dataclass(frozen=True)
+class ImpairmentPolicy:
+    """Impairments of all directed links of a run, with the seed of their randomness.
+
+    Attributes:
+        seed: non-negative int; the entropy of every link's SeedSequence.
+        default: impairment of links without an override.
+        overrides: ``(sender, receiver) -> LinkImpairment``.
+    """
+
+    seed: int
+    default: LinkImpairment = field(default_factory=LinkImpairment)
+    overrides: Mapping[tuple[int, int], LinkImpairment] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"ImpairmentPolicy.seed must be a non-negative int, got {self.seed!r}")
+        if not isinstance(self.default, LinkImpairment):
+            raise ValueError(f"ImpairmentPolicy.default must be a LinkImpairment, got {self.default!r}")
+        checked: dict[tuple[int, int], LinkImpairment] = {}
+        for link, imp in dict(self.overrides).items():
+            if not (isinstance(link, tuple) and len(link) == 2):
+                raise ValueError(
+                    f"ImpairmentPolicy.overrides keys must be (sender, receiver) tuples, got {link!r}"
+                )
+            _check_uav("ImpairmentPolicy.overrides sender", link[0])
+            _check_uav("ImpairmentPolicy.overrides receiver", link[1])
+            if not isinstance(imp, LinkImpairment):
+                raise ValueError(
+                    f"ImpairmentPolicy.overrides[{link!r}] must be a LinkImpairment, got {imp!r}"
+                )
+            checked[(int(link[0]), int(link[1]))] = imp
+        object.__setattr__(self, "overrides", MappingProxyType(checked))
+
+    def link(self, sender: int, receiver: int) -> LinkImpairment:
+        """The impairment of the directed link ``sender -> receiver``."""
+        return self.overrides.get((sender, receiver), self.default)
+
+    def rng(self, sender: int, receiver: int) -> np.random.Generator:
+        """A fresh Generator for link ``sender -> receiver`` (same seed and link => same stream)."""
+        _check_uav("sender", sender)
+        _check_uav("receiver", receiver)
+        ss = np.random.SeedSequence(entropy=int(self.seed), spawn_key=(int(sender), int(receiver)))
+        return np.random.Generator(np.random.PCG64(ss))
+
+
+# --------------------------------------------------------------------------- link state
+
+
+@dataclass(slots=True)
+class LinkCounters:
+    """Per-link message counts at one receiver.
+
+    arrived: messages that reached the impairment layer; lost: dropped by a loss draw;
+    duplicated: extra copies created; delivered: copies handed to callbacks (duplicates
+    included); late: copies delivered at once because their release tick had already gone by.
+    """
+
+    arrived: int = 0
+    lost: int = 0
+    duplicated: int = 0
+    delivered: int = 0
+    late: int = 0
+
+
+class _Link:
+    """Random state of one directed link."""
+
+    __slots__ = ("impairment", "rng", "bad", "counters")
+
+    def __init__(self, impairment: LinkImpairment, rng: np.random.Generator) -> None:
+        self.impairment = impairment
+        self.rng = rng
+        self.bad = False  # Gilbert-Elliott state; starts in Good
+        self.counters = LinkCounters()
+
+    def draw(self) -> tuple[bool, int, bool]:
+        """One message's fate: ``(lost, extra_delay_ticks, duplicate)``."""
+        imp = self.impairment
+        u_loss, u_state, u_jitter, u_reorder, u_dup = self.rng.random(5)
+        loss = imp.loss
+        if loss is None:
+            lost = False
+        elif isinstance(loss, BernoulliLoss):
+            lost = bool(u_loss < loss.probability)
+        else:
+            lost = bool(u_loss < (loss.loss_in_bad if self.bad else loss.loss_in_good))
+            if self.bad:
+                self.bad = not (u_state < loss.p_bad_to_good)
+            else:
+                self.bad = bool(u_state < loss.p_good_to_bad)
+        extra = min(int(u_jitter * (imp.jitter_ticks + 1)), imp.jitter_ticks)
+        if u_reorder < imp.reorder_probability:
+            extra += imp.reorder_extra_ticks
+        duplicate = bool(u_dup < imp.duplicate_probability)
+        return lost, extra, duplicate
+
+
+class _ImpairedSubscription:
+    """Subscription handle of :class:`ImpairedTransport`."""
+
+    __slots__ = ("callback", "closed", "inner", "_owner")
+
+    def __init__(self, callback: DeliveryCallback, owner: dict[int, _ImpairedSubscription]) -> None:
+        self.callback = callback
+        self.closed = False
+        self.inner: Subscription | None = None
+        self._owner = owner
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self._owner.pop(id(self), None)
+            if self.inner is not None:
+                self.inner.close()
+
+
+# --------------------------------------------------------------------------- transport
+
+
+class ImpairedTransport(Transport):
+    """Wraps any Transport and impairs what one receiver (UAV ``receiver``) gets.
+
+    Publishing, liveliness and non-UAV keys pass straight through. Call :meth:`advance_to`
+    at the start of each tick, on the loop thread, to release held deliveries. Closing this
+    transport closes the inner one unless ``close_inner=False``.
+    """
+
+    def __init__(
+        self,
+        inner: Transport,
+        policy: ImpairmentPolicy,
+        receiver: int,
+        *,
+        close_inner: bool = True,
+    ) -> None:
+        _check_uav("receiver", receiver)
+        self._inner = inner
+        self._policy = policy
+        self._receiver = int(receiver)
+        self._close_inner = close_inner
+        self._now: int | None = None
+        self._heap: list[tuple[int, int, int, _ImpairedSubscription, Delivery]] = []
+        self._seq = itertools.count()
+        self._links: dict[int, _Link] = {}
+        self._subs: dict[int, _ImpairedSubscription] = {}
+        self._closed = False
+
+    # -- introspection ----------------------------------------------------------------
+
+    @property
+    def inner(self) -> Transport:
+        """The wrapped transport."""
+        return self._inner
+
+    @property
+    def policy(self) -> ImpairmentPolicy:
+        return self._policy
+
+    @property
+    def receiver(self) -> int:
+        return self._receiver
+
+    @property
+    def current_tick(self) -> int | None:
+        """Last tick given to :meth:`advance_to` (None before the first call)."""
+        return self._now
+
+    @property
+    def pending(self) -> int:
+        """Number of held copies not yet released."""
+        return sum(1 for item in self._heap if not item[3].closed)
+
+    @property
+    def counters(self) -> dict[int, LinkCounters]:
+        """Snapshot ``sender -> LinkCounters`` of every link that has seen traffic."""
+        return {s: dataclasses.replace(link.counters) for s, link in sorted(self._links.items())}
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    # -- impairment -------------------------------------------------------------------
+
+    def _link(self, sender: int) -> _Link:
+        link = self._links.get(sender)
+        if link is None:
+            link = _Link(
+                self._policy.link(sender, self._receiver),
+                self._policy.rng(sender, self._receiver),
+            )
+            self._links[sender] = link
+        return link
+
+    def _on_arrival(self, sub: _ImpairedSubscription, delivery: Delivery) -> None:
+        """Inner callback (loop thread): pass through, drop, hold or deliver late."""
+        if sub.closed:
+            return
+        sender = sender_of(delivery.key)
+        if sender is None or sender == self._receiver:
+            sub.callback(delivery)
+            return
+        link = self._link(sender)
+        link.counters.arrived += 1
+        lost, extra, duplicate = link.draw()
+        if lost:
+            link.counters.lost += 1
+            return
+        if delivery.sent_tick is not None:
+            base = delivery.sent_tick
+        else:
+            base = self._now if self._now is not None else 0
+        release = base + 1 + link.impairment.delay_ticks + extra
+        self._place(sender, link, sub, delivery, release)
+        if duplicate:
+            link.counters.duplicated += 1
+            self._place(sender, link, sub, delivery, release + 1)
+
+    def _place(
+        self, sender: int, link: _Link, sub: _ImpairedSubscription, delivery: Delivery, release: int
+    ) -> None:
+        if self._now is not None and release <= self._now:
+            link.counters.late += 1
+            link.counters.delivered += 1
+            sub.callback(delivery)
+        else:
+            heapq.heappush(self._heap, (release, next(self._seq), sender, sub, delivery))
+
+    def advance_to(self, tick: int) -> None:
+        """Set the current tick and release held copies with release tick ``<= tick``.
+
+        Released in ``(release tick, arrival order)`` order, synchronously, on the calling
+        (loop) thread. Ticks must not go backwards (ValueError). If callbacks raise, every
+        released copy is still delivered and the first exception is re-raised at the end.
+        """
+        if isinstance(tick, bool) or not isinstance(tick, (int, np.integer)):
+            raise ValueError(f"tick must be an int, got {tick!r}")
+        if self._now is not None and tick < self._now:
+            raise ValueError(f"tick went backwards: {tick} < current tick {self._now}")
+        self._now = int(tick)
+        first_error: BaseException | None = None
+        while self._heap and self._heap[0][0] <= tick:
+            _, _, sender, sub, delivery = heapq.heappop(self._heap)
+            if sub.closed:
+                continue
+            self._links[sender].counters.delivered += 1
+            try:
+                sub.callback(delivery)
+            except Exception as exc:  # deliver the rest, then report
+                if first_error is None:
+                    first_error = exc
+        if first_error is not None:
+            raise first_error
+
+    # -- Transport --------------------------------------------------------------------
+
+    def _check_open(self, what: str) -> None:
+        if self._closed:
+            raise TransportClosedError(f"cannot {what}: this ImpairedTransport is closed")
+
+    async def publish(self, key: str, payload: bytes, *, sent_tick: int | None = None) -> None:
+        """Pass-through to the inner transport (impairment is applied by receivers)."""
+        self._check_open(f"publish on {key!r}")
+        await self._inner.publish(key, payload, sent_tick=sent_tick)
+
+    async def subscribe(self, key_expr: str, callback: DeliveryCallback) -> Subscription:
+        """Subscribe on the inner transport with impairment applied to UAV-sent keys."""
+        self._check_open(f"subscribe to {key_expr!r}")
+        sub = _ImpairedSubscription(callback, self._subs)
+        sub.inner = await self._inner.subscribe(key_expr, lambda d: self._on_arrival(sub, d))
+        self._subs[id(sub)] = sub
+        return sub
+
+    async def declare_liveliness(self, key: str) -> Subscription:
+        """Pass-through (liveliness is not impaired)."""
+        self._check_open(f"declare liveliness token {key!r}")
+        return await self._inner.declare_liveliness(key)
+
+    async def subscribe_liveliness(
+        self, key_expr: str, callback: LivelinessCallback
+    ) -> Subscription:
+        """Pass-through (liveliness is not impaired)."""
+        self._check_open(f"subscribe to liveliness {key_expr!r}")
+        return await self._inner.subscribe_liveliness(key_expr, callback)
+
+    async def close(self) -> None:
+        """Close own subscriptions, drop held copies, close the inner transport. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        for sub in list(self._subs.values()):
+            sub.close()
+        self._subs.clear()
+        self._heap.clear()
+        if self._close_inner:
+            await self._inner.close()

@@ -1,0 +1,230 @@
+"""Key expressions for the swarm: builders, parsers and a pure Zenoh-compatible matcher.
+
+Every key of a run lives under ``swarm/<run_id>/``:
+
+* ``swarm/<run_id>/uav/<i>/<topic>``   -- published by UAV ``i`` (``prediction``, ``control``, ...)
+* ``swarm/<run_id>/world/state/<i>``   -- the world's state message for UAV ``i``
+* ``swarm/<run_id>/world/<topic>``     -- other world topics (``tick``, ...)
+* ``swarm/<run_id>/alive/<role>``      -- liveliness tokens (``world``, ``uav-3``, ...)
+
+Key-expression semantics follow Zenoh: chunks are separated by ``/``; a ``*`` chunk matches
+exactly one chunk; a ``**`` chunk matches zero or more chunks; wildcards never match a
+*verbatim* chunk (one starting with ``@``). The ``$*`` sub-chunk wildcard is not supported.
+"""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+
+__all__ = [
+    "ROOT",
+    "validate_run_id",
+    "validate_key",
+    "validate_key_expr",
+    "key_matches",
+    "uav_key",
+    "prediction_key",
+    "control_key",
+    "world_key",
+    "world_state_key",
+    "liveliness_key",
+    "run_prefix",
+    "run_wildcard",
+    "sender_of",
+    "run_id_of",
+]
+
+ROOT = "swarm"
+"""First chunk of every key of this project."""
+
+_RUN_ID_RE = re.compile(r"[A-Za-z0-9_-]+")
+_CHUNK_RE = re.compile(r"[A-Za-z0-9_-]+")
+_FORBIDDEN = frozenset("#?$")
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def validate_run_id(run_id: str) -> str:
+    """Return ``run_id`` if it is a non-empty string of ``[A-Za-z0-9_-]``; else ValueError."""
+    if not isinstance(run_id, str) or not _RUN_ID_RE.fullmatch(run_id):
+        raise ValueError(
+            f"invalid run id {run_id!r}: must be a non-empty string of letters, digits, '_' or '-'"
+        )
+    return run_id
+
+
+def _validate_uav(uav: int) -> int:
+    if isinstance(uav, bool) or not isinstance(uav, int) or uav < 0:
+        raise ValueError(f"invalid UAV id {uav!r}: must be a non-negative int")
+    return uav
+
+
+def _validate_chunk(name: str, value: str) -> str:
+    if not isinstance(value, str) or not _CHUNK_RE.fullmatch(value):
+        raise ValueError(
+            f"invalid {name} {value!r}: must be a non-empty string of letters, digits, '_' or '-'"
+        )
+    return value
+
+
+def validate_key_expr(key_expr: str) -> str:
+    """Return ``key_expr`` if it is a canonical Zenoh key expression we support; else ValueError.
+
+    Rejected: empty chunks (leading/trailing/double ``/``), ``#``/``?``/``$`` anywhere, ``*``
+    inside a chunk (``a*``), and the non-canonical forms ``**/**`` and ``**/*``.
+    """
+    if not isinstance(key_expr, str) or not key_expr:
+        raise ValueError(f"invalid key expression {key_expr!r}: must be a non-empty string")
+    chunks = key_expr.split("/")
+    for i, chunk in enumerate(chunks):
+        if not chunk:
+            raise ValueError(
+                f"invalid key expression {key_expr!r}: empty chunk (leading, trailing or double '/')"
+            )
+        bad = _FORBIDDEN.intersection(chunk)
+        if bad:
+            raise ValueError(
+                f"invalid key expression {key_expr!r}: forbidden character(s) {''.join(sorted(bad))!r}"
+            )
+        if "*" in chunk and chunk not in ("*", "**"):
+            raise ValueError(
+                f"invalid key expression {key_expr!r}: '*' must be a whole chunk ('*' or '**')"
+            )
+        if chunk == "**" and i + 1 < len(chunks) and chunks[i + 1] in ("*", "**"):
+            raise ValueError(
+                f"invalid key expression {key_expr!r}: non-canonical '**/{chunks[i + 1]}' "
+                f"(write '{'*/**' if chunks[i + 1] == '*' else '**'}')"
+            )
+    return key_expr
+
+
+def validate_key(key: str) -> str:
+    """Return ``key`` if it is a valid key expression *without* wildcards (a publishable key)."""
+    validate_key_expr(key)
+    if any(c in ("*", "**") for c in key.split("/")):
+        raise ValueError(f"invalid key {key!r}: wildcards are not allowed in a published key")
+    return key
+
+
+# --------------------------------------------------------------------------- matching
+
+
+def _is_wild(chunk: str) -> bool:
+    return chunk in ("*", "**")
+
+
+@lru_cache(maxsize=4096)
+def _intersects(a: tuple[str, ...], b: tuple[str, ...]) -> bool:
+    """True if the chunk sequences ``a`` and ``b`` share at least one concrete key."""
+    na, nb = len(a), len(b)
+    # memo[i][j] == does a[i:] intersect b[j:]; filled backwards.
+    memo = [[False] * (nb + 1) for _ in range(na + 1)]
+    memo[na][nb] = True
+    for i in range(na, -1, -1):
+        for j in range(nb, -1, -1):
+            if i == na and j == nb:
+                continue
+            ca = a[i] if i < na else None
+            cb = b[j] if j < nb else None
+            ok = False
+            if ca == "**":
+                # '**' matches zero chunks, or swallows b[j] (never a verbatim chunk).
+                ok = memo[i + 1][j] or (
+                    cb is not None and not cb.startswith("@") and memo[i][j + 1]
+                )
+            if not ok and cb == "**":
+                ok = memo[i][j + 1] or (
+                    ca is not None and not ca.startswith("@") and memo[i + 1][j]
+                )
+            if not ok and ca is not None and cb is not None and ca != "**" and cb != "**":
+                if ca == cb:
+                    ok = memo[i + 1][j + 1]
+                elif (ca == "*" and not cb.startswith("@")) or (
+                    cb == "*" and not ca.startswith("@")
+                ):
+                    ok = memo[i + 1][j + 1]
+            memo[i][j] = ok
+    return memo[0][0]
+
+
+def key_matches(key_expr: str, key: str) -> bool:
+    """True if ``key_expr`` and ``key`` intersect (Zenoh ``KeyExpr.intersects`` semantics).
+
+    ``key`` is normally a concrete key, in which case this is "does the subscription
+    ``key_expr`` receive a put on ``key``"; both may contain wildcards. Both are validated
+    (ValueError on a malformed expression).
+    """
+    validate_key_expr(key_expr)
+    validate_key_expr(key)
+    return _intersects(tuple(key_expr.split("/")), tuple(key.split("/")))
+
+
+# --------------------------------------------------------------------------- builders
+
+
+def run_prefix(run_id: str) -> str:
+    """``swarm/<run_id>``: the prefix of every key of one run."""
+    return f"{ROOT}/{validate_run_id(run_id)}"
+
+
+def run_wildcard(run_id: str) -> str:
+    """``swarm/<run_id>/**``: matches every key of one run."""
+    return f"{run_prefix(run_id)}/**"
+
+
+def uav_key(run_id: str, uav: int, topic: str) -> str:
+    """``swarm/<run_id>/uav/<uav>/<topic>``: a key published by UAV ``uav``."""
+    return f"{run_prefix(run_id)}/uav/{_validate_uav(uav)}/{_validate_chunk('topic', topic)}"
+
+
+def prediction_key(run_id: str, uav: int) -> str:
+    """``swarm/<run_id>/uav/<uav>/prediction``."""
+    return uav_key(run_id, uav, "prediction")
+
+
+def control_key(run_id: str, uav: int) -> str:
+    """``swarm/<run_id>/uav/<uav>/control``."""
+    return uav_key(run_id, uav, "control")
+
+
+def world_key(run_id: str, topic: str) -> str:
+    """``swarm/<run_id>/world/<topic>`` (e.g. ``tick``)."""
+    return f"{run_prefix(run_id)}/world/{_validate_chunk('topic', topic)}"
+
+
+def world_state_key(run_id: str, uav: int) -> str:
+    """``swarm/<run_id>/world/state/<uav>``: the world's state message for UAV ``uav``."""
+    return f"{run_prefix(run_id)}/world/state/{_validate_uav(uav)}"
+
+
+def liveliness_key(run_id: str, role: str) -> str:
+    """``swarm/<run_id>/alive/<role>``: a liveliness token key (role e.g. ``world``, ``uav-3``)."""
+    return f"{run_prefix(run_id)}/alive/{_validate_chunk('role', role)}"
+
+
+# --------------------------------------------------------------------------- parsers
+
+
+def run_id_of(key: str) -> str | None:
+    """The run id of a ``swarm/<run_id>/...`` key, or None if the key is not of that form."""
+    chunks = key.split("/")
+    if len(chunks) >= 2 and chunks[0] == ROOT and _RUN_ID_RE.fullmatch(chunks[1]):
+        return chunks[1]
+    return None
+
+
+def sender_of(key: str) -> int | None:
+    """The UAV id for keys ``swarm/<run_id>/uav/<i>/...`` (at least one chunk after ``<i>``), else None."""
+    chunks = key.split("/")
+    if (
+        len(chunks) >= 5
+        and chunks[0] == ROOT
+        and _RUN_ID_RE.fullmatch(chunks[1])
+        and chunks[2] == "uav"
+        and chunks[3].isascii()
+        and chunks[3].isdigit()
+    ):
+        return int(chunks[3])
+    return None

@@ -1,0 +1,268 @@
+"""In-process transport: a shared :class:`MemoryBus` and one :class:`MemoryTransport` per agent.
+
+Deterministic: a publish schedules each matching subscriber's callback with
+``loop.call_soon`` in subscription-creation order, so the same program yields the same order
+of deliveries. Nothing is copied except that payloads are frozen to ``bytes``.
+
+Liveliness tokens are reference-counted per key: subscribers see ``(key, True)`` when the
+first token on a key appears and ``(key, False)`` when the last one is withdrawn. (Zenoh
+1.x differs when two sessions declare the *same* key: it reports the key dead as soon as
+either token goes. Use one token key per role.)
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from collections.abc import Callable
+
+from transport.base import (
+    Delivery,
+    DeliveryCallback,
+    LivelinessCallback,
+    Subscription,
+    Transport,
+    TransportClosedError,
+    loop_dispatcher,
+    validate_sent_tick,
+)
+from transport.keys import key_matches, validate_key, validate_key_expr
+
+__all__ = ["MemoryBus", "MemoryTransport"]
+
+
+class _MemSubscription:
+    """A data subscription on the bus."""
+
+    __slots__ = ("key_expr", "callback", "schedule", "closed", "_on_close")
+
+    def __init__(
+        self,
+        key_expr: str,
+        callback: DeliveryCallback,
+        schedule: Callable[..., None],
+        on_close: Callable[[_MemSubscription], None],
+    ) -> None:
+        self.key_expr = key_expr
+        self.callback = callback
+        self.schedule = schedule
+        self.closed = False
+        self._on_close = on_close
+
+    def deliver(self, delivery: Delivery) -> None:
+        """Run on the subscriber's loop; drops deliveries that arrive after close()."""
+        if not self.closed:
+            self.callback(delivery)
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self._on_close(self)
+
+
+class _MemLivelinessSubscription:
+    """A liveliness subscription on the bus."""
+
+    __slots__ = ("key_expr", "callback", "schedule", "closed", "_on_close")
+
+    def __init__(
+        self,
+        key_expr: str,
+        callback: LivelinessCallback,
+        schedule: Callable[..., None],
+        on_close: Callable[[_MemLivelinessSubscription], None],
+    ) -> None:
+        self.key_expr = key_expr
+        self.callback = callback
+        self.schedule = schedule
+        self.closed = False
+        self._on_close = on_close
+
+    def deliver(self, key: str, alive: bool) -> None:
+        if not self.closed:
+            self.callback(key, alive)
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self._on_close(self)
+
+
+class _MemToken:
+    """A liveliness token; close() withdraws it."""
+
+    __slots__ = ("key", "closed", "_on_close")
+
+    def __init__(self, key: str, on_close: Callable[[_MemToken], None]) -> None:
+        self.key = key
+        self.closed = False
+        self._on_close = on_close
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self._on_close(self)
+
+
+class MemoryBus:
+    """The shared medium of one process: subscriptions and liveliness tokens of all transports.
+
+    Thread-safe for registration; deliveries are scheduled on each subscriber's own loop.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.RLock()
+        self._subs: dict[int, _MemSubscription] = {}
+        self._live_subs: dict[int, _MemLivelinessSubscription] = {}
+        self._tokens: dict[str, int] = {}  # key -> number of live tokens, insertion-ordered
+
+    # -- data -------------------------------------------------------------------------
+
+    def _publish(self, delivery: Delivery) -> None:
+        with self._lock:
+            targets = [s for s in self._subs.values() if key_matches(s.key_expr, delivery.key)]
+        for sub in targets:
+            sub.schedule(sub.deliver, delivery)
+
+    def _add_sub(self, sub: _MemSubscription) -> None:
+        with self._lock:
+            self._subs[id(sub)] = sub
+
+    def _remove_sub(self, sub: _MemSubscription) -> None:
+        with self._lock:
+            self._subs.pop(id(sub), None)
+
+    # -- liveliness -------------------------------------------------------------------
+
+    def _add_live_sub(self, sub: _MemLivelinessSubscription) -> None:
+        with self._lock:
+            self._live_subs[id(sub)] = sub
+            history = [k for k in self._tokens if key_matches(sub.key_expr, k)]
+        for key in history:
+            sub.schedule(sub.deliver, key, True)
+
+    def _remove_live_sub(self, sub: _MemLivelinessSubscription) -> None:
+        with self._lock:
+            self._live_subs.pop(id(sub), None)
+
+    def _notify_liveliness(self, key: str, alive: bool) -> None:
+        with self._lock:
+            targets = [s for s in self._live_subs.values() if key_matches(s.key_expr, key)]
+        for sub in targets:
+            sub.schedule(sub.deliver, key, alive)
+
+    def _add_token(self, key: str) -> None:
+        with self._lock:
+            count = self._tokens.get(key, 0)
+            self._tokens[key] = count + 1
+        if count == 0:
+            self._notify_liveliness(key, True)
+
+    def _remove_token(self, key: str) -> None:
+        with self._lock:
+            count = self._tokens.get(key, 0)
+            if count <= 1:
+                self._tokens.pop(key, None)
+            else:
+                self._tokens[key] = count - 1
+        if count == 1:
+            self._notify_liveliness(key, False)
+
+    @property
+    def tokens(self) -> tuple[str, ...]:
+        """Keys of the live tokens, in declaration order."""
+        with self._lock:
+            return tuple(self._tokens)
+
+
+class MemoryTransport(Transport):
+    """One endpoint on a :class:`MemoryBus`. Several may share a bus (one per agent)."""
+
+    def __init__(self, bus: MemoryBus) -> None:
+        self._bus = bus
+        self._closed = False
+        self._owned: dict[int, Subscription] = {}  # subscriptions and tokens, for close()
+
+    @property
+    def bus(self) -> MemoryBus:
+        """The bus this transport is attached to."""
+        return self._bus
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def _check_open(self, what: str) -> None:
+        if self._closed:
+            raise TransportClosedError(f"cannot {what}: this MemoryTransport is closed")
+
+    def _forget(self, handle: Subscription) -> None:
+        self._owned.pop(id(handle), None)
+
+    async def publish(self, key: str, payload: bytes, *, sent_tick: int | None = None) -> None:
+        """Schedule delivery to every matching subscriber (``call_soon``, FIFO)."""
+        self._check_open(f"publish on {key!r}")
+        validate_key(key)
+        validate_sent_tick(sent_tick)
+        data = payload if type(payload) is bytes else bytes(payload)
+        self._bus._publish(Delivery(key=key, payload=data, sent_tick=sent_tick))
+
+    async def subscribe(self, key_expr: str, callback: DeliveryCallback) -> Subscription:
+        """Subscribe; callbacks run on the calling loop."""
+        self._check_open(f"subscribe to {key_expr!r}")
+        validate_key_expr(key_expr)
+        schedule = loop_dispatcher(asyncio.get_running_loop())
+
+        def on_close(s: _MemSubscription) -> None:
+            self._bus._remove_sub(s)
+            self._forget(s)
+
+        sub = _MemSubscription(key_expr, callback, schedule, on_close)
+        self._owned[id(sub)] = sub
+        self._bus._add_sub(sub)
+        return sub
+
+    async def declare_liveliness(self, key: str) -> Subscription:
+        """Declare a token on the concrete ``key``."""
+        self._check_open(f"declare liveliness token {key!r}")
+        validate_key(key)
+
+        def on_close(t: _MemToken) -> None:
+            self._bus._remove_token(t.key)
+            self._forget(t)
+
+        token = _MemToken(key, on_close)
+        self._owned[id(token)] = token
+        self._bus._add_token(key)
+        return token
+
+    async def subscribe_liveliness(
+        self, key_expr: str, callback: LivelinessCallback
+    ) -> Subscription:
+        """Subscribe to token changes; existing tokens are reported first (history)."""
+        self._check_open(f"subscribe to liveliness {key_expr!r}")
+        validate_key_expr(key_expr)
+        schedule = loop_dispatcher(asyncio.get_running_loop())
+
+        def on_close(s: _MemLivelinessSubscription) -> None:
+            self._bus._remove_live_sub(s)
+            self._forget(s)
+
+        sub = _MemLivelinessSubscription(key_expr, callback, schedule, on_close)
+        self._owned[id(sub)] = sub
+        self._bus._add_live_sub(sub)
+        return sub
+
+    async def close(self) -> None:
+        """Close subscriptions first, then withdraw tokens (others see them vanish). Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        handles = list(self._owned.values())
+        tokens = [h for h in handles if isinstance(h, _MemToken)]
+        for h in handles:
+            if not isinstance(h, _MemToken):
+                h.close()
+        for t in tokens:
+            t.close()
+        self._owned.clear()

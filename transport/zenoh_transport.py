@@ -1,0 +1,383 @@
+"""Zenoh transport: one peer session per process, explicit loopback endpoints, no multicast.
+
+Configuration applied by :meth:`ZenohTransport.open` (nothing is discovered implicitly):
+
+* ``mode`` (default ``peer``), ``listen/endpoints`` and ``connect/endpoints`` exactly as given
+  (an empty ``listen`` means *no* listener -- Zenoh's default peer listener ``tcp/[::]:0`` on
+  every interface is replaced);
+* ``scouting/multicast/enabled = false``;
+* ``scouting/gossip/enabled = gossip`` (default **false**). Zenoh peers in the default
+  ``peer_to_peer`` routing mode do *not* forward for each other: with gossip off, two peers
+  talk only if one connects to the other, so build a full mesh (:func:`mesh_endpoints`).
+  With gossip on, peers learn each other's *listen* locators from peers they are connected to
+  and auto-connect (a star around the world then becomes a mesh, provided every peer listens);
+  gossip never leaves the connected component, so separate runs on separate ports stay apart;
+* ``connect/retry`` = ``{period_init_ms: connect_retry_ms, period_max_ms: 1000, factor 2}``
+  so a peer started before its listener connects soon after the listener appears;
+* ``transport/shared_memory/enabled = false`` (plain TCP on loopback; no /dev/shm use).
+
+Wire format: the payload bytes as given; ``sent_tick`` as the sample attachment, 8 bytes
+little-endian signed (no attachment when None). Puts use ``CongestionControl.DROP`` so a full
+TX queue never blocks the event loop.
+
+Measured connect latency (zenoh 1.10.2, Python 3.11, loopback, this container; numbers from
+``tests/transport/test_zenoh.py`` style probes -- publish every 2 ms until first receipt):
+
+* listener opened first, then the connecting peer: ``open()`` of the connector returns once the
+  link is up (~2-5 ms); after the subscriber is declared the first put arrives after
+  **~1-3 ms** (the subscriber declaration must travel to the publisher's side).
+* connecting peer opened first (nothing listening yet): its ``open()`` blocks for Zenoh's
+  ``scouting/delay`` (~500 ms) and then keeps retrying in the background; once the listener
+  is up the first put arrives within about one retry period (~100-200 ms with the default
+  ``connect_retry_ms=100``; ~1 s with Zenoh's default 1000 ms).
+
+Never rely on a fixed sleep. Either probe (publish until the first receipt, bounded timeout),
+or use liveliness as the readiness signal: declare your subscriptions first and your token
+last; a peer that sees the token over a direct link has already received the subscription
+declarations (declarations travel in order on one link), so its next put is heard.
+
+Threading: Zenoh invokes callbacks on its own threads. The callbacks here only copy bytes out
+(``sample.payload.to_bytes()``), parse the attachment and hand a :class:`Delivery` to the
+subscribing loop with ``loop.call_soon_threadsafe``; they never block or call Zenoh.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import socket
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Literal
+
+import zenoh
+
+from transport.base import (
+    Delivery,
+    DeliveryCallback,
+    LivelinessCallback,
+    Subscription,
+    Transport,
+    TransportClosedError,
+    validate_sent_tick,
+)
+from transport.keys import validate_key, validate_key_expr
+
+__all__ = [
+    "ZenohTransport",
+    "free_tcp_port",
+    "loopback_endpoint",
+    "mesh_endpoints",
+    "encode_tick",
+    "decode_tick",
+]
+
+_log = logging.getLogger(__name__)
+
+Mode = Literal["peer", "client", "router"]
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def free_tcp_port() -> int:
+    """A TCP port that was free on 127.0.0.1 a moment ago (bind to port 0, read it, close)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def loopback_endpoint(port: int) -> str:
+    """``tcp/127.0.0.1:<port>``."""
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:
+        raise ValueError(f"port must be an int in 1..65535, got {port!r}")
+    return f"tcp/127.0.0.1:{port}"
+
+
+def mesh_endpoints(ports: Sequence[int], index: int) -> tuple[list[str], list[str]]:
+    """``(listen, connect)`` for member ``index`` of a full mesh on loopback.
+
+    Member ``i`` listens on ``ports[i]`` and connects to every ``ports[j]`` with ``j < i``, so
+    every pair has exactly one link whatever the start order (connects retry in background).
+    """
+    if not 0 <= index < len(ports):
+        raise ValueError(f"index {index} out of range for {len(ports)} ports")
+    return [loopback_endpoint(ports[index])], [loopback_endpoint(p) for p in ports[:index]]
+
+
+def encode_tick(tick: int) -> bytes:
+    """8-byte little-endian signed encoding of a tick (the sample attachment)."""
+    return int(tick).to_bytes(8, "little", signed=True)
+
+
+def decode_tick(data: bytes | None) -> int | None:
+    """Inverse of :func:`encode_tick`; None if absent or not exactly 8 bytes."""
+    if data is None or len(data) != 8:
+        return None
+    return int.from_bytes(data, "little", signed=True)
+
+
+def _check_endpoints(name: str, endpoints: Sequence[str]) -> list[str]:
+    if isinstance(endpoints, str):
+        raise ValueError(f"{name} must be a sequence of endpoint strings, not a single string")
+    out: list[str] = []
+    for ep in endpoints:
+        if not isinstance(ep, str) or "/" not in ep or ep.startswith("/"):
+            raise ValueError(f"{name}: invalid endpoint {ep!r} (expected e.g. 'tcp/127.0.0.1:7447')")
+        out.append(ep)
+    return out
+
+
+def build_config(
+    *,
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    mode: Mode = "peer",
+    gossip: bool = False,
+    connect_retry_ms: int = 100,
+    extra: Mapping[str, Any] | None = None,
+) -> zenoh.Config:
+    """The :class:`zenoh.Config` used by :meth:`ZenohTransport.open` (see module docstring).
+
+    ``extra`` maps config paths (``"transport/unicast/lowlatency"``) to JSON-serialisable
+    values, inserted last (escape hatch).
+    """
+    if mode not in ("peer", "client", "router"):
+        raise ValueError(f"mode must be 'peer', 'client' or 'router', got {mode!r}")
+    if isinstance(connect_retry_ms, bool) or not isinstance(connect_retry_ms, int) or connect_retry_ms <= 0:
+        raise ValueError(f"connect_retry_ms must be a positive int, got {connect_retry_ms!r}")
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", json.dumps(mode))
+    cfg.insert_json5("listen/endpoints", json.dumps(_check_endpoints("listen", listen)))
+    cfg.insert_json5("connect/endpoints", json.dumps(_check_endpoints("connect", connect)))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("scouting/gossip/enabled", json.dumps(bool(gossip)))
+    cfg.insert_json5(
+        "connect/retry",
+        json.dumps(
+            {
+                "period_init_ms": connect_retry_ms,
+                "period_max_ms": max(connect_retry_ms, 1000),
+                "period_increase_factor": 2,
+            }
+        ),
+    )
+    cfg.insert_json5("transport/shared_memory/enabled", "false")
+    for path, value in (extra or {}).items():
+        cfg.insert_json5(path, json.dumps(value))
+    return cfg
+
+
+# --------------------------------------------------------------------------- handles
+
+
+class _ZenohHandle:
+    """A subscription or token: ``close()`` undeclares it once (idempotent)."""
+
+    __slots__ = ("closed", "_entity", "_on_close")
+
+    def __init__(self, on_close: Callable[[_ZenohHandle], None]) -> None:
+        self.closed = False
+        self._entity: Any = None  # zenoh.Subscriber | zenoh.LivelinessToken
+        self._on_close = on_close
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        entity, self._entity = self._entity, None
+        if entity is not None:
+            try:
+                entity.undeclare()
+            except zenoh.ZError:  # already undeclared / session closed
+                pass
+        self._on_close(self)
+
+
+def _post(loop: asyncio.AbstractEventLoop, fn: Callable[..., None], *args: Any) -> None:
+    """Hand ``fn(*args)`` to ``loop`` from a foreign thread; drop it if the loop is closed."""
+    try:
+        loop.call_soon_threadsafe(fn, *args)
+    except RuntimeError:
+        pass
+
+
+# --------------------------------------------------------------------------- transport
+
+
+class ZenohTransport(Transport):
+    """A :class:`Transport` over one Zenoh session. Create with :meth:`open`."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        """Wrap an already opened session (prefer :meth:`open`). The transport owns it."""
+        self._session = session
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._handles: dict[int, _ZenohHandle] = {}
+        self._closed = False
+        self._close_task: asyncio.Future[None] | None = None
+
+    @classmethod
+    async def open(
+        cls,
+        listen: Sequence[str] = (),
+        connect: Sequence[str] = (),
+        mode: Mode = "peer",
+        *,
+        gossip: bool = False,
+        connect_retry_ms: int = 100,
+        extra_config: Mapping[str, Any] | None = None,
+    ) -> ZenohTransport:
+        """Open a session with explicit endpoints (see module docstring); runs in a thread.
+
+        Raises ``zenoh.ZError`` if Zenoh refuses (e.g. a listen port already in use).
+        """
+        cfg = build_config(
+            listen=listen,
+            connect=connect,
+            mode=mode,
+            gossip=gossip,
+            connect_retry_ms=connect_retry_ms,
+            extra=extra_config,
+        )
+        session = await asyncio.to_thread(zenoh.open, cfg)
+        return cls(session)
+
+    @property
+    def session(self) -> zenoh.Session:
+        """The underlying Zenoh session (for diagnostics: ``session.info.peers_zid()``)."""
+        return self._session
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def peer_count(self) -> int:
+        """Number of peers this session currently has a link with."""
+        if self._closed:
+            return 0
+        return len(self._session.info.peers_zid())
+
+    def _check_open(self, what: str) -> None:
+        if self._closed:
+            raise TransportClosedError(f"cannot {what}: this ZenohTransport is closed")
+
+    def _new_handle(self) -> _ZenohHandle:
+        handle = _ZenohHandle(lambda h: self._handles.pop(id(h), None))
+        self._handles[id(handle)] = handle
+        return handle
+
+    # -- data -------------------------------------------------------------------------
+
+    async def publish(self, key: str, payload: bytes, *, sent_tick: int | None = None) -> None:
+        """Put ``payload`` on ``key`` via a cached publisher; ``sent_tick`` as attachment."""
+        self._check_open(f"publish on {key!r}")
+        pub = self._publishers.get(key)
+        if pub is None:
+            validate_key(key)
+            pub = self._session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.DROP
+            )
+            self._publishers[key] = pub
+        tick = validate_sent_tick(sent_tick)
+        data = payload if type(payload) is bytes else bytes(payload)
+        pub.put(data, attachment=None if tick is None else encode_tick(tick))
+
+    async def subscribe(self, key_expr: str, callback: DeliveryCallback) -> Subscription:
+        """Declare a Zenoh subscriber; deliveries are posted to the calling loop."""
+        self._check_open(f"subscribe to {key_expr!r}")
+        validate_key_expr(key_expr)
+        loop = asyncio.get_running_loop()
+        handle = self._new_handle()
+
+        def deliver(delivery: Delivery) -> None:  # on the loop
+            if not handle.closed:
+                callback(delivery)
+
+        def on_sample(sample: zenoh.Sample) -> None:  # on a Zenoh thread: copy, parse, post
+            try:
+                if sample.kind != zenoh.SampleKind.PUT:
+                    return
+                att = sample.attachment
+                delivery = Delivery(
+                    key=str(sample.key_expr),
+                    payload=sample.payload.to_bytes(),
+                    sent_tick=decode_tick(att.to_bytes()) if att is not None else None,
+                )
+            except Exception:  # never let an exception escape into Zenoh
+                _log.exception("dropping undecodable sample")
+                return
+            _post(loop, deliver, delivery)
+
+        try:
+            handle._entity = self._session.declare_subscriber(key_expr, on_sample)
+        except BaseException:
+            handle.close()
+            raise
+        return handle
+
+    # -- liveliness -------------------------------------------------------------------
+
+    async def declare_liveliness(self, key: str) -> Subscription:
+        """Declare a liveliness token on ``key``; ``close()`` withdraws it."""
+        self._check_open(f"declare liveliness token {key!r}")
+        validate_key(key)
+        handle = self._new_handle()
+        try:
+            handle._entity = self._session.liveliness().declare_token(key)
+        except BaseException:
+            handle.close()
+            raise
+        return handle
+
+    async def subscribe_liveliness(
+        self, key_expr: str, callback: LivelinessCallback
+    ) -> Subscription:
+        """Liveliness subscriber with ``history=True`` (existing tokens reported as alive)."""
+        self._check_open(f"subscribe to liveliness {key_expr!r}")
+        validate_key_expr(key_expr)
+        loop = asyncio.get_running_loop()
+        handle = self._new_handle()
+
+        def deliver(key: str, alive: bool) -> None:  # on the loop
+            if not handle.closed:
+                callback(key, alive)
+
+        def on_sample(sample: zenoh.Sample) -> None:  # on a Zenoh thread
+            try:
+                key = str(sample.key_expr)
+                alive = sample.kind == zenoh.SampleKind.PUT
+            except Exception:
+                _log.exception("dropping undecodable liveliness sample")
+                return
+            _post(loop, deliver, key, alive)
+
+        try:
+            handle._entity = self._session.liveliness().declare_subscriber(
+                key_expr, on_sample, history=True
+            )
+        except BaseException:
+            handle.close()
+            raise
+        return handle
+
+    # -- lifecycle --------------------------------------------------------------------
+
+    async def close(self) -> None:
+        """Undeclare publishers, subscribers and tokens, then close the session. Idempotent;
+        concurrent callers all wait for the same close."""
+        if self._close_task is None:
+            self._closed = True
+            self._close_task = asyncio.ensure_future(self._do_close())
+        await asyncio.shield(self._close_task)
+
+    async def _do_close(self) -> None:
+        for handle in list(self._handles.values()):
+            handle.close()
+        self._handles.clear()
+        for pub in self._publishers.values():
+            try:
+                pub.undeclare()
+            except zenoh.ZError:
+                pass
+        self._publishers.clear()
+        await asyncio.to_thread(self._session.close)
