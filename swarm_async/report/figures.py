@@ -22,7 +22,7 @@ from matplotlib.patches import Circle
 
 from .loader import RunData
 
-#: Distance-error band drawn on the distances figure (the paper's 20 m criterion).
+#: Distance-error band when the scenario gives no settle threshold (the paper's 20 m).
 ERROR_BAND_M = 20.0
 #: Interval between formation snapshots on the trajectories figure.
 SNAPSHOT_EVERY_S = 20.0
@@ -159,15 +159,20 @@ def fig_distances(data: RunData) -> Figure:
     ax.set_title(_title("Distances between neighbour UAVs", data, "Figs. 15, 20, 26, 32"))
     if with_desired:
         ax2 = fig.add_subplot(2, 1, 2, sharex=ax)
-        ax2.axhspan(-ERROR_BAND_M, ERROR_BAND_M, color="tab:green", alpha=0.12,
-                    label=f"±{ERROR_BAND_M:g} m")
+        band = error_band(data)
+        ax2.axhspan(-band, band, color="tab:green", alpha=0.12, label=f"±{band:g} m")
         for n, e in enumerate(data.edges):
             if e.distance_m is None:
                 continue
             ax2.plot(data.t, _pair_distance(data, e.a, e.b) - e.distance_m,
                      color=_COLOURS[n % len(_COLOURS)], linewidth=1.2, label=f"{e.label} error")
-        for y in (-ERROR_BAND_M, ERROR_BAND_M):
+        for y in (-band, band):
             ax2.axhline(y, color="tab:green", linestyle="--", linewidth=0.8)
+        eps_p = _eps_p(data)
+        if eps_p is not None and eps_p != band:
+            for n, y in enumerate((-eps_p, eps_p)):
+                ax2.axhline(y, color="tab:purple", linestyle=":", linewidth=1.0,
+                            label=f"E3 threshold ±{eps_p:g} m" if n == 0 else None)
         settle = (data.summary.get("formation") or {}).get("settle_time_s")
         if isinstance(settle, (int, float)):
             ax2.axvline(settle, color="black", linestyle=":", linewidth=1.0,
@@ -180,9 +185,25 @@ def fig_distances(data: RunData) -> Figure:
         errs = np.concatenate([_pair_distance(data, e.a, e.b) - e.distance_m for e in with_desired])
         finite = errs[np.isfinite(errs)]
         if finite.size:
-            lim = max(float(np.max(np.abs(finite))), ERROR_BAND_M) * 1.1
+            lim = max(float(np.max(np.abs(finite))), band, eps_p or 0.0) * 1.1
             ax2.set_ylim(-lim, lim)
     return fig
+
+
+def error_band(data: RunData) -> float:
+    """The settle band: the scenario's ``formation.settle_threshold_m``, else 20 m."""
+    form = data.scenario.get("formation")
+    value = form.get("settle_threshold_m") if isinstance(form, Mapping) else None
+    return float(value) if isinstance(value, (int, float)) and value > 0 else ERROR_BAND_M
+
+
+def _eps_p(data: RunData) -> float | None:
+    """E3's distance threshold eps_p when E3 is among the trigger conditions."""
+    trig = data.scenario.get("trigger")
+    if not isinstance(trig, Mapping) or "E3" not in (trig.get("conditions") or []):
+        return None
+    value = trig.get("eps_p_m")
+    return float(value) if isinstance(value, (int, float)) else None
 
 
 # --------------------------------------------------------------------------- 3 states
@@ -380,26 +401,32 @@ def fig_tracker(data: RunData) -> Figure:
 
 # --------------------------------------------------------------------------- 7 messages
 
-_IMPAIR_WORDS = ("loss", "delay", "jitter", "duplicat", "reorder", "drop")
+def link_impaired(link: Mapping[str, Any]) -> bool:
+    """Whether one ``network`` link setting (scenario schema) delays, loses, duplicates or
+    reorders messages."""
+    def pos(key: str) -> bool:
+        value = link.get(key)
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
 
-
-def _impaired(node: Any, key: str = "") -> bool:
-    """True if a subtree holds a positive number under a key naming an impairment."""
-    if isinstance(node, Mapping):
-        return any(_impaired(v, f"{key}.{k}".lower()) for k, v in node.items())
-    if isinstance(node, (list, tuple)):
-        return any(_impaired(v, key) for v in node)
-    if isinstance(node, bool):
+    if any(pos(k) for k in ("delay_ticks", "jitter_ticks", "duplicate_probability",
+                            "reorder_probability")):
+        return True
+    loss = link.get("loss")
+    if not isinstance(loss, Mapping):
         return False
-    if isinstance(node, (int, float)):
-        return node > 0 and any(w in key for w in _IMPAIR_WORDS)
-    return False
+    p = lambda k: float(loss.get(k) or 0.0)  # noqa: E731
+    if loss.get("model") == "gilbert_elliott":
+        return p("loss_in_good") > 0 or (p("p_good_to_bad") > 0 and loss.get("loss_in_bad", 1.0) > 0)
+    return p("probability") > 0
 
 
 def network_impaired(data: RunData) -> bool:
-    """Whether the scenario configures a network impairment (loss, delay, duplication...)."""
-    sc = data.scenario
-    return any(_impaired(sc.get(k), k) for k in ("network", "impairments", "impairment", "transport"))
+    """Whether the scenario's ``network`` impairs any link (default or per-link override)."""
+    net = data.scenario.get("network")
+    if not isinstance(net, Mapping):
+        return False
+    links = [net.get("default") or {}, *(net.get("links") or [])]
+    return any(isinstance(link, Mapping) and link_impaired(link) for link in links)
 
 
 def _counter(data: RunData, uid: int, name: str) -> np.ndarray:

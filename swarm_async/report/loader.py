@@ -388,7 +388,10 @@ def _scenario_limits(scenario: Mapping[str, Any], warnings: list[str]) -> Limits
 
 
 def _scenario_obstacles(scenario: Mapping[str, Any], warnings: list[str]) -> list[Obstacle]:
+    """Obstacles from ``obstacles.items`` (the scenario schema) or a plain ``obstacles`` list."""
     raw = scenario.get("obstacles")
+    if isinstance(raw, dict):
+        raw = raw.get("items", [])
     if raw is None:
         return []
     if not isinstance(raw, list):
@@ -397,7 +400,7 @@ def _scenario_obstacles(scenario: Mapping[str, Any], warnings: list[str]) -> lis
     out: list[Obstacle] = []
     for n, o in enumerate(raw, start=1):
         try:
-            cx, cy = (float(c) for c in o["center"])
+            cx, cy = (float(c) for c in (o["center_m"] if "center_m" in o else o["center"]))
             radius = float(o["radius_m"])
         except (TypeError, KeyError, ValueError):
             warnings.append(f"scenario.json: unreadable obstacle {o!r} skipped")
@@ -409,14 +412,14 @@ def _scenario_obstacles(scenario: Mapping[str, Any], warnings: list[str]) -> lis
     return out
 
 
-def _sample_time(t: np.ndarray, ticks: np.ndarray) -> float:
-    """Ts from the ticks (t = k Ts); 1.0 if it cannot be told."""
+def _sample_time(t: np.ndarray, ticks: np.ndarray, configured: Any) -> float:
+    """Ts from the ticks (t = k Ts), else the scenario's ``run.ts_s``, else 1.0."""
     ok = np.isfinite(t) & (ticks > 0)
     if ok.any():
         ts = float(np.median(t[ok] / ticks[ok]))
         if ts > 0:
             return ts
-    return 1.0
+    return _opt_float(configured) or 1.0
 
 
 # --------------------------------------------------------------------------- entry point
@@ -468,15 +471,17 @@ def load_run(run_dir: Path | str) -> RunData:
     if end_reason is None and not complete:
         end_reason = "interrupted"
 
+    run_cfg = scenario.get("run") if isinstance(scenario.get("run"), dict) else {}
     name = (
-        summary.get("scenario") or scenario.get("name") or start.get("scenario") or run_dir.name
+        summary.get("scenario") or run_cfg.get("name") or scenario.get("name")
+        or start.get("scenario") or run_dir.name
     )
     return RunData(
         run_dir=run_dir,
         scenario_name=str(name),
         ticks=traj.ticks,
         t=traj.t,
-        ts=_sample_time(traj.t, traj.ticks),
+        ts=_sample_time(traj.t, traj.ticks, run_cfg.get("ts_s")),
         uav_ids=ids,
         uavs=MappingProxyType(traj.uavs),
         edges=tuple(edges),

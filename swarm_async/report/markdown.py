@@ -43,19 +43,27 @@ def fmt(value: Any, unit: str = "") -> str:
 class _Numbers:
     """Summary values with fallbacks from the trajectory, remembering which were derived."""
 
+    #: Where a summary key lives in scenario.json (section, key).
+    _SCENARIO_KEYS = {"seed": ("run", "seed"), "transport": ("transport", "kind"),
+                      "clock": ("clock", "mode"), "trigger": ("trigger", "conditions")}
+
     def __init__(self, data: RunData) -> None:
         self.data = data
         self.summary: Mapping[str, Any] = data.summary
         self.derived = False
-        start = next(iter(data.events_of("run_start")), {})
-        self.start: Mapping[str, Any] = start
+        self.start: Mapping[str, Any] = next(iter(data.events_of("run_start")), {})
 
     def get(self, key: str, fallback: Any = None) -> tuple[Any, bool]:
-        """(value, derived?) from summary.json, else run_start, else ``fallback``."""
+        """(value, derived?) from summary.json, else run_start, else scenario.json, else
+        ``fallback`` (derived from the trajectory)."""
         if key in self.summary:
             return self.summary[key], False
         if key in self.start:
             return self.start[key], False
+        section, sub = self._SCENARIO_KEYS.get(key, ("", ""))
+        conf = self.data.scenario.get(section)
+        if isinstance(conf, Mapping) and sub in conf:
+            return conf[sub], False
         if fallback is not None:
             self.derived = True
         return fallback, fallback is not None

@@ -58,18 +58,26 @@ def write_synthetic_run(
     ids = (1, 2, 3)
     speed, s_star = 25.0, 25.0
     limits = {"a_max": 2.0, "omega_max": 0.25, "v_min": 15.0, "v_max": 35.0}
-    ob = {"id": "O1", "center": [420.0, 260.0], "radius_m": 50.0, "safe_distance_m": 30.0}
+    ob = {"id": 1, "center_m": [420.0, 260.0], "radius_m": 50.0, "safe_distance_m": 30.0}
+    link: dict[str, Any] = {"delay_ticks": 0, "jitter_ticks": 0, "loss": None}
+    if drops:
+        link["loss"] = {"model": "bernoulli", "probability": 0.1}
+    # The shape of swarm_async.scenario.Scenario.model_dump(mode="json") (defaults omitted).
     scenario: dict[str, Any] = {
-        "name": name,
-        "seed": 7,
-        "uavs": [{"id": i} for i in ids],
-        "formation": {"edges": [{"a": a, "b": b, "distance_m": D, "angle_deg": _edge_angle_deg(a, b)}
-                                for a, b in EDGES]},
-        "mpc": {"ts": ts, "np": 10, "limits": limits},
-        "obstacles": [ob] if obstacle else [],
-        "vtg": {"k_v": 0.5, "t_h_line_s": 1.0, "t_h_arc_s": 2.0},
-        "trigger": {"conditions": ["E2", "E4", "E5"]},
-        "network": {"loss": 0.1 if drops else 0.0, "delay_ticks": 0},
+        "run": {"name": name, "seed": 7, "duration_s": ticks * ts, "ts_s": ts},
+        "uavs": [{"id": i, "position_m": [100.0 + OFFSETS[i][0], OFFSETS[i][1]],
+                  "speed_mps": speed, "heading_deg": 0.0} for i in ids],
+        "formation": {"edges": [{"a": a, "b": b, "distance_m": D,
+                                 "angle_deg": _edge_angle_deg(a, b)} for a, b in EDGES],
+                      "settle_threshold_m": 20.0, "settle_hold_s": 10.0},
+        "mpc": {"horizon": 10, "limits": limits},
+        "vtg": {"segments": [{"kind": "line", "length_m": 2000.0}], "k_v": 0.5,
+                "t_h_line_s": 1.0, "t_h_arc_s": 2.0, "default_tracker": 2},
+        "trigger": {"conditions": ["E2", "E4", "E5"], "eps_x_m": 8.0, "rho": 1.2},
+        "obstacles": {"detection_range_m": 350.0, "items": [ob] if obstacle else []},
+        "network": {"default": link, "links": []},
+        "clock": {"mode": "lockstep"},
+        "transport": {"kind": "memory"},
     }
     (run_dir / "scenario.toml").write_text(f'name = "{name}"\n', encoding="utf-8")
     (run_dir / "scenario.json").write_text(json.dumps(scenario, indent=2), encoding="utf-8")
@@ -97,11 +105,11 @@ def write_synthetic_run(
         tracker = 1 if tracker_switch and 30 <= k <= 41 else 2
         if tracker != tracker_prev:
             events.append({"t": t, "tick": k, "type": "handover", "from": tracker_prev,
-                           "to": tracker, "obstacle": "O1" if tracker == 1 else None,
+                           "to": tracker, "obstacle": 1 if tracker == 1 else None,
                            "messages": 2, "phase": "switch" if tracker == 1 else "return"})
         if obstacle and k == 28:
             events.append({"t": t, "tick": k, "type": "obstacle_detected", "uav": 1,
-                           "obstacle": "O1"})
+                           "obstacle": 1})
         vt_s = apex_x + s_star + 5.0 * math.exp(-t / 4.0)
         for i in ids:
             decay = math.exp(-t / 5.0)
