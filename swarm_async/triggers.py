@@ -109,6 +109,7 @@ class TriggerSet:
         return tuple(self.config.conditions)
 
     def evaluate(self, ctx: TriggerContext) -> tuple[str, ...]:
-        if ctx.stored_plan_age is None:
-            return ("init",)
-        return tuple(n for n in self.names if PREDICATES[n](ctx, self.config, self.n_max))
+        fired = tuple(n for n in self.names if PREDICATES[n](ctx, self.config, self.n_max))
+        if ctx.stored_plan_age is None and not fired:
+            return ("init",)  # no plan yet: the first instant always solves
+        return fired

@@ -1,0 +1,94 @@
+"""Objects of the scheme built from a validated scenario: path, obstacles, seeds, states."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from swarm_async.obstacles import CircularObstacle
+
+from swarm_async.model import integrate_exact, euler_step
+from swarm_async.paths import VirtualPath
+from swarm_async.scenario import Scenario
+from swarm_async.vtg import GuidanceParams
+
+# spawn keys separate the independent random streams drawn from the scenario seed
+AGENT_STREAM = 1
+WORLD_STREAM = 2
+
+
+def nominal_path(scenario: Scenario) -> VirtualPath:
+    """The virtual trajectory without obstacle detours."""
+    pieces: list[tuple[str, float] | tuple[str, float, float]] = []
+    for seg in scenario.vtg.segments:
+        if seg.kind == "line":
+            pieces.append(("line", seg.length_m))
+        else:
+            pieces.append(("arc", seg.radius_m, math.radians(seg.angle_deg)))
+    return VirtualPath.from_pieces(
+        scenario.vtg.start_m, math.radians(scenario.vtg.start_heading_deg), pieces
+    )
+
+
+def obstacles(scenario: Scenario) -> list["CircularObstacle"]:
+    from swarm_async.obstacles import CircularObstacle
+
+    return [
+        CircularObstacle(o.id, tuple(o.center_m), o.radius_m, o.safe_distance_m)
+        for o in scenario.obstacles.items
+    ]
+
+
+def initial_states(scenario: Scenario) -> dict[int, NDArray[np.float64]]:
+    return {
+        u.id: np.array([u.position_m[0], u.position_m[1], u.speed_mps, u.heading_rad])
+        for u in scenario.uavs
+    }
+
+
+def guidance_params(scenario: Scenario) -> GuidanceParams:
+    lim = scenario.mpc.limits
+    return GuidanceParams(
+        scenario.vtg.t_h_line_s, scenario.vtg.t_h_arc_s, scenario.vtg.k_v, lim.v_min, lim.v_max
+    )
+
+
+def agent_rng(scenario: Scenario, uav: int) -> np.random.Generator:
+    """The seeded generator of one UAV's optimiser."""
+    return np.random.default_rng(
+        np.random.SeedSequence(scenario.run.seed, spawn_key=(AGENT_STREAM, uav))
+    )
+
+
+def world_rng(scenario: Scenario) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(scenario.run.seed, spawn_key=(WORLD_STREAM,)))
+
+
+def detection_range(scenario: Scenario, uav: int) -> float:
+    for u in scenario.uavs:
+        if u.id == uav and u.detection_range_m is not None:
+            return u.detection_range_m
+    return scenario.obstacles.detection_range_m
+
+
+def advance_true_state(
+    scenario: Scenario,
+    state: NDArray[np.float64],
+    control: NDArray[np.float64],
+    rng: np.random.Generator,
+) -> NDArray[np.float64]:
+    """The world's integration of one tick: clamp the control, add the configured
+    disturbance, integrate (RK4 by default), saturate the speed to [v_min, v_max]."""
+    lim = scenario.mpc.limits
+    wcfg = scenario.world
+    u = np.clip(control, [-lim.a_max, -lim.omega_max], [lim.a_max, lim.omega_max]).astype(float)
+    if wcfg.accel_noise_std > 0 or wcfg.turn_noise_std > 0:
+        u = u + rng.normal(0.0, [wcfg.accel_noise_std, wcfg.turn_noise_std])
+    ts = scenario.run.ts_s
+    nxt = integrate_exact(state, u, ts) if wcfg.integrator == "rk4" else euler_step(state, u, ts)
+    nxt[2] = np.clip(nxt[2], lim.v_min, lim.v_max)
+    return nxt

@@ -1,0 +1,276 @@
+"""One UAV's local event-triggered MPC step: triggers, FHOCP via PSO, stored plan.
+
+Pure computation: the caller (the synchronous reference loop or the asyncio agent) hands
+in what the UAV knows at tick k — its measured state, its neighbours' latest received
+predictions, the virtual target and path — and gets back the control to apply and the
+prediction to publish.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm_async.cost import LocalProblem, stage_costs
+from swarm_async.model import extrapolate, rollout
+from swarm_async.paths import VirtualPath
+from swarm_async.pso import PsoProblem
+from swarm_async.scenario import Scenario
+from swarm_async.triggers import TriggerContext, TriggerSet
+from swarm_async.vtg import (
+    GuidanceParams,
+    GuidanceStep,
+    VirtualTarget,
+    guidance_law,
+    predict_target,
+    tracking_points,
+)
+
+if TYPE_CHECKING:
+    from swarm_async.obstacles import CircularObstacle
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class NeighbourPrediction:
+    """A neighbour's predicted states for ticks ``tick`` .. ``tick + Np`` (shape (Np+1, 4))."""
+
+    uav: int
+    tick: int
+    states: Array
+
+    def states_at(self, ticks: Array, ts: float) -> Array:
+        """States at absolute ``ticks``, aligned by age; past the end extrapolated."""
+        index = np.asarray(ticks) - self.tick
+        last = self.states.shape[0] - 1
+        inside = np.clip(index, 0, last)
+        out = self.states[inside].copy()
+        beyond = index > last
+        if np.any(beyond):
+            out[beyond] = extrapolate(self.states[last], index[beyond] - last, ts)
+        return out
+
+
+@dataclass(frozen=True)
+class StoredPlan:
+    """The plan found at the last solve (tick ``tick``)."""
+
+    tick: int
+    controls: Array  # (Np, 2), u(k_last) .. u(k_last + Np - 1)
+    states: Array  # (Np + 1, 4), x(k_last) .. x(k_last + Np) as predicted
+    stage_costs: Array  # (Np,)
+    cost: float
+
+    def remaining_controls(self, tick: int) -> Array:
+        """Controls from ``tick`` on, padded with zero control to a full horizon."""
+        age = tick - self.tick
+        horizon = self.controls.shape[0]
+        out = np.zeros_like(self.controls)
+        if age < horizon:
+            out[: horizon - age] = self.controls[age:]
+        return out
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What UAV ``uav`` knows at tick ``tick``."""
+
+    tick: int
+    state: Array  # (4,)
+    neighbours: Mapping[int, NeighbourPrediction]
+    path: VirtualPath
+    target: VirtualTarget  # at this tick
+    is_tracker: bool
+    obstacles: Sequence[CircularObstacle] = ()
+    new_obstacle: bool = False
+    tracker_changed: bool = False
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the UAV does at tick ``tick`` and what it tells its neighbours."""
+
+    tick: int
+    control: Array  # (2,)
+    solved: bool
+    fired: tuple[str, ...]
+    cost: float | None
+    solve_ms: float | None
+    plan: StoredPlan
+    predicted_states: Array  # (Np + 1, 4) from the measured state, published
+    guidance: GuidanceStep | None  # the tracker's VTG evaluation, else None
+    next_target: VirtualTarget  # the target advanced to tick + 1 (authoritative on the tracker)
+
+
+@dataclass
+class LocalController:
+    """Event-triggered local MPC of one UAV (stateful: it owns the stored plan)."""
+
+    uav: int
+    scenario: Scenario
+    rng: np.random.Generator
+    stored: StoredPlan | None = None
+    triggers: TriggerSet = field(init=False)
+    edges: dict[int, tuple[float, float]] = field(init=False)  # neighbour -> (d, bearing)
+    guidance_params: GuidanceParams = field(init=False)
+
+    def __post_init__(self) -> None:
+        sc = self.scenario
+        self.triggers = TriggerSet(sc.trigger, sc.n_max)
+        self.edges = {}
+        for e in sc.formation.edges:
+            if e.a == self.uav:
+                self.edges[e.b] = (e.distance_m, e.angle_rad)
+            elif e.b == self.uav:
+                self.edges[e.a] = (e.distance_m, e.angle_rad + np.pi)
+        lim = sc.mpc.limits
+        self.guidance_params = GuidanceParams(
+            sc.vtg.t_h_line_s, sc.vtg.t_h_arc_s, sc.vtg.k_v, lim.v_min, lim.v_max
+        )
+
+    @property
+    def horizon(self) -> int:
+        return self.scenario.mpc.horizon
+
+    @property
+    def ts(self) -> float:
+        return self.scenario.run.ts_s
+
+    def build_problem(self, obs: Observation) -> tuple[LocalProblem, GuidanceStep | None]:
+        """The FHOCP at ``obs.tick``; for the tracker also its VTG evaluation."""
+        sc = self.scenario
+        horizon, ts = self.horizon, self.ts
+        ticks = obs.tick + np.arange(1, horizon + 1)
+        ids = [j for j in sorted(self.edges) if j in obs.neighbours]
+        if ids:
+            neighbour_positions = np.stack(
+                [obs.neighbours[j].states_at(ticks, ts)[:, :2] for j in ids]
+            )
+        else:
+            neighbour_positions = np.zeros((0, horizon, 2))
+        guidance = None
+        target = obs.target
+        if obs.is_tracker:
+            guidance = guidance_law(
+                obs.path, obs.target, obs.state[:2], float(obs.state[2]), self.guidance_params
+            )
+            target = VirtualTarget(obs.target.s, guidance.target_speed, obs.tick)
+        target_s, target_positions, headings = predict_target(obs.path, target, ts, horizon)
+        tracking = None
+        if guidance is not None:
+            tracking = tracking_points(
+                obs.path, target_s, target_positions, guidance.desired_distance
+            )
+        if obs.obstacles:
+            centers = np.array([o.center for o in obs.obstacles], dtype=float)
+            radii = np.array([o.radius + 0.5 * o.safe_distance for o in obs.obstacles])
+        else:
+            centers, radii = np.zeros((0, 2)), np.zeros(0)
+        problem = LocalProblem(
+            state=np.asarray(obs.state, dtype=float),
+            ts=ts,
+            limits=sc.mpc.limits,
+            weights=sc.mpc.weights,
+            v_cruise=sc.mpc.v_cruise_mps,
+            separation=sc.mpc.separation_m,
+            neighbour_positions=neighbour_positions,
+            desired_distances=np.array([self.edges[j][0] for j in ids]),
+            desired_bearings=np.array([self.edges[j][1] for j in ids]),
+            reference_headings=headings,
+            tracking_points=tracking,
+            obstacle_centers=centers,
+            obstacle_radii=radii,
+        )
+        return problem, guidance
+
+    def distance_errors(self, obs: Observation) -> Array:
+        """| |p_i - p_j| - d_ij | per known neighbour at this tick, m."""
+        errors = []
+        for j, (d, _) in self.edges.items():
+            if j in obs.neighbours:
+                pj = obs.neighbours[j].states_at(np.array([obs.tick]), self.ts)[0, :2]
+                errors.append(abs(float(np.hypot(*(pj - obs.state[:2]))) - d))
+        return np.array(errors)
+
+    def decide(self, obs: Observation) -> Decision:
+        """Evaluate the triggers, solve if one fired, and return the decision."""
+        problem, guidance = self.build_problem(obs)
+        stored = self.stored
+        ctx = self._trigger_context(obs, problem, stored)
+        fired = self.triggers.evaluate(ctx)
+        solved = bool(fired)
+        solve_ms = None
+        if solved or stored is None:
+            low, high = problem.control_bounds
+            horizon = self.horizon
+            lower = np.broadcast_to(low, (horizon, 2)).copy()
+            upper = np.broadcast_to(high, (horizon, 2)).copy()
+            warm = None
+            if stored is not None:
+                warm = self._shifted(stored, obs.tick)
+            started = time.perf_counter()
+            result = PsoProblem(lambda u: stage_costs(problem, u).sum(-1), lower, upper).solve(
+                self.scenario.pso, self.rng, warm
+            )
+            solve_ms = (time.perf_counter() - started) * 1e3
+            controls = result.best
+            per_step = stage_costs(problem, controls[None])[0]
+            states = np.vstack([problem.state, rollout(problem.state, controls, self.ts)])
+            stored = StoredPlan(obs.tick, controls, states, per_step, float(per_step.sum()))
+            self.stored = stored
+            solved = True
+            if not fired:
+                fired = ("init",)
+        controls_now = stored.remaining_controls(obs.tick)
+        predicted = np.vstack([problem.state, rollout(problem.state, controls_now, self.ts)])
+        speed = guidance.target_speed if guidance is not None else obs.target.speed
+        next_target = VirtualTarget(obs.target.s + speed * self.ts, speed, obs.tick + 1)
+        return Decision(
+            tick=obs.tick,
+            control=controls_now[0].copy(),
+            solved=solved,
+            fired=fired if solved else (),
+            cost=stored.cost if solved else None,
+            solve_ms=solve_ms,
+            plan=stored,
+            predicted_states=predicted,
+            guidance=guidance,
+            next_target=next_target,
+        )
+
+    def _shifted(self, stored: StoredPlan, tick: int) -> Array:
+        """The stored plan shifted by its age, padded by repeating its last control."""
+        age = tick - stored.tick
+        horizon = self.horizon
+        if age >= horizon:
+            return np.repeat(stored.controls[-1:], horizon, axis=0)
+        tail = stored.controls[age:]
+        pad = np.repeat(stored.controls[-1:], age, axis=0)
+        return np.vstack([tail, pad])
+
+    def _trigger_context(
+        self, obs: Observation, problem: LocalProblem, stored: StoredPlan | None
+    ) -> TriggerContext:
+        if stored is None:
+            return TriggerContext(
+                obs.tick, problem.state, None, None, self.distance_errors(obs), None, None,
+                obs.new_obstacle, obs.tracker_changed,
+            )
+        age = obs.tick - stored.tick
+        horizon = self.horizon
+        predicted = stored.states[age] if age <= horizon else None
+        cost_now = cost_then = None
+        if age < horizon:
+            remaining = stored.remaining_controls(obs.tick)
+            cost_now = float(stage_costs(problem, remaining[None])[0, : horizon - age].sum())
+            cost_then = float(stored.stage_costs[age:].sum())
+        return TriggerContext(
+            obs.tick, problem.state, age, predicted, self.distance_errors(obs), cost_now,
+            cost_then, obs.new_obstacle, obs.tracker_changed,
+        )

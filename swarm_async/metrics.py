@@ -1,0 +1,113 @@
+"""Formation metrics over a whole run: distance and shape errors, settle time, clearances.
+
+Inputs are plain arrays (times in s, positions in m, reference heading psi in rad), so the
+world, the reference loop and the report compute the same numbers the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm_async.scenario import EdgeConfig
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FormationMetrics:
+    distance_errors: Array  # (T, E) | |p_b - p_a| - d |, m
+    shape_errors: Array  # (T, E) |(p_b - p_a) - d [cos(psi + phi), sin(psi + phi)]|, m
+    settle_time_s: float | None
+    max_distance_error_after_settle_m: float | None
+    max_shape_error_after_settle_m: float | None
+    rms_distance_error_m: float
+    min_separation_m: float
+
+    def as_summary(self) -> dict[str, float | None]:
+        return {
+            "settle_time_s": self.settle_time_s,
+            "max_distance_error_after_settle_m": self.max_distance_error_after_settle_m,
+            "rms_distance_error_m": self.rms_distance_error_m,
+            "max_shape_error_after_settle_m": self.max_shape_error_after_settle_m,
+        }
+
+
+def settle_time(times: Array, worst_error: Array, threshold: float, hold: float) -> float | None:
+    """First time the error falls below ``threshold`` and stays there for ``hold`` s.
+
+    The error must stay below for the rest of the run too if the run is shorter than
+    the hold window after that time; None if never.
+    """
+    below = worst_error < threshold
+    n = len(times)
+    # index of the first sample from which everything up to t + hold is below
+    last_bad = -1
+    for k in range(n):
+        if not below[k]:
+            last_bad = k
+            continue
+        start = last_bad + 1
+        if times[k] - times[start] >= hold:
+            return float(times[start])
+    return None
+
+
+def formation_metrics(
+    times: Array,
+    positions: Mapping[int, Array],
+    reference_heading: Array,
+    edges: Sequence[EdgeConfig],
+    threshold: float = 20.0,
+    hold: float = 10.0,
+) -> FormationMetrics:
+    """Metrics of a run from its per-tick positions (T, 2) per UAV and psi (T,)."""
+    dist_err = []
+    shape_err = []
+    for e in edges:
+        rel = positions[e.b] - positions[e.a]
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        dist_err.append(np.abs(dist - e.distance_m))
+        ang = reference_heading + e.angle_rad
+        desired = e.distance_m * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        shape_err.append(np.hypot(*(rel - desired).T))
+    distance_errors = np.stack(dist_err, axis=1)
+    shape_errors = np.stack(shape_err, axis=1)
+    worst = distance_errors.max(axis=1)
+    t_settle = settle_time(times, worst, threshold, hold)
+    if t_settle is None:
+        max_d = max_s = None
+    else:
+        after = times >= t_settle
+        max_d = float(distance_errors[after].max())
+        max_s = float(shape_errors[after].max())
+    separations = [
+        np.hypot(*(positions[a] - positions[b]).T) for a, b in combinations(sorted(positions), 2)
+    ]
+    min_sep = float(min(s.min() for s in separations)) if separations else float("inf")
+    return FormationMetrics(
+        distance_errors=distance_errors,
+        shape_errors=shape_errors,
+        settle_time_s=t_settle,
+        max_distance_error_after_settle_m=max_d,
+        max_shape_error_after_settle_m=max_s,
+        rms_distance_error_m=float(np.sqrt(np.mean(distance_errors**2))),
+        min_separation_m=min_sep,
+    )
+
+
+def obstacle_clearance(
+    positions: Mapping[int, Array], centers: Array, radii: Array
+) -> float | None:
+    """Smallest |p - O| - radius over all UAVs, ticks and obstacles; None without obstacles."""
+    if len(centers) == 0:
+        return None
+    best = np.inf
+    for pos in positions.values():
+        d = np.hypot(pos[:, None, 0] - centers[None, :, 0], pos[:, None, 1] - centers[None, :, 1])
+        best = min(best, float((d - radii[None, :]).min()))
+    return best
