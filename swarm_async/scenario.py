@@ -286,7 +286,7 @@ class Scenario(Strict):
         ids = [u.id for u in self.uavs]
         if len(set(ids)) != len(ids):
             dupes = sorted({i for i in ids if ids.count(i) > 1})
-            raise ValueError(f"duplicate UAV ids: {dupes}")
+            raise ValueError(f"uavs: duplicate UAV ids {dupes}")
         known = set(ids)
         for k, edge in enumerate(self.formation.edges):
             for end in ("a", "b"):
@@ -307,7 +307,7 @@ class Scenario(Strict):
                     )
         n_max = self.trigger.n_max
         if n_max is not None and n_max > self.mpc.horizon:
-            raise ValueError(f"trigger.n_max ({n_max}) must not exceed mpc.horizon")
+            raise ValueError(f"trigger.n_max: {n_max} must not exceed mpc.horizon")
         return self
 
     @property
@@ -354,7 +354,7 @@ def _format_errors(error: ValidationError) -> list[str]:
         loc = ".".join(str(p) for p in item["loc"] if not str(p).startswith("function-"))
         # discriminated unions put the tag in the path; keep the path readable
         msg = item["msg"].removeprefix("Value error, ")
-        problems.append(f"{loc or '<root>'}: {msg}")
+        problems.append(f"{loc}: {msg}" if loc else msg)  # cross-checks name their own path
     return problems
 
 

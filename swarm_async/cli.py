@@ -1,0 +1,111 @@
+"""Command line: ``swarm-async validate | run | launch | report | compare``.
+
+Exit codes: 0 success, 2 bad input (scenario file, arguments), 1 run failure, 130 Ctrl-C
+(the results folder is still complete up to the last simulated tick).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from swarm_async.scenario import Scenario, ScenarioError, load_scenario, with_overrides
+
+EXIT_BAD_INPUT = 2
+
+
+def _trigger_list(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", type=Path, help="scenario TOML file")
+    p.add_argument("--out", type=Path, default=None, help="results folder (default runs/<name>-<time>)")
+    p.add_argument("--seed", type=int, default=None, help="override run.seed")
+    p.add_argument("--clock", choices=["lockstep", "realtime"], default=None)
+    p.add_argument("--speed", type=float, default=None, help="realtime: simulated s per wall s")
+    p.add_argument("--no-dashboard", action="store_true", help="plain progress lines")
+    p.add_argument("--trigger", type=_trigger_list, default=None, help="e.g. E2,E4,E5")
+    p.add_argument("--loss", type=float, default=None, help="Bernoulli loss on every link, [0, 1]")
+    p.add_argument("--delay-ticks", type=int, default=None, help="delay on every link, ticks")
+    p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="swarm-async", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    v = sub.add_parser("validate", help="check a scenario file")
+    v.add_argument("scenario", type=Path)
+    r = sub.add_parser("run", help="run a scenario in one process")
+    _add_run_options(r)
+    r.add_argument("--transport", choices=["memory", "zenoh"], default=None)
+    la = sub.add_parser("launch", help="run with the world and every UAV in its own process")
+    _add_run_options(la)
+    rep = sub.add_parser("report", help="figures and report.md from a results folder")
+    rep.add_argument("run_dir", type=Path)
+    c = sub.add_parser("compare", help="event-triggered vs time-triggered over seeds")
+    c.add_argument("scenario", type=Path)
+    c.add_argument("--seeds", type=int, default=5)
+    c.add_argument("--first-seed", type=int, default=1)
+    c.add_argument("--out", type=Path, default=None)
+    c.add_argument("--duration", type=float, default=None)
+    return parser
+
+
+def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
+    scenario = load_scenario(args.scenario)
+    return with_overrides(
+        scenario,
+        seed=args.seed,
+        trigger=args.trigger,
+        loss=args.loss,
+        delay_ticks=args.delay_ticks,
+        transport=transport,
+        clock=args.clock,
+        speed=args.speed,
+        duration_s=args.duration,
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "validate":
+            scenario = load_scenario(args.scenario)
+            print(f"OK: {args.scenario}: {scenario.summary_line()}")
+            return 0
+        if args.command == "run":
+            from agents.runner import run_command
+
+            return run_command(_load(args, args.transport), args)
+        if args.command == "launch":
+            from agents.launcher import launch_command
+
+            return launch_command(_load(args, "zenoh"), args)
+        if args.command == "report":
+            from swarm_async.report import ReportError, write_report
+
+            try:
+                result = write_report(args.run_dir)
+            except ReportError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            print(f"report: {result.markdown} ({len(result.figures)} figures)")
+            for w in result.warnings:
+                print(f"warning: {w}")
+            return 0
+        if args.command == "compare":
+            from agents.compare import compare_command
+
+            return compare_command(args)
+    except ScenarioError as exc:
+        print(exc.render(), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    parser.error(f"unknown command {args.command}")
+    return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

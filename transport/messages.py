@@ -1,0 +1,205 @@
+"""Versioned wire messages (JSON), strictly validated; bad ones are rejected with a reason.
+
+Every message carries ``v`` (schema version), ``kind``, ``run_id`` and the sender. Decoding
+checks, in order: size cap, JSON/schema (no extra fields, no NaN/inf, right types), run id,
+sender id against the key, and for predictions the horizon length. A failure raises
+:class:`MessageRejected` whose ``reason`` is one of :data:`REJECT_REASONS`; receivers count
+it and drop the message.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from transport.keys import sender_of
+
+SCHEMA_VERSION = 1
+REJECT_REASONS = (
+    "oversized",
+    "malformed",
+    "version",
+    "foreign-run",
+    "sender-mismatch",
+    "bad-horizon",
+    "stale",
+)
+
+Float = float
+Vec2 = tuple[float, float]
+Vec4 = tuple[float, float, float, float]
+
+
+class Wire(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=False)
+
+
+class TargetInfo(Wire):
+    """Virtual target state (arc length m, speed m/s) valid at ``tick``, owned by ``owner``."""
+
+    s: float
+    speed: float = Field(ge=0.0)
+    tick: int = Field(ge=0)
+    owner: int = Field(ge=1)
+    epoch: int = Field(ge=0, description="increments at every tracker handover")
+
+
+class ObstacleInfo(Wire):
+    id: int = Field(ge=1)
+    center: Vec2
+    radius: float = Field(gt=0.0)
+    safe_distance: float = Field(gt=0.0)
+
+
+class LeaseInfo(Wire):
+    """A tracker lease: ``holder`` tracks from tick ``start`` to ``end`` (exclusive).
+
+    ``phase``: "offer" (owner -> holder), "ack" (holder -> owner), "confirm" (owner -> holder).
+    """
+
+    lease_id: int = Field(ge=0)
+    owner: int = Field(ge=1)
+    holder: int = Field(ge=1)
+    start: int = Field(ge=0)
+    end: int = Field(ge=0)
+    obstacle: int | None = None
+    phase: Literal["offer", "ack", "confirm"]
+    target: TargetInfo | None = None
+
+
+class PredictionMsg(Wire):
+    """UAV -> neighbours: predicted states for ticks tick..tick+Np, plus coordination."""
+
+    v: Literal[1] = 1
+    kind: Literal["prediction"] = "prediction"
+    run_id: str
+    sender: int = Field(ge=1)
+    seq: int = Field(ge=0)
+    tick: int = Field(ge=0)
+    states: list[Vec4]
+    tracker: bool
+    target: TargetInfo | None = None
+    obstacles: list[ObstacleInfo] = []
+    leases: list[LeaseInfo] = []
+
+
+class StateMsg(Wire):
+    """World -> UAV i: its true state at ``tick`` and the obstacles within its range."""
+
+    v: Literal[1] = 1
+    kind: Literal["state"] = "state"
+    run_id: str
+    tick: int = Field(ge=0)
+    t: float
+    uav: int = Field(ge=1)
+    state: Vec4
+    obstacles: list[ObstacleInfo] = []
+    final: bool = False
+
+
+class Counters(Wire):
+    sent: int = 0
+    received: int = 0
+    dropped: int = 0
+    late: int = 0
+    rejected: int = 0
+
+
+class HandoverNote(Wire):
+    """A completed handover as seen by the new tracker (logged by the world)."""
+
+    from_uav: int
+    to_uav: int
+    obstacle: int | None
+    phase: Literal["switch", "return"]
+    messages: int
+
+
+class ControlMsg(Wire):
+    """UAV -> world: the control for ``tick`` and the rest of the plan, plus telemetry."""
+
+    v: Literal[1] = 1
+    kind: Literal["control"] = "control"
+    run_id: str
+    sender: int = Field(ge=1)
+    tick: int = Field(ge=0)
+    control: Vec2
+    plan: list[Vec2]  # u(tick) .. u(tick + Np - 1): the world applies it if later ticks go unanswered
+    solved: bool
+    fired: list[str] = []
+    cost: float | None = None
+    solve_ms: float | None = None
+    tracker: bool
+    target: TargetInfo | None = None
+    on_arc: bool = False
+    distance_to_target: float | None = None
+    desired_distance: float | None = None
+    counters: Counters = Counters()
+    neighbour_age_ticks: dict[str, int] = {}
+    handovers: list[HandoverNote] = []
+    detected: list[int] = []
+    rejections: list[str] = []
+
+
+class ByeMsg(Wire):
+    """World -> everyone: the run is over."""
+
+    v: Literal[1] = 1
+    kind: Literal["bye"] = "bye"
+    run_id: str
+    tick: int = Field(ge=0)
+    reason: str
+
+
+Message = PredictionMsg | StateMsg | ControlMsg | ByeMsg
+
+
+class MessageRejected(Exception):
+    """A received message that is dropped; ``reason`` is one of REJECT_REASONS."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        assert reason in REJECT_REASONS
+        self.reason = reason
+        self.detail = detail
+        super().__init__(f"{reason}: {detail}")
+
+
+def encode(message: Wire) -> bytes:
+    return message.model_dump_json().encode("utf-8")
+
+
+def decode(
+    model: type[Annotated[Wire, ...]],
+    payload: bytes,
+    *,
+    key: str,
+    run_id: str,
+    max_bytes: int,
+    horizon: int | None = None,
+):
+    """Validate ``payload`` as ``model`` received on ``key``; raise MessageRejected."""
+    if len(payload) > max_bytes:
+        raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
+    try:
+        message = model.model_validate_json(payload)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        if where == "v":
+            raise MessageRejected("version", f"unsupported version on {key}") from None
+        raise MessageRejected("malformed", f"{where}: {first['msg']} on {key}") from None
+    if message.run_id != run_id:
+        raise MessageRejected("foreign-run", f"run {message.run_id!r} on {key}")
+    key_sender = sender_of(key)
+    sender = getattr(message, "sender", None)
+    if sender is not None and key_sender is not None and key_sender != sender:
+        raise MessageRejected("sender-mismatch", f"sender {sender} on {key}")
+    if horizon is not None and isinstance(message, PredictionMsg):
+        if len(message.states) != horizon + 1:
+            raise MessageRejected(
+                "bad-horizon", f"{len(message.states)} states, expected {horizon + 1} on {key}"
+            )
+    if horizon is not None and isinstance(message, ControlMsg) and len(message.plan) != horizon:
+        raise MessageRejected("bad-horizon", f"{len(message.plan)} plan steps on {key}")
+    return message
