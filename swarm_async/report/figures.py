@@ -93,13 +93,17 @@ def fig_trajectories(data: RunData) -> Figure:
         if ob.safe_distance_m is not None:
             ax.add_patch(Circle(ob.center, ob.radius_m + ob.safe_distance_m, fill=False,
                                 edgecolor="0.2", linestyle="--", linewidth=1.0, zorder=2))
-        ax.annotate(f"obstacle {ob.id}", ob.center, ha="center", va="center", fontsize=8,
-                    color="white", zorder=5)
+        top = ob.radius_m + (ob.safe_distance_m or 0.0)
+        ax.annotate(f"obstacle {ob.id}", (ob.center[0], ob.center[1] + top), ha="center",
+                    va="bottom", fontsize=8, color="0.15", zorder=5,
+                    xytext=(0, 2), textcoords="offset points")
     # Formation snapshots: the UAVs joined along the neighbour edges every ~20 s.
     t = data.t
     if len(t):
-        marks = np.arange(t[0], t[-1] + 1e-9, SNAPSHOT_EVERY_S)
-        idx = sorted({int(np.argmin(np.abs(t - m))) for m in marks} | {len(t) - 1})
+        marks = list(np.arange(t[0], t[-1] + 1e-9, SNAPSHOT_EVERY_S))
+        if t[-1] - marks[-1] > SNAPSHOT_EVERY_S / 2:  # the final formation, unless too close
+            marks.append(t[-1])
+        idx = sorted({int(np.argmin(np.abs(t - m))) for m in marks})
         for j in idx:
             for e in data.edges:
                 ua, ub = data.uavs[e.a], data.uavs[e.b]
@@ -233,9 +237,12 @@ def fig_states_controls(data: RunData) -> Figure:
                        label="limit" if n == 0 else None)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
     for ax in axes[2:]:
         ax.set_xlabel("time [s]")
+    handles, labels = axes[2].get_legend_handles_labels()
+    if not any(lb == "limit" for lb in labels):
+        handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=9)
     fig.suptitle(_title("State and control trajectories", data, "Figs. 16, 21, 27, 33"))
     return fig
 
@@ -336,6 +343,7 @@ def fig_triggers(data: RunData) -> Figure:
     }
     if "none" in style:
         style["none"] = (".", "0.4")
+    ms = 4.0 if len(data.t) <= 200 else 2.5
     fig = _new_figure(10.0, 1.3 + 1.05 * n)
     axes = np.atleast_1d(fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0])
     for ax, uid in zip(axes, data.uav_ids):
@@ -346,14 +354,14 @@ def fig_triggers(data: RunData) -> Figure:
                 marker, colour = style[c]
                 ax.vlines(times[uid][sel], 0, 1, color=colour, linewidth=0.6, alpha=0.6)
                 ax.plot(times[uid][sel], np.ones(int(sel.sum())), linestyle="none",
-                        marker=marker, markersize=4, color=colour, label=c)
+                        marker=marker, markersize=ms, color=colour, label=c)
         ax.set_ylim(0, 1.35)
         ax.set_yticks([])
         ax.set_ylabel(f"UAV {uid}\n{len(times[uid])} solves", rotation=0, ha="right",
                       va="center", fontsize=9)
         ax.grid(True, axis="x", alpha=0.3)
         if len(data.t):
-            ax.set_xlim(data.t[0], data.t[-1] + data.ts)
+            ax.set_xlim(data.t[0] - data.ts, data.t[-1] + data.ts)
     axes[-1].set_xlabel("time [s]")
     handles = [Line2D([], [], linestyle="none", marker=style[c][0], color=style[c][1])
                for c in conds]
@@ -472,7 +480,8 @@ def fig_messages(data: RunData) -> Figure:
         ax.set_ylabel(f"UAV {uid}\nmsgs / {MESSAGE_WINDOW_S:g} s")
         ax.grid(True, alpha=0.3)
         ax.set_ylim(bottom=0)
-    axes[0].legend(fontsize=8, loc="best", ncol=4)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=4,
+               fontsize=9)
     axes[-1].set_xlabel("time [s]")
     state = "" if data.complete else " [interrupted]"
     impaired = "impaired network" if network_impaired(data) else "network"

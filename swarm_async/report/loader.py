@@ -194,7 +194,7 @@ def _read_trajectory(path: Path, expected_uavs: list[int] | None, warnings: list
         warnings.append(f"{path.name}: dropped the partially written last row")
     rows: list[list[str]] = []
     bad = 0
-    for n, row in enumerate(csv.reader(io.StringIO("\n".join(body)))):
+    for row in csv.reader(io.StringIO("\n".join(body))):
         if not row or all(not c.strip() for c in row):
             continue
         if len(row) != len(header):

@@ -13,7 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .figures import FIGURES
+from .figures import FIGURES, error_band
 from .loader import RunData
 
 _DAGGER = "†"
@@ -128,6 +128,9 @@ def run_table(data: RunData, nums: _Numbers) -> list[str]:
     trigger_text = (" + ".join(trigger) if isinstance(trigger, list) else fmt(trigger))
     total = sum(_solves(data, u)[0] for u in data.uav_ids)
     form = nums.summary.get("formation") or {}
+    band = error_band(data)
+    conf = data.scenario.get("formation")
+    hold = conf.get("settle_hold_s", 10.0) if isinstance(conf, Mapping) else 10.0
     settle = form.get("settle_time_s") if "settle_time_s" in form else None
     settle_text = fmt(settle, "s") if settle is not None else (
         "not settled" if "settle_time_s" in form else _MISSING)
@@ -151,7 +154,7 @@ def run_table(data: RunData, nums: _Numbers) -> list[str]:
         ("Deployment", nums.cell("deployment")),
         ("Trigger set", trigger_text + dag(trig_derived)),
         ("FHOCP solves (total)", nums.cell("solves_total", total)),
-        ("Settle time (all edge errors < 20 m for 10 s)", settle_text),
+        (f"Settle time (all edge errors < {fmt(band)} m for {fmt(hold)} s)", settle_text),
         ("Max distance error after settle", fmt(form.get("max_distance_error_after_settle_m"), "m")),
         ("Max shape error after settle", fmt(form.get("max_shape_error_after_settle_m"), "m")),
         ("RMS distance error", fmt(form.get("rms_distance_error_m"), "m")),
@@ -219,8 +222,9 @@ def render_markdown(
     lines.append(f"Results folder: `{data.run_dir}`")
     lines.append("")
     if not data.complete:
+        why = data.end_reason if data.end_reason not in (None, "interrupted") else None
         lines += [
-            f"> **This run was interrupted** ({data.end_reason or 'no run_end'}): "
+            f"> **This run was interrupted**{f' ({why})' if why else ''}: "
             f"the report covers the {len(data.ticks)} ticks it simulated.",
             "",
         ]

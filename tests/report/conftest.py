@@ -110,7 +110,8 @@ def write_synthetic_run(
         if obstacle and k == 28:
             events.append({"t": t, "tick": k, "type": "obstacle_detected", "uav": 1,
                            "obstacle": 1})
-        vt_s = apex_x + s_star + 5.0 * math.exp(-t / 4.0)
+        gap = s_star + 5.0 * math.exp(-t / 4.0)  # S: target ahead of its tracker
+        vt_s = apex_x + s_star
         for i in ids:
             decay = math.exp(-t / 5.0)
             ox, oy = OFFSETS[i]
@@ -144,13 +145,13 @@ def write_synthetic_run(
             if drops and i == 1 and k % 13 == 6:
                 counters[i]["late"] += 1
             is_tracker = i == tracker
-            dist_s = (vt_s - px) if is_tracker else float("nan")
+            s_target = s_star * v / speed  # S* = Va T_H with T_H = 1 s
+            vt_speed = min(35.0, max(15.0, v + 0.5 * (s_target - gap)))
             rows.append([
                 str(k), f"{t:.3f}", str(i), f"{px:.3f}", f"{py:.3f}", f"{v:.4f}",
                 f"{theta:.5f}", f"{a:.4f}", f"{omega:.5f}", str(int(is_tracker)),
                 str(int(solved)), "|".join(fired), f"{vt_s:.3f}", f"{vt_s:.3f}", "0.000",
-                f"{v + 0.5 * (s_star - dist_s) if is_tracker else speed:.4f}",
-                f"{dist_s:.3f}" if is_tracker else "", f"{s_star * v / speed:.3f}",
+                f"{vt_speed:.4f}", f"{gap:.3f}" if is_tracker else "", f"{s_target:.3f}",
                 "1" if 30 <= k <= 41 else "0", f"{3.0 + 0.1 * i:.3f}" if solved else "",
                 *(str(counters[i][c]) for c in ("sent", "received", "dropped", "late", "rejected")),
                 "1",

@@ -43,6 +43,21 @@ def test_every_figure_is_a_valid_png(synthetic_run: Path) -> None:
     assert result.skipped == {}
 
 
+def test_figure_titles_name_the_paper_figures(synthetic_run: Path) -> None:
+    data = load_run(synthetic_run)
+    for spec in FIGURES:
+        fig = spec.build(data)
+        titles = [ax.get_title() for ax in fig.axes]
+        titles.append(fig._suptitle.get_text() if fig._suptitle else "")
+        text = " ".join(titles)
+        assert "synthetic_v" in text, spec.name
+        if spec.name != "messages":
+            assert "cf. paper Fig" in text, spec.name
+        for ax in fig.axes:
+            if ax.get_xlabel():
+                assert "[" in ax.get_xlabel(), (spec.name, ax.get_xlabel())  # units
+
+
 def test_report_only_writes_its_own_folder(synthetic_run: Path) -> None:
     before = _snapshot(synthetic_run)
     write_report(synthetic_run)
