@@ -1,0 +1,251 @@
+"""What one UAV knows of the others, and the loss-proof tracker handover (leases).
+
+No I/O and no asyncio: the agent feeds it the messages it received and asks it, each tick,
+whether this UAV is the tracker, which virtual target and path to use, and which lease
+messages to piggyback on its next prediction.
+
+Handover by lease (DESIGN.md section 2, issue "obstacle avoidance"): only the default
+tracker hands the role away, and only for an obstacle detour. It offers UAV B a lease
+[start, end) with start a margin ahead; B acknowledges; the owner confirms only if the ack
+arrived at least ``margin`` ticks before start (then it is committed and stops tracking at
+start); B takes the role at start only if it received a confirm before start. At end the
+role returns to the owner with no message at all. An offer that is not acknowledged in time
+is abandoned and the owner keeps the role, so with every message lost there is still
+exactly one tracker. The only way to get zero trackers is a committed lease whose
+``margin`` repeated confirms were all lost; the world logs every tick's tracker count.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarm_async.controller import NeighbourPrediction
+from swarm_async.obstacles import (
+    CircularObstacle,
+    ObstacleGeometryError,
+    apply_detours,
+    nearest_uav_to_line_of_travel,
+)
+from swarm_async.paths import VirtualPath
+from swarm_async.vtg import VirtualTarget
+from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, TargetInfo
+
+
+@dataclass
+class Lease:
+    info: LeaseInfo
+    acked: bool = False  # owner: ack received in time / holder: ack sent
+    confirmed: bool = False  # owner: committed / holder: confirm received before start
+    messages: int = 0  # lease messages sent or received for it
+    abandoned: bool = False
+
+
+@dataclass
+class Coordination:
+    """Neighbour table, virtual target knowledge, obstacles and leases of one UAV."""
+
+    uav: int
+    default_tracker: int
+    ts: float
+    margin: int
+    nominal_path: VirtualPath
+    target: VirtualTarget
+    target_owner: int
+    target_epoch: int = 0
+    neighbours: dict[int, NeighbourPrediction] = field(default_factory=dict)
+    neighbour_seq: dict[int, int] = field(default_factory=dict)
+    neighbour_tracker: dict[int, bool] = field(default_factory=dict)
+    obstacles: dict[int, CircularObstacle] = field(default_factory=dict)
+    path: VirtualPath = field(init=False)
+    detour_spans: dict[int, tuple[float, float]] = field(default_factory=dict)  # id -> (s_in, s_out)
+    path_problems: list[str] = field(default_factory=list)
+    owned_leases: dict[int, Lease] = field(default_factory=dict)  # lease_id -> lease (owner side)
+    held_leases: dict[int, Lease] = field(default_factory=dict)  # holder side
+    next_lease_id: int = 0
+    was_tracker: bool | None = None
+    stale: int = 0
+
+    def __post_init__(self) -> None:
+        self.path = self.nominal_path
+
+    # -- inputs ------------------------------------------------------------------------
+
+    def learn_obstacles(self, infos: list[ObstacleInfo]) -> list[int]:
+        """Add obstacles; returns the ids that were new (the path is re-planned)."""
+        new = []
+        for o in infos:
+            if o.id not in self.obstacles:
+                self.obstacles[o.id] = CircularObstacle(
+                    o.id, (o.center[0], o.center[1]), o.radius, o.safe_distance
+                )
+                new.append(o.id)
+        if new:
+            self._replan()
+        return new
+
+    def _replan(self) -> None:
+        obstacles = sorted(self.obstacles.values(), key=lambda o: o.id)
+        try:
+            self.path, detours = apply_detours(self.nominal_path, obstacles)
+        except ObstacleGeometryError as exc:
+            # documented behaviour: unusable geometry keeps the previous path; the
+            # obstacle penalty in every UAV's cost still applies
+            self.path_problems.append(str(exc))
+            return
+        self.detour_spans = {d.obstacle_id: (d.s_enter, d.s_arc_end) for d in detours}
+
+    def receive_prediction(self, msg: PredictionMsg) -> bool:
+        """Keep the newest prediction per neighbour by sequence number; False if stale."""
+        if msg.seq <= self.neighbour_seq.get(msg.sender, -1):
+            self.stale += 1
+            return False
+        self.neighbour_seq[msg.sender] = msg.seq
+        self.neighbours[msg.sender] = NeighbourPrediction(
+            msg.sender, msg.tick, np.asarray(msg.states, dtype=float)
+        )
+        self.neighbour_tracker[msg.sender] = msg.tracker
+        if msg.target is not None:
+            self._consider_target(msg.target)
+        for lease in msg.leases:
+            self._receive_lease(lease, msg.tick)
+        return True
+
+    def _consider_target(self, info: TargetInfo) -> None:
+        """Adopt a fresher virtual target (newer epoch, then newer tick)."""
+        if (info.epoch, info.tick) > (self.target_epoch, self.target.tick):
+            self.target = VirtualTarget(info.s, info.speed, info.tick)
+            self.target_owner = info.owner
+            self.target_epoch = info.epoch
+
+    def _receive_lease(self, info: LeaseInfo, tick: int) -> None:
+        if info.phase == "ack" and info.owner == self.uav:
+            lease = self.owned_leases.get(info.lease_id)
+            if lease is not None and not lease.abandoned:
+                lease.messages += 1
+                if not lease.acked and tick + 1 <= lease.info.start - self.margin:
+                    lease.acked = True
+                    lease.confirmed = True  # committed: confirms go out until start
+        elif info.holder == self.uav and info.phase in ("offer", "confirm"):
+            lease = self.held_leases.setdefault(info.lease_id, Lease(info))
+            lease.messages += 1
+            if info.phase == "confirm":
+                lease.confirmed = True
+            if info.target is not None:
+                self._consider_target(info.target)
+
+    # -- role --------------------------------------------------------------------------
+
+    def is_tracker(self, tick: int) -> bool:
+        """The role at ``tick`` from the leases this UAV knows (see module docstring)."""
+        for lease in self.held_leases.values():
+            if lease.confirmed and lease.info.start <= tick < lease.info.end:
+                return True
+        if self.uav != self.default_tracker:
+            return False
+        for lease in self.owned_leases.values():
+            if lease.confirmed and lease.info.start <= tick < lease.info.end:
+                return False
+        return True
+
+    def begin_tick(self, tick: int, own_state: np.ndarray) -> tuple[bool, bool, list[dict]]:
+        """Role at ``tick``; returns (is_tracker, role changed, handover notes to log)."""
+        tracker = self.is_tracker(tick)
+        notes: list[dict] = []
+        changed = self.was_tracker is not None and tracker != self.was_tracker
+        if changed and tracker:
+            held = [l for l in self.held_leases.values() if l.confirmed and l.info.start == tick]
+            if held:
+                lease = held[0]
+                notes.append(
+                    dict(from_uav=lease.info.owner, to_uav=self.uav, obstacle=lease.info.obstacle,
+                         phase="switch", messages=lease.messages)
+                )
+            else:
+                back = [l for l in self.owned_leases.values() if l.confirmed and l.info.end == tick]
+                if back:
+                    lease = back[0]
+                    notes.append(
+                        dict(from_uav=lease.info.holder, to_uav=self.uav,
+                             obstacle=lease.info.obstacle, phase="return", messages=0)
+                    )
+            self.target_epoch += 1
+            self.target_owner = self.uav
+        self.was_tracker = tracker
+        if tracker and self.uav == self.default_tracker:
+            self._plan_leases(tick, own_state)
+        return tracker, changed, notes
+
+    def _plan_leases(self, tick: int, own_state: np.ndarray) -> None:
+        """The owner offers a lease for each detour ahead it has not offered yet."""
+        for lease in self.owned_leases.values():
+            if not lease.confirmed and not lease.abandoned and tick > lease.info.start - self.margin:
+                lease.abandoned = True
+        busy = {l.info.obstacle for l in self.owned_leases.values() if not l.abandoned}
+        speed = max(self.target.speed, 1.0)
+        now_s = self.current_target(tick).s
+        for oid, (s_in, s_out) in sorted(self.detour_spans.items()):
+            if oid in busy or s_out <= now_s:
+                continue
+            start = tick + max(2 * self.margin + 2, math.ceil((s_in - now_s) / (speed * self.ts)))
+            end = tick + math.ceil((s_out - now_s) / (speed * self.ts))
+            if end - start < 2:
+                continue
+            positions = {self.uav: own_state[:2]}
+            headings = {self.uav: float(own_state[3])}
+            for j, pred in self.neighbours.items():
+                now = pred.states_at(np.array([tick]), self.ts)[0]
+                positions[j], headings[j] = now[:2], float(now[3])
+            holder = nearest_uav_to_line_of_travel(
+                self.obstacles[oid].center, positions, headings
+            )
+            if holder == self.uav:
+                continue
+            info = LeaseInfo(
+                lease_id=self.next_lease_id, owner=self.uav, holder=holder, start=start,
+                end=end, obstacle=oid, phase="offer",
+            )
+            self.next_lease_id += 1
+            self.owned_leases[info.lease_id] = Lease(info)
+
+    # -- outputs -----------------------------------------------------------------------
+
+    def outgoing_leases(self, tick: int) -> list[LeaseInfo]:
+        """Lease messages to piggyback on this tick's prediction."""
+        out = []
+        target = self.target_info()
+        for lease in self.owned_leases.values():
+            if lease.abandoned or tick >= lease.info.start:
+                continue
+            phase = "confirm" if lease.confirmed else "offer"
+            out.append(lease.info.model_copy(update={"phase": phase, "target": target}))
+            lease.messages += 1
+        for lease in self.held_leases.values():
+            if tick < lease.info.start:
+                out.append(lease.info.model_copy(update={"phase": "ack", "target": None}))
+                lease.acked = True
+                lease.messages += 1
+        return out
+
+    def current_target(self, tick: int) -> VirtualTarget:
+        """The freshest known virtual target propagated to ``tick``."""
+        return self.target.at(tick, self.ts)
+
+    def own_target(self, target: VirtualTarget) -> None:
+        """The tracker's new authoritative target state (after its decision)."""
+        self.target = target
+        self.target_owner = self.uav
+
+    def target_info(self) -> TargetInfo:
+        return TargetInfo(
+            s=self.target.s, speed=self.target.speed, tick=self.target.tick,
+            owner=self.target_owner, epoch=self.target_epoch,
+        )
+
+    def obstacle_infos(self) -> list[ObstacleInfo]:
+        return [
+            ObstacleInfo(id=o.id, center=o.center, radius=o.radius, safe_distance=o.safe_distance)
+            for o in sorted(self.obstacles.values(), key=lambda o: o.id)
+        ]

@@ -1,0 +1,272 @@
+"""The UAV agent: one asyncio task (or one OS process) per UAV.
+
+Each tick it receives its true state from the world, releases the neighbour messages due
+(through the impairment layer), evaluates its triggers and solves off the loop thread when
+one fires, then publishes its prediction (to its neighbours' subscriptions) and its control
+(to the world). It subscribes only to its neighbours' predictions. The code is the same
+whatever the transport: in-memory, or Zenoh in one process or many.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.coordination import Coordination
+from swarm_async.build import agent_rng, guidance_params, initial_states, nominal_path
+from swarm_async.controller import LocalController, Observation
+from swarm_async.scenario import Scenario
+from swarm_async.vtg import initial_target
+from transport.base import Delivery, Transport
+from transport.impairments import ImpairedTransport
+from transport.keys import control_key, liveliness_key, prediction_key, world_key, world_state_key
+from transport.messages import (
+    ByeMsg,
+    ControlMsg,
+    Counters,
+    HandoverNote,
+    MessageRejected,
+    PredictionMsg,
+    StateMsg,
+    decode,
+    encode,
+)
+
+
+@dataclass
+class AgentCounters:
+    sent: int = 0
+    received: int = 0
+    rejected: int = 0
+    stale: int = 0
+
+
+class UavAgent:
+    """One UAV. ``transport`` should be an :class:`ImpairedTransport` for this receiver."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        uav: int,
+        transport: Transport,
+        run_id: str,
+        executor: concurrent.futures.Executor | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.uav = uav
+        self.transport = transport
+        self.run_id = run_id
+        self.executor = executor
+        self.controller = LocalController(uav, scenario, agent_rng(scenario, uav))
+        self.neighbour_ids = scenario.neighbours(uav)
+        path = nominal_path(scenario)
+        start = initial_states(scenario)[scenario.vtg.default_tracker]
+        target = initial_target(path, start[:2], float(start[2]), guidance_params(scenario))
+        self.coord = Coordination(
+            uav=uav,
+            default_tracker=scenario.vtg.default_tracker,
+            ts=scenario.run.ts_s,
+            margin=scenario.obstacles.handover_margin_ticks,
+            nominal_path=path,
+            target=target,
+            target_owner=scenario.vtg.default_tracker,
+        )
+        self.counters = AgentCounters()
+        self.rejections: list[str] = []
+        self.arrived: dict[int, int] = {j: 0 for j in self.neighbour_ids}
+        self._states: asyncio.Queue[StateMsg | ByeMsg] = asyncio.Queue()
+        self._arrival = asyncio.Event()
+        self._seq = 0
+        self._pending_detections: list[int] = []
+        self._pending_handovers: list[HandoverNote] = []
+        self.max_bytes = scenario.network.max_message_bytes
+
+    # -- receive (loop thread, never blocks) -------------------------------------------
+
+    def _reject(self, exc: MessageRejected) -> None:
+        self.counters.rejected += 1
+        self.rejections.append(f"{exc.reason}: {exc.detail}")
+
+    def _on_state(self, delivery: Delivery) -> None:
+        try:
+            if delivery.key.endswith("/bye"):
+                msg = decode(ByeMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
+                             max_bytes=self.max_bytes)
+            else:
+                msg = decode(StateMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
+                             max_bytes=self.max_bytes)
+                if msg.uav != self.uav:
+                    raise MessageRejected("sender-mismatch", f"state for UAV {msg.uav}")
+        except MessageRejected as exc:
+            self._reject(exc)
+            return
+        self._states.put_nowait(msg)
+
+    def _on_raw_arrival(self, delivery: Delivery) -> None:
+        """Counts every prediction that reached this host (before impairment)."""
+        from transport.keys import sender_of
+
+        sender = sender_of(delivery.key)
+        if sender in self.arrived:
+            self.arrived[sender] += 1
+            self._arrival.set()
+
+    def _on_prediction(self, delivery: Delivery) -> None:
+        try:
+            msg = decode(
+                PredictionMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
+                max_bytes=self.max_bytes, horizon=self.scenario.mpc.horizon,
+            )
+        except MessageRejected as exc:
+            self._reject(exc)
+            return
+        if msg.sender not in self.neighbour_ids:
+            self._reject(MessageRejected("sender-mismatch", f"UAV {msg.sender} is no neighbour"))
+            return
+        if self.coord.receive_prediction(msg):
+            self.counters.received += 1
+            new = self.coord.learn_obstacles(msg.obstacles)
+            self._pending_detections += new
+        else:
+            self.counters.stale += 1
+
+    # -- main loop ---------------------------------------------------------------------
+
+    async def run(self) -> None:
+        """Serve ticks until the world says bye."""
+        t = self.transport
+        subs = [await t.subscribe(world_state_key(self.run_id, self.uav), self._on_state)]
+        subs.append(await t.subscribe(world_key(self.run_id, "bye"), self._on_state))
+        inner = t.inner if isinstance(t, ImpairedTransport) else None
+        for j in self.neighbour_ids:
+            subs.append(await t.subscribe(prediction_key(self.run_id, j), self._on_prediction))
+            if inner is not None:
+                subs.append(await inner.subscribe(prediction_key(self.run_id, j), self._on_raw_arrival))
+        token = await t.declare_liveliness(liveliness_key(self.run_id, f"uav-{self.uav}"))
+        try:
+            while True:
+                msg = await self._states.get()
+                if isinstance(msg, ByeMsg) or msg.final:
+                    return
+                # a backlog means we fell behind (realtime): answer only the newest state
+                while not self._states.empty():
+                    nxt = self._states.get_nowait()
+                    if isinstance(nxt, ByeMsg) or nxt.final:
+                        return
+                    msg = nxt
+                await self.handle_tick(msg)
+        finally:
+            token.close()
+            for s in subs:
+                s.close()
+
+    async def _await_neighbours(self, tick: int) -> None:
+        """Lockstep: wait (bounded) until each neighbour's tick-1 prediction has arrived."""
+        if self.scenario.clock.mode != "lockstep" or tick == 0:
+            return
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + min(1.0, self.scenario.clock.deadline_s / 2)
+        # only wait for neighbours that kept pace last tick (a dead one is not waited for)
+        expected = [j for j, n in self.arrived.items() if n >= tick - 1]
+        while any(self.arrived[j] < tick for j in expected):
+            remaining = deadline - loop.time()
+            if remaining <= 0:
+                return
+            self._arrival.clear()
+            try:
+                await asyncio.wait_for(self._arrival.wait(), remaining)
+            except TimeoutError:
+                return
+
+    async def handle_tick(self, msg: StateMsg) -> None:
+        tick = msg.tick
+        if isinstance(self.transport, ImpairedTransport):
+            await self._await_neighbours(tick)
+            self.transport.advance_to(tick)
+        state = np.asarray(msg.state, dtype=float)
+        detected = self.coord.learn_obstacles(msg.obstacles)
+        new_obstacles = detected + self._pending_detections
+        self._pending_detections = []
+        is_tracker, changed, notes = self.coord.begin_tick(tick, state)
+        self._pending_handovers += [HandoverNote(**n) for n in notes]
+        obs = Observation(
+            tick=tick,
+            state=state,
+            neighbours=dict(self.coord.neighbours),
+            path=self.coord.path,
+            target=self.coord.current_target(tick),
+            is_tracker=is_tracker,
+            obstacles=tuple(self.coord.obstacles.values()),
+            new_obstacle=bool(new_obstacles),
+            tracker_changed=changed,
+        )
+        loop = asyncio.get_running_loop()
+        decision = await loop.run_in_executor(self.executor, self.controller.decide, obs)
+        if is_tracker:
+            self.coord.own_target(decision.next_target)
+        prediction = PredictionMsg(
+            run_id=self.run_id,
+            sender=self.uav,
+            seq=self._seq,
+            tick=tick,
+            states=[tuple(row) for row in decision.predicted_states.tolist()],
+            tracker=is_tracker,
+            target=self.coord.target_info(),
+            obstacles=self.coord.obstacle_infos(),
+            leases=self.coord.outgoing_leases(tick),
+        )
+        self._seq += 1
+        await self.transport.publish(
+            prediction_key(self.run_id, self.uav), encode(prediction), sent_tick=tick
+        )
+        self.counters.sent += 1
+        counters = self._network_counters()
+        guidance = decision.guidance
+        shown_target = obs.target if guidance is None else obs.target
+        control = ControlMsg(
+            run_id=self.run_id,
+            sender=self.uav,
+            tick=tick,
+            control=tuple(decision.control.tolist()),
+            plan=[tuple(r) for r in decision.plan.remaining_controls(tick).tolist()],
+            solved=decision.solved,
+            fired=list(decision.fired),
+            cost=decision.cost,
+            solve_ms=decision.solve_ms,
+            tracker=is_tracker,
+            target=self.coord.target_info().model_copy(
+                update={"s": shown_target.s, "speed": decision.next_target.speed, "tick": tick}
+            ),
+            on_arc=bool(self.coord.path.is_arc(shown_target.s)),
+            distance_to_target=None if guidance is None else guidance.distance,
+            desired_distance=None if guidance is None else guidance.desired_distance,
+            counters=counters,
+            neighbour_age_ticks={
+                str(j): tick - p.tick for j, p in sorted(self.coord.neighbours.items())
+            },
+            handovers=self._pending_handovers,
+            detected=detected,
+            rejections=self.rejections[-5:],
+        )
+        self._pending_handovers = []
+        self.rejections = []
+        await self.transport.publish(
+            control_key(self.run_id, self.uav), encode(control), sent_tick=tick
+        )
+
+    def _network_counters(self) -> Counters:
+        lost = late = 0
+        if isinstance(self.transport, ImpairedTransport):
+            for c in self.transport.counters.values():
+                lost += c.lost
+                late += c.late
+        return Counters(
+            sent=self.counters.sent,
+            received=self.counters.received,
+            dropped=lost,
+            late=late + self.counters.stale,
+            rejected=self.counters.rejected,
+        )

@@ -1,0 +1,460 @@
+"""The world: true states, the clock, applying controls, integrating, recording.
+
+Clock modes: ``lockstep`` advances when every live agent has answered the tick or a
+wall-clock deadline passed (deterministic with the in-memory transport); ``realtime``
+paces ticks at Ts / speed and applies a late agent's stored plan.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.recorder import Recorder
+from swarm_async.build import (
+    advance_true_state,
+    detection_range,
+    initial_states,
+    nominal_path,
+    obstacles as scenario_obstacles,
+    world_rng,
+)
+from swarm_async.metrics import formation_metrics, obstacle_clearance
+from swarm_async.obstacles import ObstacleGeometryError, apply_detours
+from swarm_async.scenario import Scenario
+from transport.base import Delivery, Transport
+from transport.keys import run_prefix, world_key, world_state_key
+from transport.messages import (
+    ByeMsg,
+    ControlMsg,
+    MessageRejected,
+    ObstacleInfo,
+    StateMsg,
+    decode,
+    encode,
+)
+
+
+@dataclass
+class UavRecord:
+    """What the world keeps per UAV."""
+
+    solves: int = 0
+    fired: Counter = field(default_factory=Counter)
+    last: ControlMsg | None = None
+    plan_tick: int = -1
+    plan: np.ndarray | None = None
+    alive: bool = False
+    ever_alive: bool = False
+    tracker_claim: bool = False
+    missed: int = 0
+    solve_ms: list[float] = field(default_factory=list)
+
+
+class World:
+    """Runs the simulation for one scenario over ``transport`` and writes ``recorder``."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        transport: Transport,
+        run_id: str,
+        recorder: Recorder,
+        *,
+        transport_name: str,
+        deployment: str,
+        startup_timeout_s: float = 30.0,
+        settle_s: float = 0.0,
+    ) -> None:
+        self.sc = scenario
+        self.transport = transport
+        self.run_id = run_id
+        self.recorder = recorder
+        self.transport_name = transport_name
+        self.deployment = deployment
+        self.startup_timeout_s = startup_timeout_s
+        self.settle_s = settle_s
+        self.ids = scenario.uav_ids
+        self.records = {i: UavRecord() for i in self.ids}
+        self.states = initial_states(scenario)
+        self.rng = world_rng(scenario)
+        self.obstacles = scenario_obstacles(scenario)
+        path = nominal_path(scenario)
+        try:
+            self.path, _ = apply_detours(path, self.obstacles)
+        except ObstacleGeometryError:
+            self.path = path
+        self.recorder.write_path(path.sample(5.0))
+        self._controls: dict[int, ControlMsg] = {}
+        self._answered = asyncio.Event()
+        self._alive_changed = asyncio.Event()
+        self.tick = 0
+        self.rejected = 0
+        self.stop_requested = False
+        self.started_wall = time.monotonic()
+        self.history_pos: dict[int, list[np.ndarray]] = {i: [] for i in self.ids}
+        self.history_psi: list[float] = []
+        self.tracker_per_tick: list[list[int]] = []
+        self.snapshot: dict[str, Any] = {}
+
+    # -- receive -----------------------------------------------------------------------
+
+    def _on_control(self, delivery: Delivery) -> None:
+        try:
+            msg = decode(
+                ControlMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
+                max_bytes=self.sc.network.max_message_bytes, horizon=self.sc.mpc.horizon,
+            )
+        except MessageRejected as exc:
+            self.rejected += 1
+            self.recorder.event(
+                {"t": self.tick * self.sc.run.ts_s, "tick": self.tick, "type": "rejected",
+                 "uav": 0, "reason": exc.reason, "key": delivery.key}
+            )
+            return
+        if msg.sender not in self.records or msg.tick != self.tick:
+            return  # late answer for an earlier tick: its tick was already applied
+        self._controls[msg.sender] = msg
+        if all(i in self._controls or not self.records[i].alive for i in self.ids):
+            self._answered.set()
+
+    def _on_liveliness(self, key: str, alive: bool) -> None:
+        try:
+            uav = int(key.rsplit("/", 1)[-1].removeprefix("uav-"))
+        except ValueError:
+            return
+        if uav not in self.records:
+            return
+        rec = self.records[uav]
+        if rec.alive == alive:
+            return
+        rec.alive = alive
+        t = self.tick * self.sc.run.ts_s
+        if alive:
+            rec.ever_alive = True
+            self.recorder.event({"t": t, "tick": self.tick, "type": "agent_joined", "uav": uav})
+        else:
+            self.recorder.event({"t": t, "tick": self.tick, "type": "agent_lost", "uav": uav})
+            if all(i in self._controls or not self.records[i].alive for i in self.ids):
+                self._answered.set()
+        self._alive_changed.set()
+
+    # -- run ---------------------------------------------------------------------------
+
+    async def run(self) -> dict[str, Any]:
+        """Simulate every tick (or until :meth:`request_stop`); returns the summary."""
+        sc = self.sc
+        subs = [
+            await self.transport.subscribe(f"{run_prefix(self.run_id)}/uav/*/control", self._on_control),
+            await self.transport.subscribe_liveliness(
+                f"{run_prefix(self.run_id)}/alive/*", self._on_liveliness
+            ),
+        ]
+        self.recorder.event(
+            {"t": 0.0, "tick": 0, "type": "run_start", "scenario": sc.run.name,
+             "seed": sc.run.seed, "transport": self.transport_name, "clock": sc.clock.mode,
+             "deployment": self.deployment, "uavs": self.ids}
+        )
+        reason = "finished"
+        try:
+            await self._wait_for_agents()
+            loop = asyncio.get_running_loop()
+            t0 = loop.time()
+            for k in range(sc.run.ticks):
+                if self.stop_requested:
+                    reason = "interrupted"
+                    break
+                self.tick = k
+                await self._serve_tick(k, t0)
+            else:
+                self.tick = sc.run.ticks
+        except asyncio.CancelledError:
+            reason = "interrupted"
+            raise
+        finally:
+            complete = reason == "finished"
+            try:
+                await asyncio.shield(self._say_bye(reason))
+            except BaseException:
+                pass
+            for s in subs:
+                s.close()
+            summary = self.summary(complete)
+            self.recorder.event(
+                {"t": self.tick * sc.run.ts_s, "tick": self.tick, "type": "run_end",
+                 "complete": complete, "reason": reason}
+            )
+            self.recorder.finish(summary)
+            self.final_summary = summary
+        return summary
+
+    def request_stop(self) -> None:
+        self.stop_requested = True
+        self._answered.set()
+
+    async def _say_bye(self, reason: str) -> None:
+        await self.transport.publish(
+            world_key(self.run_id, "bye"),
+            encode(ByeMsg(run_id=self.run_id, tick=self.tick, reason=reason)),
+            sent_tick=self.tick,
+        )
+
+    async def _wait_for_agents(self) -> None:
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.startup_timeout_s
+        while not all(r.alive for r in self.records.values()):
+            if self.stop_requested:
+                return
+            remaining = deadline - loop.time()
+            if remaining <= 0:
+                missing = [i for i, r in self.records.items() if not r.alive]
+                self.recorder.event({"t": 0.0, "tick": 0, "type": "agents_missing", "uavs": missing})
+                break
+            self._alive_changed.clear()
+            try:
+                await asyncio.wait_for(self._alive_changed.wait(), remaining)
+            except TimeoutError:
+                pass
+        if self.settle_s:
+            await asyncio.sleep(self.settle_s)
+
+    async def _serve_tick(self, k: int, t0: float) -> None:
+        sc = self.sc
+        ts = sc.run.ts_s
+        self._controls = {}
+        self._answered.clear()
+        for i in self.ids:
+            state = self.states[i]
+            seen = [
+                ObstacleInfo(id=o.id, center=o.center, radius=o.radius, safe_distance=o.safe_distance)
+                for o in self.obstacles
+                if np.hypot(*(np.asarray(o.center) - state[:2])) - o.radius <= detection_range(sc, i)
+            ]
+            msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
+                           state=tuple(float(x) for x in state), obstacles=seen)
+            await self.transport.publish(world_state_key(self.run_id, i), encode(msg), sent_tick=k)
+        loop = asyncio.get_running_loop()
+        if sc.clock.mode == "lockstep":
+            timeout = sc.clock.deadline_s
+        else:
+            timeout = max(0.0, t0 + (k + 1) * ts / sc.clock.speed - loop.time())
+        if not all(i in self._controls or not self.records[i].alive for i in self.ids) or not any(
+            r.alive for r in self.records.values()
+        ):
+            try:
+                await asyncio.wait_for(self._answered.wait(), timeout)
+            except TimeoutError:
+                pass
+        if sc.clock.mode == "realtime":
+            remaining = t0 + (k + 1) * ts / sc.clock.speed - loop.time()
+            if remaining > 0:
+                await asyncio.sleep(remaining)
+        self._apply(k)
+
+    def _apply(self, k: int) -> None:
+        sc = self.sc
+        ts = sc.run.ts_s
+        rows = []
+        trackers = []
+        tracker_s = None
+        for i in self.ids:
+            rec = self.records[i]
+            msg = self._controls.get(i)
+            if msg is not None:
+                rec.last = msg
+                rec.plan_tick = k
+                rec.plan = np.asarray(msg.plan, dtype=float)
+                rec.tracker_claim = msg.tracker
+                control = np.asarray(msg.control, dtype=float)
+                if msg.solved:
+                    rec.solves += 1
+                    rec.fired.update(msg.fired)
+                    if msg.solve_ms is not None:
+                        rec.solve_ms.append(msg.solve_ms)
+                    self.recorder.event(
+                        {"t": k * ts, "tick": k, "type": "solve", "uav": i, "fired": msg.fired,
+                         "cost": msg.cost, "solve_ms": msg.solve_ms}
+                    )
+                for note in msg.handovers:
+                    self.recorder.event(
+                        {"t": k * ts, "tick": k, "type": "handover", "from": note.from_uav,
+                         "to": note.to_uav, "obstacle": note.obstacle, "phase": note.phase,
+                         "messages": note.messages}
+                    )
+                for oid in msg.detected:
+                    self.recorder.event(
+                        {"t": k * ts, "tick": k, "type": "obstacle_detected", "uav": i, "obstacle": oid}
+                    )
+                for reason in msg.rejections:
+                    self.recorder.event(
+                        {"t": k * ts, "tick": k, "type": "rejected", "uav": i, "reason": reason}
+                    )
+            else:
+                rec.missed += 1
+                age = k - rec.plan_tick
+                if rec.plan is not None and age < len(rec.plan):
+                    control = rec.plan[age]
+                else:
+                    control = np.zeros(2)
+                self.recorder.event({"t": k * ts, "tick": k, "type": "agent_missed", "uav": i})
+            if rec.tracker_claim:
+                trackers.append(i)
+            last = rec.last
+            target = last.target if last is not None else None
+            state = self.states[i]
+            if rec.tracker_claim and target is not None:
+                tracker_s = target.s
+            vt_xy = self.path.position(target.s) if target is not None else (None, None)
+            counters = last.counters if last is not None else None
+            rows.append({
+                "tick": k, "t": k * ts, "uav": i,
+                "px": state[0], "py": state[1], "v": state[2], "theta": state[3],
+                "a": control[0], "omega": control[1],
+                "tracker": rec.tracker_claim,
+                "solved": msg is not None and msg.solved,
+                "fired": "|".join(msg.fired) if msg is not None and msg.solved else "",
+                "vt_s": None if target is None else target.s,
+                "vt_x": vt_xy[0], "vt_y": vt_xy[1],
+                "vt_speed": None if target is None else target.speed,
+                "S": None if msg is None else msg.distance_to_target,
+                "S_star": None if msg is None else msg.desired_distance,
+                "on_arc": None if msg is None else msg.on_arc,
+                "solve_ms": None if msg is None else msg.solve_ms,
+                "msg_sent": None if counters is None else counters.sent,
+                "msg_received": None if counters is None else counters.received,
+                "msg_dropped": None if counters is None else counters.dropped,
+                "msg_late": None if counters is None else counters.late,
+                "msg_rejected": None if counters is None else counters.rejected,
+                "agent_alive": msg is not None,
+            })
+            self.history_pos[i].append(state[:2].copy())
+        self.recorder.rows(rows)
+        self.tracker_per_tick.append(trackers)
+        if tracker_s is None:
+            tracker_s = self.history_psi_s[-1] if getattr(self, "history_psi_s", None) else 0.0
+        self.history_psi_s = getattr(self, "history_psi_s", []) + [tracker_s]
+        self.history_psi.append(float(self.path.heading(tracker_s)))
+        for i in self.ids:
+            control = np.array([rows[self.ids.index(i)]["a"], rows[self.ids.index(i)]["omega"]])
+            self.states[i] = advance_true_state(sc, self.states[i], control, self.rng)
+        if k % max(1, int(round(10.0 / ts))) == 0:
+            for i in self.ids:
+                last = self.records[i].last
+                if last is not None:
+                    c = last.counters
+                    self.recorder.event(
+                        {"t": k * ts, "tick": k, "type": "messages", "uav": i, "sent": c.sent,
+                         "received": c.received, "dropped": c.dropped, "late": c.late,
+                         "rejected": c.rejected}
+                    )
+        self._update_snapshot(k)
+
+    def _update_snapshot(self, k: int) -> None:
+        sc = self.sc
+        uavs = {}
+        for i in self.ids:
+            rec = self.records[i]
+            last = rec.last
+            st = self.states[i]
+            uavs[i] = {
+                "state": [float(x) for x in st],
+                "tracker": rec.tracker_claim,
+                "solves": rec.solves,
+                "fired": dict(rec.fired),
+                "solve_ms": rec.solve_ms[-1] if rec.solve_ms else None,
+                "messages": last.counters.model_dump() if last is not None else {},
+                "ages": dict(last.neighbour_age_ticks) if last is not None else {},
+                "alive": rec.alive,
+                "missed": rec.missed,
+            }
+        errors = {}
+        for e in sc.formation.edges:
+            d = float(np.hypot(*(self.states[e.b][:2] - self.states[e.a][:2])))
+            errors[f"{e.a}-{e.b}"] = d - e.distance_m
+        self.snapshot = {
+            "tick": k + 1, "ticks": sc.run.ticks, "t": (k + 1) * sc.run.ts_s,
+            "scenario": sc.run.name, "uavs": uavs, "distance_errors": errors,
+            "transport": self.transport_name, "clock": sc.clock.mode,
+            "wall_s": time.monotonic() - self.started_wall,
+        }
+
+    # -- summary -----------------------------------------------------------------------
+
+    def summary(self, complete: bool) -> dict[str, Any]:
+        sc = self.sc
+        ts = sc.run.ts_s
+        n = len(self.history_psi)
+        times = ts * np.arange(n)
+        formation: dict[str, Any] = {
+            "settle_time_s": None, "max_distance_error_after_settle_m": None,
+            "rms_distance_error_m": None, "max_shape_error_after_settle_m": None,
+        }
+        min_sep = None
+        clearance = safe_clearance = None
+        if n:
+            positions = {i: np.array(p) for i, p in self.history_pos.items()}
+            m = formation_metrics(
+                times, positions, np.array(self.history_psi), sc.formation.edges,
+                sc.formation.settle_threshold_m, sc.formation.settle_hold_s,
+            )
+            formation = m.as_summary()
+            min_sep = m.min_separation_m if len(self.ids) > 1 else None
+            if self.obstacles:
+                centers = np.array([o.center for o in self.obstacles])
+                clearance = obstacle_clearance(positions, centers, np.array([o.radius for o in self.obstacles]))
+                safe_clearance = obstacle_clearance(
+                    positions, centers, np.array([o.avoid_radius for o in self.obstacles])
+                )
+        switches = []
+        prev = None
+        for k, trackers in enumerate(self.tracker_per_tick):
+            if len(trackers) == 1:
+                if prev is not None and trackers[0] != prev:
+                    switches.append({"t_s": k * ts, "from": prev, "to": trackers[0]})
+                prev = trackers[0]
+        all_ms = [x for r in self.records.values() for x in r.solve_ms]
+        return {
+            "schema": 1,
+            "scenario": sc.run.name,
+            "seed": sc.run.seed,
+            "transport": self.transport_name,
+            "clock": sc.clock.mode,
+            "deployment": self.deployment,
+            "ticks": n,
+            "sim_time_s": n * ts,
+            "wall_time_s": time.monotonic() - self.started_wall,
+            "complete": complete,
+            "trigger": list(sc.trigger.conditions),
+            "solves_total": sum(r.solves for r in self.records.values()),
+            "uavs": {
+                str(i): {
+                    "solves": r.solves,
+                    "fired": dict(sorted(r.fired.items())),
+                    "messages": (
+                        {k2: v for k2, v in r.last.counters.model_dump().items()}
+                        if r.last is not None
+                        else {"sent": 0, "received": 0, "dropped": 0, "late": 0, "rejected": 0}
+                    ),
+                    "missed_ticks": r.missed,
+                }
+                for i, r in self.records.items()
+            },
+            "formation": formation,
+            "min_separation_m": min_sep,
+            "min_obstacle_clearance_m": clearance,
+            "min_obstacle_safe_clearance_m": safe_clearance,
+            "tracker_switches": switches,
+            "ticks_without_single_tracker": sum(1 for t in self.tracker_per_tick if len(t) != 1),
+            "solve_time_ms": {
+                "median": float(np.median(all_ms)) if all_ms else None,
+                "p95": float(np.percentile(all_ms, 95)) if all_ms else None,
+            },
+            "world_rejected": self.rejected,
+        }
