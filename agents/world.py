@@ -103,6 +103,7 @@ class World:
         self.history_psi: list[float] = []
         self.tracker_per_tick: list[list[int]] = []
         self.snapshot: dict[str, Any] = {}
+        self.snapshot_key: str | None = None  # launch: also publish the snapshot here
 
     # -- receive -----------------------------------------------------------------------
 
@@ -355,6 +356,11 @@ class World:
                          "rejected": c.rejected}
                     )
         self._update_snapshot(k)
+        if self.snapshot_key is not None:
+            payload = json.dumps(self.snapshot).encode()
+            asyncio.get_running_loop().create_task(
+                self.transport.publish(self.snapshot_key, payload, sent_tick=k)
+            )
 
     def _update_snapshot(self, k: int) -> None:
         sc = self.sc
