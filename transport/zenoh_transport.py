@@ -12,24 +12,36 @@ Configuration applied by :meth:`ZenohTransport.open` (nothing is discovered impl
   With gossip on, peers learn each other's *listen* locators from peers they are connected to
   and auto-connect (a star around the world then becomes a mesh, provided every peer listens);
   gossip never leaves the connected component, so separate runs on separate ports stay apart;
-* ``connect/retry`` = ``{period_init_ms: connect_retry_ms, period_max_ms: 1000, factor 2}``
-  so a peer started before its listener connects soon after the listener appears;
+* ``connect/retry`` = every ``connect_retry_ms`` (default 100 ms, no backoff) so a peer started
+  before its listener connects within ~0.1 s of the listener appearing;
+* ``scouting/delay = 100`` ms: the longest ``open()`` blocks waiting for configured connects
+  (Zenoh's default 500 ms);
+* ``open/return_conditions/declares = false``: zenoh 1.10.2 races on this start condition and
+  about one ``open()`` in four blocked for the whole scouting delay although the link was up
+  after ~2 ms (a put issued right after ``open()`` was still heard 200/200 times without it);
 * ``transport/shared_memory/enabled = false`` (plain TCP on loopback; no /dev/shm use).
 
 Wire format: the payload bytes as given; ``sent_tick`` as the sample attachment, 8 bytes
-little-endian signed (no attachment when None). Puts use ``CongestionControl.DROP`` so a full
-TX queue never blocks the event loop.
+little-endian signed (no attachment when None).
 
-Measured connect latency (zenoh 1.10.2, Python 3.11, loopback, this container; numbers from
-``tests/transport/test_zenoh.py`` style probes -- publish every 2 ms until first receipt):
+Congestion control: puts use ``CongestionControl.BLOCK`` by default. With Zenoh's default
+``DROP`` a put is silently discarded when the TX queue is full for more than ~1 ms; on this
+2-CPU container with 4 busy-looping processes, bursts of 50 x 20 kB or 500 x 2 kB lost up to
+60 % of the messages in 3 trials out of 20 (none were lost unloaded). ``BLOCK`` lost nothing;
+``publish`` then waits on the loop thread until the local TX queue drains (worst single
+put 18 ms under that load, sub-millisecond otherwise). ``congestion_control="drop"`` restores
+Zenoh's behaviour.
 
-* listener opened first, then the connecting peer: ``open()`` of the connector returns once the
-  link is up (~2-5 ms); after the subscriber is declared the first put arrives after
-  **~1-3 ms** (the subscriber declaration must travel to the publisher's side).
-* connecting peer opened first (nothing listening yet): its ``open()`` blocks for Zenoh's
-  ``scouting/delay`` (~500 ms) and then keeps retrying in the background; once the listener
-  is up the first put arrives within about one retry period (~100-200 ms with the default
-  ``connect_retry_ms=100``; ~1 s with Zenoh's default 1000 ms).
+Measured connect latency (zenoh 1.10.2, Python 3.11, loopback, 30 fresh pairs, probing with a
+put every 1 ms until the first receipt):
+
+* listener opened first, then the connector: opening both takes ~2 ms (max ~7 ms); after a
+  subscriber is declared the first put is heard after **~1.5 ms (max ~9 ms)**: the
+  declaration has to reach the publisher's side, so a put issued right after ``subscribe()``
+  is usually *lost* (heard 3/30). Fresh pair to first receipt: ~4 ms median, ~12 ms max.
+* connector opened first (nothing listening yet): its ``open()`` returns after the 100 ms
+  scouting delay and keeps retrying in the background; once the listener is up the first
+  put is heard after ~3 ms median, ~110 ms max (one retry period).
 
 Never rely on a fixed sleep. Either probe (publish until the first receipt, bounded timeout),
 or use liveliness as the readiness signal: declare your subscriptions first and your token
@@ -75,6 +87,7 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 Mode = Literal["peer", "client", "router"]
+Congestion = Literal["block", "drop"]
 
 
 # --------------------------------------------------------------------------- helpers
@@ -157,12 +170,17 @@ def build_config(
         json.dumps(
             {
                 "period_init_ms": connect_retry_ms,
-                "period_max_ms": max(connect_retry_ms, 1000),
-                "period_increase_factor": 2,
+                "period_max_ms": connect_retry_ms,
+                "period_increase_factor": 1,
             }
         ),
     )
     cfg.insert_json5("transport/shared_memory/enabled", "false")
+    # Zenoh 1.10 races on this start condition: ~1 open in 4 missed the event and blocked for
+    # the whole scouting/delay (500 ms) although the link was up after ~2 ms.
+    cfg.insert_json5("open/return_conditions/declares", "false")
+    # How long open() waits for configured connects to succeed before returning anyway (ms).
+    cfg.insert_json5("scouting/delay", "100")
     for path, value in (extra or {}).items():
         cfg.insert_json5(path, json.dumps(value))
     return cfg
@@ -208,9 +226,18 @@ def _post(loop: asyncio.AbstractEventLoop, fn: Callable[..., None], *args: Any) 
 class ZenohTransport(Transport):
     """A :class:`Transport` over one Zenoh session. Create with :meth:`open`."""
 
-    def __init__(self, session: zenoh.Session) -> None:
+    def __init__(self, session: zenoh.Session, *, congestion_control: Congestion = "block") -> None:
         """Wrap an already opened session (prefer :meth:`open`). The transport owns it."""
+        if congestion_control not in ("block", "drop"):
+            raise ValueError(
+                f"congestion_control must be 'block' or 'drop', got {congestion_control!r}"
+            )
         self._session = session
+        self._congestion = (
+            zenoh.CongestionControl.BLOCK
+            if congestion_control == "block"
+            else zenoh.CongestionControl.DROP
+        )
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._handles: dict[int, _ZenohHandle] = {}
         self._closed = False
@@ -225,6 +252,7 @@ class ZenohTransport(Transport):
         *,
         gossip: bool = False,
         connect_retry_ms: int = 100,
+        congestion_control: Congestion = "block",
         extra_config: Mapping[str, Any] | None = None,
     ) -> ZenohTransport:
         """Open a session with explicit endpoints (see module docstring); runs in a thread.
@@ -239,8 +267,12 @@ class ZenohTransport(Transport):
             connect_retry_ms=connect_retry_ms,
             extra=extra_config,
         )
+        if congestion_control not in ("block", "drop"):
+            raise ValueError(
+                f"congestion_control must be 'block' or 'drop', got {congestion_control!r}"
+            )
         session = await asyncio.to_thread(zenoh.open, cfg)
-        return cls(session)
+        return cls(session, congestion_control=congestion_control)
 
     @property
     def session(self) -> zenoh.Session:
@@ -274,9 +306,7 @@ class ZenohTransport(Transport):
         pub = self._publishers.get(key)
         if pub is None:
             validate_key(key)
-            pub = self._session.declare_publisher(
-                key, congestion_control=zenoh.CongestionControl.DROP
-            )
+            pub = self._session.declare_publisher(key, congestion_control=self._congestion)
             self._publishers[key] = pub
         tick = validate_sent_tick(sent_tick)
         data = payload if type(payload) is bytes else bytes(payload)
