@@ -51,6 +51,7 @@ class Coordination:
     default_tracker: int
     ts: float
     margin: int
+    lead_m: float
     nominal_path: VirtualPath
     target: VirtualTarget
     target_owner: int
@@ -189,7 +190,7 @@ class Coordination:
         for oid, (s_in, s_out) in sorted(self.detour_spans.items()):
             if oid in busy or s_out <= now_s:
                 continue
-            start = tick + max(2 * self.margin + 2, math.ceil((s_in - now_s) / (speed * self.ts)))
+            start = tick + max(self.margin + 6, math.ceil((s_in - self.lead_m - now_s) / (speed * self.ts)))
             end = tick + math.ceil((s_out - now_s) / (speed * self.ts))
             if end - start < 2:
                 continue

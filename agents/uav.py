@@ -70,6 +70,7 @@ class UavAgent:
             default_tracker=scenario.vtg.default_tracker,
             ts=scenario.run.ts_s,
             margin=scenario.obstacles.handover_margin_ticks,
+            lead_m=scenario.obstacles.handover_lead_m,
             nominal_path=path,
             target=target,
             target_owner=scenario.vtg.default_tracker,

@@ -203,6 +203,9 @@ class ObstaclesConfig(Strict):
     detection_range_m: PositiveFloat = 350.0
     items: list[ObstacleConfig] = []
     handover_margin_ticks: int = Field(default=12, ge=1)
+    handover_lead_m: NonNegFloat = Field(
+        default=150.0, description="the lease starts when the target is this far before the arc"
+    )
 
     @model_validator(mode="after")
     def _unique(self) -> ObstaclesConfig:
