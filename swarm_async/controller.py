@@ -178,7 +178,7 @@ class LocalController:
             limits=sc.mpc.limits,
             weights=sc.mpc.weights,
             v_cruise=sc.mpc.v_cruise_mps,
-            separation=sc.mpc.separation_m,
+            separation=sc.mpc.separation_m * sc.mpc.separation_buffer,
             neighbour_positions=neighbour_positions,
             desired_distances=np.array([self.edges[j][0] for j in ids]),
             desired_bearings=np.array([self.edges[j][1] for j in ids]),

@@ -116,7 +116,10 @@ class WeightsConfig(Strict):
 class MpcConfig(Strict):
     horizon: int = Field(default=10, ge=2, le=100)
     v_cruise_mps: PositiveFloat = 25.0
-    separation_m: PositiveFloat = Field(default=60.0, description="d_safe")
+    separation_m: PositiveFloat = Field(default=60.0, description="d_safe, the distance kept")
+    separation_buffer: Annotated[float, Field(ge=1.0, le=3.0)] = Field(
+        default=1.25, description="the penalty starts at separation_buffer x separation_m"
+    )
     limits: LimitsConfig = LimitsConfig()
     weights: WeightsConfig = WeightsConfig()
 
