@@ -99,8 +99,13 @@ async def run_single_process(
     progress: bool = False,
     run_id: str | None = None,
     stop: asyncio.Event | None = None,
+    bus: MemoryBus | None = None,
 ) -> RunOutcome:
-    """Run ``scenario`` with the world and all agents in this event loop."""
+    """Run ``scenario`` with the world and all agents in this event loop.
+
+    ``bus``: with the memory transport, use this bus (so a test can attach its own
+    :class:`MemoryTransport` to it, e.g. to inject messages); a fresh one by default.
+    """
     run_id = run_id or new_run_id(scenario)
     kind = scenario.transport.kind
     ids = scenario.uav_ids
@@ -109,7 +114,7 @@ async def run_single_process(
     executor = concurrent.futures.ThreadPoolExecutor(max_workers=2, thread_name_prefix="fhocp")
     async with AsyncExitStack() as stack:
         if kind == "memory":
-            bus = MemoryBus()
+            bus = bus if bus is not None else MemoryBus()
             world_t: Transport = MemoryTransport(bus)
             agent_inner = {i: MemoryTransport(bus) for i in ids}
             settle = 0.0
