@@ -1,7 +1,8 @@
 """Constrained particle swarm optimisation over a box, whole swarm evaluated per call.
 
-Box constraints (the control limits) are enforced by clamping positions, velocities are
-clamped to a fraction of the box width; state constraints are the caller's penalties.
+Box constraints (the control limits) are enforced by clamping positions (and zeroing the
+velocity of a clamped coordinate), velocities are clamped to a fraction of the box width;
+state constraints are the caller's penalties.
 Inertia decreases linearly over the iterations. Warm start: some particles are seeded
 around a given guess (the previous plan shifted by its age), the guess itself is one of
 them, the rest are uniform in the box. All randomness comes from the caller's Generator.
@@ -96,6 +97,8 @@ def solve_pso(
         np.clip(velocities, -v_max, v_max, out=velocities)
         positions = positions + velocities
         np.clip(positions, lower, upper, out=positions)
+        # absorbing walls: a clamped coordinate stops there, else it stays pinned to the bound
+        velocities[(positions <= lower) | (positions >= upper)] = 0.0
         costs = problem.objective(positions)
         evaluations += n
         improved = costs < personal_cost
