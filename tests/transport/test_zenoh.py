@@ -6,13 +6,16 @@ import asyncio
 import json
 import threading
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 
 import pytest
 import zenoh
 
 from transport import (
     Delivery,
+    ImpairedTransport,
+    ImpairmentPolicy,
+    LinkImpairment,
     TransportClosedError,
     liveliness_key,
     prediction_key,
@@ -76,7 +79,8 @@ async def pair() -> AsyncIterator[tuple[ZenohTransport, ZenohTransport]]:
         await asyncio.gather(a.close(), b.close())
 
 
-async def collect_until(pred: "callable[[], bool]", timeout_s: float = 5.0) -> None:  # type: ignore[valid-type]
+async def collect_until(pred: Callable[[], bool], timeout_s: float = 5.0) -> None:
+    """Poll ``pred`` every 2 ms until true (TimeoutError after ``timeout_s``)."""
     async with asyncio.timeout(timeout_s):
         while not pred():
             await asyncio.sleep(0.002)
@@ -282,7 +286,6 @@ async def test_liveliness_appear_disappear_and_history(
         await a.declare_liveliness(k_world)  # own token: reported too
         tok = await b.declare_liveliness(k1)
         # subscribe after the remote token exists -> history reports it
-        await collect_until(lambda: False or True)
         sub = await a.subscribe_liveliness(
             f"swarm/{RUN}/alive/*", lambda k, alive: events.append((k, alive))
         )
@@ -356,4 +359,33 @@ async def test_context_manager() -> None:
             async with await ZenohTransport.open(connect=[ep]) as b:
                 await wait_live(b, a, prediction_key(RUN, 1))
             assert b.closed
+        assert a.closed
+
+
+# --------------------------------------------------------------------------- impairments
+
+
+async def test_impaired_transport_over_zenoh() -> None:
+    """The impairment layer is transport-agnostic: delay in ticks over real Zenoh peers."""
+    async with asyncio.timeout(10):
+        a, b = await open_pair()
+        policy = ImpairmentPolicy(seed=0, default=LinkImpairment(delay_ticks=2))
+        rx = ImpairedTransport(a, policy, receiver=0)
+        try:
+            key = prediction_key(RUN, 1)
+            got: list[tuple[int | None, int | None]] = []
+            await rx.subscribe(key, lambda d: got.append((rx.current_tick, d.sent_tick)))
+            rx.advance_to(0)
+            # probe on a world key (never impaired); the subscription on `key` was declared
+            # earlier on the same session, so it is live once the probe is heard
+            await wait_live(b, a, world_state_key(RUN, 0))
+            await b.publish(key, b"p", sent_tick=0)  # release 0 + 1 + 2 = 3
+            await collect_until(lambda: 1 in rx.counters and rx.counters[1].arrived == 1)
+            rx.advance_to(2)
+            assert got == []
+            rx.advance_to(3)
+            assert got == [(3, 0)]
+        finally:
+            await rx.close()
+            await b.close()
         assert a.closed
