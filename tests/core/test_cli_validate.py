@@ -1,0 +1,180 @@
+"""``swarm-async validate`` through the real console script (a subprocess per case)."""
+
+from __future__ import annotations
+
+import copy
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from ._toml import dump
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+GOOD = ROOT / "scenarios" / "paper_example1.toml"
+
+
+def _console_script() -> str:
+    beside = Path(sys.executable).with_name("swarm-async")
+    if beside.exists():
+        return str(beside)
+    found = shutil.which("swarm-async")
+    if found is None:
+        pytest.skip("the swarm-async console script is not installed")
+    return found
+
+
+def validate(path: Path | str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [_console_script(), "validate", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"},
+    )
+
+
+def good_data() -> dict[str, Any]:
+    with GOOD.open("rb") as fh:
+        return tomllib.load(fh)
+
+
+def test_there_are_scenario_files():
+    names = {p.name for p in SCENARIOS}
+    assert "paper_example1.toml" in names
+    assert len(SCENARIOS) >= 1
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.name for p in SCENARIOS])
+def test_validate_accepts_every_shipped_scenario(path):
+    proc = validate(path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("OK: ")
+    assert path.name in proc.stdout
+    assert "Traceback" not in proc.stderr
+
+
+def test_validate_summary_names_the_run_and_its_size():
+    proc = validate(GOOD)
+    assert proc.returncode == 0
+    assert "paper_example1" in proc.stdout
+    assert "3 UAVs" in proc.stdout and "410 ticks" in proc.stdout and "{E1}" in proc.stdout
+
+
+def _set(data: dict[str, Any], path: str, value: Any) -> None:
+    *parents, last = path.split(".")
+    node: Any = data
+    for key in parents:
+        node = node[int(key)] if isinstance(node, list) else node.setdefault(key, {})
+    if isinstance(node, list):
+        node[int(last)] = value
+    else:
+        node[last] = value
+
+
+def edit(path: str, value: Any) -> Callable[[dict[str, Any]], None]:
+    return lambda data: _set(data, path, value)
+
+
+# (case id, edit of the good scenario, strings stderr must contain besides the file name)
+BAD_CASES: list[tuple[str, Callable[[dict[str, Any]], None], list[str]]] = [
+    ("unknown_key_top", edit("colour", "blue"), ["colour", "Extra inputs"]),
+    ("unknown_key_nested", edit("mpc.horizonn", 12), ["mpc.horizonn"]),
+    ("unknown_key_in_uav", edit("uavs.1.altitude_m", 100.0), ["uavs.1.altitude_m"]),
+    ("wrong_type_number", edit("uavs.0.speed_mps", "fast"), ["uavs.0.speed_mps"]),
+    ("wrong_type_table", edit("pso", 40), ["pso"]),
+    ("wrong_type_int", edit("mpc.horizon", 10.5), ["mpc.horizon"]),
+    ("ts_zero", edit("run.ts_s", 0.0), ["run.ts_s", "greater than 0"]),
+    ("ts_negative", edit("run.ts_s", -0.5), ["run.ts_s"]),
+    ("v_min_above_v_max", edit("mpc.limits.v_min", 40.0), ["mpc.limits", "v_min"]),
+    ("v_min_equal_v_max", edit("mpc.limits.v_min", 35.0), ["mpc.limits", "v_min"]),
+    ("duplicate_uav_ids", edit("uavs.2.id", 1), ["uavs", "duplicate UAV ids [1]"]),
+    (
+        "edge_unknown_uav",
+        edit("formation.edges.1.b", 7),
+        ["formation.edges.1.b", "UAV 7 is not in uavs"],
+    ),
+    (
+        "unknown_trigger",
+        edit("trigger.conditions", ["E2", "E9"]),
+        ["trigger.conditions", "E9"],
+    ),
+    (
+        "loss_probability_above_one",
+        edit("network", {"default": {"loss": {"model": "bernoulli", "probability": 1.5}}}),
+        ["network.default.loss", "probability"],
+    ),
+    (
+        "loss_probability_negative",
+        edit("network", {"default": {"loss": {"model": "bernoulli", "probability": -0.1}}}),
+        ["network.default.loss", "probability"],
+    ),
+]
+
+
+@pytest.mark.parametrize("case, change, expected", BAD_CASES, ids=[c[0] for c in BAD_CASES])
+def test_validate_rejects_a_bad_scenario_naming_the_field_and_file(tmp_path, case, change, expected):
+    data = copy.deepcopy(good_data())
+    change(data)
+    bad = dump(data, tmp_path / f"bad_{case}.toml")
+    proc = validate(bad)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert bad.name in proc.stderr
+    for text in expected:
+        assert text in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not proc.stdout.startswith("OK")
+
+
+def test_validate_lists_every_problem_of_a_file(tmp_path):
+    data = good_data()
+    _set(data, "run.ts_s", 0.0)
+    _set(data, "mpc.limits.v_min", 50.0)
+    _set(data, "uavs.0.colour", "red")
+    proc = validate(dump(data, tmp_path / "three.toml"))
+    assert proc.returncode == 2
+    assert "3 problem(s)" in proc.stderr
+    for field in ("run.ts_s", "mpc.limits", "uavs.0.colour"):
+        assert field in proc.stderr
+
+
+def test_validate_missing_file_exits_2_without_traceback(tmp_path):
+    missing = tmp_path / "no_such_scenario.toml"
+    proc = validate(missing)
+    assert proc.returncode == 2
+    assert "no_such_scenario.toml" in proc.stderr
+    assert "cannot read file" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_validate_invalid_toml_exits_2_without_traceback(tmp_path):
+    broken = tmp_path / "broken.toml"
+    broken.write_text(GOOD.read_text(encoding="utf-8").replace("[run]", "[run", 1), encoding="utf-8")
+    proc = validate(broken)
+    assert proc.returncode == 2
+    assert "broken.toml" in proc.stderr
+    assert "not valid TOML" in proc.stderr
+    assert "line 1" in proc.stderr or "line" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_validate_a_directory_exits_2_without_traceback(tmp_path):
+    proc = validate(tmp_path)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+
+
+def test_the_toml_writer_round_trips_the_good_scenario(tmp_path):
+    data = good_data()
+    with dump(data, tmp_path / "copy.toml").open("rb") as fh:
+        assert tomllib.load(fh) == data
+    proc = validate(tmp_path / "copy.toml")
+    assert proc.returncode == 0, proc.stderr
