@@ -22,7 +22,14 @@ from swarm_async.scenario import Scenario
 from swarm_async.vtg import initial_target
 from transport.base import Delivery, Transport
 from transport.impairments import ImpairedTransport
-from transport.keys import control_key, liveliness_key, prediction_key, world_key, world_state_key
+from transport.keys import (
+    control_key,
+    liveliness_key,
+    prediction_key,
+    sender_of,
+    world_key,
+    world_state_key,
+)
 from transport.messages import (
     ByeMsg,
     ControlMsg,
@@ -108,8 +115,6 @@ class UavAgent:
 
     def _on_raw_arrival(self, delivery: Delivery) -> None:
         """Counts every prediction that reached this host (before impairment)."""
-        from transport.keys import sender_of
-
         sender = sender_of(delivery.key)
         if sender in self.arrived:
             self.arrived[sender] += 1
@@ -226,7 +231,7 @@ class UavAgent:
         self.counters.sent += 1
         counters = self._network_counters()
         guidance = decision.guidance
-        shown_target = obs.target if guidance is None else obs.target
+        shown_target = obs.target
         control = ControlMsg(
             run_id=self.run_id,
             sender=self.uav,
