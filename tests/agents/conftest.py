@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -114,4 +116,41 @@ def run_cli(args: list[str], *, timeout: float, cwd: Path) -> subprocess.Complet
     return subprocess.run(
         [str(CLI), *args], cwd=cwd, env=cli_env(), capture_output=True, text=True,
         timeout=timeout,
+    )
+
+
+def run_in_memory(scenario: Scenario, out: Path, **kwargs: Any):
+    """``run_single_process`` in a fresh event loop (for session fixtures), bounded."""
+    import asyncio
+
+    from agents.runner import run_single_process
+
+    async def main():
+        async with asyncio.timeout(120):
+            return await run_single_process(scenario, out, **kwargs)
+
+    return asyncio.run(main())
+
+
+#: the short in-memory run shared by the determinism, injection and concurrency tests
+SHORT_S = 40.0
+
+
+@pytest.fixture(scope="session")
+def clean_short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Example I, seed 1, memory, lockstep, 40 s: a clean reference results folder."""
+    out = tmp_path_factory.mktemp("clean") / "run"
+    outcome = run_in_memory(example1(duration_s=SHORT_S), out)
+    assert not outcome.interrupted
+    return out
+
+
+def without_columns(path: Path, *names: str) -> bytes:
+    """trajectory.csv bytes with the named columns removed from every line."""
+    lines = path.read_bytes().split(b"\n")
+    header = lines[0].split(b",")
+    drop = {header.index(n.encode()) for n in names}
+    return b"\n".join(
+        b",".join(c for n, c in enumerate(line.split(b",")) if n not in drop) if line else line
+        for line in lines
     )
