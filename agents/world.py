@@ -170,16 +170,17 @@ class World:
             t0 = loop.time()
             for k in range(sc.run.ticks):
                 if self.stop_requested:
-                    reason = "interrupted"
                     break
                 self.tick = k
-                await self._serve_tick(k, t0)
-            else:
-                self.tick = sc.run.ticks
+                if not await self._serve_tick(k, t0):
+                    break  # stopped while the agents were still answering tick k
+            if len(self.history_psi) < sc.run.ticks:
+                reason = "interrupted"
         except asyncio.CancelledError:
             reason = "interrupted"
             raise
         finally:
+            self.tick = len(self.history_psi)  # ticks simulated (and recorded)
             complete = reason == "finished"
             try:
                 await asyncio.shield(self._say_bye(reason))
@@ -226,7 +227,9 @@ class World:
         if self.settle_s:
             await asyncio.sleep(self.settle_s)
 
-    async def _serve_tick(self, k: int, t0: float) -> None:
+    async def _serve_tick(self, k: int, t0: float) -> bool:
+        """Serve and apply tick ``k``; False (nothing applied nor recorded) if a stop was
+        requested before every live agent answered it."""
         sc = self.sc
         ts = sc.run.ts_s
         self._controls = {}
@@ -253,11 +256,16 @@ class World:
                 await asyncio.wait_for(self._answered.wait(), timeout)
             except TimeoutError:
                 pass
+        if self.stop_requested and not all(
+            i in self._controls or not self.records[i].alive for i in self.ids
+        ):
+            return False  # interrupted mid-tick: not simulated, so no agent is "missed"
         if sc.clock.mode == "realtime":
             remaining = t0 + (k + 1) * ts / sc.clock.speed - loop.time()
             if remaining > 0:
                 await asyncio.sleep(remaining)
         self._apply(k)
+        return True
 
     def _apply(self, k: int) -> None:
         sc = self.sc
