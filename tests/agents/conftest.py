@@ -140,7 +140,7 @@ SHORT_S = 40.0
 def clean_short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Example I, seed 1, memory, lockstep, 40 s: a clean reference results folder."""
     out = tmp_path_factory.mktemp("clean") / "run"
-    outcome = run_in_memory(example1(duration_s=SHORT_S), out)
+    outcome = run_in_memory(example1(duration_s=SHORT_S), out, scenario_file=EXAMPLE1)
     assert not outcome.interrupted
     return out
 
