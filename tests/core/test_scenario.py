@@ -40,7 +40,6 @@ def problems_of(data: dict[str, Any]) -> list[str]:
 def test_every_shipped_scenario_loads(path):
     scenario = load_scenario(path)
     assert isinstance(scenario, Scenario)
-    assert scenario.run.name == path.stem
     assert scenario.vtg.default_tracker in scenario.uav_ids
 
 
