@@ -30,7 +30,7 @@ from swarm_async.obstacles import (
     nearest_uav_to_line_of_travel,
 )
 from swarm_async.paths import VirtualPath
-from swarm_async.vtg import VirtualTarget
+from swarm_async.vtg import GuidanceParams, VirtualTarget, anchored_target
 from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, TargetInfo
 
 
@@ -52,6 +52,7 @@ class Coordination:
     ts: float
     margin: int
     lead_m: float
+    guidance: GuidanceParams
     nominal_path: VirtualPath
     target: VirtualTarget
     target_owner: int
@@ -172,6 +173,13 @@ class Coordination:
                         dict(from_uav=lease.info.holder, to_uav=self.uav,
                              obstacle=lease.info.obstacle, phase="return", messages=0)
                     )
+            # re-anchor the target S* ahead of the new tracker: the formation keeps flying
+            # as it was instead of the new tracker racing to the old tracker's target
+            propagated = self.current_target(tick)
+            self.target = anchored_target(
+                self.path, own_state[:2], float(own_state[2]), self.guidance, tick,
+                s_hint=propagated.s,
+            )
             self.target_epoch += 1
             self.target_owner = self.uav
         self.was_tracker = tracker
@@ -190,10 +198,6 @@ class Coordination:
         for oid, (s_in, s_out) in sorted(self.detour_spans.items()):
             if oid in busy or s_out <= now_s:
                 continue
-            start = tick + max(self.margin + 6, math.ceil((s_in - self.lead_m - now_s) / (speed * self.ts)))
-            end = tick + math.ceil((s_out - now_s) / (speed * self.ts))
-            if end - start < 2:
-                continue
             positions = {self.uav: own_state[:2]}
             headings = {self.uav: float(own_state[3])}
             for j, pred in self.neighbours.items():
@@ -203,6 +207,17 @@ class Coordination:
                 self.obstacles[oid].center, positions, headings
             )
             if holder == self.uav:
+                continue
+            # the holder's target will be anchored ahead of the holder, i.e. behind ours by
+            # the holder's offset along the path: time the lease on that target
+            tangent = self.path.tangent(now_s)
+            behind = float(np.dot(positions[self.uav] - positions[holder], tangent))
+            start = tick + max(
+                self.margin + 6,
+                math.ceil((s_in + behind - self.lead_m - now_s) / (speed * self.ts)),
+            )
+            end = tick + math.ceil((s_out + behind - now_s) / (speed * self.ts))
+            if end - start < 2:
                 continue
             info = LeaseInfo(
                 lease_id=self.next_lease_id, owner=self.uav, holder=holder, start=start,

@@ -140,8 +140,10 @@ async def launch(
         spec.unlink(missing_ok=True)
     if failure is not None:
         raise RuntimeError(failure)
-    summary = json.loads((out_dir / "summary.json").read_text())
+    summary_file = out_dir / "summary.json"
+    summary = json.loads(summary_file.read_text())
     summary["dead_processes"] = sorted(reported)
+    summary_file.write_text(json.dumps(summary, indent=2), encoding="utf-8")
     return RunOutcome(summary, out_dir, interrupted or not summary["complete"])
 
 

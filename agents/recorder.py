@@ -18,7 +18,7 @@ from swarm_async.scenario import Scenario
 
 TRAJECTORY_COLUMNS = [
     "tick", "t", "uav", "px", "py", "v", "theta", "a", "omega", "tracker", "solved", "fired",
-    "vt_s", "vt_x", "vt_y", "vt_speed", "S", "S_star", "on_arc", "solve_ms",
+    "vt_s", "vt_x", "vt_y", "vt_speed", "S", "S_star", "on_arc",
     "msg_sent", "msg_received", "msg_dropped", "msg_late", "msg_rejected", "agent_alive",
 ]
 

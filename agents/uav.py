@@ -78,13 +78,15 @@ class UavAgent:
             ts=scenario.run.ts_s,
             margin=scenario.obstacles.handover_margin_ticks,
             lead_m=scenario.obstacles.handover_lead_m,
+            guidance=guidance_params(scenario),
             nominal_path=path,
             target=target,
             target_owner=scenario.vtg.default_tracker,
         )
         self.counters = AgentCounters()
         self.rejections: list[str] = []
-        self.arrived: dict[int, int] = {j: 0 for j in self.neighbour_ids}
+        # newest tick whose prediction reached this host from each neighbour (pre-impairment)
+        self.arrived: dict[int, int] = {j: -1 for j in self.neighbour_ids}
         self._states: asyncio.Queue[StateMsg | ByeMsg] = asyncio.Queue()
         self._arrival = asyncio.Event()
         self._seq = 0
@@ -116,8 +118,8 @@ class UavAgent:
     def _on_raw_arrival(self, delivery: Delivery) -> None:
         """Counts every prediction that reached this host (before impairment)."""
         sender = sender_of(delivery.key)
-        if sender in self.arrived:
-            self.arrived[sender] += 1
+        if sender in self.arrived and delivery.sent_tick is not None:
+            self.arrived[sender] = max(self.arrived[sender], delivery.sent_tick)
             self._arrival.set()
 
     def _on_prediction(self, delivery: Delivery) -> None:
@@ -176,8 +178,8 @@ class UavAgent:
         loop = asyncio.get_running_loop()
         deadline = loop.time() + min(1.0, self.scenario.clock.deadline_s / 2)
         # only wait for neighbours that kept pace last tick (a dead one is not waited for)
-        expected = [j for j, n in self.arrived.items() if n >= tick - 1]
-        while any(self.arrived[j] < tick for j in expected):
+        expected = [j for j, n in self.arrived.items() if n >= tick - 2]
+        while any(self.arrived[j] < tick - 1 for j in expected):
             remaining = deadline - loop.time()
             if remaining <= 0:
                 return
@@ -206,6 +208,7 @@ class UavAgent:
             target=self.coord.current_target(tick),
             is_tracker=is_tracker,
             obstacles=tuple(self.coord.obstacles.values()),
+            traffic={t.uav: np.asarray(t.state, dtype=float) for t in msg.traffic},
             new_obstacle=bool(new_obstacles),
             tracker_changed=changed,
         )

@@ -37,6 +37,7 @@ from transport.messages import (
     MessageRejected,
     ObstacleInfo,
     StateMsg,
+    TrafficInfo,
     decode,
     encode,
 )
@@ -82,6 +83,7 @@ class World:
         self.startup_timeout_s = startup_timeout_s
         self.settle_s = settle_s
         self.ids = scenario.uav_ids
+        self.neighbours = {i: set(scenario.neighbours(i)) for i in self.ids}
         self.records = {i: UavRecord() for i in self.ids}
         self.states = initial_states(scenario)
         self.rng = world_rng(scenario)
@@ -179,6 +181,9 @@ class World:
         except asyncio.CancelledError:
             reason = "interrupted"
             raise
+        except Exception:
+            reason = "error"  # recorded as incomplete, then re-raised
+            raise
         finally:
             self.tick = len(self.history_psi)  # ticks simulated (and recorded)
             complete = reason == "finished"
@@ -241,8 +246,14 @@ class World:
                 for o in self.obstacles
                 if np.hypot(*(np.asarray(o.center) - state[:2])) - o.radius <= detection_range(sc, i)
             ]
+            traffic = [
+                TrafficInfo(uav=j, state=tuple(float(x) for x in self.states[j]))
+                for j in self.ids
+                if j != i and j not in self.neighbours[i]
+                and np.hypot(*(self.states[j][:2] - state[:2])) <= sc.mpc.traffic_range_m
+            ]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
-                           state=tuple(float(x) for x in state), obstacles=seen)
+                           state=tuple(float(x) for x in state), obstacles=seen, traffic=traffic)
             await self.transport.publish(world_state_key(self.run_id, i), encode(msg), sent_tick=k)
         loop = asyncio.get_running_loop()
         if sc.clock.mode == "lockstep":
@@ -335,7 +346,6 @@ class World:
                 "S": None if msg is None else msg.distance_to_target,
                 "S_star": None if msg is None else msg.desired_distance,
                 "on_arc": None if msg is None else msg.on_arc,
-                "solve_ms": None if msg is None else msg.solve_ms,
                 "msg_sent": None if counters is None else counters.sent,
                 "msg_received": None if counters is None else counters.received,
                 "msg_dropped": None if counters is None else counters.dropped,

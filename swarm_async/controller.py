@@ -88,6 +88,7 @@ class Observation:
     target: VirtualTarget  # at this tick
     is_tracker: bool
     obstacles: Sequence[CircularObstacle] = ()
+    traffic: Mapping[int, Array] = field(default_factory=dict)  # sensed non-neighbours' states
     new_obstacle: bool = False
     tracker_changed: bool = False
 
@@ -172,6 +173,12 @@ class LocalController:
             radii = np.array([o.radius + 0.5 * o.safe_distance for o in obs.obstacles])
         else:
             centers, radii = np.zeros((0, 2)), np.zeros(0)
+        traffic = None
+        if obs.traffic:
+            steps = np.arange(1, horizon + 1)
+            traffic = np.stack(
+                [extrapolate(obs.traffic[j], steps, ts)[:, :2] for j in sorted(obs.traffic)]
+            )
         problem = LocalProblem(
             state=np.asarray(obs.state, dtype=float),
             ts=ts,
@@ -186,6 +193,7 @@ class LocalController:
             tracking_points=tracking,
             obstacle_centers=centers,
             obstacle_radii=radii,
+            traffic_positions=traffic,
         )
         return problem, guidance
 

@@ -40,6 +40,7 @@ class LocalProblem:
     tracking_points: Array | None  # (Np, 2) p_T,k - S* t_k for the tracker, else None
     obstacle_centers: Array  # (O, 2)
     obstacle_radii: Array  # (O,) radius below which the obstacle penalty acts, m
+    traffic_positions: Array | None = None  # (K, Np, 2) sensed non-neighbour UAVs, separation only
 
     @property
     def horizon(self) -> int:
@@ -74,6 +75,12 @@ def stage_costs(problem: LocalProblem, controls: Array) -> Array:
         cost += w.angle * np.sum(2.0 * (1.0 - cos_err), axis=1)
         intrusion = np.maximum(0.0, problem.separation - dist)
         cost += w.separation * np.sum(intrusion**2, axis=1)
+
+    if problem.traffic_positions is not None and problem.traffic_positions.shape[0]:
+        rel_t = problem.traffic_positions[None, :, :, :] - pos[:, None, :, :]
+        dist_t = np.hypot(rel_t[..., 0], rel_t[..., 1])
+        intrusion_t = np.maximum(0.0, problem.separation - dist_t)
+        cost += w.separation * np.sum(intrusion_t**2, axis=1)
 
     if problem.tracking_points is not None:
         err = pos - problem.tracking_points[None, :, :]

@@ -117,6 +117,11 @@ class MpcConfig(Strict):
     horizon: int = Field(default=10, ge=2, le=100)
     v_cruise_mps: PositiveFloat = 25.0
     separation_m: PositiveFloat = Field(default=60.0, description="d_safe, the distance kept")
+    traffic_range_m: NonNegFloat = Field(
+        default=300.0,
+        description="UAVs that are not neighbours are sensed within this range (m) and kept "
+        "apart by the separation penalty (0: never)",
+    )
     separation_buffer: Annotated[float, Field(ge=1.0, le=3.0)] = Field(
         default=1.25, description="the penalty starts at separation_buffer x separation_m"
     )

@@ -1,7 +1,9 @@
 """Virtual target guidance: the virtual target's speed law and its predicted motion.
 
 The virtual target moves along the (possibly detoured) virtual path by arc length s at
-speed V_T. With S = |p_T - p_tracker|, Va the tracker's speed and S* = Va T_H (T_H for
+speed V_T. With S = |p_T - p_tracker| while the target is ahead of the tracker (behind it, a
+case a handover can create, S = |lateral offset| - |offset along the tangent|, continuous
+and negative once the target is well behind), Va the tracker's speed and S* = Va T_H (T_H for
 lines or arcs, by the segment the target is on): V_T = clip(Va + k_v (S* - S), v_min, v_max).
 Over a horizon the target is predicted at constant V_T.
 """
@@ -44,7 +46,7 @@ class GuidanceParams:
 class GuidanceStep:
     """One evaluation of the VTG law for the tracker."""
 
-    distance: float  # S, m
+    distance: float  # S, m (negative when the target is behind the tracker)
     desired_distance: float  # S*, m
     target_speed: float  # V_T, m/s
     on_arc: bool
@@ -64,20 +66,43 @@ def guidance_law(
 ) -> GuidanceStep:
     """Evaluate S, S* and the new V_T for the tracker."""
     target_position = path.position(target.s)
-    distance = float(np.hypot(*(target_position - tracker_position)))
+    offset = target_position - tracker_position
+    tangent = path.tangent(target.s)
+    along = float(np.dot(offset, tangent))
+    across = abs(float(offset[0] * tangent[1] - offset[1] * tangent[0]))
+    # the Euclidean distance while the target is ahead (the paper's S); behind the tracker
+    # (a handover can leave it there) S decreases on through zero, continuously, so the law
+    # moves the target ahead instead of slowing target and tracker down to v_min together
+    distance = float(np.hypot(max(along, 0.0), across)) - max(-along, 0.0)
     t_h = time_headway(path, target.s, params)
     desired = tracker_speed * t_h
     speed = float(np.clip(tracker_speed + params.k_v * (desired - distance), params.v_min, params.v_max))
     return GuidanceStep(distance, desired, speed, bool(path.is_arc(target.s)))
 
 
-def initial_target(
-    path: VirtualPath, tracker_position: Array, tracker_speed: float, params: GuidanceParams, tick: int = 0
+def anchored_target(
+    path: VirtualPath,
+    tracker_position: Array,
+    tracker_speed: float,
+    params: GuidanceParams,
+    tick: int,
+    s_hint: float | None = None,
 ) -> VirtualTarget:
-    """Start the target S* ahead of the tracker's projection onto the path."""
-    s0 = path.project(tracker_position)
+    """The target S* = Va T_H ahead of the tracker's projection onto the path (m, m/s)."""
+    s0 = path.project(tracker_position, s_hint=s_hint)
     s0 += tracker_speed * time_headway(path, s0, params)
     return VirtualTarget(float(s0), float(tracker_speed), tick)
+
+
+def initial_target(
+    path: VirtualPath,
+    tracker_position: Array,
+    tracker_speed: float,
+    params: GuidanceParams,
+    tick: int = 0,
+) -> VirtualTarget:
+    """Start the target S* ahead of the tracker's projection onto the path."""
+    return anchored_target(path, tracker_position, tracker_speed, params, tick)
 
 
 def predict_target(

@@ -84,6 +84,13 @@ class PredictionMsg(Wire):
     leases: list[LeaseInfo] = []
 
 
+class TrafficInfo(Wire):
+    """A sensed UAV that is not a neighbour (the world's simulated onboard sensor)."""
+
+    uav: int = Field(ge=1)
+    state: Vec4
+
+
 class StateMsg(Wire):
     """World -> UAV i: its true state at ``tick`` and the obstacles within its range."""
 
@@ -95,6 +102,7 @@ class StateMsg(Wire):
     uav: int = Field(ge=1)
     state: Vec4
     obstacles: list[ObstacleInfo] = []
+    traffic: list[TrafficInfo] = []
     final: bool = False
 
 

@@ -182,7 +182,9 @@ def _read_trajectory(path: Path, expected_uavs: list[int] | None, warnings: list
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
     if missing:
         raise ReportError(f"{path.name} in {path.parent} lacks required column(s): {', '.join(missing)}")
-    absent = [c for c in (*NUMERIC_COLUMNS, "fired") if c not in header]
+    # solve_ms is no column of schema 1 any more (wall time broke byte-identical logs);
+    # it is read when an older folder has it, and is otherwise in summary.json / events
+    absent = [c for c in (*NUMERIC_COLUMNS, "fired") if c not in header and c != "solve_ms"]
     if absent:
         warnings.append(f"{path.name}: column(s) absent, their plots are empty: {', '.join(absent)}")
     index = {name: i for i, name in enumerate(header)}

@@ -202,8 +202,8 @@ async def test_injected_garbage_is_counted_dropped_and_harmless(
 
     # the flight is the clean run's, byte for byte, but for the rejection counter (and the
     # measured solve wall times)
-    assert without_columns(out / "trajectory.csv", "msg_rejected", "solve_ms") == without_columns(
-        clean_short_run / "trajectory.csv", "msg_rejected", "solve_ms"
+    assert without_columns(out / "trajectory.csv", "msg_rejected") == without_columns(
+        clean_short_run / "trajectory.csv", "msg_rejected"
     )
     assert s["formation"] == summary_of(clean_short_run)["formation"]
 

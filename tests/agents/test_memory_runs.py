@@ -34,22 +34,13 @@ async def run(scenario, out: Path, timeout: float = 120):
 
 
 async def test_same_seed_same_trajectory_bytes(tmp_path: Path, clean_short_run: Path) -> None:
-    """Two lockstep runs, same seed: trajectory.csv is byte-identical except ``solve_ms``.
-
-    ``solve_ms`` is the measured wall time of each solve (docs/results-format.md), so it is
-    the one column that cannot repeat; every other byte must.
-    """
+    """Two lockstep runs, same seed: trajectory.csv is byte-identical."""
     again = tmp_path / "again"
     await run(example1(duration_s=SHORT_S), again)
     a = (clean_short_run / "trajectory.csv").read_bytes()
     b = (again / "trajectory.csv").read_bytes()
     assert len(a.splitlines()) == len(b.splitlines()) == 1 + 3 * 80
-    assert without_columns(clean_short_run / "trajectory.csv", "solve_ms") == without_columns(
-        again / "trajectory.csv", "solve_ms"
-    )
-    # and solve_ms is filled on exactly the same rows (every row: E1)
-    sa = [r["solve_ms"] != "" for r in rows_of(clean_short_run)]
-    assert sa == [r["solve_ms"] != "" for r in rows_of(again)] and all(sa)
+    assert a == b
     assert summary_of(again)["formation"] == summary_of(clean_short_run)["formation"]
 
 
@@ -57,9 +48,9 @@ async def test_different_seed_different_trajectory(tmp_path: Path, clean_short_r
     other = tmp_path / "seed2"
     s = await run(example1(duration_s=SHORT_S, seed=2), other)
     assert s["seed"] == 2
-    assert without_columns(clean_short_run / "trajectory.csv", "solve_ms") != without_columns(
-        other / "trajectory.csv", "solve_ms"
-    )
+    assert (clean_short_run / "trajectory.csv").read_bytes() != (
+        other / "trajectory.csv"
+    ).read_bytes()
     # the initial states are the scenario's: the first tick's states agree, later ones do not
     r1, r2 = rows_of(clean_short_run), rows_of(other)
     assert [r["px"] for r in r1[:3]] == [r["px"] for r in r2[:3]]

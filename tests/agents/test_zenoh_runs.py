@@ -46,7 +46,8 @@ def assert_same_shape(out: Path, reference: Path) -> None:
     assert ra[0] == rb[0]
     assert [r[:3] for r in ra] == [r[:3] for r in rb]  # tick, t, uav
     sa, sb = summary_of(out), summary_of(reference)
-    assert set(sa) == set(sb)
+    launch_only = {"dead_processes"}  # the launcher adds the processes that died
+    assert set(sa) - launch_only == set(sb) - launch_only
     assert set(sa["uavs"]) == set(sb["uavs"])
     assert set(sa["formation"]) == set(sb["formation"])
     assert sa["ticks"] == sb["ticks"] and sa["solves_total"] == sb["solves_total"]

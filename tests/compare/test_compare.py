@@ -36,9 +36,11 @@ async def test_event_trigger_solves_less_and_keeps_the_formation(tmp_path, name,
     assert result["ratio"] <= max_ratio
     for seed_row in result["per_seed"]:
         assert seed_row["ratio"] == seed_row["event_solves"] / seed_row["time_solves"]
-    worst = result["event"]["max_distance_error_after_settle_m"]
     assert result["event"]["never_settled"] == 0
-    assert worst["mean"] + (worst["std"] or 0.0) < error_bound
+    for seed in SEEDS:
+        summary = json.loads((tmp_path / f"event-seed{seed}" / "summary.json").read_text())
+        # after settling the largest edge error never again reaches the bound
+        assert summary["formation"]["max_distance_error_after_settle_m"] < error_bound
     written = json.loads((tmp_path / "compare.json").read_text())
     assert written["ratio"] == pytest.approx(result["ratio"])
     assert "Ratio" in (tmp_path / "compare.md").read_text()

@@ -18,7 +18,7 @@ import pytest
 
 TRAJECTORY_COLUMNS = (
     "tick", "t", "uav", "px", "py", "v", "theta", "a", "omega", "tracker", "solved", "fired",
-    "vt_s", "vt_x", "vt_y", "vt_speed", "S", "S_star", "on_arc", "solve_ms",
+    "vt_s", "vt_x", "vt_y", "vt_speed", "S", "S_star", "on_arc",
     "msg_sent", "msg_received", "msg_dropped", "msg_late", "msg_rejected", "agent_alive",
 )
 EDGES = ((1, 2), (2, 3))
@@ -152,7 +152,7 @@ def write_synthetic_run(
                 f"{theta:.5f}", f"{a:.4f}", f"{omega:.5f}", str(int(is_tracker)),
                 str(int(solved)), "|".join(fired), f"{vt_s:.3f}", f"{vt_s:.3f}", "0.000",
                 f"{vt_speed:.4f}", f"{gap:.3f}" if is_tracker else "", f"{s_target:.3f}",
-                "1" if 30 <= k <= 41 else "0", f"{3.0 + 0.1 * i:.3f}" if solved else "",
+                "1" if 30 <= k <= 41 else "0",
                 *(str(counters[i][c]) for c in ("sent", "received", "dropped", "late", "rejected")),
                 "1",
             ])
