@@ -102,7 +102,8 @@ class World:
         self.stop_requested = False
         self.started_wall = time.monotonic()
         self.history_pos: dict[int, list[np.ndarray]] = {i: [] for i in self.ids}
-        self.history_psi: list[float] = []
+        self.history_psi: list[float] = []  # reference heading at the virtual target, rad
+        self.history_target_s: list[float] = []  # tracker's virtual target arc length, m
         self.tracker_per_tick: list[list[int]] = []
         self.snapshot: dict[str, Any] = {}
         self.snapshot_key: str | None = None  # launch: also publish the snapshot here
@@ -125,8 +126,12 @@ class World:
         if msg.sender not in self.records or msg.tick != self.tick:
             return  # late answer for an earlier tick: its tick was already applied
         self._controls[msg.sender] = msg
-        if all(i in self._controls or not self.records[i].alive for i in self.ids):
+        if self._all_answered():
             self._answered.set()
+
+    def _all_answered(self) -> bool:
+        """Every live agent has sent its control for the current tick."""
+        return all(i in self._controls or not self.records[i].alive for i in self.ids)
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
         try:
@@ -145,7 +150,7 @@ class World:
             self.recorder.event({"t": t, "tick": self.tick, "type": "agent_joined", "uav": uav})
         else:
             self.recorder.event({"t": t, "tick": self.tick, "type": "agent_lost", "uav": uav})
-            if all(i in self._controls or not self.records[i].alive for i in self.ids):
+            if self._all_answered():
                 self._answered.set()
         self._alive_changed.set()
 
@@ -260,16 +265,12 @@ class World:
             timeout = sc.clock.deadline_s
         else:
             timeout = max(0.0, t0 + (k + 1) * ts / sc.clock.speed - loop.time())
-        if not all(i in self._controls or not self.records[i].alive for i in self.ids) or not any(
-            r.alive for r in self.records.values()
-        ):
+        if not self._all_answered() or not any(r.alive for r in self.records.values()):
             try:
                 await asyncio.wait_for(self._answered.wait(), timeout)
             except TimeoutError:
                 pass
-        if self.stop_requested and not all(
-            i in self._controls or not self.records[i].alive for i in self.ids
-        ):
+        if self.stop_requested and not self._all_answered():
             return False  # interrupted mid-tick: not simulated, so no agent is "missed"
         if sc.clock.mode == "realtime":
             remaining = t0 + (k + 1) * ts / sc.clock.speed - loop.time()
@@ -283,6 +284,7 @@ class World:
         ts = sc.run.ts_s
         rows = []
         trackers = []
+        applied: dict[int, np.ndarray] = {}
         tracker_s = None
         for i in self.ids:
             rec = self.records[i]
@@ -324,6 +326,7 @@ class World:
                 else:
                     control = np.zeros(2)
                 self.recorder.event({"t": k * ts, "tick": k, "type": "agent_missed", "uav": i})
+            applied[i] = control
             if rec.tracker_claim:
                 trackers.append(i)
             last = rec.last
@@ -356,13 +359,12 @@ class World:
             self.history_pos[i].append(state[:2].copy())
         self.recorder.rows(rows)
         self.tracker_per_tick.append(trackers)
-        if tracker_s is None:
-            tracker_s = self.history_psi_s[-1] if getattr(self, "history_psi_s", None) else 0.0
-        self.history_psi_s = getattr(self, "history_psi_s", []) + [tracker_s]
+        if tracker_s is None:  # no single tracker known this tick: keep the last target
+            tracker_s = self.history_target_s[-1] if self.history_target_s else 0.0
+        self.history_target_s.append(tracker_s)
         self.history_psi.append(float(self.path.heading(tracker_s)))
         for i in self.ids:
-            control = np.array([rows[self.ids.index(i)]["a"], rows[self.ids.index(i)]["omega"]])
-            self.states[i] = advance_true_state(sc, self.states[i], control, self.rng)
+            self.states[i] = advance_true_state(sc, self.states[i], applied[i], self.rng)
         if k % max(1, int(round(10.0 / ts))) == 0:
             for i in self.ids:
                 last = self.records[i].last
