@@ -10,3 +10,4 @@ for s in paper_example1 paper_example2_case_a paper_example2_case_b paper_exampl
   swarm-async run "scenarios/$s.toml" --transport memory --no-dashboard --out "$out/run-$s"
   swarm-async report "$out/run-$s"
 done
+python bench/results_table.py "$out"

@@ -1,0 +1,50 @@
+"""Print the table of docs/results.md from the compare.json files of bench/reproduce_paper.sh.
+
+    python bench/results_table.py runs/paper
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+# the paper's figures, from its text (its tables did not survive extraction)
+PAPER = {
+    "paper_example1": ("~410 (E1)", "-", "distances converge after ~19.5 s"),
+    "paper_example2_case_a": ("~410", "~200", "converge after ~20 s, errors within 20 m"),
+    "paper_example2_case_b": ("~410", "~200", "converge after ~20 s, errors within 20 m"),
+    "paper_example2_case_c": ("~400", "~100", "converge after ~21.5 s, errors within eps_p = 30 m"),
+    "paper_example2_case_d": ("~400", "~100 (fewer than C)", "converge after ~21.5 s, within eps_p = 50 m"),
+    "paper_example3_obstacles": ("~420", "~280", "converge after ~25 s, no incursion, tracker 2->1, 2->3"),
+}
+
+
+def fmt(stat: dict, digits: int = 1) -> str:
+    if stat["mean"] is None:
+        return "-"
+    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+
+
+def main(root: Path) -> None:
+    print("| scenario | paper: E1 solves / event solves | ours: E1 solves | ours: event solves "
+          "| ours: ratio | paper: formation | ours: settle s | ours: max distance error after "
+          "settle m (event / E1) | ours: min obstacle clearance m (event / E1) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, (p_e1, p_ev, p_form) in PAPER.items():
+        f = root / f"compare-{name}" / "compare.json"
+        if not f.exists():
+            print(f"| {name} | {p_e1} / {p_ev} | (not run) |||||||")
+            continue
+        c = json.loads(f.read_text())
+        ev, tt = c["event"], c["time"]
+        print(
+            f"| {name} | {p_e1} / {p_ev} | {fmt(tt['solves_total'], 0)} | {fmt(ev['solves_total'], 0)} "
+            f"| {c['ratio']:.2f} ± {c['ratio_std']:.2f} | {p_form} | {fmt(ev['settle_time_s'])} "
+            f"| {fmt(ev['max_distance_error_after_settle_m'])} / {fmt(tt['max_distance_error_after_settle_m'])} "
+            f"| {fmt(ev['min_obstacle_clearance_m'])} / {fmt(tt['min_obstacle_clearance_m'])} |"
+        )
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/paper"))
