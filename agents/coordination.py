@@ -68,7 +68,6 @@ class Coordination:
     held_leases: dict[int, Lease] = field(default_factory=dict)  # holder side
     next_lease_id: int = 0
     was_tracker: bool | None = None
-    stale: int = 0
 
     def __post_init__(self) -> None:
         self.path = self.nominal_path
@@ -102,7 +101,6 @@ class Coordination:
     def receive_prediction(self, msg: PredictionMsg) -> bool:
         """Keep the newest prediction per neighbour by sequence number; False if stale."""
         if msg.seq <= self.neighbour_seq.get(msg.sender, -1):
-            self.stale += 1
             return False
         self.neighbour_seq[msg.sender] = msg.seq
         self.neighbours[msg.sender] = NeighbourPrediction(

@@ -9,7 +9,7 @@ it and drop the message.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -26,7 +26,6 @@ REJECT_REASONS = (
     "stale",
 )
 
-Float = float
 Vec2 = tuple[float, float]
 Vec4 = tuple[float, float, float, float]
 
@@ -177,15 +176,18 @@ def encode(message: Wire) -> bytes:
     return message.model_dump_json().encode("utf-8")
 
 
+WireT = TypeVar("WireT", bound=Wire)
+
+
 def decode(
-    model: type[Annotated[Wire, ...]],
+    model: type[WireT],
     payload: bytes,
     *,
     key: str,
     run_id: str,
     max_bytes: int,
     horizon: int | None = None,
-):
+) -> WireT:
     """Validate ``payload`` as ``model`` received on ``key``; raise MessageRejected."""
     if len(payload) > max_bytes:
         raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
