@@ -27,7 +27,7 @@ def fmt(stat: dict, digits: int = 1) -> str:
 
 
 def main(root: Path) -> None:
-    print("| scenario | paper: E1 solves / event solves | ours: E1 solves | ours: event solves "
+    print("| scenario | paper: solves per UAV, E1 / event | ours: solves per UAV, E1 | ours: event "
           "| ours: ratio | paper: formation | ours: settle s | ours: max distance error after "
           "settle m (event / E1) | ours: min obstacle clearance m (event / E1) |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -38,8 +38,11 @@ def main(root: Path) -> None:
             continue
         c = json.loads(f.read_text())
         ev, tt = c["event"], c["time"]
+        n_uavs = len(ev["solves_per_uav"])
+        per_uav = lambda row: {k: (v / n_uavs if v is not None else None)  # noqa: E731
+                               for k, v in row["solves_total"].items() if k != "n"}
         print(
-            f"| {name} | {p_e1} / {p_ev} | {fmt(tt['solves_total'], 0)} | {fmt(ev['solves_total'], 0)} "
+            f"| {name} | {p_e1} / {p_ev} | {fmt(per_uav(tt), 0)} | {fmt(per_uav(ev), 0)} "
             f"| {c['ratio']:.2f} ± {c['ratio_std']:.2f} | {p_form} | {fmt(ev['settle_time_s'])} "
             f"| {fmt(ev['max_distance_error_after_settle_m'])} / {fmt(tt['max_distance_error_after_settle_m'])} "
             f"| {fmt(ev['min_obstacle_clearance_m'])} / {fmt(tt['min_obstacle_clearance_m'])} |"

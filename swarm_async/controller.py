@@ -117,6 +117,7 @@ class LocalController:
     scenario: Scenario
     rng: np.random.Generator
     stored: StoredPlan | None = None
+    last_control: Array | None = None
     triggers: TriggerSet = field(init=False)
     edges: dict[int, tuple[float, float]] = field(init=False)  # neighbour -> (d, bearing)
     guidance_params: GuidanceParams = field(init=False)
@@ -194,6 +195,7 @@ class LocalController:
             obstacle_centers=centers,
             obstacle_radii=radii,
             traffic_positions=traffic,
+            previous_control=self.last_control,
         )
         return problem, guidance
 
@@ -236,6 +238,7 @@ class LocalController:
             if not fired:
                 fired = ("init",)
         controls_now = stored.remaining_controls(obs.tick)
+        self.last_control = controls_now[0].copy()
         predicted = np.vstack([problem.state, rollout(problem.state, controls_now, self.ts)])
         speed = guidance.target_speed if guidance is not None else obs.target.speed
         next_target = VirtualTarget(obs.target.s + speed * self.ts, speed, obs.tick + 1)

@@ -41,6 +41,7 @@ class LocalProblem:
     obstacle_centers: Array  # (O, 2)
     obstacle_radii: Array  # (O,) radius below which the obstacle penalty acts, m
     traffic_positions: Array | None = None  # (K, Np, 2) sensed non-neighbour UAVs, separation only
+    previous_control: Array | None = None  # (2,) control applied at the previous tick
 
     @property
     def horizon(self) -> int:
@@ -91,6 +92,16 @@ def stage_costs(problem: LocalProblem, controls: Array) -> Array:
     cost += w.effort * (
         (controls[..., 0] / lim.a_max) ** 2 + (controls[..., 1] / lim.omega_max) ** 2
     )
+    if w.smoothness:
+        previous = (
+            np.zeros(2) if problem.previous_control is None else problem.previous_control
+        )
+        earlier = np.concatenate(
+            [np.broadcast_to(previous, controls.shape[:-2] + (1, 2)), controls[..., :-1, :]],
+            axis=-2,
+        )
+        step = controls - earlier
+        cost += w.smoothness * ((step[..., 0] / lim.a_max) ** 2 + (step[..., 1] / lim.omega_max) ** 2)
     band = np.maximum(0.0, lim.v_min - speed) + np.maximum(0.0, speed - lim.v_max)
     cost += w.speed_band * band**2
 

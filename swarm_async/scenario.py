@@ -108,6 +108,7 @@ class WeightsConfig(Strict):
     speed: NonNegFloat = 2.0
     heading: NonNegFloat = 200.0
     effort: NonNegFloat = 5.0
+    smoothness: NonNegFloat = 0.0
     speed_band: NonNegFloat = 1000.0
     separation: NonNegFloat = 100.0
     obstacle: NonNegFloat = 1000.0
