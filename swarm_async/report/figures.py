@@ -72,9 +72,26 @@ def _pair_distance(data: RunData, a: int, b: int) -> np.ndarray:
 # --------------------------------------------------------------------------- 1 trajectories
 
 
+def _equal_aspect_height(data: RunData, width: float) -> float:
+    """Figure height (in) that fits the scene at equal aspect: a long, flat scene (a straight
+    path) gets a flat figure instead of a square one that is mostly empty."""
+    xs = [u.px[np.isfinite(u.px)] for u in data.uavs.values()]
+    ys = [u.py[np.isfinite(u.py)] for u in data.uavs.values()]
+    if data.virtual_path is not None:
+        xs.append(data.virtual_path[:, 1])
+        ys.append(data.virtual_path[:, 2])
+    x = np.concatenate(xs) if xs else np.zeros(1)
+    y = np.concatenate(ys) if ys else np.zeros(1)
+    if not x.size or not y.size:
+        return 7.5
+    span_x = max(float(np.ptp(x)), 1.0)
+    span_y = max(float(np.ptp(y)), 1.0)
+    return float(np.clip(width * span_y / span_x * 1.3 + 1.6, 4.0, 9.0))
+
+
 def fig_trajectories(data: RunData) -> Figure:
     """Formation trajectories, virtual path, obstacles and snapshots (Figs. 14, 19, 25, 31)."""
-    fig = _new_figure(9.0, 7.5)
+    fig = _new_figure(9.0, _equal_aspect_height(data, width=9.0))
     ax = fig.add_subplot()
     if data.virtual_path is not None:
         vp = data.virtual_path
