@@ -68,10 +68,13 @@ def naive_stage_costs(problem: LocalProblem, controls: np.ndarray) -> np.ndarray
     psis = problem.reference_headings.tolist()
     track = None if problem.tracking_points is None else problem.tracking_points.tolist()
     obstacles = list(zip(problem.obstacle_centers.tolist(), problem.obstacle_radii.tolist()))
+    traffic = [] if problem.traffic_positions is None else problem.traffic_positions.tolist()
+    previous = (0.0, 0.0) if problem.previous_control is None else tuple(problem.previous_control)
     x0, y0, v0, th0 = (float(c) for c in problem.state)
     out = np.zeros((n_particles, horizon))
     for p in range(n_particles):
         x, y, v, th = x0, y0, v0, th0
+        a_prev, om_prev = previous
         for k in range(horizon):
             a, om = float(controls[p, k, 0]), float(controls[p, k, 1])
             x, y = x + ts * v * math.cos(th), y + ts * v * math.sin(th)
@@ -91,6 +94,11 @@ def naive_stage_costs(problem: LocalProblem, controls: np.ndarray) -> np.ndarray
             c += w.speed * (v - problem.v_cruise) ** 2
             c += w.heading * 2.0 * (1.0 - math.cos(th - psi))
             c += w.effort * ((a / lim.a_max) ** 2 + (om / lim.omega_max) ** 2)
+            c += w.smoothness * (((a - a_prev) / lim.a_max) ** 2 + ((om - om_prev) / lim.omega_max) ** 2)
+            a_prev, om_prev = a, om
+            for other in traffic:
+                dist_t = math.hypot(other[k][0] - x, other[k][1] - y)
+                c += w.separation * max(0.0, problem.separation - dist_t) ** 2
             band = max(0.0, lim.v_min - v) + max(0.0, v - lim.v_max)
             c += w.speed_band * band**2
             for (ox, oy), r in obstacles:
