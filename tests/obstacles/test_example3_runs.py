@@ -80,8 +80,9 @@ async def test_example3_avoids_obstacles_and_switches_tracker_as_the_paper(tmp_p
 
 
 @pytest.mark.zenoh
-async def test_example3_over_zenoh_avoids_obstacles_and_switches_tracker(tmp_path):
-    summary, out = await run(tmp_path, "zenoh", transport="zenoh")
+@pytest.mark.parametrize("trigger", [["E1"], None], ids=["E1", "event"])
+async def test_example3_over_zenoh_avoids_obstacles_and_switches_tracker(tmp_path, trigger):
+    summary, out = await run(tmp_path, "zenoh", transport="zenoh", trigger=trigger)
     check_safe(summary, load_scenario(SCENARIO))
     assert [(s["from"], s["to"]) for s in summary["tracker_switches"]] == [(2, 1), (1, 2), (2, 3), (3, 2)]
     assert all(len(t) == 1 for t in trackers_per_tick(out).values())
