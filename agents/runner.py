@@ -195,9 +195,14 @@ def print_result(outcome: RunOutcome) -> None:
         f"{s['scenario']}: {state}: {s['ticks']} ticks, {s['sim_time_s']:.1f} s simulated in "
         f"{s['wall_time_s']:.1f} s; solves {s['solves_total']} "
         f"({per_uav}); "
-        f"settle {f['settle_time_s']} s; max distance error after settle "
-        f"{f['max_distance_error_after_settle_m']}; results in {outcome.out_dir}"
+        f"settle {fmt(f['settle_time_s'], 's')}; max distance error after settle "
+        f"{fmt(f['max_distance_error_after_settle_m'], 'm')}; results in {outcome.out_dir}"
     )
+
+
+def fmt(value: float | None, unit: str) -> str:
+    """A summary number to one decimal with its unit, or 'never' for null."""
+    return "never" if value is None else f"{value:.1f} {unit}"
 
 
 def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
