@@ -24,7 +24,12 @@ from agents.dashboard import Dashboard
 from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result
 from swarm_async.scenario import Scenario
 from transport.keys import world_key
-from transport.zenoh_transport import ZenohTransport, free_tcp_port, mesh_endpoints
+from transport.zenoh_transport import (
+    PortsInUseError,
+    ZenohTransport,
+    consecutive_ports,
+    mesh_endpoints,
+)
 
 
 def _child_command(role: str, uav: int | None, spec: Path, scenario_file: Path | None,
@@ -54,12 +59,14 @@ async def launch(
     kill_uav_after_s: dict[int, float] | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` as separate processes; ``kill_uav_after_s`` is for fault tests."""
+    ids = scenario.uav_ids
+    # launcher (dashboard) on ports[0] (base_port when fixed), the world next, then the UAVs;
+    # taken before anything is written, so a busy fixed range leaves no results folder
+    ports = consecutive_ports(scenario.transport.base_port, len(ids) + 2)
     out_dir.mkdir(parents=True, exist_ok=True)
     run_id = new_run_id(scenario)
     spec = out_dir / ".launch-scenario.json"
     spec.write_text(json.dumps(scenario.model_dump(mode="json")), encoding="utf-8")
-    ids = scenario.uav_ids
-    ports = [free_tcp_port() for _ in range(len(ids) + 2)]
     listen, connect = mesh_endpoints(ports, 0)
     session = await ZenohTransport.open(listen=listen, connect=connect)
     snapshot: dict[str, Any] = {}
@@ -161,6 +168,9 @@ def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
 
     try:
         outcome = asyncio.run(main())
+    except PortsInUseError as exc:
+        print(f"error: transport.base_port: {exc}", file=sys.stderr)
+        return 1
     except RuntimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

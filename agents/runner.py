@@ -110,6 +110,13 @@ async def run_single_process(
     kind = scenario.transport.kind
     ids = scenario.uav_ids
     policy = impairment_policy(scenario)
+    ports: list[int] = []
+    if kind == "zenoh":
+        from transport.zenoh_transport import consecutive_ports
+
+        # before anything is written: a busy fixed port range leaves no results folder.
+        # World on ports[0] (base_port when fixed), then the UAVs in id order.
+        ports = consecutive_ports(scenario.transport.base_port, len(ids) + 1)
     recorder = Recorder(out_dir, scenario, scenario_file)
     executor = concurrent.futures.ThreadPoolExecutor(max_workers=2, thread_name_prefix="fhocp")
     async with AsyncExitStack() as stack:
@@ -119,9 +126,8 @@ async def run_single_process(
             agent_inner = {i: MemoryTransport(bus) for i in ids}
             settle = 0.0
         else:
-            from transport.zenoh_transport import ZenohTransport, free_tcp_port, mesh_endpoints
+            from transport.zenoh_transport import ZenohTransport, mesh_endpoints
 
-            ports = [free_tcp_port() for _ in range(len(ids) + 1)]
             listen, connect = mesh_endpoints(ports, 0)
             world_t = await ZenohTransport.open(listen=listen, connect=connect)
             agent_inner = {}
@@ -217,6 +223,12 @@ def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
             stop=stop,
         )
 
-    outcome = asyncio.run(main())
+    from transport.zenoh_transport import PortsInUseError
+
+    try:
+        outcome = asyncio.run(main())
+    except PortsInUseError as exc:
+        print(f"error: transport.base_port: {exc}", file=sys.stderr)
+        return 1
     print_result(outcome)
     return 130 if outcome.interrupted else 0

@@ -450,6 +450,7 @@ class World:
             "schema": 1,
             "scenario": sc.run.name,
             "seed": sc.run.seed,
+            "run_id": self.run_id,
             "transport": self.transport_name,
             "clock": sc.clock.mode,
             "deployment": self.deployment,

@@ -295,32 +295,46 @@ class Scenario(Strict):
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
+        problems = self.cross_check_problems()
+        if problems:
+            # one line per problem; _format_errors splits them back into separate problems
+            raise ValueError("\n".join(problems))
+        return self
+
+    def cross_check_problems(self) -> list[str]:
+        """Every problem that involves more than one field, each ``path: message``."""
+        problems: list[str] = []
         ids = [u.id for u in self.uavs]
         if len(set(ids)) != len(ids):
             dupes = sorted({i for i in ids if ids.count(i) > 1})
-            raise ValueError(f"uavs: duplicate UAV ids {dupes}")
+            problems.append(f"uavs: duplicate UAV ids {dupes}")
         known = set(ids)
         for k, edge in enumerate(self.formation.edges):
             for end in ("a", "b"):
                 if getattr(edge, end) not in known:
-                    raise ValueError(
+                    problems.append(
                         f"formation.edges.{k}.{end}: UAV {getattr(edge, end)} is not in uavs"
                     )
         pairs = [frozenset((e.a, e.b)) for e in self.formation.edges]
         if len(set(pairs)) != len(pairs):
-            raise ValueError("formation.edges: the same pair of UAVs appears twice")
+            problems.append("formation.edges: the same pair of UAVs appears twice")
         if self.vtg.default_tracker not in known:
-            raise ValueError(f"vtg.default_tracker: UAV {self.vtg.default_tracker} is not in uavs")
+            problems.append(f"vtg.default_tracker: UAV {self.vtg.default_tracker} is not in uavs")
         for k, link in enumerate(self.network.links):
             for end in ("sender", "receiver"):
                 if getattr(link, end) not in known:
-                    raise ValueError(
+                    problems.append(
                         f"network.links.{k}.{end}: UAV {getattr(link, end)} is not in uavs"
                     )
         n_max = self.trigger.n_max
         if n_max is not None and n_max > self.mpc.horizon:
-            raise ValueError(f"trigger.n_max: {n_max} must not exceed mpc.horizon")
-        return self
+            problems.append(f"trigger.n_max: {n_max} must not exceed mpc.horizon")
+        base = self.transport.base_port
+        if base is not None and base + len(self.uavs) + 1 > 65535:
+            problems.append(
+                f"transport.base_port: {base} + {len(self.uavs) + 2} sessions runs past port 65535"
+            )
+        return problems
 
     @property
     def uav_ids(self) -> list[int]:
@@ -366,7 +380,8 @@ def _format_errors(error: ValidationError) -> list[str]:
         loc = ".".join(str(p) for p in item["loc"] if not str(p).startswith("function-"))
         # discriminated unions put the tag in the path; keep the path readable
         msg = item["msg"].removeprefix("Value error, ")
-        problems.append(f"{loc}: {msg}" if loc else msg)  # cross-checks name their own path
+        for line in msg.split("\n"):  # cross-checks: one problem per line, own path
+            problems.append(f"{loc}: {line}" if loc else line)
     return problems
 
 

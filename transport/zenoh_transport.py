@@ -100,6 +100,31 @@ def free_tcp_port() -> int:
         return int(s.getsockname()[1])
 
 
+class PortsInUseError(RuntimeError):
+    """A fixed port range asked for cannot be bound on 127.0.0.1."""
+
+
+def consecutive_ports(base: int | None, count: int) -> list[int]:
+    """``count`` TCP ports on 127.0.0.1: free ones picked by the OS when ``base`` is None,
+    else ``base, base+1, ...`` after checking each can be bound now."""
+    if base is None:
+        return [free_tcp_port() for _ in range(count)]
+    ports = list(range(base, base + count))
+    busy = []
+    for port in ports:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                busy.append(port)
+    if busy:
+        raise PortsInUseError(
+            f"ports {busy} on 127.0.0.1 are in use (this run needs {count} consecutive ports "
+            f"from {base})"
+        )
+    return ports
+
+
 def loopback_endpoint(port: int) -> str:
     """``tcp/127.0.0.1:<port>``."""
     if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:

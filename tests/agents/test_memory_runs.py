@@ -41,7 +41,13 @@ async def test_same_seed_same_trajectory_bytes(tmp_path: Path, clean_short_run: 
     b = (again / "trajectory.csv").read_bytes()
     assert len(a.splitlines()) == len(b.splitlines()) == 1 + 3 * 80
     assert a == b
-    assert summary_of(again)["formation"] == summary_of(clean_short_run)["formation"]
+    # the summaries differ only in what is per run or measured in wall time
+    per_run = {"run_id", "wall_time_s", "solve_time_ms"}
+    first, second = summary_of(clean_short_run), summary_of(again)
+    assert first["run_id"] != second["run_id"]
+    assert {k: v for k, v in first.items() if k not in per_run} == {
+        k: v for k, v in second.items() if k not in per_run
+    }
 
 
 async def test_different_seed_different_trajectory(tmp_path: Path, clean_short_run: Path) -> None:

@@ -12,6 +12,14 @@ import pytest
 
 from agents.launcher import launch
 from agents.runner import run_single_process
+from swarm_async.scenario import parse_scenario
+from transport.zenoh_transport import (
+    PortsInUseError,
+    ZenohTransport,
+    consecutive_ports,
+    free_tcp_port,
+    loopback_endpoint,
+)
 from tests.agents.conftest import (
     CLI,
     EXAMPLE1,
@@ -129,3 +137,68 @@ async def test_uav_process_dies_during_launch(tmp_path: Path, capsys) -> None:
     assert all(c == (0.0, 0.0) for c in ctrl[died + horizon - 1:])
     assert all(r["solved"] == "0" for r in mine[died:])
     assert mine[-1]["px"] != mine[died]["px"]
+
+
+def with_base_port(sc, base: int):
+    data = sc.model_dump(mode="json")
+    data["transport"]["base_port"] = base
+    return parse_scenario(data, "<test>")
+
+
+def free_port_range(count: int) -> int:
+    """A base port whose ``count`` consecutive ports were all free a moment ago."""
+    for _ in range(50):
+        base = free_tcp_port()
+        if base + count > 65000:
+            continue
+        try:
+            consecutive_ports(base, count)
+        except PortsInUseError:
+            continue
+        return base
+    pytest.fail("no free range of consecutive ports on 127.0.0.1")
+
+
+async def test_fixed_base_port_lets_an_outside_session_watch_the_world(tmp_path: Path) -> None:
+    """transport.base_port: the world listens on base_port, so a Zenoh session that only
+    knows that endpoint receives the run's world messages."""
+    base = free_port_range(4)
+    sc = with_base_port(example1(transport="zenoh", duration_s=SHORT_S), base)
+    seen: list[str] = []
+    async with asyncio.timeout(90):
+        observer = await ZenohTransport.open(connect=[loopback_endpoint(base)])
+        try:
+            await observer.subscribe("swarm/**", lambda d: seen.append(d.key))
+            outcome = await run_single_process(sc, tmp_path / "run", EXAMPLE1)
+        finally:
+            await observer.close()
+    assert not outcome.interrupted
+    run_id = outcome.summary["run_id"]
+    assert seen, "the outside session heard nothing on the world's fixed port"
+    assert all(k.startswith(f"swarm/{run_id}/") for k in seen)
+    assert any(k.startswith(f"swarm/{run_id}/world/") for k in seen), sorted(set(seen))[:5]
+    assert_acceptance(tmp_path / "run", sc)
+
+
+def test_busy_fixed_base_port_is_a_clear_error_and_writes_nothing(tmp_path: Path) -> None:
+    import socket
+
+    base = free_port_range(4)
+    holder = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    holder.bind(("127.0.0.1", base + 2))
+    holder.listen()
+    try:
+        spec = tmp_path / "fixed.toml"
+        text = EXAMPLE1.read_text(encoding="utf-8") + f"\n[transport]\nbase_port = {base}\n"
+        spec.write_text(text, encoding="utf-8")
+        out = tmp_path / "out"
+        proc = subprocess.run(
+            [str(CLI), "run", str(spec), "--no-dashboard", "--duration", "5", "--out", str(out)],
+            cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=60,
+        )
+    finally:
+        holder.close()
+    assert proc.returncode == 1, proc.stderr
+    assert f"transport.base_port: ports [{base + 2}]" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()

@@ -158,6 +158,29 @@ def test_cross_checks_and_bounds(change, expected):
     assert any(expected in p for p in problems), problems
 
 
+def test_every_cross_check_problem_is_reported_not_only_the_first():
+    data = copy.deepcopy(good_data())
+    data["formation"]["edges"][0]["a"] = 7
+    data["vtg"]["default_tracker"] = 9
+    data["trigger"]["n_max"] = 11
+    problems = problems_of(data)
+    assert problems == [
+        "formation.edges.0.a: UAV 7 is not in uavs",
+        "vtg.default_tracker: UAV 9 is not in uavs",
+        "trigger.n_max: 11 must not exceed mpc.horizon",
+    ]
+
+
+def test_base_port_range_must_fit_below_65536():
+    data = copy.deepcopy(good_data())
+    data["transport"] = {"base_port": 65000}
+    data["uavs"] = [dict(data["uavs"][0], id=k) for k in range(1, 600)]
+    data["formation"]["edges"] = [{"a": 1, "b": 2, "distance_m": 150.0, "angle_deg": 135.0}]
+    data["vtg"]["default_tracker"] = 1
+    problems = problems_of(data)
+    assert any(p.startswith("transport.base_port: 65000") for p in problems), problems
+
+
 def test_load_missing_and_invalid_files(tmp_path):
     with pytest.raises(ScenarioError, match="cannot read file"):
         load_scenario(tmp_path / "nope.toml")
