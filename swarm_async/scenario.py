@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -258,6 +258,24 @@ class NetworkConfig(Strict):
     default: LinkConfig = LinkConfig()
     links: list[LinkOverride] = []
     max_message_bytes: int = Field(default=65536, ge=1024)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _links_inherit_the_default(cls, data: Any) -> Any:
+        """A link override starts from ``default``: the keys it gives replace the default's
+        (a loss table whole), the rest are the default's. Resolved here, so a dumped scenario
+        carries every link in full and means the same in every process."""
+        if not isinstance(data, dict) or not isinstance(data.get("links"), list):
+            return data
+        default = data.get("default", {})
+        if isinstance(default, BaseModel):
+            default = default.model_dump()
+        if not isinstance(default, dict):
+            return data
+        links = [
+            {**default, **link} if isinstance(link, dict) else link for link in data["links"]
+        ]
+        return {**data, "links": links}
 
 
 class ClockConfig(Strict):

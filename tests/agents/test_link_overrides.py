@@ -20,7 +20,7 @@ def with_network(network: dict, **run: float):
     return parse_scenario(data)
 
 
-def test_policy_takes_the_default_and_each_directed_override():
+def test_policy_takes_the_default_and_each_directed_override_on_top_of_it():
     scenario = with_network({
         "default": {"delay_ticks": 1, "loss": {"model": "bernoulli", "probability": 0.1}},
         "links": [
@@ -33,8 +33,28 @@ def test_policy_takes_the_default_and_each_directed_override():
     assert policy.seed == scenario.run.seed
     assert policy.link(2, 1).delay_ticks == 1 and policy.link(2, 1).loss == BernoulliLoss(0.1)
     assert isinstance(policy.link(1, 2).loss, GilbertElliottLoss)
+    assert policy.link(1, 2).delay_ticks == 1  # left out of the override: the default's
     assert policy.link(2, 3) == policy.link(2, 1)  # not overridden: the default
     assert (policy.link(3, 2).delay_ticks, policy.link(3, 2).jitter_ticks) == (4, 2)
+    assert policy.link(3, 2).loss == BernoulliLoss(0.1)
+
+
+def test_resolved_links_survive_a_dump_and_reload():
+    """The launcher hands each process a JSON dump: inheritance must not be applied twice
+    or lost (a link that sets no loss keeps the default's; one that sets loss 0 keeps 0)."""
+    scenario = with_network({
+        "default": {"delay_ticks": 2, "loss": {"model": "bernoulli", "probability": 0.3}},
+        "links": [
+            {"sender": 1, "receiver": 2, "loss": {"model": "bernoulli", "probability": 0.0}},
+            {"sender": 2, "receiver": 1, "jitter_ticks": 1},
+        ],
+    })
+    again = parse_scenario(scenario.model_dump(mode="json"))
+    assert again == scenario
+    policy = impairment_policy(again)
+    assert (policy.link(1, 2).delay_ticks, policy.link(1, 2).loss) == (2, BernoulliLoss(0.0))
+    assert (policy.link(2, 1).delay_ticks, policy.link(2, 1).jitter_ticks) == (2, 1)
+    assert policy.link(2, 1).loss == BernoulliLoss(0.3)
 
 
 async def test_a_dead_directed_link_silences_only_that_direction(tmp_path):
