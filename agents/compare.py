@@ -45,6 +45,12 @@ def _scheme_row(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         "max_shape_error_after_settle_m": _stats(
             [s["formation"]["max_shape_error_after_settle_m"] for s in summaries]
         ),
+        "max_distance_error_steady_m": _stats(
+            [s["formation"].get("max_distance_error_steady_m") for s in summaries]
+        ),
+        "rms_distance_error_steady_m": _stats(
+            [s["formation"].get("rms_distance_error_steady_m") for s in summaries]
+        ),
         "min_separation_m": _stats([s["min_separation_m"] for s in summaries]),
         "min_obstacle_clearance_m": _stats([s["min_obstacle_clearance_m"] for s in summaries]),
         "never_settled": sum(1 for s in summaries if s["formation"]["settle_time_s"] is None),
@@ -103,8 +109,9 @@ def render_markdown(result: dict[str, Any]) -> str:
         "",
         "| | " + " | ".join(f"UAV {u} solves" for u in uavs)
         + " | total solves | settle time s | max distance error after settle m "
-        "| max shape error after settle m | min separation m | min obstacle clearance m |",
-        "|---" * (len(uavs) + 7) + "|",
+        "| max shape error after settle m | steady max / RMS distance error m "
+        "| min separation m | min obstacle clearance m |",
+        "|---" * (len(uavs) + 8) + "|",
     ]
     for label, row in (("event-triggered", ev), ("time-triggered (E1)", tt)):
         lines.append(
@@ -112,13 +119,19 @@ def render_markdown(result: dict[str, Any]) -> str:
             + " | ".join(_fmt(row["solves_per_uav"][u], 0) for u in uavs)
             + f" | {_fmt(row['solves_total'], 0)} | {_fmt(row['settle_time_s'])} | "
             f"{_fmt(row['max_distance_error_after_settle_m'])} | "
-            f"{_fmt(row['max_shape_error_after_settle_m'])} | {_fmt(row['min_separation_m'])} | "
+            f"{_fmt(row['max_shape_error_after_settle_m'])} | "
+            f"{_fmt(row['max_distance_error_steady_m'])} / {_fmt(row['rms_distance_error_steady_m'])} | "
+            f"{_fmt(row['min_separation_m'])} | "
             f"{_fmt(row['min_obstacle_clearance_m'])} |"
         )
     lines += [
         "",
         f"**Ratio** (event-triggered solves / time-triggered solves): "
         f"{result['ratio']:.3f} ± {result['ratio_std']:.3f}",
+        "",
+        "Settling: the largest edge distance error falls below 20 m and stays there for 10 s; "
+        "*after settle* maxima count from that instant (so they start just under 20 m), "
+        "*steady* figures from 10 s later.",
         "",
     ]
     return "\n".join(lines)

@@ -202,7 +202,9 @@ def print_result(outcome: RunOutcome) -> None:
         f"{s['wall_time_s']:.1f} s; solves {s['solves_total']} "
         f"({per_uav}); "
         f"settle {fmt(f['settle_time_s'], 's')}; max distance error after settle "
-        f"{fmt(f['max_distance_error_after_settle_m'], 'm')}; results in {outcome.out_dir}"
+        f"{fmt(f['max_distance_error_after_settle_m'], 'm')} "
+        f"(steady state {fmt(f.get('max_distance_error_steady_m'), 'm')}); "
+        f"results in {outcome.out_dir}"
     )
 
 

@@ -26,7 +26,7 @@ from swarm_async.build import (
     obstacles as scenario_obstacles,
     world_rng,
 )
-from swarm_async.metrics import formation_metrics, obstacle_clearance
+from swarm_async.metrics import FORMATION_SUMMARY_KEYS, formation_metrics, obstacle_clearance
 from swarm_async.obstacles import ObstacleGeometryError, apply_detours
 from swarm_async.scenario import Scenario
 from transport.base import Delivery, Transport
@@ -418,10 +418,7 @@ class World:
         ts = sc.run.ts_s
         n = len(self.history_psi)
         times = ts * np.arange(n)
-        formation: dict[str, Any] = {
-            "settle_time_s": None, "max_distance_error_after_settle_m": None,
-            "rms_distance_error_m": None, "max_shape_error_after_settle_m": None,
-        }
+        formation: dict[str, Any] = dict.fromkeys(FORMATION_SUMMARY_KEYS)
         min_sep = None
         clearance = safe_clearance = None
         if n:

@@ -29,12 +29,13 @@ def fmt(stat: dict, digits: int = 1) -> str:
 def main(root: Path) -> None:
     print("| scenario | paper: solves per UAV, E1 / event | ours: solves per UAV, E1 | ours: event "
           "| ours: ratio | paper: formation | ours: settle s | ours: max distance error after "
-          "settle m (event / E1) | ours: min obstacle clearance m (event / E1) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "settle m (event / E1) | ours: steady-state max distance error m (event / E1) "
+          "| ours: min obstacle clearance m (event / E1) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, (p_e1, p_ev, p_form) in PAPER.items():
         f = root / f"compare-{name}" / "compare.json"
         if not f.exists():
-            print(f"| {name} | {p_e1} / {p_ev} | (not run) |||||||")
+            print(f"| {name} | {p_e1} / {p_ev} | (not run) ||||||||")
             continue
         c = json.loads(f.read_text())
         ev, tt = c["event"], c["time"]
@@ -45,6 +46,7 @@ def main(root: Path) -> None:
             f"| {name} | {p_e1} / {p_ev} | {fmt(per_uav(tt), 0)} | {fmt(per_uav(ev), 0)} "
             f"| {c['ratio']:.2f} ± {c['ratio_std']:.2f} | {p_form} | {fmt(ev['settle_time_s'])} "
             f"| {fmt(ev['max_distance_error_after_settle_m'])} / {fmt(tt['max_distance_error_after_settle_m'])} "
+            f"| {fmt(ev.get('max_distance_error_steady_m'))} / {fmt(tt.get('max_distance_error_steady_m'))} "
             f"| {fmt(ev['min_obstacle_clearance_m'])} / {fmt(tt['min_obstacle_clearance_m'])} |"
         )
 

@@ -27,6 +27,12 @@ class FormationMetrics:
     max_shape_error_after_settle_m: float | None
     rms_distance_error_m: float
     min_separation_m: float
+    # steady state: from settle_time_s + hold on, past the settling transient (whose first
+    # instant sits just under the threshold and so bounds the *_after_settle maxima)
+    steady_from_s: float | None = None
+    max_distance_error_steady_m: float | None = None
+    rms_distance_error_steady_m: float | None = None
+    max_shape_error_steady_m: float | None = None
 
     def as_summary(self) -> dict[str, float | None]:
         return {
@@ -34,7 +40,24 @@ class FormationMetrics:
             "max_distance_error_after_settle_m": self.max_distance_error_after_settle_m,
             "rms_distance_error_m": self.rms_distance_error_m,
             "max_shape_error_after_settle_m": self.max_shape_error_after_settle_m,
+            "steady_from_s": self.steady_from_s,
+            "max_distance_error_steady_m": self.max_distance_error_steady_m,
+            "rms_distance_error_steady_m": self.rms_distance_error_steady_m,
+            "max_shape_error_steady_m": self.max_shape_error_steady_m,
         }
+
+
+#: the keys of ``FormationMetrics.as_summary`` (summary.json "formation")
+FORMATION_SUMMARY_KEYS = (
+    "settle_time_s",
+    "max_distance_error_after_settle_m",
+    "rms_distance_error_m",
+    "max_shape_error_after_settle_m",
+    "steady_from_s",
+    "max_distance_error_steady_m",
+    "rms_distance_error_steady_m",
+    "max_shape_error_steady_m",
+)
 
 
 def settle_time(times: Array, worst_error: Array, threshold: float, hold: float) -> float | None:
@@ -79,12 +102,17 @@ def formation_metrics(
     shape_errors = np.stack(shape_err, axis=1)
     worst = distance_errors.max(axis=1)
     t_settle = settle_time(times, worst, threshold, hold)
-    if t_settle is None:
-        max_d = max_s = None
-    else:
+    max_d = max_s = steady_from = steady_max_d = steady_rms_d = steady_max_s = None
+    if t_settle is not None:
         after = times >= t_settle
         max_d = float(distance_errors[after].max())
         max_s = float(shape_errors[after].max())
+        steady = times >= t_settle + hold - 1e-9
+        if steady.any():
+            steady_from = t_settle + hold
+            steady_max_d = float(distance_errors[steady].max())
+            steady_rms_d = float(np.sqrt(np.mean(distance_errors[steady] ** 2)))
+            steady_max_s = float(shape_errors[steady].max())
     separations = [
         np.hypot(*(positions[a] - positions[b]).T) for a, b in combinations(sorted(positions), 2)
     ]
@@ -97,6 +125,10 @@ def formation_metrics(
         max_shape_error_after_settle_m=max_s,
         rms_distance_error_m=float(np.sqrt(np.mean(distance_errors**2))),
         min_separation_m=min_sep,
+        steady_from_s=steady_from,
+        max_distance_error_steady_m=steady_max_d,
+        rms_distance_error_steady_m=steady_rms_d,
+        max_shape_error_steady_m=steady_max_s,
     )
 
 

@@ -158,6 +158,10 @@ def run_table(data: RunData, nums: _Numbers) -> list[str]:
         ("Max distance error after settle", fmt(form.get("max_distance_error_after_settle_m"), "m")),
         ("Max shape error after settle", fmt(form.get("max_shape_error_after_settle_m"), "m")),
         ("RMS distance error", fmt(form.get("rms_distance_error_m"), "m")),
+        (f"Steady state (from {fmt(form.get('steady_from_s'), 's')}): max / RMS distance error",
+         f"{fmt(form.get('max_distance_error_steady_m'), 'm')} / "
+         f"{fmt(form.get('rms_distance_error_steady_m'), 'm')}"),
+        ("Max shape error in steady state", fmt(form.get("max_shape_error_steady_m"), "m")),
         ("Min separation between UAVs", nums.cell("min_separation_m", _min_separation(data), "m")),
         ("Min obstacle clearance (to R)", _clearance(nums, "min_obstacle_clearance_m", data)),
         ("Min obstacle clearance (to R + ΔR)", _clearance(nums, "min_obstacle_safe_clearance_m", data)),
