@@ -17,6 +17,8 @@ PAPER = {
     "paper_example2_case_c": ("~400", "~100", "converge after ~21.5 s, errors within eps_p = 30 m"),
     "paper_example2_case_d": ("~400", "~100 (fewer than C)", "converge after ~21.5 s, within eps_p = 50 m"),
     "paper_example3_obstacles": ("~420", "~280", "converge after ~25 s, no incursion, tracker 2->1, 2->3"),
+    # beyond the paper: five UAVs, chain of edges, case A's trigger
+    "wedge5": ("(not in the paper)", "-", "-"),
 }
 
 
