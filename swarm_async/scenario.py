@@ -392,10 +392,17 @@ class ScenarioError(Exception):
         return "\n".join(lines)
 
 
+def _printable(part: object) -> str:
+    """A path part as text; a key with control characters (a newline...) as its repr, so
+    every problem stays on one line."""
+    text = str(part)
+    return text if text.isprintable() else repr(text)
+
+
 def _format_errors(error: ValidationError) -> list[str]:
     problems = []
     for item in error.errors():
-        loc = ".".join(str(p) for p in item["loc"] if not str(p).startswith("function-"))
+        loc = ".".join(_printable(p) for p in item["loc"] if not str(p).startswith("function-"))
         # discriminated unions put the tag in the path; keep the path readable
         msg = item["msg"].removeprefix("Value error, ")
         for line in msg.split("\n"):  # cross-checks: one problem per line, own path
