@@ -26,7 +26,6 @@ from transport.keys import (
     control_key,
     liveliness_key,
     prediction_key,
-    sender_of,
     world_key,
     world_state_key,
 )
@@ -115,11 +114,11 @@ class UavAgent:
             return
         self._states.put_nowait(msg)
 
-    def _on_raw_arrival(self, delivery: Delivery) -> None:
-        """Counts every prediction that reached this host (before impairment)."""
-        sender = sender_of(delivery.key)
-        if sender in self.arrived and delivery.sent_tick is not None:
-            self.arrived[sender] = max(self.arrived[sender], delivery.sent_tick)
+    def _on_raw_arrival(self, sender: int, sent_tick: int | None) -> None:
+        """Notes every neighbour prediction that reached this host (lost, held or delivered
+        by the impairment layer), for the lockstep wait."""
+        if sender in self.arrived and sent_tick is not None:
+            self.arrived[sender] = max(self.arrived[sender], sent_tick)
             self._arrival.set()
 
     def _on_prediction(self, delivery: Delivery) -> None:
@@ -148,11 +147,10 @@ class UavAgent:
         t = self.transport
         subs = [await t.subscribe(world_state_key(self.run_id, self.uav), self._on_state)]
         subs.append(await t.subscribe(world_key(self.run_id, "bye"), self._on_state))
-        inner = t.inner if isinstance(t, ImpairedTransport) else None
+        if isinstance(t, ImpairedTransport):
+            t.watch_arrivals(self._on_raw_arrival)
         for j in self.neighbour_ids:
             subs.append(await t.subscribe(prediction_key(self.run_id, j), self._on_prediction))
-            if inner is not None:
-                subs.append(await inner.subscribe(prediction_key(self.run_id, j), self._on_raw_arrival))
         token = await t.declare_liveliness(liveliness_key(self.run_id, f"uav-{self.uav}"))
         try:
             while True:
@@ -232,7 +230,7 @@ class UavAgent:
             prediction_key(self.run_id, self.uav), encode(prediction), sent_tick=tick
         )
         self.counters.sent += 1
-        counters = self._network_counters()
+        counters = self._network_counters(tick)
         guidance = decision.guidance
         shown_target = obs.target
         control = ControlMsg(
@@ -266,11 +264,13 @@ class UavAgent:
             control_key(self.run_id, self.uav), encode(control), sent_tick=tick
         )
 
-    def _network_counters(self) -> Counters:
+    def _network_counters(self, tick: int) -> Counters:
+        """Message counters as of this tick: ``dropped`` counts the lost neighbour messages
+        sent before ``tick`` (those sent at ``tick`` may or may not have arrived yet)."""
         lost = late = 0
         if isinstance(self.transport, ImpairedTransport):
+            lost = self.transport.lost_sent_before(tick)
             for c in self.transport.counters.values():
-                lost += c.lost
                 late += c.late
         return Counters(
             sent=self.counters.sent,

@@ -32,7 +32,8 @@ import dataclasses
 import heapq
 import itertools
 import math
-from collections.abc import Mapping
+from collections import Counter
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Union
@@ -241,13 +242,14 @@ class LinkCounters:
 class _Link:
     """Random state of one directed link."""
 
-    __slots__ = ("impairment", "rng", "bad", "counters")
+    __slots__ = ("impairment", "rng", "bad", "counters", "lost_by_sent_tick")
 
     def __init__(self, impairment: LinkImpairment, rng: np.random.Generator) -> None:
         self.impairment = impairment
         self.rng = rng
         self.bad = False  # Gilbert-Elliott state; starts in Good
         self.counters = LinkCounters()
+        self.lost_by_sent_tick: Counter[int] = Counter()
 
     def draw(self) -> tuple[bool, int, bool]:
         """One message's fate: ``(lost, extra_delay_ticks, duplicate)``."""
@@ -320,6 +322,7 @@ class ImpairedTransport(Transport):
         self._links: dict[int, _Link] = {}
         self._subs: dict[int, _ImpairedSubscription] = {}
         self._closed = False
+        self._arrival_watchers: list[Callable[[int, int | None], None]] = []
 
     # -- introspection ----------------------------------------------------------------
 
@@ -351,9 +354,30 @@ class ImpairedTransport(Transport):
         """Snapshot ``sender -> LinkCounters`` of every link that has seen traffic."""
         return {s: dataclasses.replace(link.counters) for s, link in sorted(self._links.items())}
 
+    def lost_sent_before(self, tick: int) -> int:
+        """Copies lost of the messages sent before ``tick``, over every link. Unlike
+        ``counters`` (which count at arrival), this does not depend on how early the
+        messages of the current tick happen to arrive, so a per-tick snapshot of it is the
+        same under any transport."""
+        return sum(
+            n for link in self._links.values() for t, n in link.lost_by_sent_tick.items()
+            if t < tick
+        )
+
     @property
     def closed(self) -> bool:
         return self._closed
+
+    def watch_arrivals(self, callback: Callable[[int, int | None], None]) -> None:
+        """Call ``callback(sender, sent_tick)`` on the loop thread for every UAV message
+        that reaches this receiver, after it was dropped, held or delivered: a lockstep
+        waiter told of an arrival can then rely on :meth:`advance_to` releasing it (a second
+        subscription on the inner transport could be told before this layer holds it)."""
+        self._arrival_watchers.append(callback)
+
+    def _tell_watchers(self, sender: int, sent_tick: int | None) -> None:
+        for watcher in self._arrival_watchers:
+            watcher(sender, sent_tick)
 
     # -- impairment -------------------------------------------------------------------
 
@@ -380,6 +404,9 @@ class ImpairedTransport(Transport):
         lost, extra, duplicate = link.draw()
         if lost:
             link.counters.lost += 1
+            sent = delivery.sent_tick if delivery.sent_tick is not None else (self._now or 0)
+            link.lost_by_sent_tick[sent] += 1
+            self._tell_watchers(sender, delivery.sent_tick)
             return
         if delivery.sent_tick is not None:
             base = delivery.sent_tick
@@ -390,6 +417,7 @@ class ImpairedTransport(Transport):
         if duplicate:
             link.counters.duplicated += 1
             self._place(sender, link, sub, delivery, release + 1)
+        self._tell_watchers(sender, delivery.sent_tick)
 
     def _place(
         self, sender: int, link: _Link, sub: _ImpairedSubscription, delivery: Delivery, release: int

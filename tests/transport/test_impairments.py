@@ -484,3 +484,37 @@ def test_policy_is_frozen_and_copies_overrides() -> None:
         policy.seed = 2  # type: ignore[misc]
     with pytest.raises(TypeError):
         policy.overrides[(3, 0)] = LinkImpairment()  # type: ignore[index]
+
+
+async def test_arrival_watchers_hear_of_a_message_only_once_it_is_held_or_dropped() -> None:
+    """What the lockstep wait relies on: when a watcher is told, advance_to releases it."""
+    async with asyncio.timeout(5):
+        bus = MemoryBus()
+        policy = ImpairmentPolicy(seed=3, default=LinkImpairment(delay_ticks=1),
+                                  overrides={(2, 0): LinkImpairment(loss=BernoulliLoss(1.0))})
+        rx = ImpairedTransport(MemoryTransport(bus), policy, 0)
+        delivered: list[tuple[int, int]] = []
+        told: list[tuple[int, int | None, int]] = []  # (sender, sent tick, pending at that time)
+        await rx.subscribe(PRED_ALL, lambda d: delivered.append((sender_of(d.key), int(d.payload))))
+        rx.watch_arrivals(lambda s, t: told.append((s, t, rx.pending)))
+        tx = MemoryTransport(bus)
+        rx.advance_to(0)
+        await tx.publish(prediction_key(RUN, 1), b"0", sent_tick=0)
+        await tx.publish(prediction_key(RUN, 2), b"0", sent_tick=0)  # lost
+        await tx.publish(world_state_key(RUN, 0), b"{}", sent_tick=0)  # not a UAV link: not told
+        await drain()
+        assert told == [(1, 0, 1), (2, 0, 1)]
+        rx.advance_to(1)
+        assert delivered == []  # delay 1: due at tick 2
+        rx.advance_to(2)
+        assert delivered == [(1, 0)]
+        await rx.close()
+        await tx.close()
+
+
+async def test_lost_sent_before_counts_by_send_tick_not_arrival_time() -> None:
+    async with asyncio.timeout(5):
+        policy = ImpairmentPolicy(seed=1, default=LinkImpairment(loss=BernoulliLoss(1.0)))
+        _, rx = await run_links(policy, 5, senders=(1, 2))
+        assert sum(c.lost for c in rx.counters.values()) == 10
+        assert [rx.lost_sent_before(t) for t in range(6)] == [0, 2, 4, 6, 8, 10]

@@ -1,0 +1,51 @@
+"""One seed, one log: the lockstep run of a scenario writes the same trajectory.csv, byte for
+byte, in memory, over Zenoh in one process and as separate OS processes over Zenoh, even
+with loss, delay, obstacles and tracker handovers, because every random draw is seeded per
+agent and per link and a lockstep agent waits until its neighbours' messages of the last
+tick have reached its impairment layer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tests.agents.conftest import ROOT, events_of, run_cli, summary_of
+
+EXAMPLE3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
+# 80 s covers the first obstacle and both handovers around it
+IMPAIRED = ["--duration", "80", "--loss", "0.3", "--delay-ticks", "2", "--no-dashboard"]
+PER_RUN = {"run_id", "wall_time_s", "solve_time_ms", "transport", "deployment", "dead_processes"}
+
+
+def timing_fallbacks(out: Path) -> list[str]:
+    """What would make a lockstep run depend on timing: an agent the world stopped waiting
+    for, or a message released after its due tick."""
+    notes = [e["type"] for e in events_of(out) if e["type"] in ("agent_missed", "agents_missing")]
+    s = summary_of(out)
+    notes += [f"uav {u}: {m['messages']['late']} late" for u, m in s["uavs"].items()
+              if m["messages"]["late"]]
+    return notes
+
+
+@pytest.mark.zenoh
+@pytest.mark.multiprocess
+def test_memory_zenoh_and_launch_write_the_same_log(tmp_path: Path) -> None:
+    outs = {name: tmp_path / name for name in ("memory", "zenoh", "launch")}
+    for name, args in (
+        ("memory", ["run", str(EXAMPLE3), "--transport", "memory"]),
+        ("zenoh", ["run", str(EXAMPLE3), "--transport", "zenoh"]),
+        ("launch", ["launch", str(EXAMPLE3)]),
+    ):
+        r = run_cli([*args, *IMPAIRED, "--out", str(outs[name])], timeout=240, cwd=tmp_path)
+        assert r.returncode == 0, (name, r.stderr)
+    reference = (outs["memory"] / "trajectory.csv").read_bytes()
+    s_ref = summary_of(outs["memory"])
+    assert s_ref["tracker_switches"] and s_ref["uavs"]["1"]["messages"]["dropped"] > 0
+    for name in ("zenoh", "launch"):
+        got = (outs[name] / "trajectory.csv").read_bytes()
+        assert got == reference, (name, timing_fallbacks(outs[name]))
+        s = summary_of(outs[name])
+        assert {k: v for k, v in s.items() if k not in PER_RUN} == {
+            k: v for k, v in s_ref.items() if k not in PER_RUN
+        }
