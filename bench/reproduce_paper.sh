@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates every number of docs/results.md (about 25 min on 2 cores):
+# Regenerates every number of docs/results.md (about 11 min on 2 cores):
 # compare (5 seeds) on each paper scenario and the five-UAV wedge, plus one run + report per
 # scenario for figures.
 set -euo pipefail
