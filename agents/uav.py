@@ -174,7 +174,7 @@ class UavAgent:
         if self.scenario.clock.mode != "lockstep" or tick == 0:
             return
         loop = asyncio.get_running_loop()
-        deadline = loop.time() + min(1.0, self.scenario.clock.deadline_s / 2)
+        deadline = loop.time() + self.scenario.clock.deadline_s / 2
         # only wait for neighbours that kept pace last tick (a dead one is not waited for)
         expected = [j for j, n in self.arrived.items() if n >= tick - 2]
         while any(self.arrived[j] < tick - 1 for j in expected):
