@@ -1,4 +1,4 @@
-"""Command line: ``swarm-async validate | run | launch | report | compare``.
+"""Command line: ``swarm-async validate | run | launch | report | compare | sweep``.
 
 Exit codes: 0 success, 2 bad input (scenario file, arguments), 1 run failure, 130 Ctrl-C
 (the results folder is still complete up to the last simulated tick).
@@ -29,6 +29,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trigger", type=_trigger_list, default=None, help="e.g. E2,E4,E5")
     p.add_argument("--loss", type=float, default=None, help="Bernoulli loss on every link, [0, 1]")
     p.add_argument("--delay-ticks", type=int, default=None, help="delay on every link, ticks")
+    p.add_argument("--burst-length", type=float, default=None,
+                   help="with --loss: Gilbert-Elliott bursts of this mean length (messages) "
+                        "at the same mean loss rate")
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
 
 
@@ -50,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--first-seed", type=int, default=1)
     c.add_argument("--out", type=Path, default=None)
     c.add_argument("--duration", type=float, default=None)
+    sw = sub.add_parser("sweep", help="survival over a grid of loss rates and delays")
+    from agents.sweep import add_arguments
+
+    add_arguments(sw)
     return parser
 
 
@@ -65,6 +72,7 @@ def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
         clock=args.clock,
         speed=args.speed,
         duration_s=args.duration,
+        burst_length=args.burst_length,
     )
 
 
@@ -100,6 +108,10 @@ def main(argv: list[str] | None = None) -> int:
             from agents.compare import compare_command
 
             return compare_command(args)
+        if args.command == "sweep":
+            from agents.sweep import sweep_command
+
+            return sweep_command(args)
     except ScenarioError as exc:
         print(exc.render(), file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -432,6 +432,27 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, file)
 
 
+def bursty_loss(loss: float, burst_length: float | None) -> dict[str, Any]:
+    """The loss table for a mean loss rate ``loss``: Bernoulli, or with ``burst_length``
+    (mean burst, messages, >= 1) Gilbert–Elliott with loss 1 in Bad and 0 in Good, whose
+    stationary loss rate is ``loss``. Raises :class:`ScenarioError` naming the option."""
+    if burst_length is None or loss in (0.0, 1.0) or not 0.0 < loss < 1.0:
+        # 0 and 1 need no bursts; outside [0, 1] the model's own check names the field
+        return {"model": "bernoulli", "probability": loss}
+    if not math.isfinite(burst_length) or burst_length < 1.0:
+        raise ScenarioError(Path("<command line>"), [
+            f"--burst-length: {burst_length} must be a number of messages >= 1"])
+    p_bad_to_good = 1.0 / burst_length
+    p_good_to_bad = loss / (1.0 - loss) * p_bad_to_good
+    if p_good_to_bad > 1.0:
+        most = burst_length / (burst_length + 1.0)
+        raise ScenarioError(Path("<command line>"), [
+            f"--burst-length: bursts of {burst_length:g} messages cannot make a loss rate of "
+            f"{loss:g} (at most {most:.3g})"])
+    return {"model": "gilbert_elliott", "p_good_to_bad": p_good_to_bad,
+            "p_bad_to_good": p_bad_to_good, "loss_in_good": 0.0, "loss_in_bad": 1.0}
+
+
 def with_overrides(
     scenario: Scenario,
     *,
@@ -443,9 +464,15 @@ def with_overrides(
     clock: str | None = None,
     speed: float | None = None,
     duration_s: float | None = None,
+    burst_length: float | None = None,
 ) -> Scenario:
-    """A re-validated copy with command-line overrides applied (loss/delay on every link)."""
+    """A re-validated copy with command-line overrides applied (loss/delay on every link).
+
+    ``burst_length`` (with ``loss``): Gilbert–Elliott loss with that mean burst, in
+    messages, and ``loss`` as its stationary loss rate, instead of Bernoulli loss.
+    """
     data = scenario.model_dump(mode="json")
+    loss_spec = None if loss is None else bursty_loss(loss, burst_length)
     if seed is not None:
         data["run"]["seed"] = seed
     if duration_s is not None:
@@ -454,8 +481,8 @@ def with_overrides(
         data["trigger"]["conditions"] = trigger
     links = [data["network"]["default"], *data["network"]["links"]]
     for link in links:
-        if loss is not None:
-            link["loss"] = {"model": "bernoulli", "probability": loss}
+        if loss_spec is not None:
+            link["loss"] = dict(loss_spec)
         if delay_ticks is not None:
             link["delay_ticks"] = delay_ticks
     if transport is not None:

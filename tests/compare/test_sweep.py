@@ -1,0 +1,77 @@
+"""`sweep`: the loss x delay survival grid, its verdicts and its files, on short runs."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agents.sweep import sweep, verdict
+from swarm_async.scenario import ScenarioError, bursty_loss, load_scenario, with_overrides
+
+ROOT = Path(__file__).resolve().parents[2]
+CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
+CLI = Path(sys.executable).with_name("swarm-async")
+
+
+async def test_grid_cells_count_losses_and_judge_every_run(tmp_path):
+    sc = with_overrides(load_scenario(CASE_A), duration_s=40.0)
+    async with asyncio.timeout(120):
+        result = await sweep(sc, [0.0, 0.5], [0, 3], [1, 2], tmp_path, CASE_A)
+    cells = {(c["loss"], c["delay_ticks"]): c for c in result["cells"]}
+    assert sorted(cells) == [(0.0, 0), (0.0, 3), (0.5, 0), (0.5, 3)]
+    assert cells[(0.0, 0)]["dropped_share"] == 0.0
+    assert 0.4 < cells[(0.5, 0)]["dropped_share"] < 0.6
+    for (loss, delay), cell in cells.items():
+        runs = [json.loads((tmp_path / f"loss{loss:g}-delay{delay}-seed{seed}" / "summary.json")
+                           .read_text()) for seed in (1, 2)]
+        assert cell["runs"] == 2
+        assert cell["survived"] == sum(1 for s in runs if not verdict(s, sc))
+        assert cell["min_separation_m"] == min(s["min_separation_m"] for s in runs)
+        # the overrides reached the runs
+        copy = json.loads((tmp_path / f"loss{loss:g}-delay{delay}-seed1" / "scenario.json")
+                          .read_text())
+        assert copy["network"]["default"]["delay_ticks"] == delay
+    written = json.loads((tmp_path / "sweep.json").read_text())
+    assert written["cells"] == json.loads(json.dumps(result["cells"]))
+    table = (tmp_path / "sweep.md").read_text()
+    rows = [line for line in table.splitlines() if line.startswith(("| 0 |", "| 0.5 |"))]
+    assert len(rows) == 4
+
+
+def test_verdict_names_what_failed():
+    sc = load_scenario(CASE_A)
+    ok = {"complete": True, "formation": {"settle_time_s": 10.0}, "min_separation_m": 100.0,
+          "min_obstacle_clearance_m": None, "ticks_without_single_tracker": 0}
+    assert verdict(ok, sc) == []
+    bad = {**ok, "complete": False, "formation": {"settle_time_s": None},
+           "min_separation_m": 40.0, "min_obstacle_clearance_m": -3.0,
+           "ticks_without_single_tracker": 2}
+    assert verdict(bad, sc) == ["incomplete", "never settled", "separation 40.0 m",
+                                "obstacle incursion -3.0 m", "2 ticks without one tracker"]
+
+
+def test_bursty_loss_has_the_asked_mean_rate_and_burst():
+    spec = bursty_loss(0.3, 5.0)
+    p_gb, p_bg = spec["p_good_to_bad"], spec["p_bad_to_good"]
+    assert p_bg == pytest.approx(0.2)  # mean burst 1 / p_bg = 5 messages
+    assert p_gb / (p_gb + p_bg) == pytest.approx(0.3)  # stationary share of Bad = loss
+    assert bursty_loss(0.3, None) == {"model": "bernoulli", "probability": 0.3}
+    with pytest.raises(ScenarioError, match="--burst-length: bursts of 2 messages cannot"):
+        bursty_loss(0.9, 2.0)
+    with pytest.raises(ScenarioError, match="--burst-length"):
+        bursty_loss(0.3, 0.5)
+
+
+def test_sweep_command_rejects_a_bad_grid_before_running(tmp_path):
+    out = tmp_path / "out"
+    r = subprocess.run([str(CLI), "sweep", str(CASE_A), "--loss", "0,1.5", "--out", str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert "network.default.loss.bernoulli.probability" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not out.exists()
