@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates every number of docs/results.md (about 11 min on 2 cores):
+# Regenerates every number of docs/results.md (about 17 min on 2 cores):
 # compare (5 seeds) on each paper scenario and the five-UAV wedge, plus one run + report per
 # scenario for figures.
 set -euo pipefail
@@ -12,3 +12,8 @@ for s in paper_example1 paper_example2_case_a paper_example2_case_b paper_exampl
   swarm-async report "$out/run-$s"
 done
 python bench/results_table.py "$out"
+# under network stress (Example III), and the process-noise sweep (case A)
+swarm-async sweep scenarios/paper_example3_obstacles.toml --seeds 3 --out "$out/sweep-example3"
+swarm-async sweep scenarios/paper_example3_obstacles.toml --seeds 3 --loss 0.1,0.3,0.5 \
+  --delay-ticks 0,2 --burst-length 5 --out "$out/sweep-example3-bursty"
+python bench/noise_sweep.py --seeds 3
