@@ -196,6 +196,7 @@ class LocalController:
             obstacle_radii=radii,
             traffic_positions=traffic,
             previous_control=self.last_control,
+            obstacle_lookahead_steps=int(round(sc.mpc.obstacle_lookahead_s / ts)),
         )
         return problem, guidance
 

@@ -42,6 +42,7 @@ class LocalProblem:
     obstacle_radii: Array  # (O,) radius below which the obstacle penalty acts, m
     traffic_positions: Array | None = None  # (K, Np, 2) sensed non-neighbour UAVs, separation only
     previous_control: Array | None = None  # (2,) control applied at the previous tick
+    obstacle_lookahead_steps: int = 0  # steps of Ts the end state is coasted for the obstacle penalty
 
     @property
     def horizon(self) -> int:
@@ -110,6 +111,18 @@ def stage_costs(problem: LocalProblem, controls: Array) -> Array:
         dist_o = np.hypot(rel_o[..., 0], rel_o[..., 1])
         intrusion_o = np.maximum(0.0, problem.obstacle_radii[None, :, None] - dist_o)
         cost += w.obstacle * np.sum(intrusion_o**2, axis=1)
+        if problem.obstacle_lookahead_steps:
+            # beyond the horizon: coast the end state at constant speed and heading, so a plan
+            # that ends headed into an obstacle, too late to turn away, pays for it now
+            end = states[:, -1, :]  # (P, 4)
+            k = problem.ts * np.arange(1, problem.obstacle_lookahead_steps + 1)  # (K,)
+            step = (end[:, V] * np.cos(end[:, THETA]))[:, None] * k, (
+                end[:, V] * np.sin(end[:, THETA]))[:, None] * k
+            coast = np.stack([end[:, None, 0] + step[0], end[:, None, 1] + step[1]], axis=-1)
+            rel_c = coast[:, None, :, :] - problem.obstacle_centers[None, :, None, :]
+            dist_c = np.hypot(rel_c[..., 0], rel_c[..., 1])  # (P, O, K)
+            intrusion_c = np.maximum(0.0, problem.obstacle_radii[None, :, None] - dist_c)
+            cost[:, -1] += w.obstacle * np.sum(intrusion_c**2, axis=(1, 2))
     return cost
 
 

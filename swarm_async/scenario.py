@@ -126,6 +126,11 @@ class MpcConfig(Strict):
     separation_buffer: Annotated[float, Field(ge=1.0, le=3.0)] = Field(
         default=1.25, description="the penalty starts at separation_buffer x separation_m"
     )
+    obstacle_lookahead_s: Annotated[float, Field(ge=0.0, le=60.0)] = Field(
+        default=0.0,
+        description="the plan's end state is coasted this long (s) at constant speed and "
+        "heading and charged the obstacle penalty too (0: off)",
+    )
     limits: LimitsConfig = LimitsConfig()
     weights: WeightsConfig = WeightsConfig()
 

@@ -122,3 +122,23 @@ def test_whole_swarm_evaluation_equals_one_by_one():
     together = plan_cost(p, controls)
     alone = [plan_cost(p, controls[k : k + 1])[0] for k in range(len(controls))]
     assert together == pytest.approx(alone)
+
+
+def test_obstacle_lookahead_charges_a_plan_that_ends_headed_into_an_obstacle():
+    # straight east at 25 m/s: the horizon ends at x = 125 m; an obstacle zone of radius 30 m
+    # centred at x = 200 m lies beyond it, on the line of travel
+    centre, radius = np.array([[200.0, 0.0]]), np.array([30.0])
+    base = problem(weights=weights(obstacle=1000.0), obstacle_centers=centre, obstacle_radii=radius)
+    assert plan_cost(base, STRAIGHT)[0] == 0.0  # no step of the horizon is inside
+    ahead = replace(base, obstacle_lookahead_steps=10)  # coast 5 s more: reaches x = 250 m
+    charged = stage_costs(ahead, STRAIGHT)[0]
+    assert charged[-1] > 0.0 and np.all(charged[:-1] == 0.0)  # on the last stage only
+    # the coasted points at x = 175..225 m pass through the zone: sum of (30 - |x - 200|)^2
+    xs = 125.0 + 12.5 * np.arange(1, 11)
+    expected = 1000.0 * np.sum(np.maximum(0.0, 30.0 - np.abs(xs - 200.0)) ** 2)
+    assert charged[-1] == pytest.approx(expected)
+    # turning left early, so the plan ends headed past the zone, costs less
+    turn_north = np.zeros((1, NP, 2))
+    turn_north[0, :7, 1] = 0.25  # 1.75 s at 0.25 rad/s: ~0.44 rad, then straight
+    cheaper = stage_costs(ahead, turn_north)[0][-1]
+    assert cheaper < charged[-1]
