@@ -12,7 +12,11 @@ start); B takes the role at start only if it received a confirm before start. At
 role returns to the owner with no message at all. An offer that is not acknowledged in time
 is abandoned and the owner keeps the role, so with every message lost there is still
 exactly one tracker. The only way to get zero trackers is a committed lease whose
-``margin`` repeated confirms were all lost; the world logs every tick's tracker count.
+``margin`` repeated confirms were all lost (a loss burst can do that). The owner then sees
+it: a prediction of the holder for a tick inside the lease that says "not tracker" (the
+holder decides once, at start, so it will never take the role under this lease) revokes
+the lease, and the owner tracks again from the next tick; the zero-tracker gap lasts until
+that evidence arrives, not to the lease's end. The world logs every tick's tracker count.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ class Lease:
     confirmed: bool = False  # owner: committed / holder: confirm received before start
     messages: int = 0  # lease messages sent or received for it
     abandoned: bool = False
+    revoked: bool = False  # owner: the holder was seen not tracking inside the lease
 
 
 @dataclass
@@ -107,6 +112,11 @@ class Coordination:
             msg.sender, msg.tick, np.asarray(msg.states, dtype=float)
         )
         self.neighbour_tracker[msg.sender] = msg.tracker
+        if not msg.tracker:
+            for lease in self.owned_leases.values():
+                if (lease.confirmed and not lease.revoked and lease.info.holder == msg.sender
+                        and lease.info.start <= msg.tick < lease.info.end):
+                    lease.revoked = True
         if msg.target is not None:
             self._consider_target(msg.target)
         for lease in msg.leases:
@@ -146,7 +156,7 @@ class Coordination:
         if self.uav != self.default_tracker:
             return False
         for lease in self.owned_leases.values():
-            if lease.confirmed and lease.info.start <= tick < lease.info.end:
+            if lease.confirmed and not lease.revoked and lease.info.start <= tick < lease.info.end:
                 return False
         return True
 
@@ -165,7 +175,15 @@ class Coordination:
                 )
             else:
                 back = [l for l in self.owned_leases.values() if l.confirmed and l.info.end == tick]
-                if back:
+                resumed = [l for l in self.owned_leases.values()
+                           if l.revoked and l.info.start <= tick < l.info.end]
+                if resumed and not back:
+                    lease = resumed[0]
+                    notes.append(
+                        dict(from_uav=lease.info.holder, to_uav=self.uav,
+                             obstacle=lease.info.obstacle, phase="resume", messages=0)
+                    )
+                elif back:
                     lease = back[0]
                     notes.append(
                         dict(from_uav=lease.info.holder, to_uav=self.uav,

@@ -119,7 +119,7 @@ class HandoverNote(Wire):
     from_uav: int
     to_uav: int
     obstacle: int | None
-    phase: Literal["switch", "return"]
+    phase: Literal["switch", "return", "resume"]
     messages: int
 
 
