@@ -100,6 +100,7 @@ class World:
         self.tick = 0
         self.rejected = 0
         self.stop_requested = False
+        self.ending = False  # set once the run is over and bye goes out
         self.started_wall = time.monotonic()
         self.history_pos: dict[int, list[np.ndarray]] = {i: [] for i in self.ids}
         self.history_psi: list[float] = []  # reference heading at the virtual target, rad
@@ -140,6 +141,8 @@ class World:
             return
         if uav not in self.records:
             return
+        if self.ending and not alive:
+            return  # agents leave once told bye: that is the end of the run, not a loss
         rec = self.records[uav]
         if rec.alive == alive:
             return
@@ -192,6 +195,7 @@ class World:
         finally:
             self.tick = len(self.history_psi)  # ticks simulated (and recorded)
             complete = reason == "finished"
+            self.ending = True
             try:
                 await asyncio.shield(self._say_bye(reason))
             except BaseException:
