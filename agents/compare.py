@@ -46,10 +46,10 @@ def _scheme_row(summaries: list[dict[str, Any]]) -> dict[str, Any]:
             [s["formation"]["max_shape_error_after_settle_m"] for s in summaries]
         ),
         "max_distance_error_steady_m": _stats(
-            [s["formation"].get("max_distance_error_steady_m") for s in summaries]
+            [s["formation"]["max_distance_error_steady_m"] for s in summaries]
         ),
         "rms_distance_error_steady_m": _stats(
-            [s["formation"].get("rms_distance_error_steady_m") for s in summaries]
+            [s["formation"]["rms_distance_error_steady_m"] for s in summaries]
         ),
         "min_separation_m": _stats([s["min_separation_m"] for s in summaries]),
         "min_obstacle_clearance_m": _stats([s["min_obstacle_clearance_m"] for s in summaries]),

@@ -21,15 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from agents.dashboard import Dashboard
-from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result
+from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result, session_ports
 from swarm_async.scenario import Scenario
 from transport.keys import world_key
-from transport.zenoh_transport import (
-    PortsInUseError,
-    ZenohTransport,
-    consecutive_ports,
-    mesh_endpoints,
-)
+from transport.zenoh_transport import ZenohTransport, mesh_endpoints
 
 
 def _child_command(role: str, uav: int | None, spec: Path, scenario_file: Path | None,
@@ -62,7 +57,7 @@ async def launch(
     ids = scenario.uav_ids
     # launcher (dashboard) on ports[0] (base_port when fixed), the world next, then the UAVs;
     # taken before anything is written, so a busy fixed range leaves no results folder
-    ports = consecutive_ports(scenario.transport.base_port, len(ids) + 2)
+    ports = session_ports(scenario, len(ids) + 2)
     out_dir.mkdir(parents=True, exist_ok=True)
     run_id = new_run_id(scenario)
     spec = out_dir / ".launch-scenario.json"
@@ -168,10 +163,7 @@ def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
 
     try:
         outcome = asyncio.run(main())
-    except PortsInUseError as exc:
-        print(f"error: transport.base_port: {exc}", file=sys.stderr)
-        return 1
-    except RuntimeError as exc:
+    except RuntimeError as exc:  # PortsInUseError included: it names transport.base_port
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print_result(outcome)

@@ -74,6 +74,18 @@ def network_impaired(scenario: Scenario) -> bool:
     )
 
 
+def session_ports(scenario: Scenario, count: int) -> list[int]:
+    """Loopback ports of the run's ``count`` Zenoh sessions: consecutive from
+    ``transport.base_port`` when it is set, else free ones. Raises ``PortsInUseError``
+    naming the field when a fixed port is busy."""
+    from transport.zenoh_transport import PortsInUseError, consecutive_ports
+
+    try:
+        return consecutive_ports(scenario.transport.base_port, count)
+    except PortsInUseError as exc:
+        raise PortsInUseError(f"transport.base_port: {exc}") from None
+
+
 def default_out_dir(scenario: Scenario) -> Path:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{scenario.run.name}-{stamp}"
@@ -110,13 +122,9 @@ async def run_single_process(
     kind = scenario.transport.kind
     ids = scenario.uav_ids
     policy = impairment_policy(scenario)
-    ports: list[int] = []
-    if kind == "zenoh":
-        from transport.zenoh_transport import consecutive_ports
-
-        # before anything is written: a busy fixed port range leaves no results folder.
-        # World on ports[0] (base_port when fixed), then the UAVs in id order.
-        ports = consecutive_ports(scenario.transport.base_port, len(ids) + 1)
+    # before anything is written: a busy fixed port range leaves no results folder.
+    # World on ports[0] (base_port when fixed), then the UAVs in id order.
+    ports = session_ports(scenario, len(ids) + 1) if kind == "zenoh" else []
     recorder = Recorder(out_dir, scenario, scenario_file)
     executor = concurrent.futures.ThreadPoolExecutor(max_workers=2, thread_name_prefix="fhocp")
     async with AsyncExitStack() as stack:
@@ -203,7 +211,7 @@ def print_result(outcome: RunOutcome) -> None:
         f"({per_uav}); "
         f"settle {fmt(f['settle_time_s'], 's')}; max distance error after settle "
         f"{fmt(f['max_distance_error_after_settle_m'], 'm')} "
-        f"(steady state {fmt(f.get('max_distance_error_steady_m'), 'm')}); "
+        f"(steady state {fmt(f['max_distance_error_steady_m'], 'm')}); "
         f"results in {outcome.out_dir}"
     )
 
@@ -230,7 +238,7 @@ def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
     try:
         outcome = asyncio.run(main())
     except PortsInUseError as exc:
-        print(f"error: transport.base_port: {exc}", file=sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
         return 1
     print_result(outcome)
     return 130 if outcome.interrupted else 0

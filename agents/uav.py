@@ -114,7 +114,7 @@ class UavAgent:
             return
         self._states.put_nowait(msg)
 
-    def _on_raw_arrival(self, sender: int, sent_tick: int | None) -> None:
+    def _on_neighbour_arrival(self, sender: int, sent_tick: int | None) -> None:
         """Notes every neighbour prediction that reached this host (lost, held or delivered
         by the impairment layer), for the lockstep wait."""
         if sender in self.arrived and sent_tick is not None:
@@ -148,7 +148,7 @@ class UavAgent:
         subs = [await t.subscribe(world_state_key(self.run_id, self.uav), self._on_state)]
         subs.append(await t.subscribe(world_key(self.run_id, "bye"), self._on_state))
         if isinstance(t, ImpairedTransport):
-            t.watch_arrivals(self._on_raw_arrival)
+            t.watch_arrivals(self._on_neighbour_arrival)
         for j in self.neighbour_ids:
             subs.append(await t.subscribe(prediction_key(self.run_id, j), self._on_prediction))
         token = await t.declare_liveliness(liveliness_key(self.run_id, f"uav-{self.uav}"))

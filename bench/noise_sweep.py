@@ -18,29 +18,25 @@ from collections import Counter
 from pathlib import Path
 
 from agents.runner import run_single_process
-from swarm_async.scenario import load_scenario, parse_scenario
+from swarm_async.scenario import load_scenario, with_overrides
 
 LEVELS = [(0.0, 0.0), (0.2, 0.005), (0.4, 0.01), (0.8, 0.02)]
 
 
 async def sweep(scenario_file: Path, seeds: int, out: Path) -> None:
-    base = load_scenario(scenario_file).model_dump(mode="json")
-    ticks = load_scenario(scenario_file).run.ticks
-    print(f"{base['run']['name']}, trigger {base['trigger']['conditions']}, seeds 1..{seeds}")
+    scenario = with_overrides(load_scenario(scenario_file), transport="memory", clock="lockstep")
+    ticks = scenario.run.ticks
+    print(f"{scenario.run.name}, trigger {list(scenario.trigger.conditions)}, seeds 1..{seeds}")
     print("| accel noise std m/s² | turn noise std rad/s | solves per UAV | share of E1 "
           "| fired per UAV | steady max distance error m |")
     print("|---|---|---|---|---|---|")
     for accel, turn in LEVELS:
+        noisy = scenario.model_copy(update={"world": scenario.world.model_copy(
+            update={"accel_noise_std": accel, "turn_noise_std": turn})})
         solves, steady, fired = [], [], Counter()
         for seed in range(1, seeds + 1):
-            data = {**base, "world": {**base["world"], "accel_noise_std": accel,
-                                      "turn_noise_std": turn}}
-            data["run"] = {**base["run"], "seed": seed}
-            data["transport"] = {**base["transport"], "kind": "memory"}
-            data["clock"] = {**base["clock"], "mode": "lockstep"}
-            sc = parse_scenario(data, f"<noise {accel}>")
-            outcome = await run_single_process(sc, out / f"noise{accel}-seed{seed}")
-            s = outcome.summary
+            sc = with_overrides(noisy, seed=seed)
+            s = (await run_single_process(sc, out / f"noise{accel}-seed{seed}")).summary
             n_uavs = len(s["uavs"])
             solves.append(s["solves_total"] / n_uavs)
             steady.append(s["formation"]["max_distance_error_steady_m"])
@@ -48,10 +44,10 @@ async def sweep(scenario_file: Path, seeds: int, out: Path) -> None:
                 fired.update({k: v / (n_uavs * seeds) for k, v in u["fired"].items()})
         fired_text = ", ".join(f"{k} {v:.0f}" if v >= 1 else f"{k} {v:.1f}"
                                for k, v in sorted(fired.items()))
-        clean = [x for x in steady if x is not None]
+        settled = [x for x in steady if x is not None]
+        worst = f"{max(settled):.1f}" if len(settled) == len(steady) else "never settled (some seeds)"
         print(f"| {accel} | {turn} | {statistics.fmean(solves):.0f} | "
-              f"{statistics.fmean(solves) / ticks:.2f} | {fired_text} | "
-              f"{max(clean):.1f} |" if clean else "| never settled |")
+              f"{statistics.fmean(solves) / ticks:.2f} | {fired_text} | {worst} |")
 
 
 def main() -> None:

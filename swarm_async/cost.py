@@ -107,23 +107,24 @@ def stage_costs(problem: LocalProblem, controls: Array) -> Array:
     cost += w.speed_band * band**2
 
     if problem.obstacle_centers.shape[0]:
-        rel_o = pos[:, None, :, :] - problem.obstacle_centers[None, :, None, :]
-        dist_o = np.hypot(rel_o[..., 0], rel_o[..., 1])
-        intrusion_o = np.maximum(0.0, problem.obstacle_radii[None, :, None] - dist_o)
-        cost += w.obstacle * np.sum(intrusion_o**2, axis=1)
+        cost += w.obstacle * obstacle_intrusion(problem, pos)
         if problem.obstacle_lookahead_steps:
             # beyond the horizon: coast the end state at constant speed and heading, so a plan
             # that ends headed into an obstacle, too late to turn away, pays for it now
             end = states[:, -1, :]  # (P, 4)
-            k = problem.ts * np.arange(1, problem.obstacle_lookahead_steps + 1)  # (K,)
-            step = (end[:, V] * np.cos(end[:, THETA]))[:, None] * k, (
-                end[:, V] * np.sin(end[:, THETA]))[:, None] * k
-            coast = np.stack([end[:, None, 0] + step[0], end[:, None, 1] + step[1]], axis=-1)
-            rel_c = coast[:, None, :, :] - problem.obstacle_centers[None, :, None, :]
-            dist_c = np.hypot(rel_c[..., 0], rel_c[..., 1])  # (P, O, K)
-            intrusion_c = np.maximum(0.0, problem.obstacle_radii[None, :, None] - dist_c)
-            cost[:, -1] += w.obstacle * np.sum(intrusion_c**2, axis=(1, 2))
+            tau = problem.ts * np.arange(1, problem.obstacle_lookahead_steps + 1)  # (K,) s
+            direction = np.stack([np.cos(end[:, THETA]), np.sin(end[:, THETA])], axis=-1)
+            coast = end[:, None, :2] + (end[:, V, None] * tau)[..., None] * direction[:, None, :]
+            cost[:, -1] += w.obstacle * obstacle_intrusion(problem, coast).sum(axis=-1)
     return cost
+
+
+def obstacle_intrusion(problem: LocalProblem, points: Array) -> Array:
+    """Sum over obstacles of max(0, radius - |p - O|)^2 for points (P, K, 2); shape (P, K), m^2."""
+    rel = points[:, None, :, :] - problem.obstacle_centers[None, :, None, :]
+    dist = np.hypot(rel[..., 0], rel[..., 1])  # (P, O, K)
+    intrusion = np.maximum(0.0, problem.obstacle_radii[None, :, None] - dist)
+    return np.sum(intrusion**2, axis=1)
 
 
 def plan_cost(problem: LocalProblem, controls: Array) -> Array:

@@ -35,16 +35,7 @@ class FormationMetrics:
     max_shape_error_steady_m: float | None = None
 
     def as_summary(self) -> dict[str, float | None]:
-        return {
-            "settle_time_s": self.settle_time_s,
-            "max_distance_error_after_settle_m": self.max_distance_error_after_settle_m,
-            "rms_distance_error_m": self.rms_distance_error_m,
-            "max_shape_error_after_settle_m": self.max_shape_error_after_settle_m,
-            "steady_from_s": self.steady_from_s,
-            "max_distance_error_steady_m": self.max_distance_error_steady_m,
-            "rms_distance_error_steady_m": self.rms_distance_error_steady_m,
-            "max_shape_error_steady_m": self.max_shape_error_steady_m,
-        }
+        return {key: getattr(self, key) for key in FORMATION_SUMMARY_KEYS}
 
 
 #: the keys of ``FormationMetrics.as_summary`` (summary.json "formation")

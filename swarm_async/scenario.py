@@ -441,7 +441,7 @@ def bursty_loss(loss: float, burst_length: float | None) -> dict[str, Any]:
     """The loss table for a mean loss rate ``loss``: Bernoulli, or with ``burst_length``
     (mean burst, messages, >= 1) Gilbert–Elliott with loss 1 in Bad and 0 in Good, whose
     stationary loss rate is ``loss``. Raises :class:`ScenarioError` naming the option."""
-    if burst_length is None or loss in (0.0, 1.0) or not 0.0 < loss < 1.0:
+    if burst_length is None or not 0.0 < loss < 1.0:
         # 0 and 1 need no bursts; outside [0, 1] the model's own check names the field
         return {"model": "bernoulli", "probability": loss}
     if not math.isfinite(burst_length) or burst_length < 1.0:

@@ -323,6 +323,8 @@ class ImpairedTransport(Transport):
         self._subs: dict[int, _ImpairedSubscription] = {}
         self._closed = False
         self._arrival_watchers: list[Callable[[int, int | None], None]] = []
+        self._lost_settled = 0  # losses with a send tick before the last lost_sent_before tick
+        self._lost_query_tick = 0
 
     # -- introspection ----------------------------------------------------------------
 
@@ -358,11 +360,15 @@ class ImpairedTransport(Transport):
         """Copies lost of the messages sent before ``tick``, over every link. Unlike
         ``counters`` (which count at arrival), this does not depend on how early the
         messages of the current tick happen to arrive, so a per-tick snapshot of it is the
-        same under any transport."""
-        return sum(
-            n for link in self._links.values() for t, n in link.lost_by_sent_tick.items()
-            if t < tick
-        )
+        same under any transport. Ticks must not go backwards (ValueError): losses are moved
+        into a running total once their send tick is passed, so each call is cheap."""
+        if tick < self._lost_query_tick:
+            raise ValueError(f"tick went backwards: {tick} < {self._lost_query_tick}")
+        self._lost_query_tick = tick
+        for link in self._links.values():
+            for sent in [t for t in link.lost_by_sent_tick if t < tick]:
+                self._lost_settled += link.lost_by_sent_tick.pop(sent)
+        return self._lost_settled
 
     @property
     def closed(self) -> bool:
