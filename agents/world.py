@@ -258,7 +258,7 @@ class World:
             traffic = [
                 TrafficInfo(uav=j, state=tuple(float(x) for x in self.states[j]))
                 for j in self.ids
-                if j != i and j not in self.neighbours[i]
+                if j != i
                 and np.hypot(*(self.states[j][:2] - state[:2])) <= sc.mpc.traffic_range_m
             ]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,

@@ -16,10 +16,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm_async.cost import LocalProblem, stage_costs
+from swarm_async.cost import LocalProblem
+from swarm_async.kernel import KernelProblem, evaluate_plans, kernel_problem, solve_fhocp
 from swarm_async.model import extrapolate, rollout
 from swarm_async.paths import VirtualPath
-from swarm_async.pso import PsoProblem
+from swarm_async.safety import (
+    escape_manoeuvres,
+    keepout_radius,
+    prediction_staleness_s,
+)
 from swarm_async.scenario import Scenario
 from swarm_async.triggers import TriggerContext, TriggerSet
 from swarm_async.vtg import (
@@ -88,7 +93,7 @@ class Observation:
     target: VirtualTarget  # at this tick
     is_tracker: bool
     obstacles: Sequence[CircularObstacle] = ()
-    traffic: Mapping[int, Array] = field(default_factory=dict)  # sensed non-neighbours' states
+    traffic: Mapping[int, Array] = field(default_factory=dict)  # sensed UAVs' states (any)
     new_obstacle: bool = False
     tracker_changed: bool = False
 
@@ -107,6 +112,8 @@ class Decision:
     predicted_states: Array  # (Np + 1, 4) from the measured state, published
     guidance: GuidanceStep | None  # the tracker's VTG evaluation, else None
     next_target: VirtualTarget  # the target advanced to tick + 1 (authoritative on the tracker)
+    violation_m: float = 0.0  # hard-constraint violation of the plan flown (0: feasible)
+    fallback: str | None = None  # the escape manoeuvre flown when no plan was feasible
 
 
 @dataclass
@@ -121,10 +128,12 @@ class LocalController:
     triggers: TriggerSet = field(init=False)
     edges: dict[int, tuple[float, float]] = field(init=False)  # neighbour -> (d, bearing)
     guidance_params: GuidanceParams = field(init=False)
+    hard: bool = field(init=False)  # safety.mode == "hard"
 
     def __post_init__(self) -> None:
         sc = self.scenario
-        self.triggers = TriggerSet(sc.trigger, sc.n_max)
+        self.hard = sc.safety.mode == "hard"
+        self.triggers = TriggerSet(sc.trigger, sc.n_max, safety_check=self.hard)
         self.edges = {}
         for e in sc.formation.edges:
             if e.a == self.uav:
@@ -174,12 +183,16 @@ class LocalController:
             radii = np.array([o.radius + 0.5 * o.safe_distance for o in obs.obstacles])
         else:
             centers, radii = np.zeros((0, 2)), np.zeros(0)
-        traffic = None
-        if obs.traffic:
-            steps = np.arange(1, horizon + 1)
-            traffic = np.stack(
-                [extrapolate(obs.traffic[j], steps, ts)[:, :2] for j in sorted(obs.traffic)]
-            )
+        steps = np.arange(1, horizon + 1)
+        sensed = {
+            j: extrapolate(obs.traffic[j], steps, ts)[:, :2] for j in sorted(obs.traffic)
+        }
+        # the separation penalty acts on sensed non-neighbours (neighbours: their predictions)
+        others = [sensed[j] for j in sensed if j not in self.edges]
+        traffic = np.stack(others) if others else None
+        hard: dict[str, object] = {}
+        if self.hard:
+            hard = self._hard_constraints(obs, ids, neighbour_positions, sensed, centers)
         problem = LocalProblem(
             state=np.asarray(obs.state, dtype=float),
             ts=ts,
@@ -197,8 +210,42 @@ class LocalController:
             traffic_positions=traffic,
             previous_control=self.last_control,
             obstacle_lookahead_steps=int(round(sc.mpc.obstacle_lookahead_s / ts)),
+            **hard,  # type: ignore[arg-type]
         )
         return problem, guidance
+
+    def _hard_constraints(
+        self,
+        obs: Observation,
+        ids: list[int],
+        neighbour_positions: Array,
+        sensed: Mapping[int, Array],
+        centers: Array,
+    ) -> dict[str, object]:
+        """The hard constraints of ``safety.mode = "hard"`` (see swarm_async.safety)."""
+        sc = self.scenario
+        safety, limits = sc.safety, sc.mpc.limits
+        keep_positions: list[Array] = []
+        keep_radii: list[float] = []
+        for index, j in enumerate(ids):
+            staleness = prediction_staleness_s(obs.tick - obs.neighbours[j].tick, self.ts)
+            keep_positions.append(neighbour_positions[index])
+            keep_radii.append(keepout_radius(sc.mpc.separation_m, safety, limits, staleness))
+        for j, positions in sensed.items():
+            if j not in ids:  # a sensed UAV with no prediction here: its measured state
+                keep_positions.append(positions)
+                keep_radii.append(keepout_radius(sc.mpc.separation_m, safety, limits, 0.0))
+        horizon = self.horizon
+        return {
+            "obstacle_keepout_radii": np.array(
+                [o.radius + safety.obstacle_margin_m for o in obs.obstacles]
+            ).reshape(centers.shape[0]),
+            "keepout_positions": (
+                np.stack(keep_positions) if keep_positions else np.zeros((0, horizon, 2))
+            ),
+            "keepout_radii": np.array(keep_radii),
+            "terminal_loiter": safety.terminal_loiter,
+        }
 
     def distance_errors(self, obs: Observation) -> Array:
         """| |p_i - p_j| - d_ij | per known neighbour at this tick, m."""
@@ -212,26 +259,24 @@ class LocalController:
     def decide(self, obs: Observation) -> Decision:
         """Evaluate the triggers, solve if one fired, and return the decision."""
         problem, guidance = self.build_problem(obs)
+        compiled = kernel_problem(problem)
         stored = self.stored
-        ctx = self._trigger_context(obs, problem, stored)
+        ctx = self._trigger_context(obs, problem, compiled, stored)
         fired = self.triggers.evaluate(ctx)
         solved = bool(fired)
         solve_ms = None
+        fallback = None
         if solved or stored is None:
-            low, high = problem.control_bounds
-            horizon = self.horizon
-            lower = np.broadcast_to(low, (horizon, 2)).copy()
-            upper = np.broadcast_to(high, (horizon, 2)).copy()
             warm = None
             if stored is not None:
                 warm = self._shifted(stored, obs.tick)
             started = time.perf_counter()
-            result = PsoProblem(lambda u: stage_costs(problem, u).sum(-1), lower, upper).solve(
-                self.scenario.pso, self.rng, warm
-            )
-            solve_ms = (time.perf_counter() - started) * 1e3
+            result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
             controls = result.best
-            per_step = stage_costs(problem, controls[None])[0]
+            if self.hard and not result.feasible:
+                controls, fallback = self._escape(compiled, controls, stored, obs.tick)
+            solve_ms = (time.perf_counter() - started) * 1e3
+            per_step = evaluate_plans(compiled, controls[None])[0][0]
             states = np.vstack([problem.state, rollout(problem.state, controls, self.ts)])
             stored = StoredPlan(obs.tick, controls, states, per_step, float(per_step.sum()))
             self.stored = stored
@@ -239,6 +284,9 @@ class LocalController:
             if not fired:
                 fired = ("init",)
         controls_now = stored.remaining_controls(obs.tick)
+        violation = 0.0
+        if self.hard:
+            violation = float(evaluate_plans(compiled, controls_now[None])[2][0])
         self.last_control = controls_now[0].copy()
         predicted = np.vstack([problem.state, rollout(problem.state, controls_now, self.ts)])
         speed = guidance.target_speed if guidance is not None else obs.target.speed
@@ -254,7 +302,31 @@ class LocalController:
             predicted_states=predicted,
             guidance=guidance,
             next_target=next_target,
+            violation_m=violation,
+            fallback=fallback,
         )
+
+    def _escape(
+        self, compiled: KernelProblem, best: Array, stored: StoredPlan | None, tick: int
+    ) -> tuple[Array, str | None]:
+        """No feasible plan: the least-violating of the PSO's best and the escape set.
+
+        Returns the controls and the name of the escape flown (None: the PSO's best was
+        still the least violating).
+        """
+        tail = None
+        if stored is not None and tick - stored.tick < self.horizon:
+            tail = stored.controls[tick - stored.tick :]
+        names, plans = escape_manoeuvres(self.horizon, self.scenario.mpc.limits, tail)
+        candidates = np.concatenate([best[None], plans])
+        _, costs, violations = evaluate_plans(compiled, candidates)
+        chosen = 0
+        for index in range(1, candidates.shape[0]):
+            a_viol, b_viol = violations[index], violations[chosen]
+            if (a_viol < b_viol) if (a_viol > 0 or b_viol > 0) else costs[index] < costs[chosen]:
+                chosen = index
+        name = None if chosen == 0 else names[chosen - 1]
+        return candidates[chosen].copy(), name
 
     def _shifted(self, stored: StoredPlan, tick: int) -> Array:
         """The stored plan shifted by its age, padded by repeating its last control."""
@@ -267,7 +339,11 @@ class LocalController:
         return np.vstack([tail, pad])
 
     def _trigger_context(
-        self, obs: Observation, problem: LocalProblem, stored: StoredPlan | None
+        self,
+        obs: Observation,
+        problem: LocalProblem,
+        compiled: KernelProblem,
+        stored: StoredPlan | None,
     ) -> TriggerContext:
         if stored is None:
             return TriggerContext(
@@ -278,11 +354,13 @@ class LocalController:
         horizon = self.horizon
         predicted = stored.states[age] if age <= horizon else None
         cost_now = cost_then = None
+        remaining = stored.remaining_controls(obs.tick)
+        stage, _, violation = evaluate_plans(compiled, remaining[None])
         if age < horizon:
-            remaining = stored.remaining_controls(obs.tick)
-            cost_now = float(stage_costs(problem, remaining[None])[0, : horizon - age].sum())
+            cost_now = float(stage[0, : horizon - age].sum())
             cost_then = float(stored.stage_costs[age:].sum())
         return TriggerContext(
             obs.tick, problem.state, age, predicted, self.distance_errors(obs), cost_now,
             cost_then, obs.new_obstacle, obs.tracker_changed,
+            stored_plan_violation=float(violation[0]) if self.hard else None,
         )

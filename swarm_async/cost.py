@@ -43,6 +43,12 @@ class LocalProblem:
     traffic_positions: Array | None = None  # (K, Np, 2) sensed non-neighbour UAVs, separation only
     previous_control: Array | None = None  # (2,) control applied at the previous tick
     obstacle_lookahead_steps: int = 0  # steps of Ts the end state is coasted for the obstacle penalty
+    # hard constraints of the safety layer (swarm_async.safety), read by the compiled kernel;
+    # None / False in soft mode
+    obstacle_keepout_radii: Array | None = None  # (O,) no plan point inside, m
+    keepout_positions: Array | None = None  # (M, Np, 2) other UAVs, kept keepout_radii away
+    keepout_radii: Array | None = None  # (M,) m
+    terminal_loiter: bool = False  # the plan must end where a loiter circle is clear
 
     @property
     def horizon(self) -> int:

@@ -28,6 +28,7 @@ TRIGGER_NAMES: dict[str, str] = {
     "E5": "stored plan used up (N_max instants since the last solve)",
     "E6": "a new obstacle was detected",
     "E7": "this UAV's tracker role changed",
+    "E8": "the rest of the stored plan breaks a hard safety constraint now (always on in safety.mode = hard)",
 }
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
@@ -294,6 +295,35 @@ class TransportConfig(Strict):
     base_port: int | None = Field(default=None, ge=1024, le=65000)
 
 
+class SafetyConfig(Strict):
+    """The safety layer (swarm_async.safety): hard constraints or the paper's penalties."""
+
+    mode: Literal["hard", "soft"] = Field(
+        default="hard",
+        description="hard: obstacles and separation are constraints of the local problem "
+        "(feasibility-first ranking, terminal loiter check, escape fallback); soft: penalties only",
+    )
+    obstacle_margin_m: NonNegFloat = Field(
+        default=5.0, description="no plan point closer than R + this to an obstacle centre, m"
+    )
+    separation_margin_m: NonNegFloat = Field(
+        default=5.0, description="no plan point closer than separation_m + this (+ r(age)) to another UAV, m"
+    )
+    terminal_loiter: bool = Field(
+        default=True,
+        description="the plan must end where a loiter circle (radius v/omega_max, either side) "
+        "keeps out of every known obstacle",
+    )
+    stale_uncertainty: bool = Field(
+        default=True,
+        description="inflate the kept distance by r(age) = min(2 v_max tau, (a_max + v_max "
+        "omega_max) tau^2), tau = age of the newest prediction beyond one tick",
+    )
+    uncertainty_max_m: NonNegFloat = Field(
+        default=1000.0, description="cap on the staleness radius r(age), m"
+    )
+
+
 class WorldConfig(Strict):
     integrator: Literal["rk4", "euler"] = "rk4"
     accel_noise_std: NonNegFloat = 0.0
@@ -315,6 +345,7 @@ class Scenario(Strict):
     clock: ClockConfig = ClockConfig()
     transport: TransportConfig = TransportConfig()
     world: WorldConfig = WorldConfig()
+    safety: SafetyConfig = SafetyConfig()
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -470,6 +501,7 @@ def with_overrides(
     speed: float | None = None,
     duration_s: float | None = None,
     burst_length: float | None = None,
+    safety_mode: str | None = None,
 ) -> Scenario:
     """A re-validated copy with command-line overrides applied (loss/delay on every link).
 
@@ -496,4 +528,6 @@ def with_overrides(
         data["clock"]["mode"] = clock
     if speed is not None:
         data["clock"]["speed"] = speed
+    if safety_mode is not None:
+        data["safety"]["mode"] = safety_mode
     return parse_scenario(data, "<command line>")

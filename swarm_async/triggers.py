@@ -1,4 +1,4 @@
-"""Event-trigger conditions E1-E7 as small pure predicates, composed from the scenario.
+"""Event-trigger conditions E1-E8 as small pure predicates, composed from the scenario.
 
 At each update instant UAV i re-solves only if a configured condition fires; otherwise it
 applies the next control of its stored plan. :meth:`TriggerSet.evaluate` reports which
@@ -38,6 +38,7 @@ class TriggerContext:
     stored_plan_cost_then: float | None
     new_obstacle: bool = False
     tracker_changed: bool = False
+    stored_plan_violation: float | None = None  # hard-constraint violation of the rest, m
 
 
 def state_error(state: Array, predicted: Array, speed_weight: float, heading_weight: float) -> float:
@@ -86,6 +87,10 @@ def e7_tracker_changed(ctx: TriggerContext, cfg: TriggerConfig, n_max: int) -> b
     return ctx.tracker_changed
 
 
+def e8_stored_plan_unsafe(ctx: TriggerContext, cfg: TriggerConfig, n_max: int) -> bool:
+    return ctx.stored_plan_violation is not None and ctx.stored_plan_violation > 0.0
+
+
 PREDICATES = {
     "E1": e1_every_instant,
     "E2": e2_state_error,
@@ -94,6 +99,7 @@ PREDICATES = {
     "E5": e5_plan_used_up,
     "E6": e6_new_obstacle,
     "E7": e7_tracker_changed,
+    "E8": e8_stored_plan_unsafe,
 }
 
 
@@ -103,10 +109,14 @@ class TriggerSet:
 
     config: TriggerConfig
     n_max: int
+    safety_check: bool = False  # hard safety mode: E8 is always evaluated
 
     @property
     def names(self) -> tuple[str, ...]:
-        return tuple(self.config.conditions)
+        names = tuple(self.config.conditions)
+        if self.safety_check and "E8" not in names:
+            names += ("E8",)
+        return names
 
     def evaluate(self, ctx: TriggerContext) -> tuple[str, ...]:
         fired = tuple(n for n in self.names if PREDICATES[n](ctx, self.config, self.n_max))

@@ -132,7 +132,7 @@ def test_scenario_error_render_names_the_file_on_every_line():
         ),
         (lambda d: d["vtg"].update(default_tracker=4), "vtg.default_tracker: UAV 4"),
         (lambda d: d["trigger"].update(conditions=["E1", "E1"]), "listed twice"),
-        (lambda d: d["trigger"].update(conditions=["E8"]), "unknown trigger condition"),
+        (lambda d: d["trigger"].update(conditions=["E9"]), "unknown trigger condition"),
         (lambda d: d["trigger"].update(conditions=[]), "trigger.conditions"),
         (lambda d: d["trigger"].update(n_max=11), "trigger.n_max: 11 must not exceed"),
         (lambda d: d["trigger"].update(rho=1.0), "trigger.rho"),

@@ -15,7 +15,7 @@ from swarm_async.triggers import (
     state_error,
 )
 
-ALL = ["E1", "E2", "E3", "E4", "E5", "E6", "E7"]
+ALL = ["E1", "E2", "E3", "E4", "E5", "E6", "E7", "E8"]
 N_MAX = 10
 STATE = np.array([100.0, 50.0, 25.0, 0.2])
 CFG = TriggerConfig(
@@ -208,6 +208,7 @@ SITUATIONS = {
     "E5": dict(stored_plan_age=N_MAX),
     "E6": dict(new_obstacle=True),
     "E7": dict(tracker_changed=True),
+    "E8": dict(stored_plan_violation=0.5),
 }
 
 
@@ -234,6 +235,14 @@ def test_trigger_set_reports_every_fired_condition_in_configured_order():
     for c in SITUATIONS.values():
         everything.update(c)
     assert fired(quiet(**everything)) == tuple(ALL)
+
+
+def test_hard_mode_always_checks_the_stored_plan_for_safety():
+    unsafe = quiet(stored_plan_violation=0.5)
+    assert TriggerSet(CFG.model_copy(update={"conditions": ["E5"]}), N_MAX).evaluate(unsafe) == ()
+    hard = TriggerSet(CFG.model_copy(update={"conditions": ["E5"]}), N_MAX, safety_check=True)
+    assert hard.evaluate(unsafe) == ("E8",)
+    assert hard.evaluate(quiet(stored_plan_violation=0.0)) == ()
 
 
 def test_first_instant_reports_init_when_nothing_else_fires():

@@ -1,0 +1,493 @@
+"""The compiled FHOCP solver: Euler rollout, every cost term, the safety constraints and the
+PSO loop fused in one numba kernel.
+
+``swarm_async.cost`` (numpy, whole swarm at once) stays the readable reference of the
+cost; ``tests/core/test_kernel.py`` checks every term of this kernel against it on random
+problems. The kernel is compiled with ``nogil=True`` (agents of one process solve in
+parallel threads) and ``cache=True`` (compiled once per machine into ``__pycache__``, not
+per process or per run).
+
+Randomness: the kernel draws nothing itself. :func:`solve_fhocp` draws every random number
+of the swarm from the agent's ``numpy.random.Generator`` in the same order as the numpy
+:func:`swarm_async.pso.solve_pso` does (initial positions, warm-start noise, initial
+velocities, then r1 and r2 per iteration), so a seed fixes a run bit for bit.
+
+Ranking is feasibility first (Deb 2000): a candidate with zero constraint violation beats
+any infeasible one, two infeasible ones compare by total violation, two feasible ones by
+cost. With no hard constraints every violation is zero and this is the plain PSO.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from swarm_async.cost import LocalProblem
+from swarm_async.scenario import PsoConfig
+
+Array = NDArray[np.float64]
+
+
+class KernelProblem(NamedTuple):
+    """The local FHOCP in the flat form the kernel reads (see ``cost.LocalProblem``).
+
+    Units: m, s, rad. Index k = 0..Np-1 of every horizon array is time t + (k+1) Ts.
+    """
+
+    state: Array  # (4,) px, py, v, theta
+    ts: float
+    a_max: float
+    omega_max: float
+    v_min: float
+    v_max: float
+    v_cruise: float
+    w_distance: float
+    w_angle: float
+    w_tracking: float
+    w_speed: float
+    w_heading: float
+    w_effort: float
+    w_smoothness: float
+    w_speed_band: float
+    w_separation: float
+    w_obstacle: float
+    separation_soft: float  # the separation penalty acts below this distance, m
+    neighbour_positions: Array  # (J, Np, 2)
+    desired_distances: Array  # (J,)
+    reference_cos: Array  # (J, Np) cos(psi_k + phi_j)
+    reference_sin: Array  # (J, Np) sin(psi_k + phi_j)
+    reference_headings: Array  # (Np,) psi_k
+    reference_heading_cos: Array  # (Np,) cos psi_k
+    reference_heading_sin: Array  # (Np,) sin psi_k
+    tracking_points: Array  # (Np, 2), or (0, 2) when this UAV is not the tracker
+    obstacle_centers: Array  # (O, 2)
+    obstacle_penalty_radii: Array  # (O,) penalty acts inside, m
+    traffic_positions: Array  # (K, Np, 2) sensed non-neighbours
+    previous_control: Array  # (2,)
+    lookahead_steps: int  # the end state is coasted this many steps for the obstacle penalty
+    # hard constraints (all empty / off in soft mode)
+    obstacle_keepout_radii: Array  # (O,) a plan point inside is a violation, m (0: none)
+    keepout_positions: Array  # (M, Np, 2) other UAVs' predicted positions
+    keepout_radii: Array  # (M,) distance to keep from each at every step, m
+    terminal_loiter: bool  # the plan must end where a loiter circle clears every obstacle
+
+
+# ---------------------------------------------------------------------------------------
+# cost terms: one step of one candidate, m^2 / rad-free units as in cost.py
+
+
+@njit(cache=True, nogil=True)
+def distance_term(dist: float, desired: float) -> float:
+    """(|p - q| - d)^2 from the distance |p - q|, m^2."""
+    gap = dist - desired
+    return gap * gap
+
+
+@njit(cache=True, nogil=True)
+def angle_term(rx: float, ry: float, dist: float, ref_cos: float, ref_sin: float) -> float:
+    """2 (1 - cos(bearing(r) - psi - phi)) for r = q - p, wrap-safe."""
+    return 2.0 * (1.0 - (rx * ref_cos + ry * ref_sin) / max(dist, 1e-6))
+
+
+@njit(cache=True, nogil=True)
+def intrusion_term(dist: float, radius: float) -> float:
+    """max(0, radius - dist)^2, m^2 (separation and obstacle penalties)."""
+    inside = radius - dist
+    return inside * inside if inside > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def distance_between(px: float, py: float, qx: float, qy: float) -> float:
+    """|p - q|, m."""
+    dx, dy = qx - px, qy - py
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, nogil=True)
+def tracking_term(px: float, py: float, tx: float, ty: float) -> float:
+    """|p - p_track|^2, m^2."""
+    return (px - tx) ** 2 + (py - ty) ** 2
+
+
+@njit(cache=True, nogil=True)
+def speed_term(speed: float, v_cruise: float) -> float:
+    """(v - v_cruise)^2, (m/s)^2."""
+    return (speed - v_cruise) ** 2
+
+
+@njit(cache=True, nogil=True)
+def heading_term(cos_heading: float, sin_heading: float, cos_psi: float, sin_psi: float) -> float:
+    """2 (1 - cos(theta - psi)) from the cosines and sines of theta and psi."""
+    return 2.0 * (1.0 - (cos_heading * cos_psi + sin_heading * sin_psi))
+
+
+@njit(cache=True, nogil=True)
+def effort_term(accel: float, turn: float, a_max: float, omega_max: float) -> float:
+    """(a / a_max)^2 + (omega / omega_max)^2; also the smoothness term on control steps."""
+    return (accel / a_max) ** 2 + (turn / omega_max) ** 2
+
+
+@njit(cache=True, nogil=True)
+def speed_band_term(speed: float, v_min: float, v_max: float) -> float:
+    """(distance outside [v_min, v_max])^2, (m/s)^2."""
+    band = max(0.0, v_min - speed) + max(0.0, speed - v_max)
+    return band * band
+
+
+@njit(cache=True, nogil=True)
+def keepout_violation(dist: float, radius: float) -> float:
+    """max(0, radius - dist), m: how far a point is inside a disc it must keep out of."""
+    return max(0.0, radius - dist)
+
+
+@njit(cache=True, nogil=True)
+def loiter_violation(
+    px: float, py: float, speed: float, heading: float, omega_max: float,
+    centers: Array, radii: Array,
+) -> float:
+    """Violation of the terminal condition, m (0: satisfied).
+
+    From the end state a fixed-wing UAV can hold a loiter circle of radius v / omega_max
+    (a = 0, omega = +-omega_max) on either side. The condition holds if, on at least one
+    side, the whole circle keeps out of every obstacle's keep-out disc:
+    |c - O| >= r_loiter + r_keepout for all obstacles. The violation is the smaller, over
+    the two sides, of the largest shortfall.
+    """
+    if centers.shape[0] == 0:
+        return 0.0
+    r_loiter = max(speed, 0.0) / omega_max
+    best = np.inf
+    for side in (1.0, -1.0):
+        cx = px - side * r_loiter * math.sin(heading)
+        cy = py + side * r_loiter * math.cos(heading)
+        worst = 0.0
+        for o in range(centers.shape[0]):
+            if radii[o] <= 0.0:
+                continue
+            short = r_loiter + radii[o] - distance_between(cx, cy, centers[o, 0], centers[o, 1])
+            if short > worst:
+                worst = short
+        if worst < best:
+            best = worst
+    return best
+
+
+# ---------------------------------------------------------------------------------------
+# one candidate plan
+
+
+@njit(cache=True, nogil=True)
+def evaluate_plan(prob: KernelProblem, controls: Array, stage_out: Array) -> tuple[float, float]:
+    """Roll out one plan (Np, 2); write its stage costs into ``stage_out`` (Np,).
+
+    Returns (total cost, total constraint violation in m).
+    """
+    ts = prob.ts
+    px, py, speed, heading = prob.state[0], prob.state[1], prob.state[2], prob.state[3]
+    a_prev, om_prev = prob.previous_control[0], prob.previous_control[1]
+    horizon = controls.shape[0]
+    n_nbr = prob.neighbour_positions.shape[0]
+    n_traffic = prob.traffic_positions.shape[0]
+    n_obs = prob.obstacle_centers.shape[0]
+    n_keep = prob.keepout_positions.shape[0]
+    tracking = prob.tracking_points.shape[0] > 0
+    total = 0.0
+    violation = 0.0
+    cos_h, sin_h = math.cos(heading), math.sin(heading)
+    for k in range(horizon):
+        accel, turn = controls[k, 0], controls[k, 1]
+        # Euler: the position moves with the speed and heading at the start of the step
+        px += ts * speed * cos_h
+        py += ts * speed * sin_h
+        speed += ts * accel
+        heading += ts * turn
+        cos_h, sin_h = math.cos(heading), math.sin(heading)
+        c = 0.0
+        for j in range(n_nbr):
+            rx = prob.neighbour_positions[j, k, 0] - px
+            ry = prob.neighbour_positions[j, k, 1] - py
+            dist = math.sqrt(rx * rx + ry * ry)
+            c += prob.w_distance * distance_term(dist, prob.desired_distances[j])
+            c += prob.w_angle * angle_term(
+                rx, ry, dist, prob.reference_cos[j, k], prob.reference_sin[j, k]
+            )
+            c += prob.w_separation * intrusion_term(dist, prob.separation_soft)
+        for j in range(n_traffic):
+            dist = distance_between(
+                px, py, prob.traffic_positions[j, k, 0], prob.traffic_positions[j, k, 1]
+            )
+            c += prob.w_separation * intrusion_term(dist, prob.separation_soft)
+        if tracking:
+            c += prob.w_tracking * tracking_term(
+                px, py, prob.tracking_points[k, 0], prob.tracking_points[k, 1]
+            )
+        c += prob.w_speed * speed_term(speed, prob.v_cruise)
+        c += prob.w_heading * heading_term(
+            cos_h, sin_h, prob.reference_heading_cos[k], prob.reference_heading_sin[k]
+        )
+        c += prob.w_effort * effort_term(accel, turn, prob.a_max, prob.omega_max)
+        if prob.w_smoothness != 0.0:
+            c += prob.w_smoothness * effort_term(
+                accel - a_prev, turn - om_prev, prob.a_max, prob.omega_max
+            )
+        a_prev, om_prev = accel, turn
+        c += prob.w_speed_band * speed_band_term(speed, prob.v_min, prob.v_max)
+        for o in range(n_obs):
+            dist = distance_between(px, py, prob.obstacle_centers[o, 0], prob.obstacle_centers[o, 1])
+            c += prob.w_obstacle * intrusion_term(dist, prob.obstacle_penalty_radii[o])
+            violation += keepout_violation(dist, prob.obstacle_keepout_radii[o])
+        for m in range(n_keep):
+            dist = distance_between(
+                px, py, prob.keepout_positions[m, k, 0], prob.keepout_positions[m, k, 1]
+            )
+            violation += keepout_violation(dist, prob.keepout_radii[m])
+        if k == horizon - 1 and n_obs > 0 and prob.lookahead_steps > 0:
+            # beyond the horizon: coast the end state, charged the obstacle penalty
+            for step in range(1, prob.lookahead_steps + 1):
+                tau = ts * step
+                cx, cy = px + speed * tau * cos_h, py + speed * tau * sin_h
+                for o in range(n_obs):
+                    dist = distance_between(
+                        cx, cy, prob.obstacle_centers[o, 0], prob.obstacle_centers[o, 1]
+                    )
+                    c += prob.w_obstacle * intrusion_term(dist, prob.obstacle_penalty_radii[o])
+        stage_out[k] = c
+        total += c
+    if prob.terminal_loiter:
+        violation += loiter_violation(
+            px, py, speed, heading, prob.omega_max,
+            prob.obstacle_centers, prob.obstacle_keepout_radii,
+        )
+    return total, violation
+
+
+@njit(cache=True, nogil=True)
+def evaluate_batch(prob: KernelProblem, controls: Array) -> tuple[Array, Array, Array]:
+    """Stage costs (P, Np), total costs (P,) and violations (P,) of plans (P, Np, 2)."""
+    n, horizon = controls.shape[0], controls.shape[1]
+    stages = np.empty((n, horizon))
+    costs = np.empty(n)
+    violations = np.empty(n)
+    for p in range(n):
+        costs[p], violations[p] = evaluate_plan(prob, controls[p], stages[p])
+    return stages, costs, violations
+
+
+@njit(cache=True, nogil=True)
+def ranks_before(cost_a: float, viol_a: float, cost_b: float, viol_b: float) -> bool:
+    """Feasibility-first order: is candidate a strictly better than b?"""
+    if viol_a > 0.0 or viol_b > 0.0:
+        return viol_a < viol_b
+    return cost_a < cost_b
+
+
+# ---------------------------------------------------------------------------------------
+# the PSO loop
+
+
+@njit(cache=True, nogil=True)
+def pso_kernel(
+    prob: KernelProblem,
+    positions: Array,  # (n, Np, 2) initial particles, modified in place
+    velocities: Array,  # (n, Np, 2)
+    lower: Array,  # (Np, 2)
+    upper: Array,
+    v_limit: Array,  # (Np, 2) velocity clamp
+    r_draws: Array,  # (iterations, 2, n, Np, 2) uniform [0, 1)
+    inertia_start: float,
+    inertia_end: float,
+    c1: float,
+    c2: float,
+    history: Array,  # (iterations + 1,) best cost after init and each iteration
+) -> tuple[Array, float, float]:
+    """Constrained PSO (clamped box, absorbing walls, linear inertia); see pso.py."""
+    n, horizon = positions.shape[0], positions.shape[1]
+    iterations = r_draws.shape[0]
+    scratch = np.empty(horizon)
+    personal = positions.copy()
+    personal_cost = np.empty(n)
+    personal_viol = np.empty(n)
+    for p in range(n):
+        personal_cost[p], personal_viol[p] = evaluate_plan(prob, positions[p], scratch)
+    g = 0
+    for p in range(1, n):
+        if ranks_before(personal_cost[p], personal_viol[p], personal_cost[g], personal_viol[g]):
+            g = p
+    best = personal[g].copy()
+    best_cost, best_viol = personal_cost[g], personal_viol[g]
+    history[0] = best_cost
+    for it in range(iterations):
+        frac = it / max(1, iterations - 1)
+        inertia = inertia_start + (inertia_end - inertia_start) * frac
+        for p in range(n):
+            for k in range(horizon):
+                for d in range(2):
+                    x = positions[p, k, d]
+                    vel = (
+                        inertia * velocities[p, k, d]
+                        + c1 * r_draws[it, 0, p, k, d] * (personal[p, k, d] - x)
+                        + c2 * r_draws[it, 1, p, k, d] * (best[k, d] - x)
+                    )
+                    vel = min(max(vel, -v_limit[k, d]), v_limit[k, d])
+                    x = min(max(x + vel, lower[k, d]), upper[k, d])
+                    if x <= lower[k, d] or x >= upper[k, d]:
+                        vel = 0.0  # absorbing wall
+                    positions[p, k, d] = x
+                    velocities[p, k, d] = vel
+            cost, viol = evaluate_plan(prob, positions[p], scratch)
+            if ranks_before(cost, viol, personal_cost[p], personal_viol[p]):
+                personal[p] = positions[p]
+                personal_cost[p], personal_viol[p] = cost, viol
+        g = 0
+        for p in range(1, n):
+            if ranks_before(personal_cost[p], personal_viol[p], personal_cost[g], personal_viol[g]):
+                g = p
+        if ranks_before(personal_cost[g], personal_viol[g], best_cost, best_viol):
+            best = personal[g].copy()
+            best_cost, best_viol = personal_cost[g], personal_viol[g]
+        history[it + 1] = best_cost
+    return best, best_cost, best_viol
+
+
+# ---------------------------------------------------------------------------------------
+# Python side: the problem in kernel form, and the seeded solve
+
+
+_EMPTY_POSITIONS = np.zeros((0, 1, 2))
+
+
+def kernel_problem(problem: LocalProblem) -> KernelProblem:
+    """Flatten a :class:`~swarm_async.cost.LocalProblem` for the kernel."""
+    w, lim = problem.weights, problem.limits
+    horizon = problem.horizon
+    psi = problem.reference_headings
+    ref_angle = psi[None, :] + problem.desired_bearings[:, None]  # (J, Np)
+    n_obs = problem.obstacle_centers.shape[0]
+
+    def positions(value: Array | None) -> Array:
+        if value is None or value.shape[0] == 0:
+            return np.zeros((0, horizon, 2))
+        return np.ascontiguousarray(value, dtype=np.float64)
+
+    keepout_radii = problem.obstacle_keepout_radii
+    return KernelProblem(
+        state=np.ascontiguousarray(problem.state, dtype=np.float64),
+        ts=float(problem.ts),
+        a_max=float(lim.a_max),
+        omega_max=float(lim.omega_max),
+        v_min=float(lim.v_min),
+        v_max=float(lim.v_max),
+        v_cruise=float(problem.v_cruise),
+        w_distance=float(w.distance),
+        w_angle=float(w.angle),
+        w_tracking=float(w.tracking),
+        w_speed=float(w.speed),
+        w_heading=float(w.heading),
+        w_effort=float(w.effort),
+        w_smoothness=float(w.smoothness),
+        w_speed_band=float(w.speed_band),
+        w_separation=float(w.separation),
+        w_obstacle=float(w.obstacle),
+        separation_soft=float(problem.separation),
+        neighbour_positions=positions(problem.neighbour_positions),
+        desired_distances=np.ascontiguousarray(problem.desired_distances, dtype=np.float64),
+        reference_cos=np.ascontiguousarray(np.cos(ref_angle)),
+        reference_sin=np.ascontiguousarray(np.sin(ref_angle)),
+        reference_headings=np.ascontiguousarray(psi, dtype=np.float64),
+        reference_heading_cos=np.cos(psi),
+        reference_heading_sin=np.sin(psi),
+        tracking_points=(
+            np.zeros((0, 2))
+            if problem.tracking_points is None
+            else np.ascontiguousarray(problem.tracking_points, dtype=np.float64)
+        ),
+        obstacle_centers=np.ascontiguousarray(problem.obstacle_centers, dtype=np.float64).reshape(
+            n_obs, 2
+        ),
+        obstacle_penalty_radii=np.ascontiguousarray(problem.obstacle_radii, dtype=np.float64),
+        traffic_positions=positions(problem.traffic_positions),
+        previous_control=(
+            np.zeros(2)
+            if problem.previous_control is None
+            else np.ascontiguousarray(problem.previous_control, dtype=np.float64)
+        ),
+        lookahead_steps=int(problem.obstacle_lookahead_steps),
+        obstacle_keepout_radii=(
+            np.zeros(n_obs)
+            if keepout_radii is None
+            else np.ascontiguousarray(keepout_radii, dtype=np.float64)
+        ),
+        keepout_positions=positions(problem.keepout_positions),
+        keepout_radii=(
+            np.zeros(0)
+            if problem.keepout_radii is None
+            else np.ascontiguousarray(problem.keepout_radii, dtype=np.float64)
+        ),
+        terminal_loiter=bool(problem.terminal_loiter),
+    )
+
+
+@dataclass(frozen=True)
+class FhocpResult:
+    """Best plan found by the compiled PSO and what it cost to find it."""
+
+    best: Array  # (Np, 2)
+    cost: float
+    violation: float  # total constraint violation of ``best``, m (0: feasible)
+    iterations: int
+    evaluations: int
+    history: Array  # (iterations + 1,)
+
+    @property
+    def feasible(self) -> bool:
+        return self.violation == 0.0
+
+
+def solve_fhocp(
+    problem: KernelProblem,
+    config: PsoConfig,
+    rng: np.random.Generator,
+    warm_start: Array | None = None,
+) -> FhocpResult:
+    """Solve the FHOCP with the compiled PSO; random numbers drawn as ``pso.solve_pso`` does."""
+    horizon = problem.reference_headings.shape[0]
+    high = np.array([problem.a_max, problem.omega_max])
+    lower = np.ascontiguousarray(np.broadcast_to(-high, (horizon, 2)))
+    upper = np.ascontiguousarray(np.broadcast_to(high, (horizon, 2)))
+    width = upper - lower
+    n = config.particles
+    shape = (n, horizon, 2)
+    positions = lower + rng.random(shape) * width
+    if warm_start is not None:
+        guess = np.clip(warm_start, lower, upper)
+        n_seeded = max(1, int(round(config.warm_start_fraction * n)))
+        noise = rng.normal(0.0, config.warm_start_spread, (n_seeded, horizon, 2)) * width
+        positions[:n_seeded] = np.clip(guess + noise, lower, upper)
+        positions[0] = guess
+    v_limit = config.velocity_fraction * width
+    velocities = (rng.random(shape) * 2.0 - 1.0) * v_limit
+    draws = rng.random((config.iterations, 2) + shape)
+    history = np.empty(config.iterations + 1)
+    best, cost, violation = pso_kernel(
+        problem, positions, velocities, lower, upper, v_limit, draws,
+        float(config.inertia_start), float(config.inertia_end), float(config.c1),
+        float(config.c2), history,
+    )
+    return FhocpResult(
+        best=best,
+        cost=float(cost),
+        violation=float(violation),
+        iterations=config.iterations,
+        evaluations=n * (config.iterations + 1),
+        history=history,
+    )
+
+
+def evaluate_plans(problem: KernelProblem, controls: Array) -> tuple[Array, Array, Array]:
+    """Stage costs (P, Np), costs (P,) and violations (P,) of plans (P, Np, 2)."""
+    return evaluate_batch(problem, np.ascontiguousarray(controls, dtype=np.float64))

@@ -1,0 +1,112 @@
+"""The hard safety layer: what a plan must never do, and what to fly when no plan is safe.
+
+Pure computation. In ``safety.mode = "hard"`` the local FHOCP of UAV i gets constraints that
+the compiled PSO (``swarm_async.kernel``) ranks feasibility-first, so no formation term can
+buy an intrusion:
+
+- **obstacles**: no predicted point closer than R + ``obstacle_margin_m`` to a known
+  obstacle's centre;
+- **separation**: no predicted point closer than ``separation_m + separation_margin_m +
+  r(tau_j)`` to the predicted position of another UAV j at the same tick, for every
+  neighbour (its newest prediction, aligned by age) and every sensed UAV (its measured state
+  extrapolated at constant speed and heading); ``r`` is :func:`staleness_radius`;
+- **terminal loiter**: the plan's end state must admit a loiter circle (a = 0, omega =
+  +-omega_max, radius v_end / omega_max) on at least one side that keeps out of every known
+  obstacle's keep-out disc. That circle is a trajectory of the same model, so if the plan
+  found at tick k satisfies this, then at tick k+1 the rest of that plan followed by the
+  first step of the loiter satisfies the obstacle constraints and again ends on a clear
+  loiter circle: a safe plan stays continuable (recursive feasibility for static obstacles,
+  up to the world's RK4-vs-Euler model error, which the margin absorbs). The controller
+  always offers that continuation as an escape candidate (:func:`escape_manoeuvres`).
+
+When the PSO returns no feasible plan, the controller evaluates a small set of escape
+manoeuvres and flies the best by the same ranking (least violation first), logging a
+``safety_fallback`` event.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm_async.scenario import LimitsConfig, SafetyConfig
+
+Array = NDArray[np.float64]
+
+
+def staleness_radius(tau_s: float, limits: LimitsConfig, cap_m: float = np.inf) -> float:
+    """How far, m, another UAV can be from a prediction it made ``tau_s`` seconds ago.
+
+    Two admissible trajectories from the same state differ after tau by at most
+    a_max tau^2 along track (accelerations differ by up to 2 a_max) plus
+    v_max omega_max tau^2 across it (headings part at up to 2 omega_max), and never by more
+    than 2 v_max tau. ``tau_s`` counts the age beyond the one tick every distributed scheme
+    has (a prediction sent at tick k is used at k + 1), so a fresh prediction adds nothing.
+    """
+    tau = max(0.0, float(tau_s))
+    growth = (limits.a_max + limits.v_max * limits.omega_max) * tau * tau
+    return float(min(cap_m, 2.0 * limits.v_max * tau, growth))
+
+
+def prediction_staleness_s(age_ticks: int, ts: float) -> float:
+    """Age of a prediction beyond the usual one-tick delay, s."""
+    return max(0, age_ticks - 1) * ts
+
+
+def keepout_radius(
+    separation_m: float, config: SafetyConfig, limits: LimitsConfig, staleness_s: float
+) -> float:
+    """Distance to keep from another UAV's predicted position, m."""
+    radius = separation_m + config.separation_margin_m
+    if config.stale_uncertainty:
+        radius += staleness_radius(staleness_s, limits, config.uncertainty_max_m)
+    return radius
+
+
+ESCAPE_NAMES = (
+    "stored_plan_then_loiter_left",
+    "stored_plan_then_loiter_right",
+    "hard_left",
+    "hard_right",
+    "hard_left_slow",
+    "hard_right_slow",
+    "hard_left_fast",
+    "hard_right_fast",
+    "straight_slow",
+    "straight_fast",
+)
+
+
+def escape_manoeuvres(
+    horizon: int, limits: LimitsConfig, stored_tail: Array | None
+) -> tuple[tuple[str, ...], Array]:
+    """The fallback candidates: names and controls, shape (E, Np, 2).
+
+    ``stored_tail`` is the rest of the stored plan from this tick (shape (n, 2), n <= Np),
+    continued by a loiter turn either way; then hard turns at constant, minimum and maximum
+    acceleration, and straight flight slowing down or speeding up.
+    """
+    a, w = limits.a_max, limits.omega_max
+    names: list[str] = []
+    plans: list[Array] = []
+    if stored_tail is not None and stored_tail.shape[0] > 0:
+        for side, name in ((1.0, ESCAPE_NAMES[0]), (-1.0, ESCAPE_NAMES[1])):
+            plan = np.tile(np.array([0.0, side * w]), (horizon, 1))
+            n = min(horizon, stored_tail.shape[0])
+            plan[:n] = stored_tail[:n]
+            names.append(name)
+            plans.append(plan)
+    fixed = {
+        "hard_left": (0.0, w),
+        "hard_right": (0.0, -w),
+        "hard_left_slow": (-a, w),
+        "hard_right_slow": (-a, -w),
+        "hard_left_fast": (a, w),
+        "hard_right_fast": (a, -w),
+        "straight_slow": (-a, 0.0),
+        "straight_fast": (a, 0.0),
+    }
+    for name, control in fixed.items():
+        names.append(name)
+        plans.append(np.tile(np.array(control), (horizon, 1)))
+    return tuple(names), np.stack(plans)
