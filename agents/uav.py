@@ -257,6 +257,8 @@ class UavAgent:
             handovers=self._pending_handovers,
             detected=detected,
             rejections=self.rejections[-5:],
+            violation_m=decision.violation_m,
+            fallback=decision.fallback,
         )
         self._pending_handovers = []
         self.rejections = []

@@ -26,7 +26,12 @@ from swarm_async.build import (
     obstacles as scenario_obstacles,
     world_rng,
 )
-from swarm_async.metrics import FORMATION_SUMMARY_KEYS, formation_metrics, obstacle_clearance
+from swarm_async.metrics import (
+    FORMATION_SUMMARY_KEYS,
+    formation_metrics,
+    obstacle_clearance,
+    resettle_after_obstacles,
+)
 from swarm_async.obstacles import ObstacleGeometryError, apply_detours
 from swarm_async.scenario import Scenario
 from transport.base import Delivery, Transport
@@ -57,6 +62,11 @@ class UavRecord:
     tracker_claim: bool = False
     missed: int = 0
     solve_ms: list[float] = field(default_factory=list)
+    safety_fallbacks: int = 0  # ticks on which it flew an escape or a violating plan
+
+
+#: shape error (m) under which the formation counts as re-formed after an obstacle
+RESETTLE_SHAPE_ERROR_M = 30.0
 
 
 class World:
@@ -314,6 +324,12 @@ class World:
                          "to": note.to_uav, "obstacle": note.obstacle, "phase": note.phase,
                          "messages": note.messages}
                     )
+                if msg.fallback is not None or msg.violation_m > 0.0:
+                    rec.safety_fallbacks += 1
+                    self.recorder.event(
+                        {"t": k * ts, "tick": k, "type": "safety_fallback", "uav": i,
+                         "manoeuvre": msg.fallback, "violation_m": msg.violation_m}
+                    )
                 for oid in msg.detected:
                     self.recorder.event(
                         {"t": k * ts, "tick": k, "type": "obstacle_detected", "uav": i, "obstacle": oid}
@@ -425,6 +441,7 @@ class World:
         formation: dict[str, Any] = dict.fromkeys(FORMATION_SUMMARY_KEYS)
         min_sep = None
         clearance = safe_clearance = None
+        resettle: dict[str, float | None] = {}
         if n:
             positions = {i: np.array(p) for i, p in self.history_pos.items()}
             m = formation_metrics(
@@ -439,6 +456,15 @@ class World:
                 safe_clearance = obstacle_clearance(
                     positions, centers, np.array([o.avoid_radius for o in self.obstacles])
                 )
+                longest_edge = max(e.distance_m for e in sc.formation.edges)
+                resettle = dict(zip(
+                    (str(o.id) for o in self.obstacles),
+                    resettle_after_obstacles(
+                        times, positions, m.shape_errors, centers,
+                        np.array([o.avoid_radius + longest_edge for o in self.obstacles]),
+                        RESETTLE_SHAPE_ERROR_M, sc.formation.settle_hold_s,
+                    ),
+                ))
         switches = []
         prev = None
         for k, trackers in enumerate(self.tracker_per_tick):
@@ -478,6 +504,11 @@ class World:
             "min_separation_m": min_sep,
             "min_obstacle_clearance_m": clearance,
             "min_obstacle_safe_clearance_m": safe_clearance,
+            "obstacle_resettle_s": resettle,
+            "safety": {
+                "mode": sc.safety.mode,
+                "fallback_ticks": sum(r.safety_fallbacks for r in self.records.values()),
+            },
             "tracker_switches": switches,
             "ticks_without_single_tracker": sum(1 for t in self.tracker_per_tick if len(t) != 1),
             "solve_time_ms": {

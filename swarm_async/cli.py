@@ -33,6 +33,8 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="with --loss: Gilbert-Elliott bursts of this mean length (messages) "
                         "at the same mean loss rate")
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
+    p.add_argument("--safety", choices=["hard", "soft"], default=None,
+                   help="override safety.mode: hard constraints or the paper's penalties")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,6 +75,7 @@ def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
         speed=args.speed,
         duration_s=args.duration,
         burst_length=args.burst_length,
+        safety_mode=args.safety,
     )
 
 

@@ -33,6 +33,7 @@ class FormationMetrics:
     max_distance_error_steady_m: float | None = None
     rms_distance_error_steady_m: float | None = None
     max_shape_error_steady_m: float | None = None
+    max_shape_error_final_m: float | None = None  # over the last ``hold`` s of the run
 
     def as_summary(self) -> dict[str, float | None]:
         return {key: getattr(self, key) for key in FORMATION_SUMMARY_KEYS}
@@ -48,6 +49,7 @@ FORMATION_SUMMARY_KEYS = (
     "max_distance_error_steady_m",
     "rms_distance_error_steady_m",
     "max_shape_error_steady_m",
+    "max_shape_error_final_m",
 )
 
 
@@ -104,6 +106,8 @@ def formation_metrics(
             steady_max_d = float(distance_errors[steady].max())
             steady_rms_d = float(np.sqrt(np.mean(distance_errors[steady] ** 2)))
             steady_max_s = float(shape_errors[steady].max())
+    final = times >= times[-1] - hold + 1e-9 if len(times) else np.zeros(0, dtype=bool)
+    final_max_s = float(shape_errors[final].max()) if final.any() else None
     separations = [
         np.hypot(*(positions[a] - positions[b]).T) for a, b in combinations(sorted(positions), 2)
     ]
@@ -120,7 +124,42 @@ def formation_metrics(
         max_distance_error_steady_m=steady_max_d,
         rms_distance_error_steady_m=steady_rms_d,
         max_shape_error_steady_m=steady_max_s,
+        max_shape_error_final_m=final_max_s,
     )
+
+
+def resettle_after_obstacles(
+    times: Array,
+    positions: Mapping[int, Array],
+    shape_errors: Array,
+    centers: Array,
+    reach_m: Array,
+    threshold: float,
+    hold: float,
+) -> list[float | None]:
+    """Per obstacle: seconds from the formation's passing to its re-settling (None: never).
+
+    The formation has passed obstacle o at the last tick at which any UAV is within
+    ``reach_m[o]`` of its centre (R + dR + the longest edge: farther out it cannot bend the
+    formation); it has re-settled when the worst shape error then stays below ``threshold``
+    for ``hold`` s (or to the end of the run, if shorter). An obstacle never approached
+    counts as passed at t = 0.
+    """
+    worst = shape_errors.max(axis=1) if shape_errors.size else np.zeros(len(times))
+    out: list[float | None] = []
+    for center, reach in zip(centers, reach_m):
+        near = np.zeros(len(times), dtype=bool)
+        for pos in positions.values():
+            near |= np.hypot(pos[:, 0] - center[0], pos[:, 1] - center[1]) <= reach
+        start = int(np.nonzero(near)[0][-1]) + 1 if near.any() else 0
+        if start >= len(times):
+            out.append(None)
+            continue
+        settled = settle_time(times[start:], worst[start:], threshold, hold)
+        if settled is None and np.all(worst[start:] < threshold):
+            settled = float(times[start])  # below all the way to a short run's end
+        out.append(None if settled is None else settled - float(times[start]))
+    return out
 
 
 def obstacle_clearance(

@@ -147,6 +147,8 @@ class ControlMsg(Wire):
     handovers: list[HandoverNote] = []
     detected: list[int] = []
     rejections: list[str] = []
+    violation_m: float = Field(default=0.0, ge=0.0)  # hard-constraint violation of the plan flown, m
+    fallback: str | None = Field(default=None, max_length=64)  # escape manoeuvre flown, if any
 
 
 class ByeMsg(Wire):
