@@ -12,14 +12,19 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import concurrent.futures
 import json
+import multiprocessing
+import os
 import statistics
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from agents.runner import run_single_process
-from swarm_async.scenario import Scenario, load_scenario, with_overrides
+from swarm_async.obstacle_fields import ObstacleFieldError, with_random_obstacles
+from swarm_async.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 
 
 def verdict(summary: dict[str, Any], scenario: Scenario) -> list[str]:
@@ -67,7 +72,40 @@ def _cell(summaries: list[dict[str, Any]], verdicts: list[list[str]]) -> dict[st
     }
 
 
-async def sweep(
+@dataclass(frozen=True)
+class SweepRun:
+    """One run of the grid: what to fly and where to write it."""
+
+    scenario: Scenario
+    run_dir: Path
+    scenario_file: Path | None
+
+
+def _fly(run: SweepRun) -> dict[str, Any]:
+    """Fly one run (in a worker process or inline) and return its summary."""
+    outcome = asyncio.run(run_single_process(run.scenario, run.run_dir, run.scenario_file))
+    return outcome.summary
+
+
+def run_scenario(
+    base: Scenario,
+    *,
+    seed: int,
+    loss: float,
+    delay: int,
+    burst_length: float | None,
+    safety: str | None,
+    random_obstacles: int | None,
+) -> Scenario:
+    """The scenario of one grid run: memory, lockstep, with the cell's network and mode."""
+    sc = with_overrides(base, seed=seed, loss=loss, delay_ticks=delay, burst_length=burst_length,
+                        transport="memory", clock="lockstep", safety_mode=safety)
+    if random_obstacles is not None:
+        sc = with_random_obstacles(sc, random_obstacles)
+    return sc
+
+
+def sweep(
     scenario: Scenario,
     losses: list[float],
     delays: list[int],
@@ -75,21 +113,45 @@ async def sweep(
     out_dir: Path,
     scenario_file: Path | None = None,
     burst_length: float | None = None,
+    *,
+    safety_modes: list[str] | None = None,
+    random_obstacles: int | None = None,
+    jobs: int = 1,
 ) -> dict[str, Any]:
-    """Run every (loss, delay, seed); returns (and writes sweep.json / sweep.md) the grid."""
+    """Run every (safety mode, loss, delay, seed); returns (and writes sweep.json /
+    sweep.md) the grid. ``jobs`` > 1 flies runs in that many worker processes; every run is
+    seeded on its own, so the grid does not depend on ``jobs``."""
+    modes: list[str | None] = list(safety_modes) if safety_modes else [None]
+    keys: list[tuple[str | None, float, int]] = [
+        (mode, loss, delay) for mode in modes for loss in losses for delay in delays
+    ]
+    runs: list[tuple[tuple[str | None, float, int], SweepRun]] = []
+    for key in keys:
+        mode, loss, delay = key
+        for seed in seeds:
+            sc = run_scenario(scenario, seed=seed, loss=loss, delay=delay,
+                              burst_length=burst_length, safety=mode,
+                              random_obstacles=random_obstacles)
+            prefix = "" if mode is None else f"{mode}-"
+            run_dir = out_dir / f"{prefix}loss{loss:g}-delay{delay}-seed{seed}"
+            runs.append((key, SweepRun(sc, run_dir, scenario_file)))
+    if jobs > 1:
+        context = multiprocessing.get_context("spawn")  # no fork of a process holding Zenoh/threads
+        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
+            summaries = list(pool.map(_fly, [r for _, r in runs]))
+    else:
+        summaries = [_fly(r) for _, r in runs]
+    by_cell: dict[tuple[str | None, float, int], tuple[list, list]] = {k: ([], []) for k in keys}
+    for (key, run), summary in zip(runs, summaries):
+        by_cell[key][0].append(summary)
+        by_cell[key][1].append(verdict(summary, run.scenario))
     cells = []
-    for loss in losses:
-        for delay in delays:
-            summaries, verdicts = [], []
-            for seed in seeds:
-                sc = with_overrides(scenario, seed=seed, loss=loss, delay_ticks=delay,
-                                    burst_length=burst_length, transport="memory",
-                                    clock="lockstep")
-                run_dir = out_dir / f"loss{loss:g}-delay{delay}-seed{seed}"
-                outcome = await run_single_process(sc, run_dir, scenario_file)
-                summaries.append(outcome.summary)
-                verdicts.append(verdict(outcome.summary, sc))
-            cells.append({"loss": loss, "delay_ticks": delay, **_cell(summaries, verdicts)})
+    for key in keys:
+        mode, loss, delay = key
+        cell: dict[str, Any] = {"loss": loss, "delay_ticks": delay}
+        if mode is not None:
+            cell["safety"] = mode
+        cells.append({**cell, **_cell(*by_cell[key])})
     result = {
         "scenario": scenario.run.name,
         "trigger": list(scenario.trigger.conditions),
@@ -97,6 +159,8 @@ async def sweep(
         "loss_model": "bernoulli" if burst_length is None else
                       f"gilbert_elliott, mean burst {burst_length:g} messages",
         "separation_m": scenario.mpc.separation_m,
+        "obstacles": "scenario" if random_obstacles is None else
+                     f"{random_obstacles} random per run (seeded)",
         "cells": cells,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -114,29 +178,47 @@ def render_markdown(result: dict[str, Any]) -> str:
         f"# {result['scenario']} under network stress: trigger "
         f"{{{', '.join(result['trigger'])}}}, loss {result['loss_model']}",
         "",
-        f"Seeds {', '.join(map(str, result['seeds']))} per cell; a run survives when it "
+        f"Seeds {_seed_range(result['seeds'])} per cell ({len(result['seeds'])} runs); "
+        f"obstacles: {result.get('obstacles', 'scenario')}; a run survives when it "
         f"settles, keeps {result['separation_m']:g} m separation, enters no obstacle and has "
         "one tracker at every tick.",
         "",
-        "| loss | delay ticks | survived | messages lost | solves per UAV "
+        "| safety | loss | delay ticks | survived | messages lost | solves per UAV "
         "| steady max distance error m (mean / worst) | min separation m "
         "| min obstacle clearance m | ticks without one tracker |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in result["cells"]:
         e = c["steady_max_distance_error_m"]
         lines.append(
-            f"| {c['loss']:g} | {c['delay_ticks']} | {c['survived']}/{c['runs']} | "
+            f"| {c.get('safety', 'scenario')} | "
+            f"{c['loss']:g} | {c['delay_ticks']} | {c['survived']}/{c['runs']} | "
             f"{100 * c['dropped_share']:.0f} % | {c['solves_per_uav']:.0f} | "
             f"{_num(e['mean'])} / {_num(e['worst'])} | {_num(c['min_separation_m'])} | "
             f"{_num(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
-    failures = [(c["loss"], c["delay_ticks"], p) for c in result["cells"] for p in c["problems"]]
+    failures = [(c.get("safety", "scenario"), c["loss"], c["delay_ticks"], p)
+                for c in result["cells"] for p in c["problems"]]
     if failures:
         lines += ["", "Runs that did not survive:", ""]
-        lines += [f"- loss {loss:g}, delay {d}: {', '.join(p)}" for loss, d, p in failures]
+        lines += [f"- {mode}, loss {loss:g}, delay {d}: {', '.join(p)}"
+                  for mode, loss, d, p in failures]
     lines.append("")
     return "\n".join(lines)
+
+
+def _seed_range(seeds: list[int]) -> str:
+    if len(seeds) > 3 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}..{seeds[-1]}"
+    return ", ".join(map(str, seeds))
+
+
+def _modes(text: str) -> list[str]:
+    modes = [m.strip() for m in text.split(",") if m.strip()]
+    bad = [m for m in modes if m not in ("hard", "soft")]
+    if bad or not modes:
+        raise argparse.ArgumentTypeError(f"--safety takes hard, soft or hard,soft; got {text!r}")
+    return modes
 
 
 def _floats(text: str) -> list[float]:
@@ -160,6 +242,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
     p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--safety", type=_modes, default=None,
+                   help="safety modes to fly side by side, e.g. hard,soft (default: the scenario's)")
+    p.add_argument("--random-obstacles", type=int, default=None, metavar="K",
+                   help="replace the scenario's obstacles, in each run, by K obstacles drawn "
+                        "from that run's seed along the virtual trajectory")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: one per core)")
 
 
 def sweep_command(args: argparse.Namespace) -> int:
@@ -170,9 +259,21 @@ def sweep_command(args: argparse.Namespace) -> int:
     for delay in args.delay_ticks:
         with_overrides(scenario, delay_ticks=delay)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    if args.random_obstacles is not None:
+        try:  # every seed's field checked before the first run
+            for seed in seeds:
+                with_random_obstacles(with_overrides(scenario, seed=seed), args.random_obstacles)
+        except ObstacleFieldError as exc:
+            raise ScenarioError(str(args.scenario), [f"--random-obstacles: {exc}"]) from exc
     out_dir = args.out or Path("runs") / f"sweep-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    result = asyncio.run(sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir,
-                               args.scenario, args.burst_length))
+    started = time.monotonic()
+    result = sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir, args.scenario,
+                   args.burst_length, safety_modes=args.safety,
+                   random_obstacles=args.random_obstacles, jobs=max(1, args.jobs))
+    elapsed = time.monotonic() - started
     print(render_markdown(result))
+    n_runs = sum(c["runs"] for c in result["cells"])
+    print(f"{n_runs} runs in {elapsed:.0f} s ({60 * n_runs / max(elapsed, 1e-9):.0f} runs/min, "
+          f"{max(1, args.jobs)} jobs)")
     print(f"written: {out_dir / 'sweep.json'}, {out_dir / 'sweep.md'}")
     return 0

@@ -18,10 +18,9 @@ CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
 CLI = Path(sys.executable).with_name("swarm-async")
 
 
-async def test_grid_cells_count_losses_and_judge_every_run(tmp_path):
+def test_grid_cells_count_losses_and_judge_every_run(tmp_path):
     sc = with_overrides(load_scenario(CASE_A), duration_s=40.0)
-    async with asyncio.timeout(120):
-        result = await sweep(sc, [0.0, 0.5], [0, 3], [1, 2], tmp_path, CASE_A)
+    result = sweep(sc, [0.0, 0.5], [0, 3], [1, 2], tmp_path, CASE_A)
     cells = {(c["loss"], c["delay_ticks"]): c for c in result["cells"]}
     assert sorted(cells) == [(0.0, 0), (0.0, 3), (0.5, 0), (0.5, 3)]
     assert cells[(0.0, 0)]["dropped_share"] == 0.0
@@ -39,8 +38,38 @@ async def test_grid_cells_count_losses_and_judge_every_run(tmp_path):
     written = json.loads((tmp_path / "sweep.json").read_text())
     assert written["cells"] == json.loads(json.dumps(result["cells"]))
     table = (tmp_path / "sweep.md").read_text()
-    rows = [line for line in table.splitlines() if line.startswith(("| 0 |", "| 0.5 |"))]
+    rows = [line for line in table.splitlines() if line.startswith("| scenario | 0")]
     assert len(rows) == 4
+
+
+def test_parallel_workers_give_the_same_grid_and_modes_fly_side_by_side(tmp_path):
+    sc = with_overrides(load_scenario(CASE_A), duration_s=20.0)
+    serial = sweep(sc, [0.3], [1], [1, 2], tmp_path / "serial", CASE_A,
+                   safety_modes=["hard", "soft"], jobs=1)
+    parallel = sweep(sc, [0.3], [1], [1, 2], tmp_path / "parallel", CASE_A,
+                     safety_modes=["hard", "soft"], jobs=2)
+    assert [c["safety"] for c in serial["cells"]] == ["hard", "soft"]
+    assert serial["cells"] == parallel["cells"]
+    for mode in ("hard", "soft"):
+        copy = json.loads((tmp_path / "serial" / f"{mode}-loss0.3-delay1-seed1" / "scenario.json")
+                          .read_text())
+        assert copy["safety"]["mode"] == mode
+        a = (tmp_path / "serial" / f"{mode}-loss0.3-delay1-seed2" / "trajectory.csv").read_bytes()
+        b = (tmp_path / "parallel" / f"{mode}-loss0.3-delay1-seed2" / "trajectory.csv").read_bytes()
+        assert a == b
+
+
+def test_random_obstacles_replace_the_scenarios_and_reach_every_run(tmp_path):
+    ex3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
+    sc = with_overrides(load_scenario(ex3), duration_s=10.0)
+    result = sweep(sc, [0.0], [0], [1, 2], tmp_path, ex3, random_obstacles=3)
+    assert result["obstacles"] == "3 random per run (seeded)"
+    fields = []
+    for seed in (1, 2):
+        copy = json.loads((tmp_path / f"loss0-delay0-seed{seed}" / "scenario.json").read_text())
+        fields.append(copy["obstacles"]["items"])
+        assert len(copy["obstacles"]["items"]) == 3
+    assert fields[0] != fields[1]  # each run's seed draws its own field
 
 
 def test_verdict_names_what_failed():

@@ -1,0 +1,229 @@
+"""The hard safety layer on hand-built geometries: each constraint, the terminal loiter
+check, the escape fallback and the staleness radius."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarm_async.build import nominal_path
+from swarm_async.controller import LocalController, NeighbourPrediction, Observation
+from swarm_async.cost import LocalProblem
+from swarm_async.kernel import evaluate_plans, kernel_problem, loiter_violation, solve_fhocp
+from swarm_async.model import rollout
+from swarm_async.obstacles import CircularObstacle
+from swarm_async.safety import (
+    ESCAPE_NAMES,
+    escape_manoeuvres,
+    keepout_radius,
+    prediction_staleness_s,
+    staleness_radius,
+)
+from swarm_async.scenario import LimitsConfig, PsoConfig, SafetyConfig, WeightsConfig, load_scenario
+from swarm_async.vtg import VirtualTarget
+
+ROOT = Path(__file__).resolve().parents[2]
+LIMITS = LimitsConfig()  # a_max 2, omega_max 0.25, v 15..35
+NP, TS = 10, 0.5
+ZERO = {name: 0.0 for name in WeightsConfig.model_fields}
+
+
+def straight_problem(**kw) -> LocalProblem:
+    """A UAV at the origin flying east at 25 m/s, pulled east by a heavy tracking term."""
+    track = np.column_stack([25.0 * TS * np.arange(1, NP + 1), np.zeros(NP)])
+    base = dict(
+        state=np.array([0.0, 0.0, 25.0, 0.0]), ts=TS, limits=LIMITS,
+        weights=WeightsConfig(**(ZERO | {"tracking": 50.0, "effort": 1.0})),
+        v_cruise=25.0, separation=60.0,
+        neighbour_positions=np.zeros((0, NP, 2)), desired_distances=np.zeros(0),
+        desired_bearings=np.zeros(0), reference_headings=np.zeros(NP), tracking_points=track,
+        obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+    )
+    base.update(kw)
+    return LocalProblem(**base)
+
+
+def clearance(problem: LocalProblem, controls: np.ndarray, center, radius: float) -> float:
+    states = rollout(problem.state, controls, problem.ts)
+    return float(np.min(np.hypot(*(states[:, :2] - np.asarray(center)).T)) - radius)
+
+
+# obstacle constraint ----------------------------------------------------------------------
+
+OBSTACLE = dict(obstacle_centers=np.array([[90.0, 0.0]]), obstacle_radii=np.array([60.0]))
+
+
+def test_a_plan_that_would_clip_an_obstacle_is_rejected():
+    hard = straight_problem(**OBSTACLE, obstacle_keepout_radii=np.array([40.0]))
+    straight = np.zeros((1, NP, 2))
+    turn_away = np.tile([0.0, LIMITS.omega_max], (1, NP, 1))
+    _, _, violation = evaluate_plans(kernel_problem(hard), np.concatenate([straight, turn_away]))
+    assert violation[0] > 0  # straight on passes through the centre
+    # points x = 12.5 k m; inside the 40 m disc round x = 90: 62.5 .. 125 m
+    inside = [40.0 - abs(12.5 * k - 90.0) for k in range(1, NP + 1) if abs(12.5 * k - 90.0) < 40.0]
+    assert violation[0] == pytest.approx(sum(inside), rel=1e-12)
+    assert violation[1] < violation[0]
+
+
+def test_the_formation_terms_cannot_buy_an_intrusion():
+    """Heavy tracking straight through a small obstacle: the soft problem (obstacle weight
+    1000) flies through it, the hard one keeps the keep-out radius."""
+    center, radius = np.array([[120.0, 0.0]]), 30.0
+    weights = WeightsConfig(**(ZERO | {"tracking": 500.0, "obstacle": 1.0, "effort": 1.0}))
+    soft = straight_problem(weights=weights, obstacle_centers=center,
+                            obstacle_radii=np.array([radius]))
+    hard = replace(soft, obstacle_keepout_radii=np.array([radius]))
+    config = PsoConfig(particles=60, iterations=60)
+    soft_plan = solve_fhocp(kernel_problem(soft), config, np.random.default_rng(1)).best
+    result = solve_fhocp(kernel_problem(hard), config, np.random.default_rng(1))
+    assert clearance(soft, soft_plan, center[0], radius) < 0
+    assert result.feasible
+    assert clearance(hard, result.best, center[0], radius) >= 0
+
+
+# separation constraint -------------------------------------------------------------------
+
+
+def test_separation_is_kept_from_another_uavs_prediction():
+    # another UAV flies west straight at us along the same line
+    other = np.column_stack([300.0 - 25.0 * TS * np.arange(1, NP + 1), np.zeros(NP)])[None]
+    hard = straight_problem(keepout_positions=other, keepout_radii=np.array([65.0]))
+    result = solve_fhocp(kernel_problem(hard), PsoConfig(particles=60, iterations=60),
+                         np.random.default_rng(2))
+    states = rollout(hard.state, result.best, TS)
+    gaps = np.hypot(*(states[:, :2] - other[0]).T)
+    assert result.feasible
+    assert gaps.min() >= 65.0
+    straight = evaluate_plans(kernel_problem(hard), np.zeros((1, NP, 2)))[2][0]
+    assert straight > 0  # flying on would have come within 65 m
+
+
+# terminal loiter --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("center", "radius", "expected"),
+    [
+        ((300.0, 0.0), 80.0, 0.0),  # far ahead: both circles clear
+        ((0.0, 150.0), 50.0, 0.0),  # on the left: the right-hand circle is clear
+        ((120.0, 0.0), 80.0, 180.0 - math.hypot(120.0, 100.0)),  # ahead and close: both short
+    ],
+)
+def test_terminal_loiter_check_on_hand_computed_circles(center, radius, expected):
+    # at 25 m/s and omega_max 0.25 rad/s the loiter radius is 100 m, centres (0, +-100)
+    got = loiter_violation(0.0, 0.0, 25.0, 0.0, 0.25, np.array([center]), np.array([radius]))
+    assert got == pytest.approx(expected, abs=1e-9)
+
+
+def test_a_plan_ending_headed_into_an_obstacle_breaks_the_terminal_condition():
+    # a straight plan ends at x = 125 m, 105 m short of the centre: no point inside the 60 m
+    # disc, but both 100 m loiter circles (centres (125, +-100)) reach into it
+    obstacle = dict(obstacle_centers=np.array([[230.0, 0.0]]), obstacle_radii=np.array([0.0]))
+    with_loiter = straight_problem(**obstacle, obstacle_keepout_radii=np.array([60.0]),
+                                   terminal_loiter=True)
+    without = replace(with_loiter, terminal_loiter=False)
+    straight = np.zeros((1, NP, 2))
+    assert evaluate_plans(kernel_problem(without), straight)[2][0] == 0.0  # no point inside
+    assert evaluate_plans(kernel_problem(with_loiter), straight)[2][0] > 0.0
+    result = solve_fhocp(kernel_problem(with_loiter), PsoConfig(particles=60, iterations=60),
+                         np.random.default_rng(4))
+    assert result.feasible  # a plan that turns early enough exists and is found
+
+
+def test_loiter_continuation_of_a_safe_plan_is_safe_next_tick():
+    """Recursive feasibility: the rest of a feasible plan plus one loiter step is feasible
+    from the state the first control leads to (static obstacle, Euler plant)."""
+    obstacle = dict(obstacle_centers=np.array([[260.0, 40.0]]), obstacle_radii=np.array([0.0]))
+    hard = straight_problem(**obstacle, obstacle_keepout_radii=np.array([60.0]),
+                            terminal_loiter=True)
+    plan = solve_fhocp(kernel_problem(hard), PsoConfig(particles=60, iterations=60),
+                       np.random.default_rng(5))
+    assert plan.feasible
+    next_state = rollout(hard.state, plan.best[:1], TS)[0]
+    names, escapes = escape_manoeuvres(NP, LIMITS, plan.best[1:])
+    next_problem = replace(hard, state=next_state)
+    violations = evaluate_plans(kernel_problem(next_problem), escapes)[2]
+    continued = [violations[names.index(n)] for n in ESCAPE_NAMES[:2]]
+    assert min(continued) == 0.0
+
+
+# fallback ---------------------------------------------------------------------------------
+
+
+def test_escape_set_holds_the_stored_plan_then_loiter_and_the_hard_manoeuvres():
+    tail = np.full((4, 2), 0.1)
+    names, plans = escape_manoeuvres(NP, LIMITS, tail)
+    assert names == ESCAPE_NAMES
+    assert plans.shape == (len(ESCAPE_NAMES), NP, 2)
+    assert np.all(plans[0, :4] == 0.1) and np.all(plans[0, 4:] == [0.0, LIMITS.omega_max])
+    assert np.all(plans[1, 4:] == [0.0, -LIMITS.omega_max])
+    assert np.all(plans[names.index("hard_right_slow")] == [-LIMITS.a_max, -LIMITS.omega_max])
+    names_without, _ = escape_manoeuvres(NP, LIMITS, None)
+    assert names_without == ESCAPE_NAMES[2:]
+
+
+def example3_controller() -> tuple[LocalController, Observation]:
+    scenario = load_scenario(ROOT / "scenarios" / "paper_example3_obstacles.toml")
+    ctrl = LocalController(2, scenario, np.random.default_rng(1))
+    path = nominal_path(scenario)
+    target = VirtualTarget(50.0, 25.0, 0)
+    obs = Observation(0, np.array([0.0, 0.0, 25.0, 0.0]), {}, path, target, is_tracker=True)
+    return ctrl, obs
+
+
+def test_no_feasible_plan_flies_the_least_violating_escape_and_says_so():
+    ctrl, obs = example3_controller()
+    # an obstacle 60 m ahead whose keep-out disc (R 80 + 5 m) already holds the UAV:
+    # every plan starts inside it; the least-violating way out is a manoeuvre
+    trapped = replace(obs, obstacles=(CircularObstacle(9, (60.0, 0.0), 80.0, 50.0),))
+    decision = ctrl.decide(trapped)
+    assert decision.solved
+    assert decision.violation_m > 0
+    assert decision.fallback in ESCAPE_NAMES
+    problem, _ = ctrl.build_problem(trapped)
+    names, plans = escape_manoeuvres(ctrl.horizon, ctrl.scenario.mpc.limits, None)
+    violations = evaluate_plans(kernel_problem(problem), plans)[2]
+    assert decision.violation_m <= violations.min() + 1e-9
+
+
+# staleness --------------------------------------------------------------------------------
+
+
+def test_staleness_radius_is_the_admissible_divergence():
+    growth = LIMITS.a_max + LIMITS.v_max * LIMITS.omega_max  # 10.75 m/s^2
+    assert staleness_radius(0.0, LIMITS) == 0.0
+    assert staleness_radius(1.0, LIMITS) == pytest.approx(growth)
+    assert staleness_radius(2.0, LIMITS) == pytest.approx(4 * growth)
+    assert staleness_radius(10.0, LIMITS) == pytest.approx(2 * LIMITS.v_max * 10.0)  # 2 v_max tau
+    assert staleness_radius(10.0, LIMITS, cap_m=100.0) == 100.0
+    assert prediction_staleness_s(1, TS) == 0.0  # the usual one-tick delay adds nothing
+    assert prediction_staleness_s(5, TS) == 2.0
+
+
+def test_a_stale_neighbour_widens_the_kept_distance_by_the_documented_radius():
+    ctrl, obs = example3_controller()
+    sc = ctrl.scenario
+    states = np.tile([-100.0, 100.0, 25.0, 0.0], (NP + 1, 1))
+    fresh = replace(obs, tick=10, neighbours={1: NeighbourPrediction(1, 9, states)})
+    stale = replace(obs, tick=10, neighbours={1: NeighbourPrediction(1, 5, states)})
+    fresh_radius = ctrl.build_problem(fresh)[0].keepout_radii[0]
+    stale_radius = ctrl.build_problem(stale)[0].keepout_radii[0]
+    base = sc.mpc.separation_m + sc.safety.separation_margin_m
+    assert fresh_radius == pytest.approx(base)
+    assert stale_radius - fresh_radius == pytest.approx(staleness_radius(2.0, sc.mpc.limits))
+    assert keepout_radius(60.0, SafetyConfig(stale_uncertainty=False), LIMITS, 2.0) == 65.0
+
+
+def test_soft_mode_has_no_constraints():
+    ctrl, obs = example3_controller()
+    soft = ctrl.scenario.model_copy(update={"safety": SafetyConfig(mode="soft")})
+    soft_ctrl = LocalController(2, soft, np.random.default_rng(1))
+    problem, _ = soft_ctrl.build_problem(
+        replace(obs, obstacles=(CircularObstacle(9, (60.0, 0.0), 80.0, 50.0),))
+    )
+    assert problem.keepout_positions is None and problem.obstacle_keepout_radii is None
+    assert "E8" not in soft_ctrl.triggers.names and "E8" in ctrl.triggers.names
