@@ -424,6 +424,94 @@ def fig_tracker(data: RunData) -> Figure:
     return fig
 
 
+# --------------------------------------------------------------------------- safety
+
+def min_separation_per_uav(data: RunData) -> dict[int, np.ndarray]:
+    """Per UAV and tick, the distance to the nearest other UAV, m."""
+    pos = {i: np.column_stack([data.uavs[i].px, data.uavs[i].py]) for i in data.uav_ids}
+    out = {}
+    for i in data.uav_ids:
+        gaps = [np.hypot(*(pos[j] - pos[i]).T) for j in data.uav_ids if j != i]
+        out[i] = np.min(gaps, axis=0) if gaps else np.full(len(data.t), np.nan)
+    return out
+
+
+def min_clearance_per_uav(data: RunData) -> dict[int, np.ndarray]:
+    """Per UAV and tick, the distance to the nearest obstacle's edge |p - O| - R, m."""
+    out = {}
+    for i in data.uav_ids:
+        gaps = [np.hypot(data.uavs[i].px - o.center[0], data.uavs[i].py - o.center[1]) - o.radius_m
+                for o in data.obstacles]
+        out[i] = np.min(gaps, axis=0)
+    return out
+
+
+def fig_safety(data: RunData) -> Figure:
+    """Each UAV's separation to its nearest UAV and clearance to the nearest obstacle's edge,
+    with the constraint lines and the safety fallbacks marked."""
+    if len(data.uav_ids) < 2 and not data.obstacles:
+        raise SkipFigure("one UAV and no obstacle: nothing to keep apart")
+    panels = 2 if data.obstacles else 1
+    fig = _new_figure(9.0, 3.2 * panels)
+    axes = fig.subplots(panels, 1, sharex=True, squeeze=False)[:, 0]
+    mpc = data.scenario.get("mpc", {})
+    safety = data.scenario.get("safety", {})
+    separation = mpc.get("separation_m")
+    fallbacks = data.events_of("safety_fallback")
+    fallback_t = np.array([float(e["t"]) for e in fallbacks])
+    fallback_uav = [int(e["uav"]) for e in fallbacks]
+
+    def mark_fallbacks(ax: Any, values: dict[int, np.ndarray]) -> None:
+        if not len(fallback_t):
+            return
+        index = np.clip(np.searchsorted(data.t, fallback_t), 0, len(data.t) - 1)
+        ys = [values[u][k] for u, k in zip(fallback_uav, index)]
+        ax.plot(fallback_t, ys, "x", color="tab:red", markersize=6,
+                label=f"safety fallback ({len(fallback_t)})")
+
+    seps = min_separation_per_uav(data)
+    ax = axes[0]
+    for i in data.uav_ids:
+        ax.plot(data.t, seps[i], label=f"UAV {i}", **uav_style(i))
+    if separation is not None:
+        ax.axhline(separation, color="tab:red", linestyle="--", linewidth=1.2,
+                   label=f"separation {separation:g} m")
+        margin = safety.get("separation_margin_m")
+        if safety.get("mode") == "hard" and margin:
+            ax.axhline(separation + margin, color="tab:red", linestyle=":", linewidth=1.0,
+                       label=f"hard constraint {separation + margin:g} m (+ r(age))")
+    mark_fallbacks(ax, seps)
+    ax.set_ylabel("nearest UAV [m]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best", ncol=2)
+    if data.obstacles:
+        clear = min_clearance_per_uav(data)
+        ax = axes[1]
+        for i in data.uav_ids:
+            ax.plot(data.t, clear[i], label=f"UAV {i}", **uav_style(i))
+        ax.axhline(0.0, color="tab:red", linestyle="--", linewidth=1.2, label="obstacle edge R")
+        margin = safety.get("obstacle_margin_m")
+        if safety.get("mode") == "hard" and margin:
+            ax.axhline(margin, color="tab:red", linestyle=":", linewidth=1.0,
+                       label=f"hard constraint R + {margin:g} m")
+        safe = [o.safe_distance_m for o in data.obstacles if o.safe_distance_m is not None]
+        if safe:
+            ax.axhline(min(safe), color="tab:gray", linestyle="--", linewidth=1.0,
+                       label=f"R + dR (dR = {min(safe):g} m)")
+        mark_fallbacks(ax, clear)
+        low = min(float(np.nanmin(c)) for c in clear.values())
+        ax.set_ylim(min(-10.0, low - 10.0), max(200.0, 3 * max(safe, default=50.0)))
+        ax.set_ylabel("nearest obstacle edge [m]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="best", ncol=2)
+    axes[-1].set_xlabel("time [s]")
+    mode = safety.get("mode", "soft")
+    state = "" if data.complete else " [interrupted]"
+    axes[0].set_title(f"Separation and obstacle clearance ({mode} safety) — "
+                      f"{data.scenario_name}{state}\n(no paper counterpart)")
+    return fig
+
+
 # --------------------------------------------------------------------------- 7 messages
 
 def link_impaired(link: Mapping[str, Any]) -> bool:
@@ -538,6 +626,10 @@ FIGURES: tuple[FigureSpec, ...] = (
                "(mirrors Figs. 23, 29, 35)."),
     FigureSpec("tracker", "Tracking UAV", fig_tracker,
                "UAV tracking the virtual target against time (mirrors Fig. 36)."),
+    FigureSpec("safety", "Separation and obstacle clearance", fig_safety,
+               "Each UAV's distance to its nearest UAV and to the nearest obstacle edge, with "
+               "the separation, the obstacle edge and the hard-constraint lines; red crosses "
+               "mark safety fallbacks (no paper counterpart: the hard safety layer)."),
     FigureSpec("messages", "Messages", fig_messages,
                "Prediction messages sent, received, lost and late per UAV, rolling sums over "
                "10 s (no paper counterpart: network impairments)."),

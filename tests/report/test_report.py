@@ -51,7 +51,7 @@ def test_figure_titles_name_the_paper_figures(synthetic_run: Path) -> None:
         titles.append(fig._suptitle.get_text() if fig._suptitle else "")
         text = " ".join(titles)
         assert "synthetic_v" in text, spec.name
-        if spec.name != "messages":
+        if spec.name not in ("messages", "safety"):  # beyond the paper
             assert "cf. paper Fig" in text, spec.name
         for ax in fig.axes:
             if ax.get_xlabel():
