@@ -73,6 +73,7 @@ class Coordination:
     held_leases: dict[int, Lease] = field(default_factory=dict)  # holder side
     next_lease_id: int = 0
     was_tracker: bool | None = None
+    last_tick: int = -1  # the tick of the last begin_tick: deliveries now are for last_tick + 1
 
     def __post_init__(self) -> None:
         self.path = self.nominal_path
@@ -141,7 +142,10 @@ class Coordination:
         elif info.holder == self.uav and info.phase in ("offer", "confirm"):
             lease = self.held_leases.setdefault(info.lease_id, Lease(info))
             lease.messages += 1
-            if info.phase == "confirm":
+            # a confirm counts only if it is here before start (for use at a tick <= start):
+            # the holder decides once, at start, and a late confirm must not make it take
+            # the role after the owner's revocation may already have given it back
+            if info.phase == "confirm" and self.last_tick < info.start:
                 lease.confirmed = True
             if info.target is not None:
                 self._consider_target(info.target)
@@ -162,6 +166,7 @@ class Coordination:
 
     def begin_tick(self, tick: int, own_state: np.ndarray) -> tuple[bool, bool, list[dict]]:
         """Role at ``tick``; returns (is_tracker, role changed, handover notes to log)."""
+        self.last_tick = tick
         tracker = self.is_tracker(tick)
         notes: list[dict] = []
         changed = self.was_tracker is not None and tracker != self.was_tracker

@@ -45,13 +45,20 @@ def verdict(summary: dict[str, Any], scenario: Scenario) -> list[str]:
     return problems
 
 
-def _cell(summaries: list[dict[str, Any]], verdicts: list[list[str]]) -> dict[str, Any]:
+def _cell(
+    summaries: list[dict[str, Any]], verdicts: list[list[str]], separation_m: float
+) -> dict[str, Any]:
     def values(get) -> list[float]:
         return [v for v in (get(s) for s in summaries) if v is not None]
+
+    def stats(items: list[float]) -> dict[str, float | None]:
+        return {"mean": statistics.fmean(items) if items else None,
+                "worst": max(items) if items else None}
 
     steady = values(lambda s: s["formation"]["max_distance_error_steady_m"])
     seps = values(lambda s: s["min_separation_m"])
     clear = values(lambda s: s["min_obstacle_clearance_m"])
+    clear_all = [s["min_obstacle_clearance_m"] for s in summaries]
     dropped = sum(u["messages"]["dropped"] for s in summaries for u in s["uavs"].values())
     received = sum(u["messages"]["received"] for s in summaries for u in s["uavs"].values())
     n_uavs = len(summaries[0]["uavs"])
@@ -60,6 +67,12 @@ def _cell(summaries: list[dict[str, Any]], verdicts: list[list[str]]) -> dict[st
         "survived": sum(1 for v in verdicts if not v),
         "problems": [v for v in verdicts if v],
         "settled": len(values(lambda s: s["formation"]["settle_time_s"])),
+        "incursions": sum(1 for c in clear_all if c is not None and c < 0.0),
+        "separation_breaches": sum(1 for v in seps if v < separation_m),
+        "settle_time_s": stats(values(lambda s: s["formation"]["settle_time_s"])),
+        "steady_max_shape_error_m": stats(values(lambda s: s["formation"]["max_shape_error_steady_m"])),
+        "final_max_shape_error_m": stats(values(lambda s: s["formation"].get("max_shape_error_final_m"))),
+        "fallback_ticks": sum(s.get("safety", {}).get("fallback_ticks", 0) for s in summaries),
         "steady_max_distance_error_m": {
             "mean": statistics.fmean(steady) if steady else None,
             "worst": max(steady) if steady else None,
@@ -151,7 +164,7 @@ def sweep(
         cell: dict[str, Any] = {"loss": loss, "delay_ticks": delay}
         if mode is not None:
             cell["safety"] = mode
-        cells.append({**cell, **_cell(*by_cell[key])})
+        cells.append({**cell, **_cell(*by_cell[key], scenario.mpc.separation_m)})
     result = {
         "scenario": scenario.run.name,
         "trigger": list(scenario.trigger.conditions),

@@ -53,5 +53,31 @@ def main(root: Path) -> None:
         )
 
 
+def safety_cost(root: Path) -> None:
+    """Hard (the shipped default) against soft (the paper's penalties) on the same seeds."""
+    print()
+    print("| scenario | safety | solves per UAV, event | solves per UAV, E1 | steady-state max "
+          "distance error m (event / E1) | min separation m (event / E1) "
+          "| min obstacle clearance m (event / E1) |")
+    print("|---|---|---|---|---|---|---|")
+    for name in PAPER:
+        for mode, suffix in (("hard", ""), ("soft", "-soft")):
+            f = root / f"compare-{name}{suffix}" / "compare.json"
+            if not f.exists():
+                continue
+            c = json.loads(f.read_text())
+            ev, tt = c["event"], c["time"]
+            n_uavs = len(ev["solves_per_uav"])
+            per_uav = lambda row: {k: (v / n_uavs if v is not None else None)  # noqa: E731
+                                   for k, v in row["solves_total"].items() if k != "n"}
+            print(
+                f"| {name} | {mode} | {fmt(per_uav(ev), 0)} | {fmt(per_uav(tt), 0)} "
+                f"| {fmt(ev.get('max_distance_error_steady_m'))} / {fmt(tt.get('max_distance_error_steady_m'))} "
+                f"| {fmt(ev['min_separation_m'])} / {fmt(tt['min_separation_m'])} "
+                f"| {fmt(ev['min_obstacle_clearance_m'])} / {fmt(tt['min_obstacle_clearance_m'])} |"
+            )
+
+
 if __name__ == "__main__":
     main(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/paper"))
+    safety_cost(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/paper"))

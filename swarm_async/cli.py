@@ -55,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--first-seed", type=int, default=1)
     c.add_argument("--out", type=Path, default=None)
     c.add_argument("--duration", type=float, default=None)
+    c.add_argument("--safety", choices=["hard", "soft"], default=None,
+                   help="override safety.mode for both arms")
     sw = sub.add_parser("sweep", help="survival over a grid of loss rates and delays")
     from agents.sweep import add_arguments
 

@@ -227,10 +227,15 @@ class LocalController:
         safety, limits = sc.safety, sc.mpc.limits
         keep_positions: list[Array] = []
         keep_radii: list[float] = []
+        here = obs.state[:2]
         for index, j in enumerate(ids):
-            staleness = prediction_staleness_s(obs.tick - obs.neighbours[j].tick, self.ts)
+            prediction = obs.neighbours[j]
+            staleness = prediction_staleness_s(obs.tick - prediction.tick, self.ts)
+            gap_now = float(np.hypot(*(prediction.states_at(np.array([obs.tick]), self.ts)[0, :2] - here)))
             keep_positions.append(neighbour_positions[index])
-            keep_radii.append(keepout_radius(sc.mpc.separation_m, safety, limits, staleness))
+            keep_radii.append(
+                keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now)
+            )
         for j, positions in sensed.items():
             if j not in ids:  # a sensed UAV with no prediction here: its measured state
                 keep_positions.append(positions)

@@ -32,6 +32,12 @@ from swarm_async.scenario import PsoConfig
 
 Array = NDArray[np.float64]
 
+#: an obstacle violation (m) counts this many times a separation violation (m) in the total
+#: that ranks infeasible candidates: obstacles are static and known, the separation includes
+#: the margins for other UAVs' uncertain futures, so a plan never buys distance from a
+#: neighbour with an obstacle intrusion
+OBSTACLE_PRIORITY = 100.0
+
 
 class KernelProblem(NamedTuple):
     """The local FHOCP in the flat form the kernel reads (see ``cost.LocalProblem``).
@@ -185,7 +191,7 @@ def loiter_violation(
 def evaluate_plan(prob: KernelProblem, controls: Array, stage_out: Array) -> tuple[float, float]:
     """Roll out one plan (Np, 2); write its stage costs into ``stage_out`` (Np,).
 
-    Returns (total cost, total constraint violation in m).
+    Returns (total cost, total constraint violation: m, obstacle parts x OBSTACLE_PRIORITY).
     """
     ts = prob.ts
     px, py, speed, heading = prob.state[0], prob.state[1], prob.state[2], prob.state[3]
@@ -240,7 +246,7 @@ def evaluate_plan(prob: KernelProblem, controls: Array, stage_out: Array) -> tup
         for o in range(n_obs):
             dist = distance_between(px, py, prob.obstacle_centers[o, 0], prob.obstacle_centers[o, 1])
             c += prob.w_obstacle * intrusion_term(dist, prob.obstacle_penalty_radii[o])
-            violation += keepout_violation(dist, prob.obstacle_keepout_radii[o])
+            violation += OBSTACLE_PRIORITY * keepout_violation(dist, prob.obstacle_keepout_radii[o])
         for m in range(n_keep):
             dist = distance_between(
                 px, py, prob.keepout_positions[m, k, 0], prob.keepout_positions[m, k, 1]
@@ -259,7 +265,7 @@ def evaluate_plan(prob: KernelProblem, controls: Array, stage_out: Array) -> tup
         stage_out[k] = c
         total += c
     if prob.terminal_loiter:
-        violation += loiter_violation(
+        violation += OBSTACLE_PRIORITY * loiter_violation(
             px, py, speed, heading, prob.omega_max,
             prob.obstacle_centers, prob.obstacle_keepout_radii,
         )

@@ -6,10 +6,12 @@ buy an intrusion:
 
 - **obstacles**: no predicted point closer than R + ``obstacle_margin_m`` to a known
   obstacle's centre;
-- **separation**: no predicted point closer than ``separation_m + separation_margin_m +
-  r(tau_j)`` to the predicted position of another UAV j at the same tick, for every
-  neighbour (its newest prediction, aligned by age) and every sensed UAV (its measured state
-  extrapolated at constant speed and heading); ``r`` is :func:`staleness_radius`;
+- **separation**: no predicted point closer than ``separation_m + separation_margin_m``
+  to the predicted position of another UAV j at the same tick, for every neighbour (its
+  newest prediction, aligned by age) and every sensed UAV (its measured state extrapolated
+  at constant speed and heading); for a stale prediction the distance grows by the
+  staleness radius r(tau_j) (:func:`staleness_radius`, capped), up to the distance the UAV
+  is from that prediction now (:func:`keepout_radius`);
 - **terminal loiter**: the plan's end state must admit a loiter circle (a = 0, omega =
   +-omega_max, radius v_end / omega_max) on at least one side that keeps out of every known
   obstacle's keep-out disc. That circle is a trajectory of the same model, so if the plan
@@ -54,13 +56,24 @@ def prediction_staleness_s(age_ticks: int, ts: float) -> float:
 
 
 def keepout_radius(
-    separation_m: float, config: SafetyConfig, limits: LimitsConfig, staleness_s: float
+    separation_m: float,
+    config: SafetyConfig,
+    limits: LimitsConfig,
+    staleness_s: float,
+    gap_now_m: float = np.inf,
 ) -> float:
-    """Distance to keep from another UAV's predicted position, m."""
-    radius = separation_m + config.separation_margin_m
-    if config.stale_uncertainty:
-        radius += staleness_radius(staleness_s, limits, config.uncertainty_max_m)
-    return radius
+    """Distance to keep from another UAV's predicted position, m.
+
+    The floor ``separation_m + separation_margin_m`` always holds. A stale prediction adds
+    r(tau) (capped at ``uncertainty_max_m``) on top, but never more than the distance the
+    UAV is from that prediction now (``gap_now_m``): staleness forbids closing in on an
+    uncertain neighbour, it does not demand an escape from one that is where it should be.
+    """
+    floor = separation_m + config.separation_margin_m
+    if not config.stale_uncertainty:
+        return floor
+    inflated = floor + staleness_radius(staleness_s, limits, config.uncertainty_max_m)
+    return max(floor, min(inflated, gap_now_m))
 
 
 ESCAPE_NAMES = (

@@ -320,7 +320,7 @@ class SafetyConfig(Strict):
         "omega_max) tau^2), tau = age of the newest prediction beyond one tick",
     )
     uncertainty_max_m: NonNegFloat = Field(
-        default=1000.0, description="cap on the staleness radius r(age), m"
+        default=50.0, description="cap on the staleness radius r(age), m"
     )
 
 

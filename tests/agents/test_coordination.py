@@ -39,15 +39,20 @@ def state(uav: int, tick: int) -> np.ndarray:
     return np.array([x - 106.0, 106.0, 25.0, 0.0]) if uav == HOLDER else np.array([x, 0.0, 25.0, 0.0])
 
 
-def fly(drop: Drop) -> tuple[list[tuple[bool, bool]], list[dict]]:
-    """Per tick (owner tracks, holder tracks); and every handover note."""
+def fly(drop: Drop, delay: int = 0) -> tuple[list[tuple[bool, bool]], list[dict]]:
+    """Per tick (owner tracks, holder tracks); and every handover note. A message sent at
+    tick k is usable at k + 1 + ``delay``."""
     agents = {OWNER: coordination(OWNER), HOLDER: coordination(HOLDER)}
     obstacle = SCENARIO.obstacles.items[0]
     agents[OWNER].learn_obstacles([ObstacleInfo(
         id=obstacle.id, center=tuple(obstacle.center_m), radius=obstacle.radius_m,
         safe_distance=obstacle.safe_distance_m)])
     roles, notes = [], []
+    in_flight: list[tuple[int, PredictionMsg]] = []
     for tick in range(TICKS):
+        for due, msg in [m for m in in_flight if m[0] == tick]:
+            agents[HOLDER if msg.sender == OWNER else OWNER].receive_prediction(msg)
+        in_flight = [m for m in in_flight if m[0] > tick]
         sent = []
         role = {}
         for uav, coord in agents.items():
@@ -60,9 +65,9 @@ def fly(drop: Drop) -> tuple[list[tuple[bool, bool]], list[dict]]:
                 run_id="t", sender=uav, seq=tick, tick=tick, states=states, tracker=role[uav],
                 target=coord.target_info(), obstacles=coord.obstacle_infos(),
                 leases=coord.outgoing_leases(tick)))
-        for msg in sent:  # usable from the next tick, as with delay 0
+        for msg in sent:  # usable from the next tick plus the delay
             if not drop(msg):
-                agents[HOLDER if msg.sender == OWNER else OWNER].receive_prediction(msg)
+                in_flight.append((tick + 1 + delay, msg))
         roles.append((role[OWNER], role[HOLDER]))
     return roles, notes
 
@@ -100,3 +105,17 @@ def test_lost_confirms_leave_no_tracker_for_one_tick_only():
     assert not any(holder for _, holder in roles)
     assert [n["phase"] for n in notes] == ["resume"]
     assert notes[0]["from_uav"] == HOLDER and notes[0]["to_uav"] == OWNER
+
+
+def test_a_confirm_that_arrives_after_start_does_not_hand_the_role_over_late():
+    """Only the last confirm survives and, 3 ticks late, arrives after the lease's start:
+    the holder decided at start (no confirm: not the tracker) and must not take the role
+    afterwards, while the owner has already resumed it (that made two trackers, then none)."""
+    def drop(msg: PredictionMsg) -> bool:
+        confirms = [lease for lease in msg.leases if lease.phase == "confirm"]
+        return msg.sender == OWNER and any(msg.tick < lease.start - 1 for lease in confirms)
+
+    roles, notes = fly(drop, delay=3)
+    assert not any(holder for _, holder in roles)
+    assert all(not (owner and holder) for owner, holder in roles)
+    assert [n["phase"] for n in notes] == ["resume"]

@@ -13,7 +13,13 @@ import pytest
 from swarm_async.build import nominal_path
 from swarm_async.controller import LocalController, NeighbourPrediction, Observation
 from swarm_async.cost import LocalProblem
-from swarm_async.kernel import evaluate_plans, kernel_problem, loiter_violation, solve_fhocp
+from swarm_async.kernel import (
+    OBSTACLE_PRIORITY,
+    evaluate_plans,
+    kernel_problem,
+    loiter_violation,
+    solve_fhocp,
+)
 from swarm_async.model import rollout
 from swarm_async.obstacles import CircularObstacle
 from swarm_async.safety import (
@@ -65,7 +71,7 @@ def test_a_plan_that_would_clip_an_obstacle_is_rejected():
     assert violation[0] > 0  # straight on passes through the centre
     # points x = 12.5 k m; inside the 40 m disc round x = 90: 62.5 .. 125 m
     inside = [40.0 - abs(12.5 * k - 90.0) for k in range(1, NP + 1) if abs(12.5 * k - 90.0) < 40.0]
-    assert violation[0] == pytest.approx(sum(inside), rel=1e-12)
+    assert violation[0] == pytest.approx(OBSTACLE_PRIORITY * sum(inside), rel=1e-12)
     assert violation[1] < violation[0]
 
 
@@ -216,6 +222,26 @@ def test_a_stale_neighbour_widens_the_kept_distance_by_the_documented_radius():
     assert fresh_radius == pytest.approx(base)
     assert stale_radius - fresh_radius == pytest.approx(staleness_radius(2.0, sc.mpc.limits))
     assert keepout_radius(60.0, SafetyConfig(stale_uncertainty=False), LIMITS, 2.0) == 65.0
+
+
+def test_staleness_is_capped_and_never_demands_an_escape():
+    config = SafetyConfig()  # margin 5 m, cap 50 m
+    assert keepout_radius(60.0, config, LIMITS, 10.0) == 60.0 + 5.0 + 50.0
+    # a stale neighbour 80 m away: keep 80 m (do not close in), not 115 m
+    assert keepout_radius(60.0, config, LIMITS, 10.0, gap_now_m=80.0) == 80.0
+    # the floor holds even when closer than it already
+    assert keepout_radius(60.0, config, LIMITS, 10.0, gap_now_m=40.0) == 65.0
+
+
+def test_an_obstacle_metre_outweighs_a_separation_metre_among_infeasible_plans():
+    obstacle = dict(obstacle_centers=np.array([[100.0, 0.0]]), obstacle_radii=np.array([0.0]),
+                    obstacle_keepout_radii=np.array([50.0]))
+    other = np.tile([0.0, 80.0], (1, NP, 1))  # another UAV hovering 80 m to the left
+    hard = straight_problem(**obstacle, keepout_positions=other, keepout_radii=np.array([100.0]))
+    straight = np.zeros((1, NP, 2))  # through the obstacle, away from the UAV on the left
+    left = np.tile([0.0, LIMITS.omega_max], (1, NP, 1))  # towards the UAV, clear of the obstacle
+    _, _, violation = evaluate_plans(kernel_problem(hard), np.concatenate([straight, left]))
+    assert violation[1] < violation[0]
 
 
 def test_soft_mode_has_no_constraints():
