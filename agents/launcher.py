@@ -23,6 +23,7 @@ from typing import Any
 from agents.dashboard import Dashboard
 from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result, session_ports
 from swarm_async.scenario import Scenario
+from swarm_async.scene import scene_of
 from transport.keys import world_key
 from transport.zenoh_transport import ZenohTransport, mesh_endpoints
 
@@ -89,9 +90,15 @@ async def launch(
     start("world", _child_command("world", None, spec, scenario_file, run_id, out_dir, ports, 1))
     for n, i in enumerate(ids, start=2):
         start(f"uav-{i}", _child_command("uav", i, spec, scenario_file, run_id, out_dir, ports, n))
-    view = Dashboard(lambda: snapshot, live=dashboard, progress=progress)
-    view_task = asyncio.create_task(view.run())
     stop = stop or asyncio.Event()
+
+    def pause(paused: bool) -> None:  # agents.process: SIGUSR1 holds the world, SIGUSR2 resumes
+        if procs["world"].poll() is None:
+            procs["world"].send_signal(signal.SIGUSR1 if paused else signal.SIGUSR2)
+
+    view = Dashboard(lambda: snapshot, live=dashboard, progress=progress,
+                     scene=scene_of(scenario), on_quit=stop.set, on_pause=pause)
+    view_task = asyncio.create_task(view.run())
     started = time.monotonic()
     reported: set[str] = set()
     interrupted = False

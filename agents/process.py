@@ -54,6 +54,8 @@ async def serve(args: argparse.Namespace) -> int:
                 deployment="multi-process", settle_s=0.5, startup_timeout_s=60.0,
             )
             world.snapshot_key = world_key(args.run_id, "snapshot")
+            loop.add_signal_handler(signal.SIGUSR1, world.set_paused, True)  # launcher's 'p'
+            loop.add_signal_handler(signal.SIGUSR2, world.set_paused, False)
             task = asyncio.create_task(world.run())
             stopper = asyncio.create_task(stop.wait())
             done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)

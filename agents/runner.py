@@ -154,9 +154,11 @@ async def run_single_process(
         agents = [UavAgent(scenario, i, transports[i], run_id, executor) for i in ids]
         agent_tasks = [asyncio.create_task(a.run(), name=f"uav-{a.uav}") for a in agents]
         world_task = asyncio.create_task(world.run(), name="world")
-        view = Dashboard(lambda: world.snapshot, live=dashboard, progress=progress)
+        stop = stop or asyncio.Event()
+        view = Dashboard(lambda: world.snapshot, live=dashboard, progress=progress,
+                         scene=world.scene, on_quit=stop.set, on_pause=world.set_paused)
         view_task = asyncio.create_task(view.run(), name="dashboard")
-        stop_task = asyncio.create_task((stop or asyncio.Event()).wait())
+        stop_task = asyncio.create_task(stop.wait())
         interrupted = False
         try:
             done, _ = await asyncio.wait(

@@ -29,6 +29,7 @@ from swarm_async.build import (
 from swarm_async.metrics import FORMATION_SUMMARY_KEYS, formation_metrics, obstacle_clearance
 from swarm_async.obstacles import ObstacleGeometryError, apply_detours
 from swarm_async.scenario import Scenario
+from swarm_async.scene import min_clearance, min_separation, scene_of, shape_errors
 from transport.base import Delivery, Transport
 from transport.keys import run_prefix, world_key, world_state_key
 from transport.messages import (
@@ -108,6 +109,11 @@ class World:
         self.tracker_per_tick: list[list[int]] = []
         self.snapshot: dict[str, Any] = {}
         self.snapshot_key: str | None = None  # launch: also publish the snapshot here
+        self.scene = scene_of(scenario)  # edges and obstacles of the snapshot's figures
+        self._min_sep: float | None = None  # smallest separation seen in a snapshot, m
+        self._min_clear: float | None = None  # smallest obstacle clearance seen, m
+        self.paused = False  # the dashboard's 'p': hold before the next tick
+        self._resumed = asyncio.Event()
 
     # -- receive -----------------------------------------------------------------------
 
@@ -181,6 +187,8 @@ class World:
             for k in range(sc.run.ticks):
                 if self.stop_requested:
                     break
+                if self.paused:
+                    t0 += await self._hold_while_paused()
                 self.tick = k
                 if not await self._serve_tick(k, t0):
                     break  # stopped while the agents were still answering tick k
@@ -214,6 +222,28 @@ class World:
     def request_stop(self) -> None:
         self.stop_requested = True
         self._answered.set()
+        self._resumed.set()
+
+    def set_paused(self, paused: bool) -> None:
+        """Hold (True) or go on (False) at the next tick boundary; the realtime schedule
+        is shifted by the pause, so no tick is rushed after it."""
+        self.paused = paused
+        if paused:
+            self._resumed.clear()
+        else:
+            self._resumed.set()
+
+    async def _hold_while_paused(self) -> float:
+        """Wait until resumed or stopped; returns the wall seconds held."""
+        loop = asyncio.get_running_loop()
+        start = loop.time()
+        if self.snapshot:
+            self.snapshot = {**self.snapshot, "paused": True}
+        while self.paused and not self.stop_requested:
+            await self._resumed.wait()
+        if self.snapshot:
+            self.snapshot = {**self.snapshot, "paused": False}
+        return loop.time() - start
 
     async def _say_bye(self, reason: str) -> None:
         await self.transport.publish(
@@ -408,11 +438,24 @@ class World:
         for e in sc.formation.edges:
             d = float(np.hypot(*(self.states[e.b][:2] - self.states[e.a][:2])))
             errors[f"{e.a}-{e.b}"] = d - e.distance_m
+        xy = np.array([self.states[i][:2] for i in self.ids])
+        sep, clear = min_separation(xy), min_clearance(xy, self.scene.obstacles)
+        if sep is not None:
+            self._min_sep = sep if self._min_sep is None else min(self._min_sep, sep)
+        if clear is not None:
+            self._min_clear = clear if self._min_clear is None else min(self._min_clear, clear)
+        target_s = self.history_target_s[-1]
+        psi = self.history_psi[-1]
         self.snapshot = {
             "tick": k + 1, "ticks": sc.run.ticks, "t": (k + 1) * sc.run.ts_s,
             "scenario": sc.run.name, "uavs": uavs, "distance_errors": errors,
             "transport": self.transport_name, "clock": sc.clock.mode,
             "wall_s": time.monotonic() - self.started_wall,
+            # for the map and the header (dashboard, live Foxglove)
+            "vt": [float(x) for x in self.path.position(target_s)], "psi": psi,
+            "shape_errors": shape_errors(self.scene.edges, {i: self.states[i][:2] for i in self.ids}, psi),
+            "min_separation_m": self._min_sep, "min_clearance_m": self._min_clear,
+            "paused": self.paused,
         }
 
     # -- summary -----------------------------------------------------------------------

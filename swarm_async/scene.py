@@ -1,0 +1,123 @@
+"""The static picture of a scenario (path flown, obstacles, formation edges) and the
+per-instant formation figures that the dashboard, the MCAP export and the live Foxglove
+stream all draw from. Pure: numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm_async.build import nominal_path, obstacles as scenario_obstacles
+from swarm_async.obstacles import ObstacleGeometryError, apply_detours
+from swarm_async.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class SceneObstacle:
+    """One circular obstacle: centre (m), radius R (m) and safety margin dR (m)."""
+
+    id: int
+    center: tuple[float, float]
+    radius: float
+    safe_distance: float
+
+    @property
+    def avoid_radius(self) -> float:
+        """R + dR, m."""
+        return self.radius + self.safe_distance
+
+
+@dataclass(frozen=True)
+class SceneEdge:
+    """Formation edge a -> b: desired distance (m) and bearing from the reference heading (rad)."""
+
+    a: int
+    b: int
+    distance: float
+    angle: float
+
+    @property
+    def name(self) -> str:
+        return f"{self.a}-{self.b}"
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What does not change during a run."""
+
+    name: str
+    uav_ids: tuple[int, ...]
+    path_xy: NDArray[np.float64]  # (M, 2) the virtual trajectory as flown (detours applied), m
+    obstacles: tuple[SceneObstacle, ...]
+    edges: tuple[SceneEdge, ...]
+    ts_s: float
+
+
+def scene_of(scenario: Scenario, spacing_m: float = 5.0) -> Scene:
+    """The scene of ``scenario``; the path is sampled every ``spacing_m`` (m)."""
+    obs = scenario_obstacles(scenario)
+    path = nominal_path(scenario)
+    try:
+        path, _ = apply_detours(path, obs)
+    except ObstacleGeometryError:
+        pass  # the world flies the nominal path then, so do we
+    return Scene(
+        name=scenario.run.name,
+        uav_ids=tuple(scenario.uav_ids),
+        path_xy=path.sample(spacing_m)[:, 1:3].copy(),
+        obstacles=tuple(
+            SceneObstacle(o.id, (float(o.center[0]), float(o.center[1])), float(o.radius),
+                          float(o.safe_distance))
+            for o in obs
+        ),
+        edges=tuple(
+            SceneEdge(e.a, e.b, float(e.distance_m), math.radians(e.angle_deg))
+            for e in scenario.formation.edges
+        ),
+        ts_s=scenario.run.ts_s,
+    )
+
+
+def distance_errors(edges: Sequence[SceneEdge], xy: Mapping[int, Sequence[float]]) -> dict[str, float]:
+    """|p_b - p_a| - d per edge, m."""
+    out = {}
+    for e in edges:
+        out[e.name] = float(math.hypot(xy[e.b][0] - xy[e.a][0], xy[e.b][1] - xy[e.a][1]) - e.distance)
+    return out
+
+
+def shape_errors(
+    edges: Sequence[SceneEdge], xy: Mapping[int, Sequence[float]], psi: float
+) -> dict[str, float]:
+    """|(p_b - p_a) - d [cos(psi + phi), sin(psi + phi)]| per edge, m; ``psi`` the reference
+    heading at the virtual target (rad)."""
+    out = {}
+    for e in edges:
+        dx = xy[e.b][0] - xy[e.a][0] - e.distance * math.cos(psi + e.angle)
+        dy = xy[e.b][1] - xy[e.a][1] - e.distance * math.sin(psi + e.angle)
+        out[e.name] = float(math.hypot(dx, dy))
+    return out
+
+
+def min_separation(xy: NDArray[np.float64]) -> float | None:
+    """Smallest distance between two of the (N, 2) positions, m (None for N < 2)."""
+    if len(xy) < 2:
+        return None
+    d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+    d[np.diag_indices(len(xy))] = np.inf
+    return float(d.min())
+
+
+def min_clearance(xy: NDArray[np.float64], obstacles: Sequence[SceneObstacle]) -> float | None:
+    """Smallest |p - O| - R over the (N, 2) positions and the obstacles, m (None without obstacles)."""
+    if not obstacles or len(xy) == 0:
+        return None
+    centers = np.array([o.center for o in obstacles])
+    radii = np.array([o.radius for o in obstacles])
+    d = np.hypot(*(xy[:, None, :] - centers[None, :, :]).transpose(2, 0, 1)) - radii[None, :]
+    return float(d.min())
