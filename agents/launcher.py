@@ -21,7 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from agents.dashboard import Dashboard
+from agents.foxglove_live import start_live, stop_live
 from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result, session_ports
+from swarm_async.export.mcap_export import export_after_run
 from swarm_async.scenario import Scenario
 from swarm_async.scene import scene_of
 from transport.keys import world_key
@@ -53,6 +55,7 @@ async def launch(
     progress: bool = False,
     stop: asyncio.Event | None = None,
     kill_uav_after_s: dict[int, float] | None = None,
+    foxglove_port: int | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` as separate processes; ``kill_uav_after_s`` is for fault tests."""
     ids = scenario.uav_ids
@@ -99,6 +102,7 @@ async def launch(
     view = Dashboard(lambda: snapshot, live=dashboard, progress=progress,
                      scene=scene_of(scenario), on_quit=stop.set, on_pause=pause)
     view_task = asyncio.create_task(view.run())
+    live = start_live(view.scene, lambda: snapshot, foxglove_port)
     started = time.monotonic()
     reported: set[str] = set()
     interrupted = False
@@ -126,6 +130,7 @@ async def launch(
     finally:
         view.stop()
         await asyncio.gather(view_task, return_exceptions=True)
+        await stop_live(live)
         if procs["world"].poll() is None:
             procs["world"].send_signal(signal.SIGINT)
         deadline = time.monotonic() + 10
@@ -166,7 +171,8 @@ def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
         loop.add_signal_handler(signal.SIGINT, stop.set)
         loop.add_signal_handler(signal.SIGTERM, stop.set)
         return await launch(scenario, out_dir, args.scenario, dashboard=interactive,
-                            progress=not interactive, stop=stop)
+                            progress=not interactive, stop=stop,
+                            foxglove_port=getattr(args, "foxglove", None))
 
     try:
         outcome = asyncio.run(main())
@@ -174,4 +180,5 @@ def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print_result(outcome)
+    export_after_run(out_dir, getattr(args, "mcap", None))
     return 130 if outcome.interrupted else 0

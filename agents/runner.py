@@ -20,9 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from agents.dashboard import Dashboard
+from agents.foxglove_live import start_live, stop_live
 from agents.recorder import Recorder
 from agents.uav import UavAgent
 from agents.world import World
+from swarm_async.export.mcap_export import export_after_run
 from swarm_async.scenario import Scenario
 from transport.base import Transport
 from transport.impairments import (
@@ -112,11 +114,13 @@ async def run_single_process(
     run_id: str | None = None,
     stop: asyncio.Event | None = None,
     bus: MemoryBus | None = None,
+    foxglove_port: int | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` with the world and all agents in this event loop.
 
     ``bus``: with the memory transport, use this bus (so a test can attach its own
     :class:`MemoryTransport` to it, e.g. to inject messages); a fresh one by default.
+    ``foxglove_port``: also stream the run to a live Foxglove server on 127.0.0.1 (0: any port).
     """
     run_id = run_id or new_run_id(scenario)
     kind = scenario.transport.kind
@@ -158,6 +162,7 @@ async def run_single_process(
         view = Dashboard(lambda: world.snapshot, live=dashboard, progress=progress,
                          scene=world.scene, on_quit=stop.set, on_pause=world.set_paused)
         view_task = asyncio.create_task(view.run(), name="dashboard")
+        live = start_live(world.scene, lambda: world.snapshot, foxglove_port)
         stop_task = asyncio.create_task(stop.wait())
         interrupted = False
         try:
@@ -178,6 +183,7 @@ async def run_single_process(
                     world_task.cancel()
             view.stop()
             await asyncio.gather(view_task, return_exceptions=True)
+            await stop_live(live)
             for task in agent_tasks:
                 if not task.done():
                     try:
@@ -232,7 +238,7 @@ def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
         install_stop_handler(stop)
         return await run_single_process(
             scenario, out_dir, args.scenario, dashboard=interactive, progress=not interactive,
-            stop=stop,
+            stop=stop, foxglove_port=getattr(args, "foxglove", None),
         )
 
     from transport.zenoh_transport import PortsInUseError
@@ -243,4 +249,5 @@ def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print_result(outcome)
+    export_after_run(out_dir, getattr(args, "mcap", None))
     return 130 if outcome.interrupted else 0

@@ -1,4 +1,4 @@
-"""Command line: ``swarm-async validate | run | launch | report | compare | sweep``.
+"""Command line: ``swarm-async validate | run | launch | report | export | compare | sweep``.
 
 Exit codes: 0 success, 2 bad input (scenario file, arguments), 1 run failure, 130 Ctrl-C
 (the results folder is still complete up to the last simulated tick).
@@ -33,6 +33,10 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="with --loss: Gilbert-Elliott bursts of this mean length (messages) "
                         "at the same mean loss rate")
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
+    p.add_argument("--mcap", nargs="?", const="", default=None, metavar="OUT",
+                   help="at the end, export the results folder as MCAP (default RUN_DIR/run.mcap)")
+    p.add_argument("--foxglove", nargs="?", const=8765, default=None, type=int, metavar="PORT",
+                   help="stream the run live to Foxglove on ws://127.0.0.1:PORT (default 8765)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -53,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--first-seed", type=int, default=1)
     c.add_argument("--out", type=Path, default=None)
     c.add_argument("--duration", type=float, default=None)
+    ex = sub.add_parser("export", help="a results folder as one MCAP file (Foxglove)")
+    ex.add_argument("run_dir", type=Path)
+    ex.add_argument("--mcap", nargs="?", const="", default="", metavar="OUT",
+                    help="MCAP file to write (default RUN_DIR/run.mcap)")
     sw = sub.add_parser("sweep", help="survival over a grid of loss rates and delays")
     from agents.sweep import add_arguments
 
@@ -83,6 +91,33 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "validate":
             scenario = load_scenario(args.scenario)
             print(f"OK: {args.scenario}: {scenario.summary_line()}")
+            return 0
+        if getattr(args, "mcap", None) is not None or getattr(args, "foxglove", None) is not None:
+            from swarm_async.export import VizUnavailable, require_foxglove
+
+            try:
+                require_foxglove()
+            except VizUnavailable as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            if getattr(args, "foxglove", None):
+                import socket
+
+                with socket.socket() as probe:
+                    try:
+                        probe.bind(("127.0.0.1", args.foxglove))
+                    except OSError as exc:
+                        print(f"error: --foxglove: cannot listen on 127.0.0.1:{args.foxglove}: "
+                              f"{exc.strerror or exc}", file=sys.stderr)
+                        return EXIT_BAD_INPUT
+        if args.command == "export":
+            from swarm_async.export.mcap_export import ExportError, export_after_run
+
+            try:
+                export_after_run(args.run_dir, args.mcap)
+            except ExportError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return EXIT_BAD_INPUT
             return 0
         if args.command == "run":
             from agents.runner import run_command

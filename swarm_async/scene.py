@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from swarm_async.build import nominal_path, obstacles as scenario_obstacles
 from swarm_async.obstacles import ObstacleGeometryError, apply_detours
+from swarm_async.paths import VirtualPath
 from swarm_async.scenario import Scenario
 
 
@@ -56,6 +57,7 @@ class Scene:
     obstacles: tuple[SceneObstacle, ...]
     edges: tuple[SceneEdge, ...]
     ts_s: float
+    path: VirtualPath  # the same path, for positions and headings by arc length
 
 
 def scene_of(scenario: Scenario, spacing_m: float = 5.0) -> Scene:
@@ -80,6 +82,7 @@ def scene_of(scenario: Scenario, spacing_m: float = 5.0) -> Scene:
             for e in scenario.formation.edges
         ),
         ts_s=scenario.run.ts_s,
+        path=path,
     )
 
 

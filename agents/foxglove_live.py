@@ -1,0 +1,186 @@
+"""``--foxglove [PORT]``: a live Foxglove WebSocket server on 127.0.0.1 fed from the world's
+snapshots (the same ones the dashboard reads), with the channels of the MCAP export.
+
+The server runs on the Foxglove SDK's own threads; this asyncio task only polls the
+snapshot a few times a second and logs the ticks it has not seen yet, so the run is never
+waited on. Ticks between two polls are not streamed (the MCAP export has them all); solve
+and handover events are derived from the snapshots (solve counters that grew, a tracker
+that changed). Any deployment that has a snapshot callable can serve it:
+:class:`FoxgloveLive` (``start`` then ``await run()``, ``stop``) or :func:`serve_snapshots`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from typing import Any
+
+from swarm_async.export import require_foxglove
+from swarm_async.scene import Scene
+
+Snapshot = dict[str, Any]
+DEFAULT_PORT = 8765
+STATIC_EVERY_S = 2.0  # the path and obstacles again, for viewers that connect late
+
+
+def frame_of(scene: Scene, snap: Snapshot):
+    """The :class:`TickFrame` of one world snapshot (its tick is the state's tick)."""
+    from swarm_async.export.foxglove_channels import TickFrame, UavFrame, formation_figures
+
+    tick, t = int(snap["tick"]), float(snap["t"])
+    uavs = []
+    for key, u in sorted(snap["uavs"].items(), key=lambda kv: int(kv[0])):
+        uid = int(key)
+        px, py, v, theta = (float(x) for x in u["state"])
+        m = u.get("messages") or {}
+        numbers = {
+            "t": t, "tick": tick, "uav": uid, "px": px, "py": py, "v": v, "theta": theta,
+            "tracker": bool(u["tracker"]), "agent_alive": bool(u["alive"]),
+            "solves": u["solves"], "solve_ms": u.get("solve_ms"), "missed": u.get("missed"),
+            **{f"msg_{k}": m[k] for k in ("sent", "received", "dropped", "late", "rejected") if k in m},
+        }
+        uavs.append(UavFrame(uid, px, py, theta, bool(u["tracker"]), bool(u["alive"]), numbers))
+    vt = snap.get("vt")
+    xy = {u.id: (u.x, u.y) for u in uavs}
+    trackers = [u.id for u in uavs if u.tracker]
+    return TickFrame(tick=tick, t=t, uavs=uavs, vt=None if vt is None else (float(vt[0]), float(vt[1])),
+                     formation=formation_figures(scene, tick, t, xy, snap.get("psi"), trackers))
+
+
+class FoxgloveLive:
+    """Streams ``snapshot()`` to Foxglove on ``host:port`` (port 0: any free port)."""
+
+    def __init__(self, scene: Scene, snapshot: Callable[[], Snapshot], *, port: int = DEFAULT_PORT,
+                 host: str = "127.0.0.1", hz: float = 5.0) -> None:
+        require_foxglove()
+        self.scene = scene
+        self.snapshot = snapshot
+        self.host = host
+        self.requested_port = port
+        self.period = 1.0 / hz
+        self.server: Any = None
+        self._stopped = asyncio.Event()
+        self._last_tick = -1
+        self._last: Snapshot = {}
+        self.frames = 0  # ticks streamed
+
+    @property
+    def port(self) -> int:
+        return int(self.server.port)
+
+    def start(self) -> int:
+        """Open the server (before the run, so a viewer can connect early); returns its port."""
+        import foxglove
+        from foxglove.websocket import Capability
+
+        from swarm_async.export.foxglove_channels import SwarmChannels
+
+        self.context = foxglove.Context()
+        self.channels = SwarmChannels(self.context, self.scene)
+        self.server = foxglove.start_server(
+            name=f"swarm-async {self.scene.name}", host=self.host, port=self.requested_port,
+            capabilities=[Capability.Time], context=self.context,
+        )
+        return self.port
+
+    def stop(self) -> None:
+        self._stopped.set()
+
+    def close(self) -> None:
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    def poll(self) -> bool:
+        """Log the current snapshot if it is a tick not streamed yet; True if it was."""
+        snap = self.snapshot()
+        if not snap or int(snap["tick"]) == self._last_tick:
+            return False
+        frame = frame_of(self.scene, snap)
+        self.channels.log_frame(frame)
+        for event in self._events(snap, frame.t):
+            self.channels.log_event(event)
+        self.server.broadcast_time(int(round(frame.t * 1e9)))
+        self._last_tick, self._last = frame.tick, snap
+        self.frames += 1
+        return True
+
+    def _events(self, snap: Snapshot, t: float) -> list[dict[str, Any]]:
+        """Solves and tracker changes since the last streamed snapshot."""
+        out: list[dict[str, Any]] = []
+        before = self._last.get("uavs", {}) if self._last else {}
+        tick = int(snap["tick"])
+        for key, u in snap["uavs"].items():
+            prev = before.get(key)
+            n_prev = prev["solves"] if prev else 0
+            if u["solves"] > n_prev:
+                grew = sorted(k for k, n in u["fired"].items()
+                              if n > (prev["fired"].get(k, 0) if prev else 0))
+                out.append({"t": t, "tick": tick, "type": "solve", "uav": int(key), "fired": grew,
+                            "solves": u["solves"] - n_prev, "solve_ms": u.get("solve_ms")})
+        was = sorted(int(k) for k, u in before.items() if u["tracker"])
+        now = sorted(int(k) for k, u in snap["uavs"].items() if u["tracker"])
+        if before and was != now and len(was) == 1 and len(now) == 1:
+            out.append({"t": t, "tick": tick, "type": "handover", "from": was[0], "to": now[0],
+                        "obstacle": None, "phase": "observed", "messages": None})
+        return out
+
+    async def run(self) -> None:
+        """Poll until :meth:`stop`, then stream the last snapshot and close the server."""
+        if self.server is None:
+            self.start()
+        last_static = -STATIC_EVERY_S
+        try:
+            while True:
+                stopped = self._stopped.is_set()
+                now = time.monotonic()
+                if now - last_static >= STATIC_EVERY_S:
+                    snap = self.snapshot()
+                    self.channels.log_static(float(snap["t"]) if snap else 0.0)
+                    last_static = now
+                self.poll()
+                if stopped:
+                    return
+                try:
+                    await asyncio.wait_for(self._stopped.wait(), self.period)
+                except TimeoutError:
+                    pass
+        finally:
+            self.close()
+
+
+async def serve_snapshots(scene: Scene, snapshot: Callable[[], Snapshot], stop: asyncio.Event,
+                          *, port: int = DEFAULT_PORT, on_start: Callable[[int], None] | None = None) -> None:
+    """Serve ``snapshot()`` on 127.0.0.1:``port`` until ``stop`` is set (for the ``world``
+    command and any other deployment); ``on_start`` gets the bound port."""
+    live = FoxgloveLive(scene, snapshot, port=port)
+    bound = live.start()
+    if on_start is not None:
+        on_start(bound)
+    task = asyncio.create_task(live.run())
+    await stop.wait()
+    live.stop()
+    await task
+
+
+def start_live(scene: Scene, snapshot: Callable[[], Snapshot], port: int | None):
+    """The runners' hook: None when ``port`` is None, else a started :class:`FoxgloveLive`
+    and its task (announced on stderr)."""
+    if port is None:
+        return None
+    import sys
+
+    live = FoxgloveLive(scene, snapshot, port=port)
+    bound = live.start()
+    print(f"Foxglove live: ws://127.0.0.1:{bound} (open it in Foxglove: Open connection, "
+          f"Foxglove WebSocket)", file=sys.stderr, flush=True)
+    return live, asyncio.create_task(live.run(), name="foxglove-live")
+
+
+async def stop_live(handle) -> None:
+    if handle is None:
+        return
+    live, task = handle
+    live.stop()
+    await asyncio.gather(task, return_exceptions=True)
