@@ -320,12 +320,18 @@ def _inset(canvas: _Canvas, snap: Snapshot, scene: Scene, main: View, busy: set)
     w, h = canvas.cols // 3, canvas.rows // 3
     if w < 16 or h < 6:
         return
-    for r0, c0 in ((0, canvas.cols - w), (0, 0), (canvas.rows - h, canvas.cols - w),
-                   (canvas.rows - h, 0)):
-        if not any(r0 <= r < r0 + h and c0 <= c < c0 + w for r, c in busy):
-            break
-    else:
+    free = [(r0, c0) for r0, c0 in ((0, canvas.cols - w), (0, 0), (canvas.rows - h, canvas.cols - w),
+                                    (canvas.rows - h, 0))
+            if not any(r0 <= r < r0 + h and c0 <= c < c0 + w for r, c in busy)]
+    if not free:
         return
+
+    def ink(corner: tuple[int, int]) -> int:  # obstacle cells the inset would hide
+        r0, c0 = corner
+        return sum(1 for r in range(r0, r0 + h) for c in range(c0, c0 + w)
+                   if canvas.chars[r][c] in "▒.O")
+
+    r0, c0 = min(free, key=ink)
     pts = [scene.path_xy] + [np.array(o.center) + o.avoid_radius * np.array([[-1, -1], [1, 1]])
                              for o in scene.obstacles]
     inner = _Canvas(w - 2, h - 2)
@@ -701,3 +707,51 @@ class Dashboard:
                     return
         else:
             await self._stopped.wait()
+
+
+def frame_of_run(scenario_file: str, at_s: float, width: int, height: int,
+                 overrides: dict[str, Any] | None = None) -> str:
+    """Plain text of the frame after ``at_s`` simulated seconds of a memory / lockstep run
+    of ``scenario_file`` (the README frame)."""
+    import io
+    import tempfile
+    from pathlib import Path
+
+    from agents.runner import run_single_process
+    from swarm_async.scenario import load_scenario, with_overrides
+    from swarm_async.scene import scene_of
+
+    sc = with_overrides(load_scenario(scenario_file), transport="memory", clock="lockstep",
+                        duration_s=at_s, **(overrides or {}))
+    with tempfile.TemporaryDirectory() as tmp:
+        seen: list[Snapshot] = []
+        import agents.runner as runner
+
+        class Capture(Dashboard):  # keeps the last snapshot of the run
+            async def run(self) -> None:
+                await self._stopped.wait()
+                seen.append(self.snapshot())
+
+        saved = runner.Dashboard
+        runner.Dashboard = Capture  # type: ignore[misc]
+        try:
+            asyncio.run(run_single_process(sc, Path(tmp) / "run"))
+        finally:
+            runner.Dashboard = saved  # type: ignore[misc]
+    console = Console(record=True, width=width, height=height, color_system=None, file=io.StringIO())
+    console.print(render(seen[-1], width=width, height=height, scene=scene_of(sc), keys_help=True))
+    return console.export_text().rstrip("\n")
+
+
+if __name__ == "__main__":
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m agents.dashboard",
+                                description="print the dashboard frame of a run at a given time")
+    p.add_argument("scenario")
+    p.add_argument("--at", type=float, default=60.0, help="simulated time, s")
+    p.add_argument("--width", type=int, default=100)
+    p.add_argument("--height", type=int, default=30)
+    p.add_argument("--loss", type=float, default=None)
+    a = p.parse_args()
+    print(frame_of_run(a.scenario, a.at, a.width, a.height, {"loss": a.loss} if a.loss else None))

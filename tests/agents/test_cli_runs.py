@@ -20,7 +20,7 @@ from tests.agents.conftest import (
     summary_of,
 )
 
-PROGRESS = re.compile(r"^t=\d+\.\ds tick (\d+)/(\d+) solves=\d+ tracker=2 distance errors: 2-1 ", re.M)
+PROGRESS = re.compile(r"^t=\d+\.\ds tick (\d+)/(\d+) solves=\d+ tracker=2 alive=3/3 worst edges \(2\): 2-[13] ", re.M)
 
 
 def check_progress(stdout: str, ticks: int) -> None:
