@@ -675,6 +675,8 @@ class Dashboard:
     def frame(self, console: Console) -> Group:
         snap = self.snapshot()
         self.rates.add(snap)
+        if snap and self.paused:  # launch's world publishes no snapshot while it holds
+            snap = {**snap, "paused": True}
         size = console.size
         return render(snap, width=size.width, height=max(3, size.height - 1), scene=self.scene,
                       mode=self.mode, whole_path=self.whole_path, rates=self.rates,

@@ -408,3 +408,11 @@ def test_q_in_a_terminal_stops_the_run_like_ctrl_c(tmp_path: Path) -> None:
     s = summary_of(out)
     assert s["complete"] is False and 0 < s["ticks"] < 410
     assert b"INTERRUPTED" in seen
+
+
+def test_paused_shows_in_the_header(snapshot: dict) -> None:
+    view = Dashboard(lambda: snapshot, live=True, progress=False, on_pause=lambda p: None)
+    console = Console(record=True, width=120, height=40, file=io.StringIO())
+    assert "PAUSED" not in text_of(view.frame(console), 120)
+    view.key("p")
+    assert "PAUSED" in text_of(view.frame(console), 120)
