@@ -259,7 +259,8 @@ class SwarmChannels:
 
     def log_event(self, event: Mapping[str, Any]) -> None:
         """One events.jsonl line on its channel (solve, handover, or the log)."""
-        channel = {"solve": self.solve, "handover": self.handover}.get(event.get("type"), self.events)
+        by_type: dict[str, Any] = {"solve": self.solve, "handover": self.handover}
+        channel = by_type.get(str(event.get("type")), self.events)
         channel.log(_jsonable(dict(event)), log_time=ns(float(event.get("t", 0.0))))
 
     def log_summary(self, t: float, summary: Mapping[str, Any]) -> None:
