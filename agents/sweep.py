@@ -160,6 +160,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
     p.add_argument("--out", type=Path, default=None)
+    from swarm_async.cli import add_fault_option
+
+    add_fault_option(p)
 
 
 def sweep_command(args: argparse.Namespace) -> int:

@@ -10,7 +10,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from swarm_async.scenario import Scenario, ScenarioError, load_scenario, with_overrides
+from swarm_async.scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    parse_fault,
+    with_overrides,
+)
 
 EXIT_BAD_INPUT = 2
 
@@ -33,6 +39,19 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="with --loss: Gilbert-Elliott bursts of this mean length (messages) "
                         "at the same mean loss rate")
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
+    add_fault_option(p)
+
+
+def add_fault_option(p: argparse.ArgumentParser) -> None:
+    """``--fault "kind=kill,uav=3,at_s=40"`` (repeatable): appended to ``[[faults]]``."""
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help='a fault, e.g. "kind=kill,uav=3,at_s=40" or '
+                        '"kind=partition,uavs=1+2,at_s=30,duration_s=10" (repeatable)')
+
+
+def faults_of(args: argparse.Namespace) -> list[dict]:
+    """The ``--fault`` options as ``[[faults]]`` entries (ScenarioError when malformed)."""
+    return [parse_fault(text) for text in getattr(args, "fault", None) or []]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,6 +92,7 @@ def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
         speed=args.speed,
         duration_s=args.duration,
         burst_length=args.burst_length,
+        faults=faults_of(args),
     )
 
 

@@ -15,6 +15,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    TypeAdapter,
     ValidationError,
     field_validator,
     model_validator,
@@ -42,11 +43,33 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+#: the most ticks a run may have (``round(duration_s / ts_s)``); more is a scenario error
+MAX_TICKS = 10_000_000
+
+#: the largest scenario file read, bytes (a bigger one, or a device, is an error)
+MAX_FILE_BYTES = 4 * 1024 * 1024
+
+
 class RunConfig(Strict):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_-]+$")
     seed: int = Field(ge=0)
     duration_s: PositiveFloat
     ts_s: PositiveFloat = Field(description="sample time Ts, s")
+
+    @model_validator(mode="after")
+    def _tick_count(self) -> RunConfig:
+        ratio = self.duration_s / self.ts_s
+        if not math.isfinite(ratio) or ratio >= MAX_TICKS + 0.5:
+            raise ValueError(
+                f"duration_s / ts_s = {self.duration_s:g} / {self.ts_s:g} makes more than "
+                f"{MAX_TICKS:,} ticks (the limit)"
+            )
+        if round(ratio) < 1:
+            raise ValueError(
+                f"duration_s ({self.duration_s:g}) / ts_s ({self.ts_s:g}) makes 0 ticks; "
+                "a run needs at least one (ts_s must not exceed duration_s)"
+            )
+        return self
 
     @property
     def ticks(self) -> int:
@@ -59,6 +82,9 @@ class UavConfig(Strict):
     speed_mps: NonNegFloat
     heading_deg: float
     detection_range_m: PositiveFloat | None = None
+    flies_alone: bool = Field(
+        default=False, description="this UAV is in no formation edge, on purpose"
+    )
 
     @property
     def heading_rad(self) -> float:
@@ -125,6 +151,11 @@ class MpcConfig(Strict):
     )
     separation_buffer: Annotated[float, Field(ge=1.0, le=3.0)] = Field(
         default=1.25, description="the penalty starts at separation_buffer x separation_m"
+    )
+    neighbour_lost_age_s: PositiveFloat | None = Field(
+        default=None,
+        description="a neighbour whose newest prediction is older than this (s) is lost: "
+        "no formation partner, only kept apart (None: never)",
     )
     obstacle_lookahead_s: Annotated[float, Field(ge=0.0, le=60.0)] = Field(
         default=0.0,
@@ -300,6 +331,59 @@ class WorldConfig(Strict):
     turn_noise_std: NonNegFloat = 0.0
 
 
+class KillFault(Strict):
+    kind: Literal["kill"]
+    uav: int = Field(ge=1)
+    at_s: NonNegFloat
+
+
+class RestartFault(Strict):
+    kind: Literal["restart"]
+    uav: int = Field(ge=1)
+    at_s: NonNegFloat
+
+
+class PauseFault(Strict):
+    kind: Literal["pause"]
+    uav: int = Field(ge=1)
+    at_s: NonNegFloat
+    duration_s: PositiveFloat
+
+
+class PartitionFault(Strict):
+    kind: Literal["partition"]
+    uavs: list[Annotated[int, Field(ge=1)]] = Field(min_length=1)
+    at_s: NonNegFloat
+    duration_s: PositiveFloat
+
+    @field_validator("uavs")
+    @classmethod
+    def _once(cls, uavs: list[int]) -> list[int]:
+        if len(set(uavs)) != len(uavs):
+            raise ValueError(f"a UAV listed twice in {uavs}")
+        return uavs
+
+
+class StallFault(Strict):
+    kind: Literal["stall"]
+    uav: int = Field(ge=1)
+    at_s: NonNegFloat
+    duration_s: PositiveFloat
+
+
+class ClockSkewFault(Strict):
+    kind: Literal["clock_skew"]
+    uav: int = Field(ge=1)
+    offset_s: Annotated[float, Field(ge=-60.0, le=60.0)]
+    at_s: NonNegFloat = 0.0
+
+
+FaultSpec = Annotated[
+    KillFault | RestartFault | PauseFault | PartitionFault | StallFault | ClockSkewFault,
+    Field(discriminator="kind"),
+]
+
+
 class Scenario(Strict):
     """A whole scenario file."""
 
@@ -315,6 +399,7 @@ class Scenario(Strict):
     clock: ClockConfig = ClockConfig()
     transport: TransportConfig = TransportConfig()
     world: WorldConfig = WorldConfig()
+    faults: list[FaultSpec] = []
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -349,6 +434,16 @@ class Scenario(Strict):
                     problems.append(
                         f"network.links.{k}.{end}: UAV {getattr(link, end)} is not in uavs"
                     )
+        in_edges = {e.a for e in self.formation.edges} | {e.b for e in self.formation.edges}
+        for k, u in enumerate(self.uavs):
+            if u.id not in in_edges and not u.flies_alone:
+                problems.append(
+                    f"uavs.{k}: UAV {u.id} is in no formation edge (add one, or set "
+                    "flies_alone = true)"
+                )
+            elif u.id in in_edges and u.flies_alone:
+                problems.append(f"uavs.{k}.flies_alone: UAV {u.id} is in a formation edge")
+        problems += self._fault_problems(known)
         n_max = self.trigger.n_max
         if n_max is not None and n_max > self.mpc.horizon:
             problems.append(f"trigger.n_max: {n_max} must not exceed mpc.horizon")
@@ -357,6 +452,40 @@ class Scenario(Strict):
             problems.append(
                 f"transport.base_port: {base} + {len(self.uavs) + 2} sessions runs past port 65535"
             )
+        return problems
+
+    def _fault_problems(self, known: set[int]) -> list[str]:
+        """Faults name UAVs of the run, happen before its end, restart only a killed UAV."""
+        problems: list[str] = []
+        end = self.run.duration_s
+        down: dict[int, float] = {}  # UAV -> time of its kill, while it is down
+        order = sorted(range(len(self.faults)), key=lambda k: self.faults[k].at_s)
+        for k in order:
+            f = self.faults[k]
+            where = f"faults.{k}"
+            uavs = f.uavs if isinstance(f, PartitionFault) else [f.uav]
+            unknown = [u for u in uavs if u not in known]
+            if unknown:
+                problems.append(f"{where}: UAV(s) {unknown} not in uavs")
+                continue
+            if f.at_s >= end:
+                problems.append(
+                    f"{where}.at_s: {f.at_s:g} s is not before the end of the run ({end:g} s)"
+                )
+            if isinstance(f, PartitionFault) and len(set(uavs)) >= len(known):
+                problems.append(f"{where}.uavs: a partition must leave some UAV on the other side")
+            if isinstance(f, ClockSkewFault) and self.clock.mode != "realtime":
+                problems.append(f"{where}: clock_skew needs clock.mode = \"realtime\"")
+            if isinstance(f, KillFault):
+                if f.uav in down:
+                    problems.append(f"{where}: UAV {f.uav} is already killed at {f.at_s:g} s")
+                down[f.uav] = f.at_s
+            elif isinstance(f, RestartFault):
+                if f.uav not in down or down[f.uav] >= f.at_s:
+                    problems.append(
+                        f"{where}: restart of UAV {f.uav} at {f.at_s:g} s needs an earlier kill"
+                    )
+                down.pop(f.uav, None)
         return problems
 
     @property
@@ -423,18 +552,41 @@ def parse_scenario(data: dict, file: Path | str = "<scenario>") -> Scenario:
         raise ScenarioError(Path(file), _format_errors(exc)) from None
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a TOML scenario file; raises :class:`ScenarioError`."""
-    file = Path(path)
+def scenario_from_bytes(raw: bytes, file: Path | str = "<scenario>") -> Scenario:
+    """Decode (UTF-8), parse (TOML) and validate the bytes of a scenario file; any input
+    either gives a Scenario or raises :class:`ScenarioError` (never another exception)."""
+    file = Path(file)
     try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(file, [f"cannot read file: {exc.strerror or exc}"]) from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        hint = " (it looks like UTF-16)" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else ""
+        raise ScenarioError(
+            file, [f"not a UTF-8 TOML file{hint}: byte {exc.start} cannot be decoded"]
+        ) from None
+    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark is harmless
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(file, [f"not valid TOML: {exc}"]) from None
-    return parse_scenario(data, file)
+    except RecursionError:
+        raise ScenarioError(file, ["not valid TOML: nested too deeply"]) from None
+    try:
+        return parse_scenario(data, file)
+    except RecursionError:
+        raise ScenarioError(file, ["nested too deeply to be a scenario"]) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a TOML scenario file; raises :class:`ScenarioError`."""
+    file = Path(path)
+    try:
+        with file.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(file, [f"cannot read file: {exc.strerror or exc}"]) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(file, [f"file larger than {MAX_FILE_BYTES} bytes: not a scenario"])
+    return scenario_from_bytes(raw, file)
 
 
 def bursty_loss(loss: float, burst_length: float | None) -> dict[str, Any]:
@@ -470,8 +622,11 @@ def with_overrides(
     speed: float | None = None,
     duration_s: float | None = None,
     burst_length: float | None = None,
+    faults: list[dict[str, Any]] | None = None,
 ) -> Scenario:
     """A re-validated copy with command-line overrides applied (loss/delay on every link).
+
+    ``faults`` (from :func:`parse_fault`) are appended to the scenario's ``[[faults]]``.
 
     ``burst_length`` (with ``loss``): Gilbert–Elliott loss with that mean burst, in
     messages, and ``loss`` as its stationary loss rate, instead of Bernoulli loss.
@@ -496,4 +651,58 @@ def with_overrides(
         data["clock"]["mode"] = clock
     if speed is not None:
         data["clock"]["speed"] = speed
+    if faults:
+        data["faults"] = [*data["faults"], *faults]
     return parse_scenario(data, "<command line>")
+
+
+def _fault_value(text: str) -> Any:
+    """One ``--fault`` value: ``[1 2]``/``1+2`` lists of ints, else an int, a float or text."""
+    text = text.strip()
+    if text.startswith("[") and text.endswith("]"):
+        return [_fault_value(x) for x in text[1:-1].replace(",", " ").split()]
+    if "+" in text.lstrip("+-"):
+        return [_fault_value(x) for x in text.split("+")]
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_fault(text: str) -> dict[str, Any]:
+    """``--fault "kind=partition,uavs=1+2,at_s=30,duration_s=10"`` as a ``[[faults]]``
+    entry, checked against the fault models; raises :class:`ScenarioError` naming the
+    option and the problem (a list is written ``1+2`` or ``[1 2]``)."""
+    where = Path("<command line>")
+    shown = text if text.isprintable() else repr(text)
+    parts, depth, current = [], 0, ""
+    for ch in text:
+        depth += {"[": 1, "]": -1}.get(ch, 0)
+        if ch == "," and depth == 0:
+            parts.append(current)
+            current = ""
+        else:
+            current += ch
+    parts.append(current)
+    entry: dict[str, Any] = {}
+    for part in parts:
+        key, eq, value = part.partition("=")
+        key = key.strip()
+        if not eq or not key or not value.strip():
+            raise ScenarioError(where, [f"--fault {shown}: {part.strip()!r} is not key=value"])
+        if key in entry:
+            raise ScenarioError(where, [f"--fault {shown}: {key} given twice"])
+        entry[key] = _fault_value(value)
+    if "kind" not in entry:
+        raise ScenarioError(where, [f"--fault {shown}: no kind= (kill, restart, pause, "
+                                    "partition, stall, clock_skew)"])
+    try:
+        _FAULT_ADAPTER.validate_python(entry)
+    except ValidationError as exc:
+        raise ScenarioError(where, [f"--fault {shown}: {p}" for p in _format_errors(exc)]) from None
+    return entry
+
+
+_FAULT_ADAPTER: TypeAdapter[Any] = TypeAdapter(FaultSpec)

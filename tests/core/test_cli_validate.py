@@ -178,3 +178,99 @@ def test_the_toml_writer_round_trips_the_good_scenario(tmp_path):
         assert tomllib.load(fh) == data
     proc = validate(tmp_path / "copy.toml")
     assert proc.returncode == 0, proc.stderr
+
+
+# -- files a new user might hand over (issue 11): exit 2, one line naming the file ------------
+
+
+def _good_text() -> str:
+    return GOOD.read_text(encoding="utf-8")
+
+
+def _edited(change: Callable[[dict[str, Any]], None]) -> Callable[[Path], None]:
+    def write(path: Path) -> None:
+        data = copy.deepcopy(good_data())
+        change(data)
+        dump(data, path)
+    return write
+
+
+def _drop_edge_of_uav_3(data: dict[str, Any]) -> None:
+    data["formation"]["edges"] = [e for e in data["formation"]["edges"] if 3 not in (e["a"], e["b"])]
+
+
+# (case id, writer of the file, text the problem line must contain)
+BAD_FILES: list[tuple[str, Callable[[Path], None], str]] = [
+    ("random_bytes", lambda p: p.write_bytes(bytes(range(256)) * 4), "not a UTF-8 TOML file"),
+    ("utf16", lambda p: p.write_text(_good_text(), encoding="utf-16"), "not a UTF-8 TOML file"),
+    ("utf16_be_no_bom", lambda p: p.write_bytes(_good_text().encode("utf-16-be")),
+     "not valid TOML"),
+    ("nul_bytes", lambda p: p.write_bytes(b"\x00" * 64), "not valid TOML"),
+    ("ts_above_duration", _edited(edit("run.ts_s", 500.0)), "at least one"),
+    ("huge_duration", _edited(edit("run.duration_s", 1e300)), "10,000,000 ticks"),
+    ("tiny_ts", _edited(edit("run.ts_s", 1e-9)), "10,000,000 ticks"),
+    ("uav_in_no_edge", _edited(_drop_edge_of_uav_3), "uavs.2: UAV 3 is in no formation edge"),
+    ("deep_nesting", lambda p: p.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n"),
+     "TOML"),
+    ("fault_unknown_uav", _edited(edit("faults", [{"kind": "kill", "uav": 9, "at_s": 1.0}])),
+     "faults.0: UAV(s) [9] not in uavs"),
+    ("fault_after_end", _edited(edit("faults", [{"kind": "kill", "uav": 1, "at_s": 900.0}])),
+     "faults.0.at_s"),
+    ("restart_without_kill",
+     _edited(edit("faults", [{"kind": "restart", "uav": 1, "at_s": 10.0}])), "needs an earlier kill"),
+    ("fault_unknown_kind", _edited(edit("faults", [{"kind": "zap", "uav": 1, "at_s": 1.0}])),
+     "faults.0"),
+    ("partition_of_everyone",
+     _edited(edit("faults", [{"kind": "partition", "uavs": [1, 2, 3], "at_s": 1.0,
+                              "duration_s": 2.0}])), "faults.0.uavs"),
+    ("skew_in_lockstep",
+     _edited(edit("faults", [{"kind": "clock_skew", "uav": 1, "offset_s": 0.5}])), "realtime"),
+]
+
+
+@pytest.mark.parametrize("case, write, expected", BAD_FILES, ids=[c[0] for c in BAD_FILES])
+def test_a_bad_file_exits_2_with_a_line_naming_the_file_and_problem(tmp_path, case, write, expected):
+    bad = tmp_path / f"bad_{case}.toml"
+    write(bad)
+    proc = validate(bad)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    assert not proc.stdout.startswith("OK")
+    lines = [line for line in proc.stderr.splitlines() if expected in line]
+    assert lines, proc.stderr
+    assert all(bad.name in line for line in lines), proc.stderr
+
+
+def test_a_uav_that_flies_alone_on_purpose_is_accepted(tmp_path):
+    data = copy.deepcopy(good_data())
+    _drop_edge_of_uav_3(data)
+    data["uavs"][2]["flies_alone"] = True
+    proc = validate(dump(data, tmp_path / "alone.toml"))
+    assert proc.returncode == 0, proc.stderr
+    data["formation"]["edges"] = good_data()["formation"]["edges"]  # now it is in an edge
+    proc = validate(dump(data, tmp_path / "not_alone.toml"))
+    assert proc.returncode == 2 and "uavs.2.flies_alone" in proc.stderr
+
+
+@pytest.mark.parametrize("spec, expected", [
+    ("kind=kill,uav=x,at_s=4", "kill.uav"),
+    ("uav=3,at_s=4", "no kind="),
+    ("kind=kill,uav=3", "kill.at_s: Field required"),
+    ("kind=zap,uav=1,at_s=1", "kind"),
+    ("kind=kill,,uav=1", "is not key=value"),
+    ("kind=pause,uav=1,at_s=1,duration_s=-1", "pause.duration_s"),
+    ("kind=kill,uav=1,uav=2,at_s=1", "uav given twice"),
+    ("kind=kill,uav=7,at_s=1", "UAV(s) [7] not in uavs"),
+    ("kind=kill,uav=1,at_s=1e9", "faults.0.at_s"),
+])
+def test_a_malformed_fault_option_exits_2_naming_it(tmp_path, spec, expected):
+    proc = subprocess.run(
+        [_console_script(), "run", str(GOOD), "--transport", "memory", "--no-dashboard",
+         "--out", str(tmp_path / "never"), "--fault", spec],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"},
+    )
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    assert "<command line>" in proc.stderr and expected in proc.stderr, proc.stderr
+    assert not (tmp_path / "never").exists()

@@ -86,3 +86,53 @@ def test_an_extra_key_in_any_table_is_an_error_naming_it(target, key):
         assert any(shown in p and "Extra inputs are not permitted" in p for p in exc.problems), exc.problems
     else:  # only a table whose keys are free-form could take it; the schema has none
         raise AssertionError(f"extra key {key!r} under {path} was accepted")
+
+
+# -- arbitrary bytes (issue 11): decoding and TOML parsing never crash either -----------------
+
+from swarm_async.scenario import scenario_from_bytes  # noqa: E402
+
+GOOD_BYTES = [p.read_bytes() for p in SCENARIOS]
+
+
+def check_bytes(raw: bytes) -> None:
+    try:
+        scenario_from_bytes(raw, "fuzz.toml")
+    except ScenarioError as exc:
+        assert exc.problems
+        assert all("fuzz.toml" in line for line in exc.render().splitlines())
+        assert all("\n" not in p for p in exc.problems)
+
+
+@given(raw=st.binary(max_size=2048))
+@settings(max_examples=300, deadline=None)
+def test_arbitrary_bytes_validate_or_give_a_scenario_error(raw):
+    check_bytes(raw)
+
+
+@given(base=st.sampled_from(GOOD_BYTES), data=st.data())
+@settings(max_examples=300, deadline=None)
+def test_a_good_file_with_bytes_flipped_cut_or_inserted_never_crashes(base, data):
+    at = data.draw(st.integers(0, len(base)))
+    how = data.draw(st.sampled_from(["flip", "cut", "insert", "encode"]))
+    if how == "flip" and at < len(base):
+        raw = base[:at] + bytes([base[at] ^ data.draw(st.integers(1, 255))]) + base[at + 1:]
+    elif how == "cut":
+        raw = base[:at]
+    elif how == "insert":
+        raw = base[:at] + data.draw(st.binary(min_size=1, max_size=16)) + base[at:]
+    else:  # the same text in another encoding
+        raw = base.decode("utf-8").encode(data.draw(st.sampled_from(
+            ["utf-16", "utf-16-le", "utf-32", "latin-1", "utf-8-sig"])), errors="replace")
+    check_bytes(raw)
+
+
+def test_non_utf8_is_named_as_such():
+    raw = SCENARIOS[0].read_text(encoding="utf-8").encode("utf-16")
+    try:
+        scenario_from_bytes(raw, "x.toml")
+    except ScenarioError as exc:
+        assert exc.problems[0].startswith("not a UTF-8 TOML file")
+    else:
+        raise AssertionError("UTF-16 accepted")
+    assert scenario_from_bytes(b"\xef\xbb\xbf" + SCENARIOS[0].read_bytes(), "bom.toml")
