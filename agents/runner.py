@@ -20,9 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from agents.dashboard import Dashboard
+from agents.fault_injector import Restarter, ScheduledFaultAgent, agent_transport, fault_windows
 from agents.recorder import Recorder
 from agents.uav import UavAgent
 from agents.world import World
+from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario
 from transport.base import Transport
 from transport.impairments import (
@@ -61,6 +63,7 @@ def impairment_policy(scenario: Scenario) -> ImpairmentPolicy:
         seed=scenario.run.seed,
         default=link_impairment(net.default),
         overrides={(o.sender, o.receiver): link_impairment(o) for o in net.links},
+        windows=fault_windows(FaultSchedule.of(scenario)),  # partitions and stalls
     )
 
 
@@ -144,15 +147,27 @@ async def run_single_process(
                 agent_inner[i] = await ZenohTransport.open(listen=listen, connect=connect)
             settle = 0.5
         stack.push_async_callback(world_t.close)
-        transports = {i: ImpairedTransport(agent_inner[i], policy, i) for i in ids}
+        schedule = FaultSchedule.of(scenario)
+        transports = {i: agent_transport(agent_inner[i], policy, i, schedule, run_id) for i in ids}
         for t in transports.values():
             stack.push_async_callback(t.close)
         world = World(
             scenario, world_t, run_id, recorder, transport_name=kind,
             deployment="single-process", settle_s=settle,
         )
-        agents = [UavAgent(scenario, i, transports[i], run_id, executor) for i in ids]
+        agents = [ScheduledFaultAgent(scenario, i, transports[i], run_id, executor,
+                                      schedule=schedule) for i in ids]
         agent_tasks = [asyncio.create_task(a.run(), name=f"uav-{a.uav}") for a in agents]
+        if schedule.of_kind("restart"):
+
+            def reincarnate(i: int, incarnation: int) -> ScheduledFaultAgent:
+                t = agent_transport(agent_inner[i], policy, i, schedule, run_id, close_inner=False)
+                stack.push_async_callback(t.close)
+                return ScheduledFaultAgent(scenario, i, t, run_id, executor, schedule=schedule,
+                                           incarnation=incarnation)
+
+            world.before_tick = Restarter(world, reincarnate, agent_tasks,
+                                          {a.uav: a for a in agents})
         world_task = asyncio.create_task(world.run(), name="world")
         view = Dashboard(lambda: world.snapshot, live=dashboard, progress=progress)
         view_task = asyncio.create_task(view.run(), name="dashboard")

@@ -92,6 +92,8 @@ class UavAgent:
         self._pending_detections: list[int] = []
         self._pending_handovers: list[HandoverNote] = []
         self.max_bytes = scenario.network.max_message_bytes
+        self.ready = asyncio.Event()  # set once subscribed and alive (a restart waits on it)
+        self.last_tick: int | None = None  # the last tick this agent answered
 
     # -- receive (loop thread, never blocks) -------------------------------------------
 
@@ -152,6 +154,7 @@ class UavAgent:
         for j in self.neighbour_ids:
             subs.append(await t.subscribe(prediction_key(self.run_id, j), self._on_prediction))
         token = await t.declare_liveliness(liveliness_key(self.run_id, f"uav-{self.uav}"))
+        self.ready.set()
         try:
             while True:
                 msg = await self._states.get()
@@ -198,15 +201,24 @@ class UavAgent:
         self._pending_detections = []
         is_tracker, changed, notes = self.coord.begin_tick(tick, state)
         self._pending_handovers += [HandoverNote(**n) for n in notes]
+        stored = self.controller.stored
+        if (self.last_tick is not None and tick - self.last_tick > 1 and stored is not None
+                and tick - stored.tick >= self.scenario.mpc.horizon):
+            # woken after missed ticks (a pause) with a plan older than its horizon: never
+            # replay it; solve afresh from the measured state
+            self.controller.stored = None
+        self.last_tick = tick
+        partners, lost_traffic = self._partners(tick)
         obs = Observation(
             tick=tick,
             state=state,
-            neighbours=dict(self.coord.neighbours),
+            neighbours=partners,
             path=self.coord.path,
             target=self.coord.current_target(tick),
             is_tracker=is_tracker,
             obstacles=tuple(self.coord.obstacles.values()),
-            traffic={t.uav: np.asarray(t.state, dtype=float) for t in msg.traffic},
+            traffic={**{t.uav: np.asarray(t.state, dtype=float) for t in msg.traffic},
+                     **lost_traffic},
             new_obstacle=bool(new_obstacles),
             tracker_changed=changed,
         )
@@ -214,6 +226,9 @@ class UavAgent:
         decision = await loop.run_in_executor(self.executor, self.controller.decide, obs)
         if is_tracker:
             self.coord.own_target(decision.next_target)
+        # seq never below the tick: a restarted agent (a new incarnation, seq from 0) is not
+        # taken for stale by neighbours that kept its predecessor's numbers
+        self._seq = max(self._seq, tick)
         prediction = PredictionMsg(
             run_id=self.run_id,
             sender=self.uav,
@@ -263,6 +278,19 @@ class UavAgent:
         await self.transport.publish(
             control_key(self.run_id, self.uav), encode(control), sent_tick=tick
         )
+
+    def _partners(self, tick: int) -> tuple[dict, dict[int, np.ndarray]]:
+        """The neighbour predictions used as formation partners, and the lost neighbours
+        (newest prediction older than ``mpc.neighbour_lost_age_s``) as traffic: their last
+        prediction extrapolated to ``tick``, kept apart only."""
+        neighbours = dict(self.coord.neighbours)
+        limit = self.scenario.mpc.neighbour_lost_age_s
+        if limit is None:
+            return neighbours, {}
+        ts = self.scenario.run.ts_s
+        lost = {j: p for j, p in neighbours.items() if (tick - p.tick) * ts > limit}
+        traffic = {j: p.states_at(np.array([tick]), ts)[0] for j, p in lost.items()}
+        return {j: p for j, p in neighbours.items() if j not in lost}, traffic
 
     def _network_counters(self, tick: int) -> Counters:
         """Message counters as of this tick: ``dropped`` counts the lost neighbour messages

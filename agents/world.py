@@ -13,11 +13,13 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 import numpy as np
 
 from agents.recorder import Recorder
+from swarm_async.faults import FaultSchedule
 from swarm_async.build import (
     advance_true_state,
     detection_range,
@@ -108,6 +110,9 @@ class World:
         self.tracker_per_tick: list[list[int]] = []
         self.snapshot: dict[str, Any] = {}
         self.snapshot_key: str | None = None  # launch: also publish the snapshot here
+        self.faults = FaultSchedule.of(scenario)
+        # fault injection: awaited before tick k is served (e.g. to restart an agent)
+        self.before_tick: Callable[[int], Awaitable[None]] | None = None
 
     # -- receive -----------------------------------------------------------------------
 
@@ -131,8 +136,12 @@ class World:
             self._answered.set()
 
     def _all_answered(self) -> bool:
-        """Every live agent has sent its control for the current tick."""
-        return all(i in self._controls or not self.records[i].alive for i in self.ids)
+        """Every live agent has sent its control for the current tick (one the fault
+        schedule has down, killed or paused, is not waited for)."""
+        return all(
+            i in self._controls or not self.records[i].alive or self.faults.down(i, self.tick)
+            for i in self.ids
+        )
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
         try:
@@ -182,6 +191,10 @@ class World:
                 if self.stop_requested:
                     break
                 self.tick = k
+                if self.faults:
+                    self._log_faults(k)
+                    if self.before_tick is not None:
+                        await self.before_tick(k)
                 if not await self._serve_tick(k, t0):
                     break  # stopped while the agents were still answering tick k
             if len(self.history_psi) < sc.run.ticks:
@@ -210,6 +223,15 @@ class World:
             self.recorder.finish(summary)
             self.final_summary = summary
         return summary
+
+    def _log_faults(self, k: int) -> None:
+        """A ``fault`` event for every scheduled fault that starts or ends at tick ``k``."""
+        for phase, f in self.faults.events_at(k):
+            event = {"t": k * self.sc.run.ts_s, "tick": k, "type": "fault", "phase": phase,
+                     **f.fields}
+            if f.kind == "restart":
+                event["incarnation"] = self.faults.incarnation(f.uavs[0], k)
+            self.recorder.event(event)
 
     def request_stop(self) -> None:
         self.stop_requested = True
@@ -403,6 +425,8 @@ class World:
                 "ages": dict(last.neighbour_age_ticks) if last is not None else {},
                 "alive": rec.alive,
                 "missed": rec.missed,
+                "lost": self._lost_neighbours(last),
+                "down": self.faults.down(i, k) if self.faults else False,
             }
         errors = {}
         for e in sc.formation.edges:
@@ -414,6 +438,14 @@ class World:
             "transport": self.transport_name, "clock": sc.clock.mode,
             "wall_s": time.monotonic() - self.started_wall,
         }
+
+    def _lost_neighbours(self, last: ControlMsg | None) -> list[int]:
+        """Neighbours this UAV last reported silent longer than ``mpc.neighbour_lost_age_s``."""
+        limit = self.sc.mpc.neighbour_lost_age_s
+        if last is None or limit is None:
+            return []
+        ts = self.sc.run.ts_s
+        return sorted(int(j) for j, age in last.neighbour_age_ticks.items() if age * ts > limit)
 
     # -- summary -----------------------------------------------------------------------
 

@@ -695,6 +695,8 @@ def parse_fault(text: str) -> dict[str, Any]:
         if key in entry:
             raise ScenarioError(where, [f"--fault {shown}: {key} given twice"])
         entry[key] = _fault_value(value)
+        if key == "uavs" and not isinstance(entry[key], list):
+            entry[key] = [entry[key]]  # uavs=1: a side of one
     if "kind" not in entry:
         raise ScenarioError(where, [f"--fault {shown}: no kind= (kill, restart, pause, "
                                     "partition, stall, clock_skew)"])

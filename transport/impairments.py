@@ -21,6 +21,13 @@ receiver itself), in this order:
 
 Everything else (world keys, liveliness, the receiver's own keys) passes straight through.
 
+Time-windowed overrides (:class:`LinkWindow`, in ``ImpairmentPolicy.windows``), applied after
+the draws (which are always taken, so the streams stay aligned): a ``cut`` window drops every
+message of its links whose send tick (else the receiver's tick) is in ``[start_tick,
+end_tick)`` (counted ``lost``: a partition); a ``hold`` window holds every copy of its links
+whose release tick falls in ``[start_tick, end_tick)`` until ``end_tick``, when they are
+released at once (a stalled transport).
+
 Randomness: each directed link (sender, receiver) has its own ``numpy`` Generator seeded by
 ``SeedSequence(entropy=seed, spawn_key=(sender, receiver))``; links are independent and the
 same seed plus the same arrival order gives identical decisions.
@@ -57,6 +64,7 @@ __all__ = [
     "LinkImpairment",
     "ImpairmentPolicy",
     "LinkCounters",
+    "LinkWindow",
     "ImpairedTransport",
 ]
 
@@ -175,6 +183,32 @@ class LinkImpairment:
 
 
 @dataclass(frozen=True)
+class LinkWindow:
+    """A time-windowed override of some directed links, in ticks ``[start_tick, end_tick)``.
+
+    ``action``: ``"cut"`` (messages sent in the window are lost) or ``"hold"`` (copies due in
+    the window are held until ``end_tick``). ``links``: the ``(sender, receiver)`` pairs.
+    """
+
+    start_tick: int
+    end_tick: int
+    links: frozenset[tuple[int, int]]
+    action: str = "cut"
+
+    def __post_init__(self) -> None:
+        _check_ticks("LinkWindow.start_tick", self.start_tick)
+        _check_ticks("LinkWindow.end_tick", self.end_tick)
+        if self.end_tick < self.start_tick:
+            raise ValueError(f"LinkWindow ends ({self.end_tick}) before it starts ({self.start_tick})")
+        if self.action not in ("cut", "hold"):
+            raise ValueError(f"LinkWindow.action must be 'cut' or 'hold', got {self.action!r}")
+        object.__setattr__(self, "links", frozenset((int(a), int(b)) for a, b in self.links))
+
+    def covers(self, sender: int, receiver: int, tick: int) -> bool:
+        return self.start_tick <= tick < self.end_tick and (sender, receiver) in self.links
+
+
+@dataclass(frozen=True)
 class ImpairmentPolicy:
     """Impairments of all directed links of a run, with the seed of their randomness.
 
@@ -182,11 +216,13 @@ class ImpairmentPolicy:
         seed: non-negative int; the entropy of every link's SeedSequence.
         default: impairment of links without an override.
         overrides: ``(sender, receiver) -> LinkImpairment``.
+        windows: time-windowed cuts and holds (partitions and stalls), see :class:`LinkWindow`.
     """
 
     seed: int
     default: LinkImpairment = field(default_factory=LinkImpairment)
     overrides: Mapping[tuple[int, int], LinkImpairment] = field(default_factory=dict)
+    windows: tuple[LinkWindow, ...] = ()
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
@@ -207,6 +243,24 @@ class ImpairmentPolicy:
                 )
             checked[(int(link[0]), int(link[1]))] = imp
         object.__setattr__(self, "overrides", MappingProxyType(checked))
+        windows = tuple(self.windows)
+        if not all(isinstance(w, LinkWindow) for w in windows):
+            raise ValueError(f"ImpairmentPolicy.windows must be LinkWindows, got {windows!r}")
+        object.__setattr__(self, "windows", windows)
+
+    def cut(self, sender: int, receiver: int, sent_tick: int) -> bool:
+        """A ``cut`` window drops this link's messages sent at ``sent_tick``."""
+        return any(w.action == "cut" and w.covers(sender, receiver, sent_tick) for w in self.windows)
+
+    def held_release(self, sender: int, receiver: int, release: int) -> int:
+        """The release tick after ``hold`` windows: the end of a window it falls in."""
+        moved = True
+        while moved:  # back-to-back windows chain
+            moved = False
+            for w in self.windows:
+                if w.action == "hold" and w.covers(sender, receiver, release):
+                    release, moved = w.end_tick, True
+        return release
 
     def link(self, sender: int, receiver: int) -> LinkImpairment:
         """The impairment of the directed link ``sender -> receiver``."""
@@ -408,6 +462,9 @@ class ImpairedTransport(Transport):
         link = self._link(sender)
         link.counters.arrived += 1
         lost, extra, duplicate = link.draw()
+        if not lost and self._policy.windows:
+            sent = delivery.sent_tick if delivery.sent_tick is not None else (self._now or 0)
+            lost = self._policy.cut(sender, self._receiver, sent)
         if lost:
             link.counters.lost += 1
             sent = delivery.sent_tick if delivery.sent_tick is not None else (self._now or 0)
@@ -419,10 +476,14 @@ class ImpairedTransport(Transport):
         else:
             base = self._now if self._now is not None else 0
         release = base + 1 + link.impairment.delay_ticks + extra
-        self._place(sender, link, sub, delivery, release)
+        hold = self._policy.held_release if self._policy.windows else None
+        self._place(sender, link, sub, delivery,
+                    release if hold is None else hold(sender, self._receiver, release))
         if duplicate:
             link.counters.duplicated += 1
-            self._place(sender, link, sub, delivery, release + 1)
+            again = release + 1
+            self._place(sender, link, sub, delivery,
+                        again if hold is None else hold(sender, self._receiver, again))
         self._tell_watchers(sender, delivery.sent_tick)
 
     def _place(
