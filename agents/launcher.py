@@ -21,7 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from agents.dashboard import Dashboard
+from agents.fault_injector import inject_process_faults
 from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result, session_ports
+from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario
 from transport.keys import world_key
 from transport.zenoh_transport import ZenohTransport, mesh_endpoints
@@ -94,6 +96,17 @@ async def launch(
     stop = stop or asyncio.Event()
     started = time.monotonic()
     reported: set[str] = set()
+
+    def restart_uav(uav: int) -> None:  # a scheduled restart: a new process for the UAV
+        name = f"uav-{uav}"
+        procs[name].wait()  # killed before (the schedule says so): reap it
+        (log_dir / f"{name}.log").replace(log_dir / f"{name}.before-restart.log")
+        n = 2 + ids.index(uav)
+        start(name, _child_command("uav", uav, spec, scenario_file, run_id, out_dir, ports, n))
+        reported.discard(name)
+
+    faults = asyncio.create_task(inject_process_faults(
+        FaultSchedule.of(scenario), lambda: int(snapshot.get("tick", 0)), procs, restart_uav))
     interrupted = False
     failure = None
     try:
@@ -117,8 +130,9 @@ async def launch(
                 procs["world"].send_signal(signal.SIGINT)
             await asyncio.sleep(0.1)
     finally:
+        faults.cancel()  # and every process it stopped gets SIGCONT
         view.stop()
-        await asyncio.gather(view_task, return_exceptions=True)
+        await asyncio.gather(view_task, faults, return_exceptions=True)
         if procs["world"].poll() is None:
             procs["world"].send_signal(signal.SIGINT)
         deadline = time.monotonic() + 10

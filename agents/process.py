@@ -16,10 +16,12 @@ import signal
 import sys
 from pathlib import Path
 
+from agents.fault_injector import agent_transport
 from agents.recorder import Recorder
 from agents.runner import impairment_policy
 from agents.uav import UavAgent
 from agents.world import World
+from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import parse_scenario
 from transport.impairments import ImpairedTransport
 from transport.keys import world_key
@@ -62,7 +64,8 @@ async def serve(args: argparse.Namespace) -> int:
             summary = await task
             stopper.cancel()
             return 0 if summary["complete"] else 130
-        impaired = ImpairedTransport(transport, impairment_policy(scenario), args.id, close_inner=False)
+        impaired = agent_transport(transport, impairment_policy(scenario), args.id,
+                                   FaultSchedule.of(scenario), args.run_id, close_inner=False)
         agent = UavAgent(scenario, args.id, impaired, args.run_id)
         task = asyncio.create_task(agent.run())
         stopper = asyncio.create_task(stop.wait())

@@ -195,6 +195,7 @@ class World:
                     self._log_faults(k)
                     if self.before_tick is not None:
                         await self.before_tick(k)
+                    await self._await_restarted(k)
                 if not await self._serve_tick(k, t0):
                     break  # stopped while the agents were still answering tick k
             if len(self.history_psi) < sc.run.ticks:
@@ -232,6 +233,24 @@ class World:
             if f.kind == "restart":
                 event["incarnation"] = self.faults.incarnation(f.uavs[0], k)
             self.recorder.event(event)
+
+    async def _await_restarted(self, k: int) -> None:
+        """Lockstep: a UAV restarted at tick ``k`` is waited for (bounded by the startup
+        timeout) before the tick is served, so a new process joins from this tick's state."""
+        if self.sc.clock.mode != "lockstep":
+            return
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.startup_timeout_s
+        for f in self.faults.of_kind("restart"):
+            while f.start_tick == k and not self.records[f.uavs[0]].alive:
+                remaining = deadline - loop.time()
+                if remaining <= 0 or self.stop_requested:
+                    return
+                self._alive_changed.clear()
+                try:
+                    await asyncio.wait_for(self._alive_changed.wait(), min(remaining, 0.1))
+                except TimeoutError:
+                    pass
 
     def request_stop(self) -> None:
         self.stop_requested = True

@@ -140,6 +140,58 @@ class FaultSchedule:
         return out
 
 
-__all__ = ["FaultSchedule", "ScheduledFault", "tick_of",
+def last_fault_end_s(schedule: FaultSchedule) -> float | None:
+    """When the last fault is over, s: the end of the last window, or the last kill /
+    restart / skew start (None without faults)."""
+    ends = [(f.end_tick if f.end_tick is not None else f.start_tick) for f in schedule.faults]
+    return max(ends) * schedule.ts if ends else None
+
+
+def resettle_time_s(
+    times: Any, worst_error_m: Any, after_s: float, threshold_m: float, hold_s: float
+) -> float | None:
+    """Seconds from ``after_s`` (a fault's end) until the worst edge distance error falls
+    below ``threshold_m`` and stays there ``hold_s`` (the settle rule of the metrics, run
+    from ``after_s``); None if it never does."""
+    import numpy as np
+
+    from swarm_async.metrics import settle_time
+
+    t = np.asarray(times, dtype=float)
+    keep = t >= after_s - 1e-9
+    settled = settle_time(t[keep], np.asarray(worst_error_m, dtype=float)[keep], threshold_m, hold_s)
+    return None if settled is None else max(0.0, settled - after_s)
+
+
+def fault_outcome(scenario: Scenario, times: Any, positions: dict[int, Any]) -> dict[str, Any]:
+    """How a faulted run came out, from its per-tick positions ((T, 2) per UAV):
+    ``last_fault_end_s``, ``resettle_s`` (from then until the formation settles again, by
+    the scenario's settle rule; None: never), ``worst_separation_m`` (closest pair, whole
+    run) and ``worst_distance_error_m`` (worst edge distance error from the first fault on)."""
+    import itertools
+
+    import numpy as np
+
+    t = np.asarray(times, dtype=float)
+    errors = [np.abs(np.hypot(*(np.asarray(positions[e.b]) - np.asarray(positions[e.a])).T)
+                     - e.distance_m) for e in scenario.formation.edges]
+    worst = np.max(np.stack(errors, axis=1), axis=1)
+    schedule = FaultSchedule.of(scenario)
+    end = last_fault_end_s(schedule)
+    first = min((f.start_tick for f in schedule.faults), default=0) * schedule.ts
+    form = scenario.formation
+    pairs = itertools.combinations(sorted(positions), 2)
+    seps = [float(np.min(np.hypot(*(np.asarray(positions[a]) - np.asarray(positions[b])).T)))
+            for a, b in pairs]
+    return {
+        "last_fault_end_s": end,
+        "resettle_s": resettle_time_s(t, worst, end if end is not None else 0.0,
+                                      form.settle_threshold_m, form.settle_hold_s),
+        "worst_separation_m": min(seps) if seps else None,
+        "worst_distance_error_m": float(worst[t >= first - 1e-9].max()),
+    }
+
+
+__all__ = ["fault_outcome", "last_fault_end_s", "resettle_time_s","FaultSchedule", "ScheduledFault", "tick_of",
            "KillFault", "RestartFault", "PauseFault", "PartitionFault", "StallFault",
            "ClockSkewFault"]
