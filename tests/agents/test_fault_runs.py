@@ -88,7 +88,9 @@ def assert_case_effect(out: Path, sc: Scenario, case: str) -> None:
         restart = [e for e in events if e["type"] == "fault" and e["kind"] == "restart"]
         assert restart[0]["incarnation"] == 2
         dead = [int(r["tick"]) for r in rows if r["uav"] == "3" and r["agent_alive"] == "0"]
-        assert 40 in dead and max(dead) < 100  # down while killed, answering again after
+        # down from the kill (under launch the SIGKILL lands within a tick or two of it),
+        # answering again after the restart
+        assert dead and 40 <= min(dead) <= 43 and max(dead) < 100, dead
         late = [int(r["tick"]) for r in rows if r["uav"] == "3" and r["solved"] == "1"]
         assert any(k >= 70 for k in late)  # the new incarnation solves
     elif case == "pause":
@@ -141,7 +143,8 @@ def test_every_fault_on_example3_in_one_process_over_zenoh(tmp_path: Path) -> No
     assert s["min_separation_m"] >= sc.mpc.separation_m
     assert outcome(out, sc)["resettle_s"] is not None
     kinds = [e["kind"] for e in events_of(out) if e["type"] == "fault" and e["phase"] == "start"]
-    assert kinds == ["stall", "kill", "partition", "restart"]
+    assert kinds == [f.kind for f in FaultSchedule.of(sc).faults]  # by tick, then file order
+    assert sorted(kinds) == ["kill", "partition", "restart", "stall"]
 
 
 @pytest.mark.zenoh

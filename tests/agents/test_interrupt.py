@@ -117,3 +117,90 @@ def test_ctrl_c_launch(tmp_path: Path) -> None:
     assert "Traceback" not in stderr
     assert "Traceback" not in "".join(p.read_text() for p in (out / "logs").iterdir())
     assert our_processes(out) == []  # the world and every UAV process are gone
+
+
+# -- SIGTERM at any moment (issue 11): every process gone within 5 s, each tick once ---------
+
+import random  # noqa: E402
+
+EXIT_WITHIN_S = 5.0
+
+
+def terminate_after(args: list[str], out: Path, cwd: Path, min_rows: int, timeout: float):
+    """Start ``swarm-async ARGS``, SIGTERM it once trajectory.csv has ``min_rows`` rows;
+    returns (exit code, stderr, seconds until it and every process of the run were gone)."""
+    proc = subprocess.Popen([str(CLI), *args], cwd=cwd, env=cli_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + timeout
+        while data_lines(out) < min_rows:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no rows written in time"
+            time.sleep(0.02)
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)
+        while our_processes(out) and time.monotonic() - sent < 30:
+            time.sleep(0.05)
+        gone_after = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return proc.returncode, stderr, gone_after
+
+
+def check_every_tick_once(out: Path, ids: list[int]) -> int:
+    s = summary_of(out)
+    assert s["complete"] is False
+    ticks = assert_whole_ticks(rows_of(out), ids)  # ticks 0..k, each exactly once
+    assert s["ticks"] == ticks
+    end = events_of(out)[-1]
+    assert (end["type"], end["complete"], end["tick"]) == ("run_end", False, ticks)
+    return ticks
+
+
+def test_sigterm_run_memory_at_a_random_tick(tmp_path: Path) -> None:
+    at = random.Random().randint(1, 150)
+    out = tmp_path / "run"
+    rc, stderr, gone = terminate_after(
+        ["run", str(EXAMPLE1), "--transport", "memory", "--no-dashboard", "--out", str(out)],
+        out, tmp_path, min_rows=3 * at, timeout=120,
+    )
+    assert rc == 130, (at, stderr)
+    assert gone < EXIT_WITHIN_S, (at, gone)
+    assert check_every_tick_once(out, IDS) >= at
+    assert "Traceback" not in stderr
+
+
+@pytest.mark.zenoh
+@pytest.mark.multiprocess
+def test_sigterm_launch_at_a_random_tick(tmp_path: Path) -> None:
+    at = random.Random().randint(1, 150)
+    out = tmp_path / "launch"
+    rc, stderr, gone = terminate_after(
+        ["launch", str(EXAMPLE1), "--no-dashboard", "--out", str(out)],
+        out, tmp_path, min_rows=3 * at, timeout=120,
+    )
+    assert rc == 130, (at, stderr)
+    assert gone < EXIT_WITHIN_S, (at, gone)  # the launcher, the world and every UAV
+    assert check_every_tick_once(out, IDS) >= at
+    assert "Traceback" not in stderr
+    assert "Traceback" not in "".join(p.read_text() for p in (out / "logs").iterdir())
+
+
+@pytest.mark.zenoh
+@pytest.mark.multiprocess
+def test_sigterm_launch_while_a_uav_is_stopped(tmp_path: Path) -> None:
+    """A SIGSTOPped child (a pause) would outlive the run unless it gets SIGCONT."""
+    out = tmp_path / "paused"
+    rc, stderr, gone = terminate_after(
+        ["launch", str(EXAMPLE1), "--no-dashboard", "--out", str(out),
+         "--fault", "kind=pause,uav=2,at_s=5,duration_s=150"],
+        out, tmp_path, min_rows=3 * 40, timeout=120,
+    )
+    assert rc == 130, stderr
+    assert gone < EXIT_WITHIN_S, gone
+    ticks = check_every_tick_once(out, IDS)
+    missed = {e["tick"] for e in events_of(out) if e["type"] == "agent_missed" and e["uav"] == 2}
+    assert set(range(12, ticks)) <= missed  # it really was stopped
