@@ -75,21 +75,36 @@ async def sweep(
     out_dir: Path,
     scenario_file: Path | None = None,
     burst_length: float | None = None,
+    partitions_s: list[float] | None = None,
+    partition_uavs: list[int] | None = None,
+    partition_at_s: float = 30.0,
+    faults: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Run every (loss, delay, seed); returns (and writes sweep.json / sweep.md) the grid."""
+    """Run every (loss, delay, [partition length,] seed); returns (and writes sweep.json /
+    sweep.md) the grid. ``partitions_s``: a grid dimension of partition lengths, s (0: none)
+    of ``partition_uavs`` (default: the lowest UAV id) from the rest at ``partition_at_s``;
+    ``faults``: ``[[faults]]`` entries added to every run."""
     cells = []
+    lengths: list[float | None] = list(partitions_s) if partitions_s else [None]
     for loss in losses:
         for delay in delays:
-            summaries, verdicts = [], []
-            for seed in seeds:
-                sc = with_overrides(scenario, seed=seed, loss=loss, delay_ticks=delay,
-                                    burst_length=burst_length, transport="memory",
-                                    clock="lockstep")
-                run_dir = out_dir / f"loss{loss:g}-delay{delay}-seed{seed}"
-                outcome = await run_single_process(sc, run_dir, scenario_file)
-                summaries.append(outcome.summary)
-                verdicts.append(verdict(outcome.summary, sc))
-            cells.append({"loss": loss, "delay_ticks": delay, **_cell(summaries, verdicts)})
+            for length in lengths:
+                cut = partition_fault(scenario, length, partition_uavs, partition_at_s)
+                summaries, verdicts = [], []
+                for seed in seeds:
+                    sc = with_overrides(scenario, seed=seed, loss=loss, delay_ticks=delay,
+                                        burst_length=burst_length, transport="memory",
+                                        clock="lockstep", faults=[*(faults or []), *cut])
+                    name = f"loss{loss:g}-delay{delay}"
+                    name += "" if length is None else f"-partition{length:g}"
+                    run_dir = out_dir / f"{name}-seed{seed}"
+                    outcome = await run_single_process(sc, run_dir, scenario_file)
+                    summaries.append(outcome.summary)
+                    verdicts.append(verdict(outcome.summary, sc))
+                cell = {"loss": loss, "delay_ticks": delay}
+                if length is not None:
+                    cell["partition_s"] = length
+                cells.append({**cell, **_cell(summaries, verdicts)})
     result = {
         "scenario": scenario.run.name,
         "trigger": list(scenario.trigger.conditions),
@@ -105,11 +120,21 @@ async def sweep(
     return result
 
 
+def partition_fault(scenario: Scenario, length: float | None, uavs: list[int] | None,
+                    at_s: float) -> list[dict[str, Any]]:
+    """The ``[[faults]]`` entry of one partition length (none for None or 0)."""
+    if not length:
+        return []
+    side = uavs or scenario.uav_ids[:1]
+    return [{"kind": "partition", "uavs": list(side), "at_s": at_s, "duration_s": length}]
+
+
 def _num(value: float | None, digits: int = 1) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
 
 def render_markdown(result: dict[str, Any]) -> str:
+    with_partition = any("partition_s" in c for c in result["cells"])
     lines = [
         f"# {result['scenario']} under network stress: trigger "
         f"{{{', '.join(result['trigger'])}}}, loss {result['loss_model']}",
@@ -118,23 +143,28 @@ def render_markdown(result: dict[str, Any]) -> str:
         f"settles, keeps {result['separation_m']:g} m separation, enters no obstacle and has "
         "one tracker at every tick.",
         "",
-        "| loss | delay ticks | survived | messages lost | solves per UAV "
+        "| loss | delay ticks | " + ("partition s | " if with_partition else "")
+        + "survived | messages lost | solves per UAV "
         "| steady max distance error m (mean / worst) | min separation m "
         "| min obstacle clearance m | ticks without one tracker |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else ""),
     ]
     for c in result["cells"]:
         e = c["steady_max_distance_error_m"]
+        part = f"{c['partition_s']:g} | " if with_partition else ""
         lines.append(
-            f"| {c['loss']:g} | {c['delay_ticks']} | {c['survived']}/{c['runs']} | "
+            f"| {c['loss']:g} | {c['delay_ticks']} | {part}{c['survived']}/{c['runs']} | "
             f"{100 * c['dropped_share']:.0f} % | {c['solves_per_uav']:.0f} | "
             f"{_num(e['mean'])} / {_num(e['worst'])} | {_num(c['min_separation_m'])} | "
             f"{_num(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
-    failures = [(c["loss"], c["delay_ticks"], p) for c in result["cells"] for p in c["problems"]]
+    failures = [(c["loss"], c["delay_ticks"], c.get("partition_s"), p)
+                for c in result["cells"] for p in c["problems"]]
     if failures:
         lines += ["", "Runs that did not survive:", ""]
-        lines += [f"- loss {loss:g}, delay {d}: {', '.join(p)}" for loss, d, p in failures]
+        lines += [f"- loss {loss:g}, delay {d}"
+                  + ("" if cut is None else f", partition {cut:g} s") + f": {', '.join(p)}"
+                  for loss, d, cut, p in failures]
     lines.append("")
     return "\n".join(lines)
 
@@ -160,6 +190,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
     p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--partition-s", type=_floats, default=None,
+                   help="a grid dimension: partition lengths, s, comma-separated (0: none), "
+                        "of --partition-uavs from the rest at --partition-at-s")
+    p.add_argument("--partition-uavs", type=_ints, default=None,
+                   help="the cut-off side of --partition-s (default: the lowest UAV id)")
+    p.add_argument("--partition-at-s", type=float, default=30.0,
+                   help="when each --partition-s partition starts, s (default 30)")
     from swarm_async.cli import add_fault_option
 
     add_fault_option(p)
@@ -172,10 +209,17 @@ def sweep_command(args: argparse.Namespace) -> int:
         with_overrides(scenario, loss=loss, burst_length=args.burst_length)
     for delay in args.delay_ticks:
         with_overrides(scenario, delay_ticks=delay)
+    from swarm_async.cli import faults_of
+
+    faults = faults_of(args)
+    for length in args.partition_s or []:
+        with_overrides(scenario, faults=[*faults, *partition_fault(
+            scenario, length, args.partition_uavs, args.partition_at_s)])
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     out_dir = args.out or Path("runs") / f"sweep-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     result = asyncio.run(sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir,
-                               args.scenario, args.burst_length))
+                               args.scenario, args.burst_length, args.partition_s,
+                               args.partition_uavs, args.partition_at_s, faults))
     print(render_markdown(result))
     print(f"written: {out_dir / 'sweep.json'}, {out_dir / 'sweep.md'}")
     return 0
