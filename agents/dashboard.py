@@ -42,14 +42,15 @@ def render(snapshot: Snapshot) -> Group:
         px, py, v, th = u["state"]
         m = u.get("messages") or {}
         fired = " ".join(f"{k}:{n}" for k, n in sorted(u["fired"].items()))
-        ages = " ".join(f"{j}:{a}" for j, a in sorted(u["ages"].items()))
+        lost = {str(j) for j in u.get("lost", [])}  # silent past mpc.neighbour_lost_age_s
+        ages = " ".join(f"{j}:{a}{'!' if j in lost else ''}" for j, a in sorted(u["ages"].items()))
         table.add_row(
             str(uid), f"{px:8.1f}", f"{py:8.1f}", f"{v:5.1f}", f"{math.degrees(th):6.1f}",
             "TRACKER" if u["tracker"] else "", str(u["solves"]), fired,
             "" if u["solve_ms"] is None else f"{u['solve_ms']:.1f}",
             str(m.get("sent", 0)), str(m.get("received", 0)), str(m.get("dropped", 0)),
             str(m.get("late", 0)), str(m.get("rejected", 0)), ages,
-            "yes" if u["alive"] else "NO",
+            "DOWN" if u.get("down") else "yes" if u["alive"] else "NO",
         )
     errors = "  ".join(f"{edge}: {err:+6.1f} m" for edge, err in snapshot["distance_errors"].items())
     return Group(head, table, Text(f"distance errors (|p_b - p_a| - d):  {errors}"))

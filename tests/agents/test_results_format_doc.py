@@ -13,7 +13,7 @@ DOC = (ROOT / "docs" / "results-format.md").read_text(encoding="utf-8")
 NAMES = set(re.findall(r"`([A-Za-z_0-9]+)`", DOC)) | set(re.findall(r'"([A-Za-z_0-9]+)":', DOC))
 # event types emitted by the world that a short clean run does not show
 RARE_EVENTS = {"agent_missed", "agents_missing", "agent_lost", "agent_joined", "rejected",
-               "handover", "obstacle_detected"}
+               "handover", "obstacle_detected", "fault"}
 
 
 def test_every_trajectory_column_is_documented() -> None:

@@ -1,0 +1,129 @@
+"""Each fault of the issue on paper Example III and the five-UAV wedge: does the formation
+survive it, how long until it settles again, how close do two UAVs come.
+
+    python bench/fault_table.py [--scenarios ex3,wedge5] [--seeds N] [--first-seed S]
+                                [--transport memory|zenoh] [--out DIR] [--json FILE]
+
+Each run is lockstep (``memory`` by default: reproducible; ``zenoh``: real sessions in one
+process). A run *survives* when the sweep's verdict is clean (complete, settled, separation
+>= ``mpc.separation_m``, no obstacle incursion, one tracker at every tick) and the
+formation settles again after the last fault (the scenario's settle rule, from the fault's
+end). Prints a markdown table (one row per scenario and fault, over the seeds: survived,
+re-settle time mean / worst, worst separation, worst edge distance error from the fault
+on) and, with ``--json``, the per-run figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import csv
+import json
+import statistics
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.runner import run_single_process
+from agents.sweep import verdict
+from swarm_async.faults import fault_outcome
+from swarm_async.scenario import Scenario, load_scenario, with_overrides
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: scenario -> fault name -> [[faults]] entries (the issue's examples, timed on each path)
+SCENARIOS: dict[str, tuple[Path, dict[str, list[dict[str, Any]]]]] = {
+    "ex3": (ROOT / "scenarios" / "paper_example3_obstacles.toml", {
+        "none": [],
+        "kill 3 at 20 s, restart at 35 s": [{"kind": "kill", "uav": 3, "at_s": 20.0},
+                                            {"kind": "restart", "uav": 3, "at_s": 35.0}],
+        "pause 2 at 50 s for 5 s": [{"kind": "pause", "uav": 2, "at_s": 50.0, "duration_s": 5.0}],
+        "partition {1} at 30 s for 10 s": [{"kind": "partition", "uavs": [1], "at_s": 30.0,
+                                            "duration_s": 10.0}],
+        "stall 1 at 20 s for 3 s": [{"kind": "stall", "uav": 1, "at_s": 20.0, "duration_s": 3.0}],
+    }),
+    "wedge5": (ROOT / "scenarios" / "wedge5.toml", {
+        "none": [],
+        "kill 5 at 40 s, restart at 60 s": [{"kind": "kill", "uav": 5, "at_s": 40.0},
+                                            {"kind": "restart", "uav": 5, "at_s": 60.0}],
+        "pause 2 at 50 s for 5 s": [{"kind": "pause", "uav": 2, "at_s": 50.0, "duration_s": 5.0}],
+        "partition {1, 2} at 30 s for 10 s": [{"kind": "partition", "uavs": [1, 2],
+                                               "at_s": 30.0, "duration_s": 10.0}],
+        "stall 4 at 20 s for 3 s": [{"kind": "stall", "uav": 4, "at_s": 20.0, "duration_s": 3.0}],
+    }),
+}
+
+
+def outcome_of(out: Path, sc: Scenario) -> dict[str, Any]:
+    with open(out / "trajectory.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    ids = sc.uav_ids
+    times = np.array([float(r["t"]) for r in rows if int(r["uav"]) == ids[0]])
+    pos = {i: np.array([[float(r["px"]), float(r["py"])] for r in rows if int(r["uav"]) == i])
+           for i in ids}
+    return fault_outcome(sc, times, pos)
+
+
+async def one_run(sc: Scenario, out: Path) -> dict[str, Any]:
+    summary = (await run_single_process(sc, out)).summary
+    problems = verdict(summary, sc)
+    o = outcome_of(out, sc)
+    if o["resettle_s"] is None:
+        problems.append("not settled again")
+    return {"seed": sc.run.seed, "problems": problems, **o,
+            "min_obstacle_clearance_m": summary["min_obstacle_clearance_m"]}
+
+
+def _fmt(value: float | None) -> str:
+    return "never" if value is None else f"{value:.1f}"
+
+
+async def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenarios", default="ex3,wedge5")
+    p.add_argument("--seeds", type=int, default=2)
+    p.add_argument("--first-seed", type=int, default=1)
+    p.add_argument("--transport", choices=["memory", "zenoh"], default="memory")
+    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args()
+    out = args.out or Path(tempfile.mkdtemp(prefix="fault-table-"))
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    results = []
+    print(f"seeds {seeds}, {args.transport}, lockstep")
+    print("| scenario | fault | survived | re-settle s (mean / worst) | worst separation m "
+          "| worst edge distance error m | min obstacle clearance m |")
+    print("|---|---|---|---|---|---|---|")
+    for name in args.scenarios.split(","):
+        path, cases = SCENARIOS[name]
+        base = load_scenario(path)
+        for label, faults in cases.items():
+            runs = []
+            for seed in seeds:
+                sc = with_overrides(base, seed=seed, transport=args.transport, clock="lockstep",
+                                    faults=faults)
+                slug = "".join(c if c.isalnum() else "-" for c in label)
+                runs.append(await one_run(sc, out / f"{name}-{slug}-seed{seed}"))
+            resettle = [r["resettle_s"] for r in runs]
+            known = [x for x in resettle if x is not None]
+            worst = None if len(known) < len(resettle) else max(known)
+            clear = [r["min_obstacle_clearance_m"] for r in runs
+                     if r["min_obstacle_clearance_m"] is not None]
+            print(f"| {name} | {label} | {sum(not r['problems'] for r in runs)}/{len(runs)} | "
+                  f"{_fmt(statistics.fmean(known) if known else None)} / {_fmt(worst)} | "
+                  f"{min(r['worst_separation_m'] for r in runs):.1f} | "
+                  f"{max(r['worst_distance_error_m'] for r in runs):.1f} | "
+                  f"{_fmt(min(clear) if clear else None)} |", flush=True)
+            for r in runs:
+                if r["problems"]:
+                    print(f"|   | seed {r['seed']}: {', '.join(r['problems'])} | | | | | |")
+            results.append({"scenario": name, "fault": label, "faults": faults, "runs": runs})
+    if args.json is not None:
+        args.json.write_text(json.dumps(results, indent=2), encoding="utf-8")
+        print(f"written: {args.json}")
+
+
+if __name__ == "__main__":
+    asyncio.run(main())
