@@ -115,7 +115,7 @@ async def main() -> None:
                   f"{_fmt(statistics.fmean(known) if known else None)} / {_fmt(worst)} | "
                   f"{min(r['worst_separation_m'] for r in runs):.1f} | "
                   f"{max(r['worst_distance_error_m'] for r in runs):.1f} | "
-                  f"{_fmt(min(clear) if clear else None)} |", flush=True)
+                  f"{f'{min(clear):.1f}' if clear else '–'} |", flush=True)
             for r in runs:
                 if r["problems"]:
                     print(f"|   | seed {r['seed']}: {', '.join(r['problems'])} | | | | | |")
