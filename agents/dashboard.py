@@ -405,14 +405,16 @@ def _max_age(u: dict[str, Any]) -> int | None:
 COLUMNS: tuple[Column, ...] = (
     Column("UAV", 4, lambda i, u, e: str(i)),
     Column("role", 4, lambda i, u, e: "TRK" if u["tracker"] else ""),
-    Column("alive", 5, lambda i, u, e: "yes" if u["alive"] else "NO"),
+    Column("alive", 5, lambda i, u, e: "DOWN" if u.get("down") else "yes" if u["alive"] else "NO"),
     Column("|err| m", 7, lambda i, u, e: f"{e:.1f}"),
     Column("px m", 8, lambda i, u, e: f"{u['state'][0]:.1f}"),
     Column("py m", 8, lambda i, u, e: f"{u['state'][1]:.1f}"),
     Column("v m/s", 5, lambda i, u, e: f"{u['state'][2]:.1f}"),
     Column("θ deg", 6, lambda i, u, e: f"{math.degrees(u['state'][3]):.1f}"),
     Column("solves", 6, lambda i, u, e: str(u["solves"])),
-    Column("nbr age", 7, lambda i, u, e: "-" if _max_age(u) is None else str(_max_age(u))),
+    # "!": a neighbour silent past mpc.neighbour_lost_age_s, treated as lost
+    Column("nbr age", 7, lambda i, u, e: ("-" if _max_age(u) is None else str(_max_age(u)))
+           + ("!" if u.get("lost") else "")),
     Column("lost", 5, lambda i, u, e: str((u.get("messages") or {}).get("dropped", 0))),
     Column("late", 5, lambda i, u, e: str((u.get("messages") or {}).get("late", 0))),
     Column("rej", 4, lambda i, u, e: str((u.get("messages") or {}).get("rejected", 0))),

@@ -109,10 +109,13 @@ def run_scenario(
     burst_length: float | None,
     safety: str | None,
     random_obstacles: int | None,
+    faults: list[dict[str, Any]] | None = None,
 ) -> Scenario:
-    """The scenario of one grid run: memory, lockstep, with the cell's network and mode."""
+    """The scenario of one grid run: memory, lockstep, with the cell's network, mode and
+    faults."""
     sc = with_overrides(base, seed=seed, loss=loss, delay_ticks=delay, burst_length=burst_length,
-                        transport="memory", clock="lockstep", safety_mode=safety)
+                        transport="memory", clock="lockstep", safety_mode=safety,
+                        faults=faults or None)
     if random_obstacles is not None:
         sc = with_random_obstacles(sc, random_obstacles)
     return sc
@@ -130,40 +133,55 @@ def sweep(
     safety_modes: list[str] | None = None,
     random_obstacles: int | None = None,
     jobs: int = 1,
+    partitions_s: list[float] | None = None,
+    partition_uavs: list[int] | None = None,
+    partition_at_s: float = 30.0,
+    faults: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Run every (safety mode, loss, delay, seed); returns (and writes sweep.json /
-    sweep.md) the grid. ``jobs`` > 1 flies runs in that many worker processes; every run is
-    seeded on its own, so the grid does not depend on ``jobs``."""
+    """Run every (safety mode, loss, delay, [partition length,] seed); returns (and writes
+    sweep.json / sweep.md) the grid. ``jobs`` > 1 flies runs in that many worker processes;
+    every run is seeded on its own, so the grid does not depend on ``jobs``.
+    ``partitions_s``: a grid dimension of partition lengths, s (0: none) of
+    ``partition_uavs`` (default: the lowest UAV id) from the rest at ``partition_at_s``;
+    ``faults``: ``[[faults]]`` entries added to every run."""
     modes: list[str | None] = list(safety_modes) if safety_modes else [None]
-    keys: list[tuple[str | None, float, int]] = [
-        (mode, loss, delay) for mode in modes for loss in losses for delay in delays
+    lengths: list[float | None] = list(partitions_s) if partitions_s else [None]
+    Key = tuple[str | None, float, int, float | None]
+    keys: list[Key] = [
+        (mode, loss, delay, length)
+        for mode in modes for loss in losses for delay in delays for length in lengths
     ]
-    runs: list[tuple[tuple[str | None, float, int], SweepRun]] = []
+    runs: list[tuple[Key, SweepRun]] = []
     for key in keys:
-        mode, loss, delay = key
+        mode, loss, delay, length = key
+        cut = partition_fault(scenario, length, partition_uavs, partition_at_s)
         for seed in seeds:
             sc = run_scenario(scenario, seed=seed, loss=loss, delay=delay,
                               burst_length=burst_length, safety=mode,
-                              random_obstacles=random_obstacles)
-            prefix = "" if mode is None else f"{mode}-"
-            run_dir = out_dir / f"{prefix}loss{loss:g}-delay{delay}-seed{seed}"
-            runs.append((key, SweepRun(sc, run_dir, scenario_file)))
+                              random_obstacles=random_obstacles,
+                              faults=[*(faults or []), *cut])
+            name = "" if mode is None else f"{mode}-"
+            name += f"loss{loss:g}-delay{delay}"
+            name += "" if length is None else f"-partition{length:g}"
+            runs.append((key, SweepRun(sc, out_dir / f"{name}-seed{seed}", scenario_file)))
     if jobs > 1:
         context = multiprocessing.get_context("spawn")  # no fork of a process holding Zenoh/threads
         with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
             summaries = list(pool.map(_fly, [r for _, r in runs]))
     else:
         summaries = [_fly(r) for _, r in runs]
-    by_cell: dict[tuple[str | None, float, int], tuple[list, list]] = {k: ([], []) for k in keys}
+    by_cell: dict[Key, tuple[list, list]] = {k: ([], []) for k in keys}
     for (key, run), summary in zip(runs, summaries):
         by_cell[key][0].append(summary)
         by_cell[key][1].append(verdict(summary, run.scenario))
     cells = []
     for key in keys:
-        mode, loss, delay = key
+        mode, loss, delay, length = key
         cell: dict[str, Any] = {"loss": loss, "delay_ticks": delay}
         if mode is not None:
             cell["safety"] = mode
+        if length is not None:
+            cell["partition_s"] = length
         cells.append({**cell, **_cell(*by_cell[key], scenario.mpc.separation_m)})
     result = {
         "scenario": scenario.run.name,
@@ -182,11 +200,21 @@ def sweep(
     return result
 
 
+def partition_fault(scenario: Scenario, length: float | None, uavs: list[int] | None,
+                    at_s: float) -> list[dict[str, Any]]:
+    """The ``[[faults]]`` entry of one partition length (none for None or 0)."""
+    if not length:
+        return []
+    side = uavs or scenario.uav_ids[:1]
+    return [{"kind": "partition", "uavs": list(side), "at_s": at_s, "duration_s": length}]
+
+
 def _num(value: float | None, digits: int = 1) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
 
 def render_markdown(result: dict[str, Any]) -> str:
+    with_partition = any("partition_s" in c for c in result["cells"])
     lines = [
         f"# {result['scenario']} under network stress: trigger "
         f"{{{', '.join(result['trigger'])}}}, loss {result['loss_model']}",
@@ -196,26 +224,29 @@ def render_markdown(result: dict[str, Any]) -> str:
         f"settles, keeps {result['separation_m']:g} m separation, enters no obstacle and has "
         "one tracker at every tick.",
         "",
-        "| safety | loss | delay ticks | survived | messages lost | solves per UAV "
+        "| safety | loss | delay ticks | " + ("partition s | " if with_partition else "")
+        + "survived | messages lost | solves per UAV "
         "| steady max distance error m (mean / worst) | min separation m "
         "| min obstacle clearance m | ticks without one tracker |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else ""),
     ]
     for c in result["cells"]:
         e = c["steady_max_distance_error_m"]
+        part = f"{c['partition_s']:g} | " if with_partition else ""
         lines.append(
             f"| {c.get('safety', 'scenario')} | "
-            f"{c['loss']:g} | {c['delay_ticks']} | {c['survived']}/{c['runs']} | "
+            f"{c['loss']:g} | {c['delay_ticks']} | {part}{c['survived']}/{c['runs']} | "
             f"{100 * c['dropped_share']:.0f} % | {c['solves_per_uav']:.0f} | "
             f"{_num(e['mean'])} / {_num(e['worst'])} | {_num(c['min_separation_m'])} | "
             f"{_num(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
-    failures = [(c.get("safety", "scenario"), c["loss"], c["delay_ticks"], p)
+    failures = [(c.get("safety", "scenario"), c["loss"], c["delay_ticks"], c.get("partition_s"), p)
                 for c in result["cells"] for p in c["problems"]]
     if failures:
         lines += ["", "Runs that did not survive:", ""]
-        lines += [f"- {mode}, loss {loss:g}, delay {d}: {', '.join(p)}"
-                  for mode, loss, d, p in failures]
+        lines += [f"- {mode}, loss {loss:g}, delay {d}"
+                  + ("" if cut is None else f", partition {cut:g} s") + f": {', '.join(p)}"
+                  for mode, loss, d, cut, p in failures]
     lines.append("")
     return "\n".join(lines)
 
@@ -262,6 +293,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "from that run's seed along the virtual trajectory")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="worker processes (default: one per core)")
+    p.add_argument("--partition-s", type=_floats, default=None,
+                   help="a grid dimension: partition lengths, s, comma-separated (0: none), "
+                        "of --partition-uavs from the rest at --partition-at-s")
+    p.add_argument("--partition-uavs", type=_ints, default=None,
+                   help="the cut-off side of --partition-s (default: the lowest UAV id)")
+    p.add_argument("--partition-at-s", type=float, default=30.0,
+                   help="when each --partition-s partition starts, s (default 30)")
+    from swarm_async.cli import add_fault_option
+
+    add_fault_option(p)
 
 
 def sweep_command(args: argparse.Namespace) -> int:
@@ -271,6 +312,12 @@ def sweep_command(args: argparse.Namespace) -> int:
         with_overrides(scenario, loss=loss, burst_length=args.burst_length)
     for delay in args.delay_ticks:
         with_overrides(scenario, delay_ticks=delay)
+    from swarm_async.cli import faults_of
+
+    faults = faults_of(args)
+    for length in args.partition_s or []:
+        with_overrides(scenario, faults=[*faults, *partition_fault(
+            scenario, length, args.partition_uavs, args.partition_at_s)])
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     if args.random_obstacles is not None:
         try:  # every seed's field checked before the first run
@@ -282,7 +329,9 @@ def sweep_command(args: argparse.Namespace) -> int:
     started = time.monotonic()
     result = sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir, args.scenario,
                    args.burst_length, safety_modes=args.safety,
-                   random_obstacles=args.random_obstacles, jobs=max(1, args.jobs))
+                   random_obstacles=args.random_obstacles, jobs=max(1, args.jobs),
+                   partitions_s=args.partition_s, partition_uavs=args.partition_uavs,
+                   partition_at_s=args.partition_at_s, faults=faults)
     elapsed = time.monotonic() - started
     print(render_markdown(result))
     n_runs = sum(c["runs"] for c in result["cells"])

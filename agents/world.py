@@ -13,11 +13,13 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 import numpy as np
 
 from agents.recorder import Recorder
+from swarm_async.faults import FaultSchedule
 from swarm_async.build import (
     advance_true_state,
     detection_range,
@@ -124,6 +126,9 @@ class World:
         self._min_clear: float | None = None  # smallest obstacle clearance seen, m
         self.paused = False  # the dashboard's 'p': hold before the next tick
         self._resumed = asyncio.Event()
+        self.faults = FaultSchedule.of(scenario)
+        # fault injection: awaited before tick k is served (e.g. to restart an agent)
+        self.before_tick: Callable[[int], Awaitable[None]] | None = None
 
     # -- receive -----------------------------------------------------------------------
 
@@ -147,8 +152,12 @@ class World:
             self._answered.set()
 
     def _all_answered(self) -> bool:
-        """Every live agent has sent its control for the current tick."""
-        return all(i in self._controls or not self.records[i].alive for i in self.ids)
+        """Every live agent has sent its control for the current tick (one the fault
+        schedule has down, killed or paused, is not waited for)."""
+        return all(
+            i in self._controls or not self.records[i].alive or self.faults.down(i, self.tick)
+            for i in self.ids
+        )
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
         try:
@@ -200,6 +209,11 @@ class World:
                 if self.paused:
                     t0 += await self._hold_while_paused()
                 self.tick = k
+                if self.faults:
+                    self._log_faults(k)
+                    if self.before_tick is not None:
+                        await self.before_tick(k)
+                    await self._await_restarted(k)
                 if not await self._serve_tick(k, t0):
                     break  # stopped while the agents were still answering tick k
             if len(self.history_psi) < sc.run.ticks:
@@ -228,6 +242,33 @@ class World:
             self.recorder.finish(summary)
             self.final_summary = summary
         return summary
+
+    def _log_faults(self, k: int) -> None:
+        """A ``fault`` event for every scheduled fault that starts or ends at tick ``k``."""
+        for phase, f in self.faults.events_at(k):
+            event = {"t": k * self.sc.run.ts_s, "tick": k, "type": "fault", "phase": phase,
+                     **f.fields}
+            if f.kind == "restart":
+                event["incarnation"] = self.faults.incarnation(f.uavs[0], k)
+            self.recorder.event(event)
+
+    async def _await_restarted(self, k: int) -> None:
+        """Lockstep: a UAV restarted at tick ``k`` is waited for (bounded by the startup
+        timeout) before the tick is served, so a new process joins from this tick's state."""
+        if self.sc.clock.mode != "lockstep":
+            return
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.startup_timeout_s
+        for f in self.faults.of_kind("restart"):
+            while f.start_tick == k and not self.records[f.uavs[0]].alive:
+                remaining = deadline - loop.time()
+                if remaining <= 0 or self.stop_requested:
+                    return
+                self._alive_changed.clear()
+                try:
+                    await asyncio.wait_for(self._alive_changed.wait(), min(remaining, 0.1))
+                except TimeoutError:
+                    pass
 
     def request_stop(self) -> None:
         self.stop_requested = True
@@ -449,6 +490,8 @@ class World:
                 "ages": dict(last.neighbour_age_ticks) if last is not None else {},
                 "alive": rec.alive,
                 "missed": rec.missed,
+                "lost": self._lost_neighbours(last),
+                "down": self.faults.down(i, k) if self.faults else False,
             }
         errors = {}
         for e in sc.formation.edges:
@@ -473,6 +516,14 @@ class World:
             "min_separation_m": self._min_sep, "min_clearance_m": self._min_clear,
             "paused": self.paused,
         }
+
+    def _lost_neighbours(self, last: ControlMsg | None) -> list[int]:
+        """Neighbours this UAV last reported silent longer than ``mpc.neighbour_lost_age_s``."""
+        limit = self.sc.mpc.neighbour_lost_age_s
+        if last is None or limit is None:
+            return []
+        ts = self.sc.run.ts_s
+        return sorted(int(j) for j, age in last.neighbour_age_ticks.items() if age * ts > limit)
 
     # -- summary -----------------------------------------------------------------------
 

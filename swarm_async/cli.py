@@ -10,7 +10,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from swarm_async.scenario import Scenario, ScenarioError, load_scenario, with_overrides
+from swarm_async.scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    parse_fault,
+    with_overrides,
+)
 
 EXIT_BAD_INPUT = 2
 
@@ -39,6 +45,19 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="at the end, export the results folder as MCAP (default RUN_DIR/run.mcap)")
     p.add_argument("--foxglove", nargs="?", const=8765, default=None, type=int, metavar="PORT",
                    help="stream the run live to Foxglove on ws://127.0.0.1:PORT (default 8765)")
+    add_fault_option(p)
+
+
+def add_fault_option(p: argparse.ArgumentParser) -> None:
+    """``--fault "kind=kill,uav=3,at_s=40"`` (repeatable): appended to ``[[faults]]``."""
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help='a fault, e.g. "kind=kill,uav=3,at_s=40" or '
+                        '"kind=partition,uavs=1+2,at_s=30,duration_s=10" (repeatable)')
+
+
+def faults_of(args: argparse.Namespace) -> list[dict]:
+    """The ``--fault`` options as ``[[faults]]`` entries (ScenarioError when malformed)."""
+    return [parse_fault(text) for text in getattr(args, "fault", None) or []]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,6 +105,7 @@ def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
         duration_s=args.duration,
         burst_length=args.burst_length,
         safety_mode=args.safety,
+        faults=faults_of(args),
     )
 
 
