@@ -64,6 +64,7 @@ class Coordination:
     target_epoch: int = 0
     neighbours: dict[int, NeighbourPrediction] = field(default_factory=dict)
     neighbour_seq: dict[int, int] = field(default_factory=dict)
+    neighbour_incarnation: dict[int, int] = field(default_factory=dict)
     neighbour_tracker: dict[int, bool] = field(default_factory=dict)
     obstacles: dict[int, CircularObstacle] = field(default_factory=dict)
     path: VirtualPath = field(init=False)
@@ -104,9 +105,17 @@ class Coordination:
         self.detour_spans = {d.obstacle_id: (d.s_enter, d.s_arc_end) for d in detours}
 
     def receive_prediction(self, msg: PredictionMsg) -> bool:
-        """Keep the newest prediction per neighbour by sequence number; False if stale."""
-        if msg.seq <= self.neighbour_seq.get(msg.sender, -1):
+        """Keep the newest prediction per neighbour by (incarnation, sequence number): a
+        restarted neighbour (higher incarnation) supersedes every older sequence number;
+        False if stale."""
+        newest = self.neighbour_seq.get(msg.sender, -1)
+        if msg.incarnation < self.neighbour_incarnation.get(msg.sender, 0):
             return False
+        if msg.incarnation > self.neighbour_incarnation.get(msg.sender, 0):
+            newest = -1  # a new incarnation counts its sequence numbers from 0 again
+        if msg.seq <= newest:
+            return False
+        self.neighbour_incarnation[msg.sender] = msg.incarnation
         self.neighbour_seq[msg.sender] = msg.seq
         self.neighbours[msg.sender] = NeighbourPrediction(
             msg.sender, msg.tick, np.asarray(msg.states, dtype=float)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.coordination import Coordination
+from agents.join import agent_role
 from swarm_async.build import agent_rng, guidance_params, initial_states, nominal_path
 from swarm_async.controller import LocalController, Observation
 from swarm_async.scenario import Scenario
@@ -37,6 +38,7 @@ from transport.messages import (
     MessageRejected,
     PredictionMsg,
     StateMsg,
+    TargetInfo,
     decode,
     encode,
 )
@@ -60,8 +62,15 @@ class UavAgent:
         transport: Transport,
         run_id: str,
         executor: concurrent.futures.Executor | None = None,
+        *,
+        incarnation: int = 0,
+        join_target: TargetInfo | None = None,
     ) -> None:
+        """``incarnation``: 0 at the first start, counted up by the world at each rejoin
+        (its messages then supersede the older incarnation's); ``join_target``: the freshest
+        virtual target the world knows, for an agent joining a run already under way."""
         self.scenario = scenario
+        self.incarnation = incarnation
         self.uav = uav
         self.transport = transport
         self.run_id = run_id
@@ -82,6 +91,8 @@ class UavAgent:
             target=target,
             target_owner=scenario.vtg.default_tracker,
         )
+        if join_target is not None:
+            self.coord._consider_target(join_target)
         self.counters = AgentCounters()
         self.rejections: list[str] = []
         # newest tick whose prediction reached this host from each neighbour (pre-impairment)
@@ -89,6 +100,7 @@ class UavAgent:
         self._states: asyncio.Queue[StateMsg | ByeMsg] = asyncio.Queue()
         self._arrival = asyncio.Event()
         self._seq = 0
+        self._last_tick = -1  # newest tick answered
         self._pending_detections: list[int] = []
         self._pending_handovers: list[HandoverNote] = []
         self.max_bytes = scenario.network.max_message_bytes
@@ -151,7 +163,8 @@ class UavAgent:
             t.watch_arrivals(self._on_neighbour_arrival)
         for j in self.neighbour_ids:
             subs.append(await t.subscribe(prediction_key(self.run_id, j), self._on_prediction))
-        token = await t.declare_liveliness(liveliness_key(self.run_id, f"uav-{self.uav}"))
+        role = agent_role(self.uav, self.incarnation)
+        token = await t.declare_liveliness(liveliness_key(self.run_id, role))
         try:
             while True:
                 msg = await self._states.get()
@@ -163,6 +176,9 @@ class UavAgent:
                     if isinstance(nxt, ByeMsg) or nxt.final:
                         return
                     msg = nxt
+                if msg.tick <= self._last_tick:
+                    continue  # a state sent again to a (re)joining agent: answered already
+                self._last_tick = msg.tick
                 await self.handle_tick(msg)
         finally:
             token.close()
@@ -224,6 +240,7 @@ class UavAgent:
             target=self.coord.target_info(),
             obstacles=self.coord.obstacle_infos(),
             leases=self.coord.outgoing_leases(tick),
+            incarnation=self.incarnation,
         )
         self._seq += 1
         await self.transport.publish(
@@ -257,6 +274,7 @@ class UavAgent:
             handovers=self._pending_handovers,
             detected=detected,
             rejections=self.rejections[-5:],
+            incarnation=self.incarnation,
         )
         self._pending_handovers = []
         self.rejections = []

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.join import parse_agent_role
 from agents.recorder import Recorder
 from swarm_async.build import (
     advance_true_state,
@@ -57,6 +58,7 @@ class UavRecord:
     tracker_claim: bool = False
     missed: int = 0
     solve_ms: list[float] = field(default_factory=list)
+    alive_incarnation: int | None = None  # whose liveliness token makes it alive
 
 
 class World:
@@ -108,6 +110,11 @@ class World:
         self.tracker_per_tick: list[list[int]] = []
         self.snapshot: dict[str, Any] = {}
         self.snapshot_key: str | None = None  # launch: also publish the snapshot here
+        # agent incarnations: 0 at the first start; agents.join.JoinDesk counts up at rejoins
+        self.incarnation: dict[int, int] = dict.fromkeys(self.ids, 0)
+        self.join_refused = 0  # join requests refused (agents.join.JoinDesk)
+        self._state_payloads: dict[int, bytes] = {}  # this tick's state messages, per UAV
+        self._serving_tick: int | None = None  # tick whose answers are awaited
 
     # -- receive -----------------------------------------------------------------------
 
@@ -126,6 +133,8 @@ class World:
             return
         if msg.sender not in self.records or msg.tick != self.tick:
             return  # late answer for an earlier tick: its tick was already applied
+        if msg.incarnation != self.incarnation[msg.sender]:
+            return  # an agent superseded by a newer incarnation (or not yet admitted)
         self._controls[msg.sender] = msg
         if self._all_answered():
             self._answered.set()
@@ -135,22 +144,33 @@ class World:
         return all(i in self._controls or not self.records[i].alive for i in self.ids)
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
-        try:
-            uav = int(key.rsplit("/", 1)[-1].removeprefix("uav-"))
-        except ValueError:
+        parsed = parse_agent_role(key.rsplit("/", 1)[-1])
+        if parsed is None or parsed[0] not in self.records:
             return
-        if uav not in self.records:
-            return
+        uav, incarnation = parsed
         if self.ending and not alive:
             return  # agents leave once told bye: that is the end of the run, not a loss
         rec = self.records[uav]
-        if rec.alive == alive:
-            return
+        if alive:
+            if incarnation < self.incarnation[uav]:
+                return  # a superseded incarnation (e.g. a paused process waking up)
+            self.incarnation[uav] = incarnation
+            if rec.alive and rec.alive_incarnation == incarnation:
+                return
+        elif not rec.alive or rec.alive_incarnation != incarnation:
+            return  # the token of an older incarnation vanishing
         rec.alive = alive
+        rec.alive_incarnation = incarnation if alive else None
         t = self.tick * self.sc.run.ts_s
         if alive:
+            rejoin = rec.ever_alive
             rec.ever_alive = True
-            self.recorder.event({"t": t, "tick": self.tick, "type": "agent_joined", "uav": uav})
+            if rejoin:
+                self.recorder.event({"t": t, "tick": self.tick, "type": "agent_rejoined",
+                                     "uav": uav, "incarnation": incarnation})
+            else:
+                self.recorder.event({"t": t, "tick": self.tick, "type": "agent_joined", "uav": uav})
+            self._resend_state(uav)
         else:
             self.recorder.event({"t": t, "tick": self.tick, "type": "agent_lost", "uav": uav})
             if self._all_answered():
@@ -241,6 +261,17 @@ class World:
         if self.settle_s:
             await asyncio.sleep(self.settle_s)
 
+    def _resend_state(self, uav: int) -> None:
+        """A UAV (re)joining while a tick's answers are awaited gets that tick's state now
+        (it may have subscribed after it was published), so it answers this tick."""
+        payload = self._state_payloads.get(uav)
+        if self._serving_tick is None or payload is None or uav in self._controls:
+            return
+        asyncio.get_running_loop().create_task(
+            self.transport.publish(world_state_key(self.run_id, uav), payload,
+                                   sent_tick=self._serving_tick)
+        )
+
     async def _serve_tick(self, k: int, t0: float) -> bool:
         """Serve and apply tick ``k``; False (nothing applied nor recorded) if a stop was
         requested before every live agent answered it."""
@@ -263,7 +294,10 @@ class World:
             ]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=tuple(float(x) for x in state), obstacles=seen, traffic=traffic)
-            await self.transport.publish(world_state_key(self.run_id, i), encode(msg), sent_tick=k)
+            payload = encode(msg)
+            self._state_payloads[i] = payload
+            await self.transport.publish(world_state_key(self.run_id, i), payload, sent_tick=k)
+        self._serving_tick = k
         loop = asyncio.get_running_loop()
         if sc.clock.mode == "lockstep":
             timeout = sc.clock.deadline_s
@@ -274,6 +308,7 @@ class World:
                 await asyncio.wait_for(self._answered.wait(), timeout)
             except TimeoutError:
                 pass
+        self._serving_tick = None
         if self.stop_requested and not self._all_answered():
             return False  # interrupted mid-tick: not simulated, so no agent is "missed"
         if sc.clock.mode == "realtime":
@@ -485,4 +520,5 @@ class World:
                 "p95": float(np.percentile(all_ms, 95)) if all_ms else None,
             },
             "world_rejected": self.rejected,
+            "join_refused": self.join_refused,
         }

@@ -1,4 +1,4 @@
-"""Command line: ``swarm-async validate | run | launch | report | compare | sweep``.
+"""Command line: ``swarm-async validate | run | launch | report | compare | sweep | router | world | uav``.
 
 Exit codes: 0 success, 2 bad input (scenario file, arguments), 1 run failure, 130 Ctrl-C
 (the results folder is still complete up to the last simulated tick).
@@ -57,6 +57,17 @@ def build_parser() -> argparse.ArgumentParser:
     from agents.sweep import add_arguments
 
     add_arguments(sw)
+    from agents import hosts
+
+    la.add_argument("--ids-per-process", type=int, default=1, metavar="M",
+                    help="UAV agents per process (default 1)")
+    hosts.add_router_arguments(sub.add_parser("router", help="a Zenoh router for runs over several hosts"))
+    wo = sub.add_parser("world", help="the world of a run over several hosts")
+    _add_run_options(wo)
+    hosts.add_host_arguments(wo, world=True)
+    ua = sub.add_parser("uav", help="UAV agents of a run over several hosts")
+    _add_run_options(ua)
+    hosts.add_host_arguments(ua, world=False)
     return parser
 
 
@@ -92,6 +103,14 @@ def main(argv: list[str] | None = None) -> int:
             from agents.launcher import launch_command
 
             return launch_command(_load(args, "zenoh"), args)
+        if args.command in ("router", "world", "uav"):
+            from agents import hosts
+
+            if args.command == "router":
+                return hosts.router_command(args)
+            if args.command == "world":
+                return hosts.world_command(_load(args, "zenoh"), args)
+            return hosts.uav_command(_load(args, "zenoh"), args)
         if args.command == "report":
             from swarm_async.report import ReportError, write_report
 

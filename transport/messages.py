@@ -81,6 +81,8 @@ class PredictionMsg(Wire):
     target: TargetInfo | None = None
     obstacles: list[ObstacleInfo] = []
     leases: list[LeaseInfo] = []
+    incarnation: int = Field(default=0, ge=0, description="the sender's agent incarnation "
+                             "(0 = first start; a restart counts up); (incarnation, seq) orders")
 
 
 class TrafficInfo(Wire):
@@ -147,6 +149,7 @@ class ControlMsg(Wire):
     handovers: list[HandoverNote] = []
     detected: list[int] = []
     rejections: list[str] = []
+    incarnation: int = Field(default=0, ge=0, description="the sender's agent incarnation")
 
 
 class ByeMsg(Wire):

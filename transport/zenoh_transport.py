@@ -100,23 +100,33 @@ def free_tcp_port() -> int:
         return int(s.getsockname()[1])
 
 
+def port_bindable(port: int, host: str = "127.0.0.1") -> bool:
+    """True if a listener could bind ``host:port`` now, with ``SO_REUSEADDR`` as Zenoh's
+    listeners use it (TIME_WAIT leftovers of a finished run do not count as busy)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
 class PortsInUseError(RuntimeError):
     """A fixed port range asked for cannot be bound on 127.0.0.1."""
 
 
 def consecutive_ports(base: int | None, count: int) -> list[int]:
     """``count`` TCP ports on 127.0.0.1: free ones picked by the OS when ``base`` is None,
-    else ``base, base+1, ...`` after checking each can be bound now."""
+    else ``base, base+1, ...`` after checking each can be bound now.
+
+    The check is no stricter than Zenoh's own listener bind: like it, it sets
+    ``SO_REUSEADDR``, so a port whose last run's connections sit in TIME_WAIT is usable at
+    once, while a port some program listens on (or holds bound) is still reported busy."""
     if base is None:
         return [free_tcp_port() for _ in range(count)]
     ports = list(range(base, base + count))
-    busy = []
-    for port in ports:
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-            try:
-                s.bind(("127.0.0.1", port))
-            except OSError:
-                busy.append(port)
+    busy = [port for port in ports if not port_bindable(port)]
     if busy:
         raise PortsInUseError(
             f"ports {busy} on 127.0.0.1 are in use (this run needs {count} consecutive ports "

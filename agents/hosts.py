@@ -1,0 +1,389 @@
+"""Runs spread over hosts: ``swarm-async router | world | uav``, and the pieces ``launch`` uses.
+
+Topology: one Zenoh **router** (``swarm-async router``, default ``tcp/0.0.0.0:7447``); the
+world and every ``uav`` process open a Zenoh **client** session connected to it (multicast
+scouting off, explicit endpoints). Clients talk only through the router, so every message
+of a run passes it, and any outside client connected to the router (a recorder, a viewer)
+receives all of them under ``swarm/<run_id>/**``.
+
+* :func:`serve_router` -- a router session until stopped;
+* :func:`serve_world` -- the world, clock and recorder, with a :class:`~agents.join.JoinDesk`
+  and the world's liveliness token (how ``uav`` processes find the run);
+* :func:`serve_uavs` -- several UAV agents in one process (one asyncio task each), over
+  one shared client session, each through its own impairment layer;
+* :func:`start_uav_incarnation` -- join (or rejoin) one UAV and start its agent task: the
+  entry point for restarting an agent (fault injection builds on it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import concurrent.futures
+import os
+import signal
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from agents.dashboard import Dashboard
+from agents.join import JoinDesk, JoinError, find_run, request_join, world_token_key
+from agents.recorder import Recorder
+from agents.runner import RunOutcome, default_out_dir, impairment_policy, new_run_id, print_result
+from agents.uav import UavAgent
+from agents.world import World
+from swarm_async.scenario import Scenario
+from transport.base import Transport
+from transport.impairments import ImpairedTransport
+from transport.keys import validate_run_id, world_key
+
+__all__ = [
+    "DEFAULT_ROUTER_LISTEN",
+    "UavIncarnation",
+    "parse_ids",
+    "serve_router",
+    "serve_uavs",
+    "serve_world",
+    "start_uav_incarnation",
+]
+
+DEFAULT_ROUTER_LISTEN = "tcp/0.0.0.0:7447"
+#: default bound on waiting for the UAVs (world) or for a world (uav), s
+DEFAULT_STARTUP_TIMEOUT_S = 60.0
+EXIT_BAD_INPUT = 2
+
+
+def parse_ids(text: str) -> list[int]:
+    """``"1,2,5-9"`` -> ``[1, 2, 5, 6, 7, 8, 9]`` (sorted, no repeats); ValueError naming
+    the bad part."""
+    ids: set[int] = set()
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        lo, sep, hi = part.partition("-")
+        try:
+            a = int(lo)
+            b = int(hi) if sep else a
+        except ValueError:
+            raise ValueError(f"--ids: {part!r} is not an id or a range like 5-9") from None
+        if a < 1 or b < a:
+            raise ValueError(f"--ids: {part!r} is not an id >= 1 or a range low-high")
+        ids.update(range(a, b + 1))
+    if not ids:
+        raise ValueError("--ids: no UAV id given")
+    return sorted(ids)
+
+
+def _executor(agents: int) -> concurrent.futures.ThreadPoolExecutor:
+    workers = max(1, min(agents, os.cpu_count() or 1))
+    return concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="fhocp")
+
+
+class RouterUnreachable(RuntimeError):
+    """No router answered on the ``--connect`` endpoints in time."""
+
+
+async def open_client(connect: Sequence[str], timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S) -> Transport:
+    """A Zenoh client session connected to ``connect`` (the router's endpoints); waits up to
+    ``timeout_s`` for a router to be there (retrying every 0.1 s), else RouterUnreachable."""
+    import zenoh
+
+    from transport.zenoh_transport import ZenohTransport
+
+    try:
+        return await ZenohTransport.open(
+            connect=list(connect), mode="client",
+            extra_config={"connect/timeout_ms": max(1, int(timeout_s * 1000))},
+        )
+    except zenoh.ZError as exc:
+        raise RouterUnreachable(
+            f"--connect {' '.join(connect)}: no Zenoh router reachable within {timeout_s:g} s "
+            f"({exc})"
+        ) from None
+
+
+# --------------------------------------------------------------------------- router
+
+
+async def serve_router(listen: Sequence[str], stop: asyncio.Event, *, quiet: bool = False) -> None:
+    """A Zenoh router listening on ``listen`` until ``stop`` is set."""
+    from transport.zenoh_transport import ZenohTransport
+
+    router = await ZenohTransport.open(listen=list(listen), mode="router")
+    try:
+        if not quiet:
+            print(f"router: listening on {', '.join(listen)} (Ctrl-C to stop)", flush=True)
+        await stop.wait()
+    finally:
+        await router.close()
+
+
+# --------------------------------------------------------------------------- world
+
+
+async def serve_world(
+    scenario: Scenario,
+    transport: Transport,
+    out_dir: Path,
+    *,
+    run_id: str | None = None,
+    scenario_file: Path | None = None,
+    startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
+    deployment: str = "multi-host",
+    stop: asyncio.Event | None = None,
+    dashboard: bool = False,
+    progress: bool = False,
+    on_run_id: Any = None,
+) -> dict[str, Any]:
+    """Run the world of ``scenario`` on ``transport`` (a client of the router): answer
+    joins, wait (at most ``startup_timeout_s``) for every UAV, fly, write ``out_dir``.
+    Returns the summary (``complete`` false when stopped)."""
+    run_id = run_id or new_run_id(scenario)
+    if on_run_id is not None:
+        on_run_id(run_id)
+    recorder = Recorder(out_dir, scenario, scenario_file)
+    world = World(scenario, transport, run_id, recorder, transport_name="zenoh",
+                  deployment=deployment, settle_s=0.5, startup_timeout_s=startup_timeout_s)
+    world.snapshot_key = world_key(run_id, "snapshot")
+    desk = JoinDesk(world)
+    await desk.start()
+    token = await transport.declare_liveliness(world_token_key(run_id))
+    view = Dashboard(lambda: world.snapshot, live=dashboard, progress=progress)
+    view_task = asyncio.create_task(view.run())
+    task = asyncio.create_task(world.run())
+    stopper = asyncio.create_task((stop or asyncio.Event()).wait())
+    try:
+        done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
+        if stopper in done:
+            world.request_stop()
+        return await task
+    finally:
+        stopper.cancel()
+        if not task.done():
+            world.request_stop()
+            try:
+                await asyncio.wait_for(asyncio.shield(task), 10)
+            except BaseException:
+                task.cancel()
+        view.stop()
+        await asyncio.gather(view_task, return_exceptions=True)
+        token.close()
+        desk.close()
+
+
+# --------------------------------------------------------------------------- UAVs
+
+
+@dataclass
+class UavIncarnation:
+    """One running incarnation of a UAV agent: stop it with :meth:`stop` (a kill: no bye,
+    its liveliness token vanishes, the world logs ``agent_lost``)."""
+
+    uav: int
+    incarnation: int
+    joined_tick: int
+    agent: UavAgent
+    transport: ImpairedTransport
+    task: asyncio.Task[None]
+
+    async def stop(self) -> None:
+        self.task.cancel()
+        await asyncio.gather(self.task, return_exceptions=True)
+        await self.transport.close()
+
+
+async def start_uav_incarnation(
+    scenario: Scenario,
+    uav: int,
+    session: Transport,
+    run_id: str,
+    *,
+    executor: concurrent.futures.Executor | None = None,
+    startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
+) -> UavIncarnation:
+    """Join UAV ``uav`` to the run (the world's :class:`~agents.join.JoinDesk` must be
+    listening on ``session``'s network) and start its agent as a task.
+
+    The first call for a UAV gets incarnation 0; a call after that UAV's previous
+    incarnation was stopped (or killed with its process) gets the next one and rejoins at
+    the world's current tick. ``session`` is shared, never closed here (each incarnation
+    has its own impairment layer over it). Raises :class:`~agents.join.JoinError`."""
+    welcome = await request_join(session, scenario, uav, run_id, timeout_s=startup_timeout_s)
+    impaired = ImpairedTransport(session, impairment_policy(scenario), uav, close_inner=False)
+    agent = UavAgent(scenario, uav, impaired, run_id, executor,
+                     incarnation=welcome.incarnation, join_target=welcome.target)
+    task = asyncio.create_task(agent.run(), name=f"uav-{uav}-{welcome.incarnation}")
+    return UavIncarnation(uav, welcome.incarnation, welcome.tick, agent, impaired, task)
+
+
+async def serve_uavs(
+    scenario: Scenario,
+    ids: Sequence[int],
+    session: Transport,
+    *,
+    run_id: str | None = None,
+    startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
+    stop: asyncio.Event | None = None,
+) -> str:
+    """Agents for ``ids`` in this process until the world says bye (or ``stop``); returns
+    the run id. Without ``run_id`` the one run of this scenario on the network is joined.
+    Raises :class:`~agents.join.JoinError` (no run, several, refused, unanswered)."""
+    unknown = [i for i in ids if i not in scenario.uav_ids]
+    if unknown:
+        raise JoinError(f"--ids: UAV(s) {unknown} not in scenario {scenario.run.name!r} "
+                        f"(ids {scenario.uav_ids})")
+    if run_id is None:
+        run_id = await find_run(session, scenario, timeout_s=startup_timeout_s)
+    executor = _executor(len(ids))
+    running: list[UavIncarnation] = []
+    stopper = asyncio.create_task((stop or asyncio.Event()).wait())
+    try:
+        joins = [start_uav_incarnation(scenario, i, session, run_id, executor=executor,
+                                       startup_timeout_s=startup_timeout_s) for i in ids]
+        results = await asyncio.gather(*joins, return_exceptions=True)
+        running += [r for r in results if isinstance(r, UavIncarnation)]
+        for r in results:
+            if isinstance(r, BaseException):
+                raise r  # every join of this process must succeed
+        tasks = {r.task for r in running}
+        while not stopper.done():  # until the world's bye has ended every agent
+            pending = {t for t in tasks if not t.done()}
+            if not pending:
+                break
+            await asyncio.wait(pending | {stopper}, return_when=asyncio.FIRST_COMPLETED)
+            for t in tasks:
+                if t.done() and not t.cancelled() and t.exception() is not None:
+                    raise t.exception()  # type: ignore[misc]
+        return run_id
+    finally:
+        stopper.cancel()
+        for r in running:
+            await r.stop()
+        executor.shutdown(wait=True, cancel_futures=True)
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def _ids_arg(text: str) -> list[int]:
+    try:
+        return parse_ids(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_router_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                   help=f"Zenoh endpoint to listen on, repeatable (default {DEFAULT_ROUTER_LISTEN})")
+
+
+def add_host_arguments(p: argparse.ArgumentParser, *, world: bool) -> None:
+    """The options ``world`` and ``uav`` add to the scenario's run options."""
+    p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
+                   help="the router's Zenoh endpoint, e.g. tcp/10.0.0.1:7447 (repeatable)")
+    p.add_argument("--startup-timeout", type=float, default=DEFAULT_STARTUP_TIMEOUT_S,
+                   metavar="S", help="wait at most S seconds for every UAV (world) or for the "
+                                     "world (uav); default %(default)s")
+    if not world:
+        p.add_argument("--ids", type=_ids_arg, required=True,
+                       help="UAV ids flown by this process, e.g. 1,2,5-9")
+        p.add_argument("--run-id", default=None,
+                       help="the run to join (default: the one run of this scenario found)")
+
+
+def _stop_event() -> asyncio.Event:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    return stop
+
+
+def router_command(args: argparse.Namespace) -> int:
+    listen = args.listen or [DEFAULT_ROUTER_LISTEN]
+    problem = _bad_endpoints("--listen", listen)
+    if problem:
+        print(problem, file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    async def main() -> None:
+        await serve_router(listen, _stop_event())
+
+    try:
+        asyncio.run(main())
+    except Exception as exc:  # zenoh.ZError: a listen endpoint that cannot be bound
+        print(f"error: --listen {' '.join(listen)}: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _bad_endpoints(option: str, endpoints: Sequence[str]) -> str | None:
+    from transport.zenoh_transport import _check_endpoints
+
+    try:
+        _check_endpoints(option, endpoints)
+    except ValueError as exc:
+        return f"error: {exc}"
+    return None
+
+
+def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
+    problem = _bad_endpoints("--connect", args.connect)
+    if problem:
+        print(problem, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out_dir = args.out or default_out_dir(scenario)
+    interactive = sys.stdout.isatty() and not args.no_dashboard
+
+    async def main() -> dict[str, Any]:
+        stop = _stop_event()
+        session = await open_client(args.connect, args.startup_timeout)
+        async with session:
+            return await serve_world(
+                scenario, session, out_dir, scenario_file=args.scenario,
+                startup_timeout_s=args.startup_timeout, stop=stop, dashboard=interactive,
+                progress=not interactive,
+                on_run_id=lambda r: print(f"run id: {r}", flush=True),
+            )
+
+    try:
+        summary = asyncio.run(main())
+    except RouterUnreachable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    outcome = RunOutcome(summary, out_dir, not summary["complete"])
+    print_result(outcome)
+    return 130 if outcome.interrupted else 0
+
+
+def uav_command(scenario: Scenario, args: argparse.Namespace) -> int:
+    problem = _bad_endpoints("--connect", args.connect)
+    if problem:
+        print(problem, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.run_id is not None:
+        try:
+            validate_run_id(args.run_id)
+        except ValueError as exc:
+            print(f"error: --run-id: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+
+    async def main() -> str:
+        stop = _stop_event()
+        session = await open_client(args.connect, args.startup_timeout)
+        async with session:
+            return await serve_uavs(scenario, args.ids, session, run_id=args.run_id,
+                                    startup_timeout_s=args.startup_timeout, stop=stop)
+
+    try:
+        run_id = asyncio.run(main())
+    except JoinError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RouterUnreachable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(f"uav {','.join(map(str, args.ids))}: run {run_id} over", flush=True)
+    return 0
