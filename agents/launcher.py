@@ -1,10 +1,15 @@
-"""``swarm-async launch``: the world and every UAV in its own OS process over Zenoh.
+"""``swarm-async launch``: the world and the UAV agents in their own OS processes over Zenoh.
 
-The launcher allocates one loopback port per participant (itself, the world, each UAV)
-and starts each child with explicit endpoints of a full mesh (multicast scouting off).
-Its own Zenoh session receives the world's snapshots for the dashboard. Children are
-cleaned up on success, failure and Ctrl-C; a UAV process that dies is reported and the
-run goes on, the world applying that UAV's last plan.
+Built on the pieces of a run over several hosts (:mod:`agents.hosts`), all on this machine:
+the launcher itself is the run's Zenoh **router**, listening on one loopback port
+(``transport.base_port`` when it is set, else a free one); the world process and the UAV
+processes (``--ids-per-process M`` agents each, one asyncio task per agent) are clients of
+it and join through the world's join desk exactly as ``swarm-async uav`` does. Every
+message of the run passes the router, so an outside Zenoh client connected to
+``tcp/127.0.0.1:<base_port>`` receives all of them under ``swarm/<run_id>/**``. The
+launcher's router session also receives the world's snapshots for the dashboard.
+Children are cleaned up on success, failure and Ctrl-C; a UAV process that dies is
+reported and the run goes on, the world applying that UAV's last plan.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,23 +30,35 @@ from agents.dashboard import Dashboard
 from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result, session_ports
 from swarm_async.scenario import Scenario
 from transport.keys import world_key
-from transport.zenoh_transport import ZenohTransport, mesh_endpoints
+from transport.zenoh_transport import ZenohTransport, loopback_endpoint
 
 
-def _child_command(role: str, uav: int | None, spec: Path, scenario_file: Path | None,
-                   run_id: str, out: Path, ports: list[int], index: int) -> list[str]:
-    listen, connect = mesh_endpoints(ports, index)
+def process_command(role: str, spec: Path, run_id: str, connect: str, *,
+                    ids: Sequence[int] = (), out: Path | None = None,
+                    scenario_file: Path | None = None) -> list[str]:
+    """The command line of one launch child (``python -m agents.process``). Starting a
+    ``uav`` child again for UAVs whose process died makes them rejoin (next incarnation)."""
     cmd = [sys.executable, "-m", "agents.process", role, "--scenario", str(spec),
-           "--run-id", run_id, "--out", str(out)]
+           "--run-id", run_id, "--connect", connect]
+    if out is not None:
+        cmd += ["--out", str(out)]
     if scenario_file is not None:
         cmd += ["--scenario-file", str(scenario_file)]
-    if uav is not None:
-        cmd += ["--id", str(uav)]
-    for e in listen:
-        cmd += ["--listen", e]
-    for e in connect:
-        cmd += ["--connect", e]
+    if ids:
+        cmd += ["--ids", ",".join(map(str, ids))]
     return cmd
+
+
+def uav_groups(ids: Sequence[int], per_process: int) -> list[list[int]]:
+    """``ids`` in order, ``per_process`` to a process (the last group may be smaller)."""
+    if isinstance(per_process, bool) or not isinstance(per_process, int) or per_process < 1:
+        raise ValueError(f"--ids-per-process must be an int >= 1, got {per_process!r}")
+    return [list(ids[n:n + per_process]) for n in range(0, len(ids), per_process)]
+
+
+def group_name(ids: Sequence[int]) -> str:
+    """Process name of a UAV group: ``uav-3``, ``uav-1,2``."""
+    return "uav-" + ",".join(map(str, ids))
 
 
 async def launch(
@@ -52,18 +70,21 @@ async def launch(
     progress: bool = False,
     stop: asyncio.Event | None = None,
     kill_uav_after_s: dict[int, float] | None = None,
+    ids_per_process: int = 1,
 ) -> RunOutcome:
-    """Run ``scenario`` as separate processes; ``kill_uav_after_s`` is for fault tests."""
+    """Run ``scenario`` as separate processes; ``kill_uav_after_s`` (UAV id -> wall seconds)
+    kills the process of that UAV, for fault tests."""
     ids = scenario.uav_ids
-    # launcher (dashboard) on ports[0] (base_port when fixed), the world next, then the UAVs;
-    # taken before anything is written, so a busy fixed range leaves no results folder
-    ports = session_ports(scenario, len(ids) + 2)
+    groups = uav_groups(ids, ids_per_process)
+    # the router on base_port when fixed; taken before anything is written, so a busy
+    # fixed port leaves no results folder
+    port = session_ports(scenario, 1)[0]
+    endpoint = loopback_endpoint(port)
     out_dir.mkdir(parents=True, exist_ok=True)
     run_id = new_run_id(scenario)
     spec = out_dir / ".launch-scenario.json"
     spec.write_text(json.dumps(scenario.model_dump(mode="json")), encoding="utf-8")
-    listen, connect = mesh_endpoints(ports, 0)
-    session = await ZenohTransport.open(listen=listen, connect=connect)
+    session = await ZenohTransport.open(listen=[endpoint], mode="router")
     snapshot: dict[str, Any] = {}
 
     def on_snapshot(delivery: Any) -> None:
@@ -86,9 +107,13 @@ async def launch(
         procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                                        start_new_session=True)
 
-    start("world", _child_command("world", None, spec, scenario_file, run_id, out_dir, ports, 1))
-    for n, i in enumerate(ids, start=2):
-        start(f"uav-{i}", _child_command("uav", i, spec, scenario_file, run_id, out_dir, ports, n))
+    start("world", process_command("world", spec, run_id, endpoint, out=out_dir,
+                                   scenario_file=scenario_file))
+    process_of: dict[int, str] = {}
+    for group in groups:
+        name = group_name(group)
+        start(name, process_command("uav", spec, run_id, endpoint, ids=group))
+        process_of.update(dict.fromkeys(group, name))
     view = Dashboard(lambda: snapshot, live=dashboard, progress=progress)
     view_task = asyncio.create_task(view.run())
     stop = stop or asyncio.Event()
@@ -109,7 +134,7 @@ async def launch(
                     print(f"warning: {name} process exited with code {proc.returncode}; "
                           f"the world applies its last plan", file=sys.stderr, flush=True)
             for uav, after in (kill_uav_after_s or {}).items():
-                p = procs[f"uav-{uav}"]
+                p = procs[process_of[uav]]
                 if p.poll() is None and time.monotonic() - started > after:
                     p.kill()
             if stop.is_set() and not interrupted:
@@ -159,8 +184,12 @@ def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
         loop.add_signal_handler(signal.SIGINT, stop.set)
         loop.add_signal_handler(signal.SIGTERM, stop.set)
         return await launch(scenario, out_dir, args.scenario, dashboard=interactive,
-                            progress=not interactive, stop=stop)
+                            progress=not interactive, stop=stop,
+                            ids_per_process=getattr(args, "ids_per_process", 1))
 
+    if getattr(args, "ids_per_process", 1) < 1:
+        print(f"error: --ids-per-process must be >= 1, got {args.ids_per_process}", file=sys.stderr)
+        return 2
     try:
         outcome = asyncio.run(main())
     except RuntimeError as exc:  # PortsInUseError included: it names transport.base_port

@@ -1,10 +1,13 @@
-"""Entry point of one child process of ``swarm-async launch``: the world or one UAV.
+"""Entry point of one child process of ``swarm-async launch``: the world or some UAV agents.
 
-    python -m agents.process world --scenario S.json --run-id R --out DIR --listen E --connect E...
-    python -m agents.process uav --id 2 --scenario S.json --run-id R --listen E --connect E...
+    python -m agents.process world --scenario S.json --run-id R --out DIR --connect E
+    python -m agents.process uav --ids 2,3 --scenario S.json --run-id R --connect E
 
-The scenario is the launcher's validated JSON (CLI overrides applied). SIGINT/SIGTERM stop
-the world cleanly (it keeps every simulated tick); a UAV just leaves.
+The scenario is the launcher's validated JSON (CLI overrides applied); ``--connect`` is the
+launcher's Zenoh router, to which every child is a client (as ``swarm-async world`` and
+``swarm-async uav`` are on several hosts: the same code, :mod:`agents.hosts`). SIGINT/SIGTERM
+stop the world cleanly (it keeps every simulated tick); UAV agents just leave. Starting a
+``uav`` child again for a UAV whose process died rejoins it (next incarnation).
 """
 
 from __future__ import annotations
@@ -16,27 +19,35 @@ import signal
 import sys
 from pathlib import Path
 
-from agents.recorder import Recorder
-from agents.runner import impairment_policy
-from agents.uav import UavAgent
-from agents.world import World
+from agents.hosts import (
+    DEFAULT_STARTUP_TIMEOUT_S,
+    EXIT_BAD_INPUT,
+    open_client,
+    parse_ids,
+    serve_uavs,
+    serve_world,
+)
+from agents.join import JoinError
 from swarm_async.scenario import parse_scenario
-from transport.impairments import ImpairedTransport
-from transport.keys import world_key
-from transport.zenoh_transport import ZenohTransport
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m agents.process")
     p.add_argument("role", choices=["world", "uav"])
-    p.add_argument("--id", type=int, default=None)
+    p.add_argument("--ids", type=parse_ids, default=None, help="uav: e.g. 1,2,5-9")
+    p.add_argument("--id", type=int, default=None, help="uav: one id (same as --ids N)")
     p.add_argument("--scenario", type=Path, required=True)
     p.add_argument("--scenario-file", type=Path, default=None)
     p.add_argument("--run-id", required=True)
     p.add_argument("--out", type=Path, default=None)
-    p.add_argument("--listen", action="append", default=[])
     p.add_argument("--connect", action="append", default=[])
-    return p.parse_args(argv)
+    p.add_argument("--startup-timeout", type=float, default=DEFAULT_STARTUP_TIMEOUT_S)
+    args = p.parse_args(argv)
+    if args.role == "uav" and args.ids is None:
+        if args.id is None:
+            p.error("uav needs --ids")
+        args.ids = [args.id]
+    return args
 
 
 async def serve(args: argparse.Namespace) -> int:
@@ -45,34 +56,21 @@ async def serve(args: argparse.Namespace) -> int:
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
-    transport = await ZenohTransport.open(listen=args.listen, connect=args.connect)
-    async with transport:
+    session = await open_client(args.connect, args.startup_timeout)
+    async with session:
         if args.role == "world":
-            recorder = Recorder(args.out, scenario, args.scenario_file)
-            world = World(
-                scenario, transport, args.run_id, recorder, transport_name="zenoh",
-                deployment="multi-process", settle_s=0.5, startup_timeout_s=60.0,
+            summary = await serve_world(
+                scenario, session, args.out, run_id=args.run_id,
+                scenario_file=args.scenario_file, startup_timeout_s=args.startup_timeout,
+                deployment="multi-process", stop=stop,
             )
-            world.snapshot_key = world_key(args.run_id, "snapshot")
-            task = asyncio.create_task(world.run())
-            stopper = asyncio.create_task(stop.wait())
-            done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
-            if stopper in done:
-                world.request_stop()
-            summary = await task
-            stopper.cancel()
             return 0 if summary["complete"] else 130
-        impaired = ImpairedTransport(transport, impairment_policy(scenario), args.id, close_inner=False)
-        agent = UavAgent(scenario, args.id, impaired, args.run_id)
-        task = asyncio.create_task(agent.run())
-        stopper = asyncio.create_task(stop.wait())
-        done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
-        if task in done:
-            stopper.cancel()
-            task.result()
-            return 0
-        task.cancel()
-        await asyncio.gather(task, return_exceptions=True)
+        try:
+            await serve_uavs(scenario, args.ids, session, run_id=args.run_id,
+                             startup_timeout_s=args.startup_timeout, stop=stop)
+        except JoinError as exc:
+            print(f"error: {exc}", file=sys.stderr, flush=True)
+            return EXIT_BAD_INPUT
         return 0
 
 

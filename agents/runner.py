@@ -137,7 +137,8 @@ async def run_single_process(
             from transport.zenoh_transport import ZenohTransport, mesh_endpoints
 
             listen, connect = mesh_endpoints(ports, 0)
-            world_t = await ZenohTransport.open(listen=listen, connect=connect)
+            # a router on base_port: an outside client connected there gets every message
+            world_t = await ZenohTransport.open(listen=listen, connect=connect, mode="router")
             agent_inner = {}
             for n, i in enumerate(ids, start=1):
                 listen, connect = mesh_endpoints(ports, n)
