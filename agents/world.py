@@ -234,6 +234,7 @@ class World:
     def request_stop(self) -> None:
         self.stop_requested = True
         self._answered.set()
+        self._alive_changed.set()  # also ends a wait for the agents to join
 
     async def _say_bye(self, reason: str) -> None:
         await self.transport.publish(

@@ -40,6 +40,15 @@ class Procs:
         self.procs[name] = proc
         return proc
 
+    def start_command(self, name: str, cmd: Sequence[str]) -> subprocess.Popen[str]:
+        """Any command (not ``swarm-async``), output to ``<name>.log``."""
+        log = open(self.log_dir / f"{name}.log", "w", encoding="utf-8")
+        proc = subprocess.Popen(list(cmd), cwd=self.log_dir, env=cli_env(), stdout=log,
+                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        log.close()
+        self.procs[name] = proc
+        return proc
+
     def log(self, name: str) -> str:
         return (self.log_dir / f"{name}.log").read_text(encoding="utf-8", errors="replace")
 

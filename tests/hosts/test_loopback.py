@@ -1,0 +1,175 @@
+"""``swarm-async router | world | uav`` as real processes on loopback: a lockstep run split
+over processes writes the memory run's trajectory.csv; an outside zenoh-python client on
+the router (the docs' subscriber, run as written) receives every prediction; a UAV with
+another scenario is refused; ``uav`` without ``--run-id`` finds the one run or says why
+not; a killed ``uav`` process started again rejoins with the next incarnation."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import sys
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from tests.agents.conftest import EXAMPLE1, events_of, example1, rows_of, run_in_memory, summary_of
+from tests.hosts.conftest import Procs, live_events, wait_for
+from transport.zenoh_transport import free_tcp_port, loopback_endpoint
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.multiprocess]
+
+ROOT = Path(__file__).resolve().parents[2]
+DURATION = "20"
+
+
+def watcher_script(tmp_path: Path) -> Path:
+    """The subscriber of docs/watching.md, saved as it is printed there."""
+    text = (ROOT / "docs" / "watching.md").read_text(encoding="utf-8")
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    assert len(code.strip().splitlines()) <= 13, "the docs promise a short subscriber"
+    path = tmp_path / "watch.py"
+    path.write_text(code, encoding="utf-8")
+    return path
+
+
+def start_router(procs: Procs) -> str:
+    endpoint = loopback_endpoint(free_tcp_port())
+    procs.start("router", ["router", "--listen", endpoint])
+    wait_for("the router", lambda: "listening" in procs.log("router"), 20)
+    return endpoint
+
+
+def world_args(endpoint: str, out: Path, *extra: str) -> list[str]:
+    return ["world", str(EXAMPLE1), "--connect", endpoint, "--out", str(out),
+            "--no-dashboard", "--duration", DURATION, *extra]
+
+
+def uav_args(endpoint: str, ids: str, *extra: str) -> list[str]:
+    return ["uav", str(EXAMPLE1), "--connect", endpoint, "--ids", ids, "--duration", DURATION,
+            *extra]
+
+
+def test_world_and_uav_processes_write_the_memory_log_and_an_outside_client_sees_it_all(
+        tmp_path: Path, procs: Procs) -> None:
+    reference = tmp_path / "memory"
+    run_in_memory(example1(duration_s=float(DURATION)), reference, scenario_file=EXAMPLE1)
+    endpoint = start_router(procs)
+    procs.start_command("watch", [sys.executable, str(watcher_script(tmp_path)), endpoint])
+    wait_for("the watcher", lambda: "subscribed" in procs.log("watch"), 30)
+    out = tmp_path / "hosts"
+    procs.start("world", world_args(endpoint, out))
+    procs.start("uav-1-2", uav_args(endpoint, "1,2"))  # finds the run by its scenario
+    procs.start("uav-3", uav_args(endpoint, "3"))
+    assert procs.wait("world", 120) == 0, procs.log("world")
+    assert procs.wait("uav-1-2", 30) == 0, procs.log("uav-1-2")
+    assert procs.wait("uav-3", 30) == 0, procs.log("uav-3")
+    run_id = summary_of(out)["run_id"]
+    assert f"run id: {run_id}" in procs.log("world")
+    assert (out / "trajectory.csv").read_bytes() == (reference / "trajectory.csv").read_bytes()
+    s = summary_of(out)
+    assert (s["deployment"], s["complete"], s["join_refused"]) == ("multi-host", True, 0)
+
+    procs.stop("watch", signal.SIGTERM)
+    lines = [l for l in procs.log("watch").splitlines() if l.startswith("swarm/")]
+    kinds: Counter[str] = Counter()
+    for line in lines:
+        key, payload = line.split(" ", 1)
+        assert key.startswith(f"swarm/{run_id}/"), key
+        if not key.endswith("/snapshot"):
+            kinds[json.loads(payload)["kind"]] += 1
+    ticks, uavs = s["ticks"], len(s["uavs"])
+    sent = sum(u["messages"]["sent"] for u in s["uavs"].values())
+    assert sent == ticks * uavs
+    assert kinds["prediction"] == sent, kinds  # every prediction of the run, none lost
+    assert kinds["control"] == ticks * uavs, kinds
+    assert kinds["state"] == ticks * uavs, kinds
+    assert kinds["bye"] == 1 and kinds["join"] >= uavs and kinds["welcome"] >= uavs, kinds
+
+
+def test_a_uav_with_another_scenario_is_refused(tmp_path: Path, procs: Procs) -> None:
+    endpoint = start_router(procs)
+    out = tmp_path / "run"
+    procs.start("world", world_args(endpoint, out))
+    run_id = wait_for("the run id", lambda: re.search(r"run id: (\S+)", procs.log("world")), 30)[1]
+    procs.start("other", uav_args(endpoint, "2", "--seed", "99", "--run-id", run_id))
+    assert procs.wait("other", 60) == 2
+    assert "scenario hash" in procs.log("other") and "refused" in procs.log("other")
+    assert "Traceback" not in procs.log("other")
+    procs.start("uavs", uav_args(endpoint, "1-3", "--run-id", run_id))
+    assert procs.wait("world", 120) == 0, procs.log("world")
+    assert procs.wait("uavs", 30) == 0
+    s = summary_of(out)
+    assert s["complete"] and s["join_refused"] == 1
+    refused = [e for e in events_of(out) if e["type"] == "join_refused"]
+    assert [e["uav"] for e in refused] == [2] and "scenario hash" in refused[0]["reason"]
+    assert s["uavs"]["2"]["missed_ticks"] == 0  # the right UAV 2 flew the whole run
+
+
+def test_uav_finds_no_run_or_too_many(tmp_path: Path, procs: Procs) -> None:
+    endpoint = start_router(procs)
+    procs.start("lonely", uav_args(endpoint, "1", "--startup-timeout", "2"))
+    assert procs.wait("lonely", 30) == 2
+    assert "no run of scenario 'paper_example1' found within 2 s" in procs.log("lonely")
+    for name in ("world-a", "world-b"):
+        procs.start(name, world_args(endpoint, tmp_path / name, "--startup-timeout", "60"))
+    for name in ("world-a", "world-b"):
+        wait_for(name, lambda: "run id:" in procs.log(name), 30)
+    procs.start("confused", uav_args(endpoint, "1", "--startup-timeout", "20"))
+    assert procs.wait("confused", 40) == 2
+    assert "2 runs of scenario 'paper_example1'" in procs.log("confused")
+    assert "--run-id" in procs.log("confused")
+    for name in ("world-a", "world-b"):
+        assert procs.stop(name) == 130  # interrupted while waiting: no tick simulated
+
+
+def test_bad_ids_and_endpoints_are_exit_2(tmp_path: Path, procs: Procs) -> None:
+    for n, args in enumerate((
+        ["uav", str(EXAMPLE1), "--connect", "tcp/127.0.0.1:1", "--ids", "3-1"],
+        ["uav", str(EXAMPLE1), "--connect", "tcp/127.0.0.1:1", "--ids", "x"],
+        ["uav", str(EXAMPLE1), "--connect", "nonsense", "--ids", "1"],
+        ["world", str(EXAMPLE1), "--connect", "nonsense"],
+        ["router", "--listen", "nonsense"],
+    )):
+        procs.start(f"bad-{n}", args)
+        assert procs.wait(f"bad-{n}", 30) == 2, (args, procs.log(f"bad-{n}"))
+        assert "Traceback" not in procs.log(f"bad-{n}")
+
+
+def test_a_killed_uav_process_started_again_rejoins(tmp_path: Path, procs: Procs) -> None:
+    endpoint = start_router(procs)
+    out = tmp_path / "run"
+    procs.start("world", world_args(endpoint, out, "--duration", "90"))
+    run_id = wait_for("the run id", lambda: re.search(r"run id: (\S+)", procs.log("world")), 30)[1]
+    common = ("--duration", "90", "--run-id", run_id)
+    procs.start("uav-1-2", uav_args(endpoint, "1,2", *common))
+    procs.start("uav-3", uav_args(endpoint, "3", *common))
+    wait_for("tick 20", lambda: any(e["tick"] >= 20 for e in live_events(out)), 60)
+    procs.procs["uav-3"].kill()
+    procs.wait("uav-3", 10)
+    lost = wait_for("agent_lost", lambda: [e for e in live_events(out)
+                                           if e["type"] == "agent_lost"], 30)
+    procs.start("uav-3-again", uav_args(endpoint, "3", *common))
+    assert procs.wait("world", 150) == 0, procs.log("world")
+    assert procs.wait("uav-3-again", 30) == 0, procs.log("uav-3-again")
+    events = events_of(out)
+    assert [e["uav"] for e in lost] == [3]
+    rejoined = [e for e in events if e["type"] == "agent_rejoined"]
+    assert [(e["uav"], e["incarnation"]) for e in rejoined] == [(3, 1)], rejoined
+    back = rejoined[0]["tick"]
+    s = summary_of(out)
+    assert s["complete"] and s["ticks"] == 180
+    rows = [r for r in rows_of(out)]
+    mine = [r for r in rows if r["uav"] == "3"]
+    alive = [r["agent_alive"] == "1" for r in mine]
+    died = alive.index(False)
+    assert died >= 20 and back > died
+    # from the tick after it rejoined, UAV 3 answers every tick again
+    assert all(alive[back + 1:]), [k for k, a in enumerate(alive) if not a]
+    # its neighbour UAV 2 takes up the new incarnation's predictions (sequence numbers
+    # restarted at 0): at the end it receives one prediction per neighbour per tick again
+    received = [int(r["msg_received"]) for r in rows if r["uav"] == "2"]
+    assert all(b - a == 2 for a, b in zip(received[-20:], received[-19:])), received[-20:]
+    assert all(b - a == 1 for a, b in zip(received[died + 3:back - 1], received[died + 4:back]))
