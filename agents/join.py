@@ -181,10 +181,13 @@ class JoinDesk:
                               "scenario_hash": msg.scenario_hash, "reason": reason})
             return WelcomeMsg(run_id=w.run_id, uav=msg.sender, nonce=msg.nonce, accepted=False,
                               tick=w.tick, reason=reason)
-        incarnation = self._joins.get(msg.sender, 0)
-        self._joins[msg.sender] = incarnation + 1
+        # 0 for a UAV's first agent; one more than the world's newest for any later one
+        # (also after agents the desk never saw, e.g. those `run` starts itself)
+        seen = msg.sender in self._joins or w.records[msg.sender].ever_alive
+        incarnation = w.incarnation[msg.sender] + 1 if seen else 0
+        self._joins[msg.sender] = self._joins.get(msg.sender, 0) + 1
         # from now on only this incarnation's controls count (an older one may still run)
-        w.incarnation[msg.sender] = max(w.incarnation[msg.sender], incarnation)
+        w.incarnation[msg.sender] = incarnation
         targets = [r.last.target for r in w.records.values()
                    if r.last is not None and r.last.target is not None]
         target = max(targets, key=lambda x: (x.epoch, x.tick)) if targets else None

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.dashboard import Dashboard
+from agents.join import JoinDesk
 from agents.recorder import Recorder
 from agents.uav import UavAgent
 from agents.world import World
@@ -152,6 +153,10 @@ async def run_single_process(
             scenario, world_t, run_id, recorder, transport_name=kind,
             deployment="single-process", settle_s=settle,
         )
+        # answers join requests: agents.hosts.start_uav_incarnation restarts an agent here
+        desk = JoinDesk(world)
+        await desk.start()
+        stack.callback(desk.close)
         agents = [UavAgent(scenario, i, transports[i], run_id, executor) for i in ids]
         agent_tasks = [asyncio.create_task(a.run(), name=f"uav-{a.uav}") for a in agents]
         world_task = asyncio.create_task(world.run(), name="world")

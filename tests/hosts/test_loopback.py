@@ -173,3 +173,18 @@ def test_a_killed_uav_process_started_again_rejoins(tmp_path: Path, procs: Procs
     received = [int(r["msg_received"]) for r in rows if r["uav"] == "2"]
     assert all(b - a == 2 for a, b in zip(received[-20:], received[-19:])), received[-20:]
     assert all(b - a == 1 for a, b in zip(received[died + 3:back - 1], received[died + 4:back]))
+
+
+def test_a_realtime_run_over_processes(tmp_path: Path, procs: Procs) -> None:
+    endpoint = start_router(procs)
+    out = tmp_path / "rt"
+    rt = ("--clock", "realtime", "--speed", "2", "--duration", "15")
+    procs.start("world", world_args(endpoint, out, *rt))
+    procs.start("uavs", uav_args(endpoint, "1-3", *rt))
+    assert procs.wait("world", 90) == 0, procs.log("world")
+    assert procs.wait("uavs", 30) == 0, procs.log("uavs")
+    s = summary_of(out)
+    assert s["clock"] == "realtime" and s["complete"] and s["ticks"] == 30
+    assert s["wall_time_s"] >= 0.9 * s["sim_time_s"] / 2  # paced at speed 2, not faster
+    for uid, u in s["uavs"].items():
+        assert u["solves"] > 0 and u["missed_ticks"] < 15, (uid, u)
