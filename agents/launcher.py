@@ -72,8 +72,8 @@ async def launch(
     kill_uav_after_s: dict[int, float] | None = None,
     ids_per_process: int = 1,
 ) -> RunOutcome:
-    """Run ``scenario`` as separate processes; ``kill_uav_after_s`` (UAV id -> wall seconds)
-    kills the process of that UAV, for fault tests."""
+    """Run ``scenario`` as separate processes; ``kill_uav_after_s`` (UAV id -> wall seconds
+    after the world's first tick) kills the process of that UAV, for fault tests."""
     ids = scenario.uav_ids
     groups = uav_groups(ids, ids_per_process)
     # the router on base_port when fixed; taken before anything is written, so a busy
@@ -117,7 +117,7 @@ async def launch(
     view = Dashboard(lambda: snapshot, live=dashboard, progress=progress)
     view_task = asyncio.create_task(view.run())
     stop = stop or asyncio.Event()
-    started = time.monotonic()
+    first_tick: float | None = None  # when the world's first snapshot (tick 0 done) came
     reported: set[str] = set()
     interrupted = False
     failure = None
@@ -133,9 +133,11 @@ async def launch(
                     reported.add(name)
                     print(f"warning: {name} process exited with code {proc.returncode}; "
                           f"the world applies its last plan", file=sys.stderr, flush=True)
+            if snapshot and first_tick is None:
+                first_tick = time.monotonic()
             for uav, after in (kill_uav_after_s or {}).items():
                 p = procs[process_of[uav]]
-                if p.poll() is None and time.monotonic() - started > after:
+                if p.poll() is None and first_tick is not None and time.monotonic() - first_tick > after:
                     p.kill()
             if stop.is_set() and not interrupted:
                 interrupted = True
