@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Literal
 from pydantic import Field
 
 from swarm_async.scenario import Scenario
-from transport.base import Delivery, Transport
+from transport.base import Delivery, Subscription, Transport
 from transport.keys import liveliness_key, run_id_of, run_prefix, uav_key
 from transport.messages import MessageRejected, TargetInfo, Wire, decode, encode
 
@@ -135,7 +135,7 @@ class JoinDesk:
         self.expected_hash = scenario_hash(world.sc)
         self._answers: dict[str, WelcomeMsg] = {}  # nonce -> answer (join requests repeat)
         self._joins: dict[int, int] = {}  # uav -> joins accepted so far
-        self._sub = None
+        self._sub: Subscription | None = None
 
     async def start(self) -> None:
         self._sub = await self.world.transport.subscribe(
