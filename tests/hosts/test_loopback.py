@@ -188,3 +188,27 @@ def test_a_realtime_run_over_processes(tmp_path: Path, procs: Procs) -> None:
     assert s["wall_time_s"] >= 0.9 * s["sim_time_s"] / 2  # paced at speed 2, not faster
     for uid, u in s["uavs"].items():
         assert u["solves"] > 0 and u["missed_ticks"] < 15, (uid, u)
+
+
+def test_launch_with_agents_grouped_and_a_watcher_on_base_port(tmp_path: Path, procs: Procs) -> None:
+    from tests.hosts.test_ports import fixed_base, with_base_port
+
+    reference = tmp_path / "memory"
+    run_in_memory(example1(duration_s=float(DURATION)), reference, scenario_file=EXAMPLE1)
+    base = fixed_base(5)
+    spec = with_base_port(tmp_path, base)
+    procs.start_command("watch", [sys.executable, str(watcher_script(tmp_path)),
+                                  loopback_endpoint(base)])
+    out = tmp_path / "launch"
+    procs.start("launch", ["launch", str(spec), "--ids-per-process", "2", "--no-dashboard",
+                           "--duration", DURATION, "--out", str(out)])
+    assert procs.wait("launch", 120) == 0, procs.log("launch")
+    assert (out / "trajectory.csv").read_bytes() == (reference / "trajectory.csv").read_bytes()
+    assert sorted(p.name for p in (out / "logs").iterdir()) == ["uav-1,2.log", "uav-3.log", "world.log"]
+    s = summary_of(out)
+    assert s["deployment"] == "multi-process" and s["dead_processes"] == []
+    procs.stop("watch", signal.SIGTERM)
+    kinds = Counter(json.loads(line.split(" ", 1)[1])["kind"]
+                    for line in procs.log("watch").splitlines()
+                    if line.startswith(f"swarm/{s['run_id']}/") and "/snapshot " not in line)
+    assert kinds["prediction"] == s["ticks"] * 3 == kinds["control"], kinds
