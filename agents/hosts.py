@@ -52,6 +52,9 @@ __all__ = [
 DEFAULT_ROUTER_LISTEN = "tcp/0.0.0.0:7447"
 #: default bound on waiting for the UAVs (world) or for a world (uav), s
 DEFAULT_STARTUP_TIMEOUT_S = 60.0
+#: after the world's token vanished, how long (beyond clock.deadline_s) agents may still
+#: take to reach its bye before the process gives up on the world, s
+WORLD_GONE_GRACE_S = 5.0
 EXIT_BAD_INPUT = 2
 
 
@@ -79,6 +82,10 @@ def parse_ids(text: str) -> list[int]:
 def _executor(agents: int) -> concurrent.futures.ThreadPoolExecutor:
     workers = max(1, min(agents, os.cpu_count() or 1))
     return concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="fhocp")
+
+
+class WorldGone(RuntimeError):
+    """The world's liveliness token vanished before it said bye."""
 
 
 class RouterUnreachable(RuntimeError):
@@ -229,7 +236,8 @@ async def serve_uavs(
 ) -> str:
     """Agents for ``ids`` in this process until the world says bye (or ``stop``); returns
     the run id. Without ``run_id`` the one run of this scenario on the network is joined.
-    Raises :class:`~agents.join.JoinError` (no run, several, refused, unanswered)."""
+    Raises :class:`~agents.join.JoinError` (no run, several, refused, unanswered) or
+    :class:`WorldGone` (the world's liveliness token vanished before its bye)."""
     unknown = [i for i in ids if i not in scenario.uav_ids]
     if unknown:
         raise JoinError(f"--ids: UAV(s) {unknown} not in scenario {scenario.run.name!r} "
@@ -239,6 +247,14 @@ async def serve_uavs(
     executor = _executor(len(ids))
     running: list[UavIncarnation] = []
     stopper = asyncio.create_task((stop or asyncio.Event()).wait())
+    gone = asyncio.Event()
+
+    def on_world(key: str, alive: bool) -> None:
+        if not alive:  # the world's token vanished: normally just after its bye
+            gone.set()
+
+    watch = await session.subscribe_liveliness(world_token_key(run_id), on_world)
+    gone_task = asyncio.create_task(gone.wait())
     try:
         joins = [start_uav_incarnation(scenario, i, session, run_id, executor=executor,
                                        startup_timeout_s=startup_timeout_s) for i in ids]
@@ -248,16 +264,29 @@ async def serve_uavs(
             if isinstance(r, BaseException):
                 raise r  # every join of this process must succeed
         tasks = {r.task for r in running}
+        grace = scenario.clock.deadline_s + WORLD_GONE_GRACE_S
         while not stopper.done():  # until the world's bye has ended every agent
-            pending = {t for t in tasks if not t.done()}
-            if not pending:
-                break
-            await asyncio.wait(pending | {stopper}, return_when=asyncio.FIRST_COMPLETED)
             for t in tasks:
                 if t.done() and not t.cancelled() and t.exception() is not None:
                     raise t.exception()  # type: ignore[misc]
+            pending = {t for t in tasks if not t.done()}
+            if not pending:
+                break
+            if gone.is_set():
+                # an agent busy with its tick takes the bye afterwards; a world that died
+                # (killed, host down) never sends one: do not wait forever
+                await asyncio.wait(pending | {stopper}, timeout=grace,
+                                   return_when=asyncio.FIRST_COMPLETED)
+                if all(t.done() for t in tasks) or stopper.done():
+                    continue
+                if not any(t.done() for t in pending):
+                    raise WorldGone(f"the world of run {run_id!r} went away without saying bye")
+                continue
+            await asyncio.wait(pending | {stopper, gone_task}, return_when=asyncio.FIRST_COMPLETED)
         return run_id
     finally:
+        watch.close()
+        gone_task.cancel()
         stopper.cancel()
         for r in running:
             await r.stop()
@@ -382,7 +411,7 @@ def uav_command(scenario: Scenario, args: argparse.Namespace) -> int:
     except JoinError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except RouterUnreachable as exc:
+    except (RouterUnreachable, WorldGone) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print(f"uav {','.join(map(str, args.ids))}: run {run_id} over", flush=True)

@@ -22,6 +22,7 @@ from pathlib import Path
 from agents.hosts import (
     DEFAULT_STARTUP_TIMEOUT_S,
     EXIT_BAD_INPUT,
+    WorldGone,
     open_client,
     parse_ids,
     serve_uavs,
@@ -71,6 +72,9 @@ async def serve(args: argparse.Namespace) -> int:
         except JoinError as exc:
             print(f"error: {exc}", file=sys.stderr, flush=True)
             return EXIT_BAD_INPUT
+        except WorldGone as exc:
+            print(f"error: {exc}", file=sys.stderr, flush=True)
+            return 1
         return 0
 
 

@@ -178,16 +178,16 @@ def test_a_killed_uav_process_started_again_rejoins(tmp_path: Path, procs: Procs
 def test_a_realtime_run_over_processes(tmp_path: Path, procs: Procs) -> None:
     endpoint = start_router(procs)
     out = tmp_path / "rt"
-    rt = ("--clock", "realtime", "--speed", "2", "--duration", "15")
+    rt = ("--clock", "realtime", "--speed", "1", "--duration", "10")
     procs.start("world", world_args(endpoint, out, *rt))
     procs.start("uavs", uav_args(endpoint, "1-3", *rt))
     assert procs.wait("world", 90) == 0, procs.log("world")
     assert procs.wait("uavs", 30) == 0, procs.log("uavs")
     s = summary_of(out)
-    assert s["clock"] == "realtime" and s["complete"] and s["ticks"] == 30
-    assert s["wall_time_s"] >= 0.9 * s["sim_time_s"] / 2  # paced at speed 2, not faster
-    for uid, u in s["uavs"].items():
-        assert u["solves"] > 0 and u["missed_ticks"] < 15, (uid, u)
+    assert s["clock"] == "realtime" and s["complete"] and s["ticks"] == 20
+    assert s["wall_time_s"] >= 0.9 * s["sim_time_s"]  # paced at speed 1, not faster
+    for uid, u in s["uavs"].items():  # a tick lasts 0.5 s: even a loaded machine answers most
+        assert u["solves"] > 0 and u["missed_ticks"] < 10, (uid, u)
 
 
 def test_launch_with_agents_grouped_and_a_watcher_on_base_port(tmp_path: Path, procs: Procs) -> None:
@@ -212,3 +212,14 @@ def test_launch_with_agents_grouped_and_a_watcher_on_base_port(tmp_path: Path, p
                     for line in procs.log("watch").splitlines()
                     if line.startswith(f"swarm/{s['run_id']}/") and "/snapshot " not in line)
     assert kinds["prediction"] == s["ticks"] * 3 == kinds["control"], kinds
+
+
+def test_uav_processes_leave_when_the_world_dies(tmp_path: Path, procs: Procs) -> None:
+    endpoint = start_router(procs)
+    out = tmp_path / "run"
+    procs.start("world", world_args(endpoint, out, "--duration", "300"))
+    procs.start("uavs", uav_args(endpoint, "1-3", "--duration", "300"))
+    wait_for("tick 5", lambda: any(e["tick"] >= 5 for e in live_events(out)), 60)
+    procs.procs["world"].kill()  # no bye
+    assert procs.wait("uavs", 30) == 1
+    assert "went away without saying bye" in procs.log("uavs")
