@@ -223,3 +223,33 @@ def test_uav_processes_leave_when_the_world_dies(tmp_path: Path, procs: Procs) -
     procs.procs["world"].kill()  # no bye
     assert procs.wait("uavs", 30) == 1
     assert "went away without saying bye" in procs.log("uavs")
+
+
+async def test_run_over_zenoh_shows_every_message_to_a_client_on_base_port(tmp_path: Path) -> None:
+    import asyncio
+
+    from agents.runner import run_single_process
+    from swarm_async.scenario import parse_scenario
+    from tests.hosts.test_ports import fixed_base
+    from transport.zenoh_transport import ZenohTransport
+
+    base = fixed_base(4)
+    data = example1(transport="zenoh", duration_s=10.0).model_dump(mode="json")
+    data["transport"]["base_port"] = base
+    sc = parse_scenario(data, "<test>")
+    kinds: Counter[str] = Counter()
+
+    async def watch() -> ZenohTransport:  # connects as soon as the world's router is up
+        client = await ZenohTransport.open(connect=[loopback_endpoint(base)], mode="client",
+                                           extra_config={"connect/timeout_ms": 30000})
+        await client.subscribe("swarm/**", lambda d: kinds.update([d.key.rsplit("/", 1)[-1]]))
+        return client
+
+    async with asyncio.timeout(90):
+        watcher = asyncio.create_task(watch())
+        outcome = await run_single_process(sc, tmp_path / "run")
+        client = await watcher
+        await client.close()
+    ticks = outcome.summary["ticks"]
+    assert outcome.summary["complete"] and ticks == 20
+    assert kinds["prediction"] == kinds["control"] == ticks * 3, kinds
