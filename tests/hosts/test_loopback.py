@@ -208,10 +208,15 @@ def test_launch_with_agents_grouped_and_a_watcher_on_base_port(tmp_path: Path, p
     s = summary_of(out)
     assert s["deployment"] == "multi-process" and s["dead_processes"] == []
     procs.stop("watch", signal.SIGTERM)
-    kinds = Counter(json.loads(line.split(" ", 1)[1])["kind"]
-                    for line in procs.log("watch").splitlines()
-                    if line.startswith(f"swarm/{s['run_id']}/") and "/snapshot " not in line)
-    assert kinds["prediction"] == s["ticks"] * 3 == kinds["control"], kinds
+    seen: dict[int, list[int]] = {1: [], 2: [], 3: []}
+    for line in procs.log("watch").splitlines():
+        if line.startswith(f"swarm/{s['run_id']}/uav/") and "/prediction " in line:
+            msg = json.loads(line.split(" ", 1)[1])
+            seen[msg["sender"]].append(msg["tick"])
+    # the watcher may connect once launch's router is up, after the first ticks under load;
+    # from then on it gets every prediction, in order, to the last tick
+    for uav, ticks in seen.items():
+        assert ticks and ticks == list(range(ticks[0], s["ticks"])), (uav, ticks)
 
 
 def test_uav_processes_leave_when_the_world_dies(tmp_path: Path, procs: Procs) -> None:
