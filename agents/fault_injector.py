@@ -77,13 +77,13 @@ def agent_transport(inner: Transport, policy: ImpairmentPolicy, uav: int,
 class ScheduledFaultAgent(UavAgent):
     """A UavAgent that plays its own scheduled kill (it leaves: its liveliness goes) and
     pause (frozen: it answers no tick and advances no clock, so messages for it wait; on
-    waking it takes the newest state). ``incarnation``: 1, +1 per restart."""
+    waking it takes the newest state). ``incarnation``: 0, +1 per restart (the world takes
+    a newer incarnation's liveliness token as its rejoin)."""
 
-    def __init__(self, *args: Any, schedule: FaultSchedule, incarnation: int = 1,
+    def __init__(self, *args: Any, schedule: FaultSchedule, incarnation: int = 0,
                  **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, incarnation=incarnation, **kwargs)
         self.schedule = schedule
-        self.incarnation = incarnation
         self.killed_at: int | None = None
         self.paused_ticks = 0
 
@@ -150,6 +150,7 @@ async def inject_process_faults(
     restart: Callable[[int], None],
     *,
     poll_s: float = 0.01,
+    process_name: Callable[[int], str] = lambda uav: f"uav-{uav}",
 ) -> None:
     """Under ``launch``: when the world reaches a fault's tick (``world_tick()``: the next
     tick it serves, from its snapshots), SIGKILL / SIGSTOP / SIGCONT the UAV's process or
@@ -166,7 +167,7 @@ async def inject_process_faults(
             now = world_tick()
             while todo and todo[0][0] <= now:
                 _, kind, uav = todo.pop(0)
-                name = f"uav-{uav}"
+                name = process_name(uav)
                 proc = procs.get(name)
                 if kind == "restart":
                     restart(uav)

@@ -21,6 +21,7 @@ from typing import Any
 
 from agents.dashboard import Dashboard
 from agents.foxglove_live import start_live, stop_live
+from agents.join import JoinDesk
 from agents.recorder import Recorder
 from agents.uav import UavAgent
 from agents.world import World
@@ -147,7 +148,8 @@ async def run_single_process(
             from transport.zenoh_transport import ZenohTransport, mesh_endpoints
 
             listen, connect = mesh_endpoints(ports, 0)
-            world_t = await ZenohTransport.open(listen=listen, connect=connect)
+            # a router on base_port: an outside client connected there gets every message
+            world_t = await ZenohTransport.open(listen=listen, connect=connect, mode="router")
             agent_inner = {}
             for n, i in enumerate(ids, start=1):
                 listen, connect = mesh_endpoints(ports, n)
@@ -162,6 +164,10 @@ async def run_single_process(
             scenario, world_t, run_id, recorder, transport_name=kind,
             deployment="single-process", settle_s=settle,
         )
+        # answers join requests: agents.hosts.start_uav_incarnation restarts an agent here
+        desk = JoinDesk(world)
+        await desk.start()
+        stack.callback(desk.close)
         agents = [ScheduledFaultAgent(scenario, i, transports[i], run_id, executor,
                                       schedule=schedule) for i in ids]
         agent_tasks = [asyncio.create_task(a.run(), name=f"uav-{a.uav}") for a in agents]

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.join import parse_agent_role
 from agents.recorder import Recorder
 from swarm_async.faults import FaultSchedule
 from swarm_async.build import (
@@ -66,6 +67,7 @@ class UavRecord:
     missed: int = 0
     solve_ms: list[float] = field(default_factory=list)
     safety_fallbacks: int = 0  # ticks on which it flew an escape or a violating plan
+    alive_incarnation: int | None = None  # whose liveliness token makes it alive
 
 
 #: shape error (m) under which the formation counts as re-formed after an obstacle
@@ -129,6 +131,11 @@ class World:
         self.faults = FaultSchedule.of(scenario)
         # fault injection: awaited before tick k is served (e.g. to restart an agent)
         self.before_tick: Callable[[int], Awaitable[None]] | None = None
+        # agent incarnations: 0 at the first start; agents.join.JoinDesk counts up at rejoins
+        self.incarnation: dict[int, int] = dict.fromkeys(self.ids, 0)
+        self.join_refused = 0  # join requests refused (agents.join.JoinDesk)
+        self._state_payloads: dict[int, bytes] = {}  # this tick's state messages, per UAV
+        self._serving_tick: int | None = None  # tick whose answers are awaited
 
     # -- receive -----------------------------------------------------------------------
 
@@ -147,6 +154,8 @@ class World:
             return
         if msg.sender not in self.records or msg.tick != self.tick:
             return  # late answer for an earlier tick: its tick was already applied
+        if msg.incarnation != self.incarnation[msg.sender]:
+            return  # an agent superseded by a newer incarnation (or not yet admitted)
         self._controls[msg.sender] = msg
         if self._all_answered():
             self._answered.set()
@@ -160,22 +169,33 @@ class World:
         )
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
-        try:
-            uav = int(key.rsplit("/", 1)[-1].removeprefix("uav-"))
-        except ValueError:
+        parsed = parse_agent_role(key.rsplit("/", 1)[-1])
+        if parsed is None or parsed[0] not in self.records:
             return
-        if uav not in self.records:
-            return
+        uav, incarnation = parsed
         if self.ending and not alive:
             return  # agents leave once told bye: that is the end of the run, not a loss
         rec = self.records[uav]
-        if rec.alive == alive:
-            return
+        if alive:
+            if incarnation < self.incarnation[uav]:
+                return  # a superseded incarnation (e.g. a paused process waking up)
+            self.incarnation[uav] = incarnation
+            if rec.alive and rec.alive_incarnation == incarnation:
+                return
+        elif not rec.alive or rec.alive_incarnation != incarnation:
+            return  # the token of an older incarnation vanishing
         rec.alive = alive
+        rec.alive_incarnation = incarnation if alive else None
         t = self.tick * self.sc.run.ts_s
         if alive:
+            rejoin = rec.ever_alive
             rec.ever_alive = True
-            self.recorder.event({"t": t, "tick": self.tick, "type": "agent_joined", "uav": uav})
+            if rejoin:
+                self.recorder.event({"t": t, "tick": self.tick, "type": "agent_rejoined",
+                                     "uav": uav, "incarnation": incarnation})
+            else:
+                self.recorder.event({"t": t, "tick": self.tick, "type": "agent_joined", "uav": uav})
+            self._resend_state(uav)
         else:
             self.recorder.event({"t": t, "tick": self.tick, "type": "agent_lost", "uav": uav})
             if self._all_answered():
@@ -274,6 +294,7 @@ class World:
         self.stop_requested = True
         self._answered.set()
         self._resumed.set()
+        self._alive_changed.set()  # also ends a wait for the agents to join
 
     def set_paused(self, paused: bool) -> None:
         """Hold (True) or go on (False) at the next tick boundary; the realtime schedule
@@ -322,6 +343,17 @@ class World:
         if self.settle_s:
             await asyncio.sleep(self.settle_s)
 
+    def _resend_state(self, uav: int) -> None:
+        """A UAV (re)joining while a tick's answers are awaited gets that tick's state now
+        (it may have subscribed after it was published), so it answers this tick."""
+        payload = self._state_payloads.get(uav)
+        if self._serving_tick is None or payload is None or uav in self._controls:
+            return
+        asyncio.get_running_loop().create_task(
+            self.transport.publish(world_state_key(self.run_id, uav), payload,
+                                   sent_tick=self._serving_tick)
+        )
+
     async def _serve_tick(self, k: int, t0: float) -> bool:
         """Serve and apply tick ``k``; False (nothing applied nor recorded) if a stop was
         requested before every live agent answered it."""
@@ -344,7 +376,10 @@ class World:
             ]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=tuple(float(x) for x in state), obstacles=seen, traffic=traffic)
-            await self.transport.publish(world_state_key(self.run_id, i), encode(msg), sent_tick=k)
+            payload = encode(msg)
+            self._state_payloads[i] = payload
+            await self.transport.publish(world_state_key(self.run_id, i), payload, sent_tick=k)
+        self._serving_tick = k
         loop = asyncio.get_running_loop()
         if sc.clock.mode == "lockstep":
             timeout = sc.clock.deadline_s
@@ -355,6 +390,7 @@ class World:
                 await asyncio.wait_for(self._answered.wait(), timeout)
             except TimeoutError:
                 pass
+        self._serving_tick = None
         if self.stop_requested and not self._all_answered():
             return False  # interrupted mid-tick: not simulated, so no agent is "missed"
         if sc.clock.mode == "realtime":
@@ -610,4 +646,5 @@ class World:
                 "p95": float(np.percentile(all_ms, 95)) if all_ms else None,
             },
             "world_rejected": self.rejected,
+            "join_refused": self.join_refused,
         }

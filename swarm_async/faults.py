@@ -96,8 +96,9 @@ class FaultSchedule:
         return self.killed(uav, tick) or self.paused(uav, tick)
 
     def incarnation(self, uav: int, tick: int) -> int:
-        """1 for the first agent of ``uav``, +1 for each restart at or before ``tick``."""
-        return 1 + sum(
+        """0 for the first agent of ``uav``, +1 for each restart at or before ``tick`` (the
+        incarnation its messages and liveliness token carry, as a rejoin's)."""
+        return sum(
             1 for f in self.faults if f.kind == "restart" and uav in f.uavs and f.start_tick <= tick
         )
 

@@ -81,6 +81,8 @@ class PredictionMsg(Wire):
     target: TargetInfo | None = None
     obstacles: list[ObstacleInfo] = []
     leases: list[LeaseInfo] = []
+    incarnation: int = Field(default=0, ge=0, description="the sender's agent incarnation "
+                             "(0 = first start; a restart counts up); (incarnation, seq) orders")
 
 
 class TrafficInfo(Wire):
@@ -149,6 +151,7 @@ class ControlMsg(Wire):
     rejections: list[str] = []
     violation_m: float = Field(default=0.0, ge=0.0)  # hard-constraint violation of the plan flown, m
     fallback: str | None = Field(default=None, max_length=64)  # escape manoeuvre flown, if any
+    incarnation: int = Field(default=0, ge=0, description="the sender's agent incarnation")
 
 
 class ByeMsg(Wire):

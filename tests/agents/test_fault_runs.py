@@ -86,7 +86,7 @@ def assert_case_effect(out: Path, sc: Scenario, case: str) -> None:
         assert lost and 40 <= lost[0] < 70, lost
         assert len(joined) == 2 and joined[1] >= 70, joined
         restart = [e for e in events if e["type"] == "fault" and e["kind"] == "restart"]
-        assert restart[0]["incarnation"] == 2
+        assert restart[0]["incarnation"] == 1
         dead = [int(r["tick"]) for r in rows if r["uav"] == "3" and r["agent_alive"] == "0"]
         # down from the kill (under launch the SIGKILL lands within a tick or two of it),
         # answering again after the restart

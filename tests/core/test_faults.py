@@ -28,7 +28,7 @@ def test_kill_then_restart_counts_incarnations():
                  {"kind": "kill", "uav": 3, "at_s": 50.0})
     assert [s.killed(3, k) for k in (39, 40, 59, 60, 99, 100)] == [False, True, True, False, False, True]
     assert not any(s.killed(1, k) for k in range(200))
-    assert [s.incarnation(3, k) for k in (0, 59, 60, 150)] == [1, 1, 2, 2]
+    assert [s.incarnation(3, k) for k in (0, 59, 60, 150)] == [0, 0, 1, 1]
     assert s.down(3, 45) and not s.down(3, 70)
 
 
