@@ -83,8 +83,10 @@ def assert_case_effect(out: Path, sc: Scenario, case: str) -> None:
     if case == "kill_restart":
         lost = [e["tick"] for e in events if e["type"] == "agent_lost" and e["uav"] == 3]
         joined = [e["tick"] for e in events if e["type"] == "agent_joined" and e["uav"] == 3]
+        rejoined = [e for e in events if e["type"] == "agent_rejoined" and e["uav"] == 3]
         assert lost and 40 <= lost[0] < 70, lost
-        assert len(joined) == 2 and joined[1] >= 70, joined
+        assert len(joined) == 1 and len(rejoined) == 1 and rejoined[0]["tick"] >= 70, events
+        assert rejoined[0]["incarnation"] == 1
         restart = [e for e in events if e["type"] == "fault" and e["kind"] == "restart"]
         assert restart[0]["incarnation"] == 1
         dead = [int(r["tick"]) for r in rows if r["uav"] == "3" and r["agent_alive"] == "0"]
