@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,13 @@ import numpy as np
 from agents.coordination import Coordination
 from swarm_async.build import agent_rng, guidance_params, initial_states, nominal_path
 from swarm_async.controller import LocalController, Observation
+from swarm_async.publish import (
+    LastPublished,
+    PublishConfig,
+    PublishInputs,
+    Recovery,
+    decide_publish,
+)
 from swarm_async.scenario import Scenario
 from swarm_async.vtg import initial_target
 from transport.base import Delivery, Transport
@@ -34,12 +42,22 @@ from transport.messages import (
     ControlMsg,
     Counters,
     HandoverNote,
+    HeartbeatMsg,
+    IdleMsg,
     MessageRejected,
     PredictionMsg,
+    RequestInfo,
+    RequestMsg,
     StateMsg,
+    TrafficCounters,
     decode,
+    decode_broadcast,
     encode,
 )
+
+#: TrafficCounters field prefix of each kind of message a UAV broadcasts
+_TRAFFIC_NAME = {PredictionMsg: "prediction", HeartbeatMsg: "heartbeat", RequestMsg: "request",
+                 IdleMsg: "marker"}
 
 
 @dataclass
@@ -92,6 +110,24 @@ class UavAgent:
         self._pending_detections: list[int] = []
         self._pending_handovers: list[HandoverNote] = []
         self.max_bytes = scenario.network.max_message_bytes
+        net = scenario.network
+        self.publish_cfg = PublishConfig(
+            mode=net.publish,
+            drift_m=net.publish_drift_m,
+            heartbeat_ticks=net.heartbeat_ticks,
+            speed_weight_s=scenario.trigger.state_error_speed_weight_s,
+            heading_weight_m=scenario.trigger.state_error_heading_weight_m,
+            sync_markers=scenario.clock.mode == "lockstep",
+            ts=scenario.run.ts_s,
+        )
+        self.last_published: LastPublished | None = None
+        self.recovery = Recovery()
+        self._requested = False  # a neighbour asked for this UAV's current prediction
+        self.traffic: dict[str, int] = dict.fromkeys(
+            (k for k in TrafficCounters.model_fields
+             if k not in ("reasons", "recovery_requests", "recovered")), 0
+        )
+        self.publish_reasons: dict[str, int] = {}
 
     # -- receive (loop thread, never blocks) -------------------------------------------
 
@@ -121,18 +157,35 @@ class UavAgent:
             self.arrived[sender] = max(self.arrived[sender], sent_tick)
             self._arrival.set()
 
+    def _count(self, msg: object, direction: str, size: int) -> None:
+        name = _TRAFFIC_NAME[type(msg)]
+        self.traffic[f"{name}s_{direction}"] += 1
+        self.traffic[f"{name}_bytes_{direction}"] += size
+
     def _on_prediction(self, delivery: Delivery) -> None:
+        """Everything a neighbour broadcasts: predictions, and with ``on_event`` also
+        heartbeats, requests and lockstep markers (swarm_async/publish.py)."""
         try:
-            msg = decode(
-                PredictionMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
+            msg = decode_broadcast(
+                delivery.payload, key=delivery.key, run_id=self.run_id,
                 max_bytes=self.max_bytes, horizon=self.scenario.mpc.horizon,
             )
         except MessageRejected as exc:
             self._reject(exc)
             return
+        assert isinstance(msg, (PredictionMsg, HeartbeatMsg, RequestMsg, IdleMsg))
         if msg.sender not in self.neighbour_ids:
             self._reject(MessageRejected("sender-mismatch", f"UAV {msg.sender} is no neighbour"))
             return
+        self._count(msg, "received", len(delivery.payload))
+        if not isinstance(msg, IdleMsg) and any(r.uav == self.uav for r in msg.requests):
+            self._requested = True
+        if isinstance(msg, HeartbeatMsg):
+            self.recovery.on_heartbeat(msg.sender, msg.seq)
+            return
+        if not isinstance(msg, PredictionMsg):
+            return
+        self.recovery.on_prediction(msg.sender, msg.seq)
         if self.coord.receive_prediction(msg):
             self.counters.received += 1
             new = self.coord.learn_obstacles(msg.obstacles)
@@ -214,22 +267,7 @@ class UavAgent:
         decision = await loop.run_in_executor(self.executor, self.controller.decide, obs)
         if is_tracker:
             self.coord.own_target(decision.next_target)
-        prediction = PredictionMsg(
-            run_id=self.run_id,
-            sender=self.uav,
-            seq=self._seq,
-            tick=tick,
-            states=[tuple(row) for row in decision.predicted_states.tolist()],
-            tracker=is_tracker,
-            target=self.coord.target_info(),
-            obstacles=self.coord.obstacle_infos(),
-            leases=self.coord.outgoing_leases(tick),
-        )
-        self._seq += 1
-        await self.transport.publish(
-            prediction_key(self.run_id, self.uav), encode(prediction), sent_tick=tick
-        )
-        self.counters.sent += 1
+        await self._publish(tick, state, decision, is_tracker)
         counters = self._network_counters(tick)
         guidance = decision.guidance
         shown_target = obs.target
@@ -251,6 +289,10 @@ class UavAgent:
             distance_to_target=None if guidance is None else guidance.distance,
             desired_distance=None if guidance is None else guidance.desired_distance,
             counters=counters,
+            traffic=TrafficCounters(
+                **self.traffic, recovery_requests=self.recovery.asked,
+                recovered=self.recovery.answered, reasons=dict(sorted(self.publish_reasons.items())),
+            ),
             neighbour_age_ticks={
                 str(j): tick - p.tick for j, p in sorted(self.coord.neighbours.items())
             },
@@ -263,6 +305,72 @@ class UavAgent:
         await self.transport.publish(
             control_key(self.run_id, self.uav), encode(control), sent_tick=tick
         )
+
+    def _lease_state(self, tick: int) -> tuple:
+        """What a neighbour may need to hear of this UAV's leases (changes => publish)."""
+        own = sorted(
+            (l.info.lease_id, l.acked, l.confirmed, l.abandoned, l.revoked,
+             l.info.start <= tick < l.info.end)
+            for l in self.coord.owned_leases.values()
+        )
+        held = sorted(
+            (l.info.lease_id, l.acked, l.confirmed, l.info.start <= tick < l.info.end)
+            for l in self.coord.held_leases.values()
+        )
+        return (tuple(own), tuple(held))
+
+    async def _publish(self, tick: int, state: np.ndarray, decision, is_tracker: bool) -> None:
+        """Send this tick's message: what :func:`swarm_async.publish.decide_publish` says."""
+        leases = self.coord.outgoing_leases(tick)
+        target = self.coord.target_info()
+        obstacles = frozenset(self.coord.obstacles)
+        lease_state = self._lease_state(tick) if self.publish_cfg.mode == "on_event" else ()
+        choice = decide_publish(
+            PublishInputs(
+                tick=tick, solved=decision.solved, state=state, tracker=is_tracker,
+                obstacles=obstacles, lease_state=lease_state, lease_messages=bool(leases),
+                target_s=target.s, target_tick=target.tick, requested=self._requested,
+                has_requests=bool(self.recovery.wanted),
+            ),
+            self.last_published,
+            self.publish_cfg,
+        )
+        if choice.kind == "none":
+            return
+        requests = []
+        if choice.kind in ("prediction", "heartbeat", "request"):
+            requests = [RequestInfo(uav=j, seq=q) for j, q in self.recovery.take_requests().items()]
+        common = dict(run_id=self.run_id, sender=self.uav, tick=tick)
+        msg: PredictionMsg | HeartbeatMsg | RequestMsg | IdleMsg
+        if choice.kind == "prediction":
+            msg = PredictionMsg(
+                **common, seq=self._seq,
+                states=[tuple(row) for row in decision.predicted_states.tolist()],
+                tracker=is_tracker, target=target, obstacles=self.coord.obstacle_infos(),
+                leases=leases, requests=requests,
+            )
+            self.last_published = LastPublished(
+                seq=self._seq, tick=tick, states=decision.predicted_states, tracker=is_tracker,
+                obstacles=obstacles, lease_state=lease_state, target_s=target.s,
+                target_speed=target.speed, target_tick=target.tick, last_message_tick=tick,
+            )
+            self._seq += 1
+            self._requested = False
+            self.counters.sent += 1
+            if self.publish_cfg.mode == "on_event":
+                for reason in choice.reasons:
+                    self.publish_reasons[reason] = self.publish_reasons.get(reason, 0) + 1
+        elif choice.kind == "heartbeat":
+            assert self.last_published is not None
+            msg = HeartbeatMsg(**common, seq=self.last_published.seq, requests=requests)
+            self.last_published = dataclasses.replace(self.last_published, last_message_tick=tick)
+        elif choice.kind == "request":
+            msg = RequestMsg(**common, requests=requests)
+        else:
+            msg = IdleMsg(**common)
+        payload = encode(msg)
+        self._count(msg, "sent", len(payload))
+        await self.transport.publish(prediction_key(self.run_id, self.uav), payload, sent_tick=tick)
 
     def _network_counters(self, tick: int) -> Counters:
         """Message counters as of this tick: ``dropped`` counts the lost neighbour messages

@@ -37,6 +37,7 @@ from transport.messages import (
     MessageRejected,
     ObstacleInfo,
     StateMsg,
+    TrafficCounters,
     TrafficInfo,
     decode,
     encode,
@@ -400,6 +401,7 @@ class World:
                 "fired": dict(rec.fired),
                 "solve_ms": rec.solve_ms[-1] if rec.solve_ms else None,
                 "messages": last.counters.model_dump() if last is not None else {},
+                "traffic": last.traffic.model_dump() if last is not None else {},
                 "ages": dict(last.neighbour_age_ticks) if last is not None else {},
                 "alive": rec.alive,
                 "missed": rec.missed,
@@ -460,6 +462,7 @@ class World:
             "wall_time_s": time.monotonic() - self.started_wall,
             "complete": complete,
             "trigger": list(sc.trigger.conditions),
+            "publish": sc.network.publish,
             "solves_total": sum(r.solves for r in self.records.values()),
             "uavs": {
                 str(i): {
@@ -470,6 +473,7 @@ class World:
                         if r.last is not None
                         else {"sent": 0, "received": 0, "dropped": 0, "late": 0, "rejected": 0}
                     ),
+                    "traffic": (r.last.traffic if r.last is not None else TrafficCounters()).model_dump(),
                     "missed_ticks": r.missed,
                 }
                 for i, r in self.records.items()

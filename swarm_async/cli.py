@@ -33,6 +33,13 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="with --loss: Gilbert-Elliott bursts of this mean length (messages) "
                         "at the same mean loss rate")
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
+    _add_publish_option(p)
+
+
+def _add_publish_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--publish", choices=["every_tick", "on_event"], default=None,
+                   help="override network.publish: a prediction every tick, or only when it "
+                        "changed (plus heartbeats)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -53,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--first-seed", type=int, default=1)
     c.add_argument("--out", type=Path, default=None)
     c.add_argument("--duration", type=float, default=None)
+    _add_publish_option(c)
     sw = sub.add_parser("sweep", help="survival over a grid of loss rates and delays")
     from agents.sweep import add_arguments
 
@@ -73,6 +81,7 @@ def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
         speed=args.speed,
         duration_s=args.duration,
         burst_length=args.burst_length,
+        publish=args.publish,
     )
 
 

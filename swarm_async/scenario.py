@@ -263,6 +263,20 @@ class NetworkConfig(Strict):
     default: LinkConfig = LinkConfig()
     links: list[LinkOverride] = []
     max_message_bytes: int = Field(default=65536, ge=1024)
+    publish: Literal["every_tick", "on_event"] = Field(
+        default="every_tick",
+        description="every_tick: a prediction at every tick; on_event: only when it changed "
+        "(swarm_async/publish.py), else a heartbeat every heartbeat_ticks",
+    )
+    publish_drift_m: PositiveFloat = Field(
+        default=4.0,
+        description="on_event: publish afresh when the measured state is this far (E2's "
+        "weighted state error, m) from the last published prediction",
+    )
+    heartbeat_ticks: int = Field(
+        default=4, ge=1, le=1000,
+        description="on_event: the longest gap, ticks, between two messages of a UAV",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -470,6 +484,7 @@ def with_overrides(
     speed: float | None = None,
     duration_s: float | None = None,
     burst_length: float | None = None,
+    publish: str | None = None,
 ) -> Scenario:
     """A re-validated copy with command-line overrides applied (loss/delay on every link).
 
@@ -490,6 +505,8 @@ def with_overrides(
             link["loss"] = dict(loss_spec)
         if delay_ticks is not None:
             link["delay_ticks"] = delay_ticks
+    if publish is not None:
+        data["network"]["publish"] = publish
     if transport is not None:
         data["transport"]["kind"] = transport
     if clock is not None:

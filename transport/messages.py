@@ -9,6 +9,7 @@ it and drop the message.
 
 from __future__ import annotations
 
+import json
 from typing import Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -67,6 +68,14 @@ class LeaseInfo(Wire):
     target: TargetInfo | None = None
 
 
+class RequestInfo(Wire):
+    """"Send me your current prediction": UAV ``uav``'s heartbeat named prediction ``seq``,
+    which the requester does not hold (``network.publish = "on_event"`` recovery)."""
+
+    uav: int = Field(ge=1)
+    seq: int = Field(ge=0)
+
+
 class PredictionMsg(Wire):
     """UAV -> neighbours: predicted states for ticks tick..tick+Np, plus coordination."""
 
@@ -81,6 +90,51 @@ class PredictionMsg(Wire):
     target: TargetInfo | None = None
     obstacles: list[ObstacleInfo] = []
     leases: list[LeaseInfo] = []
+    requests: list[RequestInfo] = []
+
+
+class HeartbeatMsg(Wire):
+    """UAV -> neighbours (``on_event``): alive at ``tick``, and prediction ``seq`` still holds."""
+
+    v: Literal[1] = 1
+    kind: Literal["heartbeat"] = "heartbeat"
+    run_id: str
+    sender: int = Field(ge=1)
+    tick: int = Field(ge=0)
+    seq: int = Field(ge=0)
+    requests: list[RequestInfo] = []
+
+
+class RequestMsg(Wire):
+    """UAV -> neighbours (``on_event``): asks the named UAVs for their current prediction,
+    sent when the requester has nothing else to send this tick."""
+
+    v: Literal[1] = 1
+    kind: Literal["request"] = "request"
+    run_id: str
+    sender: int = Field(ge=1)
+    tick: int = Field(ge=0)
+    requests: list[RequestInfo] = Field(min_length=1)
+
+
+class IdleMsg(Wire):
+    """UAV -> neighbours (``on_event``, lockstep clock only): "nothing new at ``tick``", the
+    marker that lets a lockstep neighbour stop waiting; it carries no information."""
+
+    v: Literal[1] = 1
+    kind: Literal["idle"] = "idle"
+    run_id: str
+    sender: int = Field(ge=1)
+    tick: int = Field(ge=0)
+
+
+#: every message a UAV publishes on its prediction key, by ``kind``
+BROADCAST_KINDS: dict[str, type[Wire]] = {
+    "prediction": PredictionMsg,
+    "heartbeat": HeartbeatMsg,
+    "request": RequestMsg,
+    "idle": IdleMsg,
+}
 
 
 class TrafficInfo(Wire):
@@ -113,6 +167,34 @@ class Counters(Wire):
     rejected: int = 0
 
 
+class TrafficCounters(Wire):
+    """Messages and bytes (payload) a UAV sent (one publish to all its neighbours) and
+    received (copies delivered to it and decoded), by kind; ``recovery_requests``: the
+    neighbour predictions it asked for (on any message), ``recovered``: those that then
+    arrived; ``reasons`` counts why its ``on_event`` predictions went out
+    (swarm_async/publish.py)."""
+
+    predictions_sent: int = 0
+    prediction_bytes_sent: int = 0
+    heartbeats_sent: int = 0
+    heartbeat_bytes_sent: int = 0
+    requests_sent: int = 0
+    request_bytes_sent: int = 0
+    markers_sent: int = 0
+    marker_bytes_sent: int = 0
+    predictions_received: int = 0
+    prediction_bytes_received: int = 0
+    heartbeats_received: int = 0
+    heartbeat_bytes_received: int = 0
+    requests_received: int = 0
+    request_bytes_received: int = 0
+    markers_received: int = 0
+    marker_bytes_received: int = 0
+    recovery_requests: int = 0
+    recovered: int = 0
+    reasons: dict[str, int] = {}
+
+
 class HandoverNote(Wire):
     """A completed handover as seen by the new tracker (logged by the world)."""
 
@@ -143,6 +225,7 @@ class ControlMsg(Wire):
     distance_to_target: float | None = None
     desired_distance: float | None = None
     counters: Counters = Counters()
+    traffic: TrafficCounters = TrafficCounters()
     neighbour_age_ticks: dict[str, int] = {}
     handovers: list[HandoverNote] = []
     detected: list[int] = []
@@ -159,7 +242,7 @@ class ByeMsg(Wire):
     reason: str
 
 
-Message = PredictionMsg | StateMsg | ControlMsg | ByeMsg
+Message = PredictionMsg | HeartbeatMsg | RequestMsg | IdleMsg | StateMsg | ControlMsg | ByeMsg
 
 
 class MessageRejected(Exception):
@@ -213,3 +296,21 @@ def decode(
     if horizon is not None and isinstance(message, ControlMsg) and len(message.plan) != horizon:
         raise MessageRejected("bad-horizon", f"{len(message.plan)} plan steps on {key}")
     return message
+
+
+def decode_broadcast(
+    payload: bytes, *, key: str, run_id: str, max_bytes: int, horizon: int | None = None
+) -> Wire:
+    """Decode any message a UAV publishes on its prediction key (:data:`BROADCAST_KINDS`),
+    with the checks of :func:`decode`. The ``kind`` picks the model; a payload whose kind is
+    missing or unknown is validated as a prediction, so it fails exactly as it always did."""
+    if len(payload) > max_bytes:
+        raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
+    model: type[Wire] = PredictionMsg
+    try:
+        head = json.loads(payload)
+    except (ValueError, RecursionError):  # not JSON: the prediction decode says why
+        head = None
+    if isinstance(head, dict) and isinstance(head.get("kind"), str):
+        model = BROADCAST_KINDS.get(head["kind"], PredictionMsg)
+    return decode(model, payload, key=key, run_id=run_id, max_bytes=max_bytes, horizon=horizon)
