@@ -21,6 +21,27 @@ from swarm_async.scenario import Scenario, load_scenario, with_overrides
 
 BASELINE = ["E1"]
 
+#: what a UAV sends, by kind (markers are the lockstep clock's, counted apart)
+ON_AIR = ("prediction", "heartbeat", "request")
+
+
+def traffic_per_uav(summary: dict[str, Any]) -> dict[str, float]:
+    """Mean over the UAVs of one run: messages and bytes sent, by kind and in total
+    (``messages_sent`` / ``bytes_sent``: predictions + heartbeats + requests, without the
+    lockstep markers), and the same per simulated second."""
+    uavs = [u["traffic"] for u in summary["uavs"].values()]
+    n = len(uavs)
+    out: dict[str, float] = {}
+    for kind in (*ON_AIR, "marker"):
+        out[f"{kind}s_sent"] = sum(t[f"{kind}s_sent"] for t in uavs) / n
+        out[f"{kind}_bytes_sent"] = sum(t[f"{kind}_bytes_sent"] for t in uavs) / n
+    out["messages_sent"] = sum(out[f"{k}s_sent"] for k in ON_AIR)
+    out["bytes_sent"] = sum(out[f"{k}_bytes_sent"] for k in ON_AIR)
+    seconds = summary["sim_time_s"] or 1.0
+    out["messages_per_s"] = out["messages_sent"] / seconds
+    out["bytes_per_s"] = out["bytes_sent"] / seconds
+    return out
+
 
 def _stats(values: list[float | None]) -> dict[str, float | None]:
     clean = [v for v in values if v is not None]
@@ -54,32 +75,47 @@ def _scheme_row(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         "min_separation_m": _stats([s["min_separation_m"] for s in summaries]),
         "min_obstacle_clearance_m": _stats([s["min_obstacle_clearance_m"] for s in summaries]),
         "never_settled": sum(1 for s in summaries if s["formation"]["settle_time_s"] is None),
+        "traffic_per_uav": {
+            k: _stats([traffic_per_uav(s)[k] for s in summaries])
+            for k in traffic_per_uav(summaries[0])
+        },
     }
 
 
 async def compare(
-    scenario: Scenario, seeds: list[int], out_dir: Path, scenario_file: Path | None = None
+    scenario: Scenario, seeds: list[int], out_dir: Path, scenario_file: Path | None = None,
+    publish: str | None = None,
 ) -> dict[str, Any]:
-    """Run both schemes on every seed; returns (and writes) the comparison."""
+    """Run both schemes on every seed; returns (and writes) the comparison. ``publish``
+    overrides ``network.publish`` of the event-triggered scheme (default: the file's); the
+    time-triggered one always publishes at every tick."""
+    if publish is not None:
+        scenario = with_overrides(scenario, publish=publish)
     event_trigger = list(scenario.trigger.conditions)
     per_seed = []
     runs: dict[str, list[dict[str, Any]]] = {"event": [], "time": []}
     for seed in seeds:
         pair = {}
         for label, trigger in (("event", event_trigger), ("time", BASELINE)):
+            # the time-triggered scheme publishes at every tick, as in the paper
             sc = with_overrides(scenario, seed=seed, trigger=trigger, transport="memory",
-                                clock="lockstep")
+                                clock="lockstep",
+                                publish=None if label == "event" else "every_tick")
             outcome = await run_single_process(sc, out_dir / f"{label}-seed{seed}", scenario_file)
             runs[label].append(outcome.summary)
             pair[label] = outcome.summary["solves_total"]
+            pair[f"{label}_messages"] = traffic_per_uav(outcome.summary)["messages_sent"]
         per_seed.append({"seed": seed, "event_solves": pair["event"], "time_solves": pair["time"],
-                         "ratio": pair["event"] / pair["time"]})
+                         "ratio": pair["event"] / pair["time"],
+                         "event_messages_per_uav": pair["event_messages"],
+                         "time_messages_per_uav": pair["time_messages"]})
     ratios = [p["ratio"] for p in per_seed]
     result = {
         "scenario": scenario.run.name,
         "seeds": seeds,
         "event_trigger": event_trigger,
         "baseline_trigger": BASELINE,
+        "publish": scenario.network.publish,
         "ratio": statistics.fmean(ratios),
         "ratio_std": statistics.stdev(ratios) if len(ratios) > 1 else 0.0,
         "per_seed": per_seed,
@@ -103,7 +139,7 @@ def render_markdown(result: dict[str, Any]) -> str:
     uavs = sorted(ev["solves_per_uav"], key=int)
     lines = [
         f"# {result['scenario']}: event-triggered {{{', '.join(result['event_trigger'])}}} "
-        f"vs time-triggered E1",
+        f"(publish {result.get('publish', 'every_tick')}) vs time-triggered E1 (every tick)",
         "",
         f"Seeds: {', '.join(map(str, result['seeds']))} (mean ± standard deviation over seeds).",
         "",
@@ -129,6 +165,22 @@ def render_markdown(result: dict[str, Any]) -> str:
         f"**Ratio** (event-triggered solves / time-triggered solves): "
         f"{result['ratio']:.3f} ± {result['ratio_std']:.3f}",
         "",
+        "Messages sent per UAV (one publish reaches every neighbour; markers: the lockstep "
+        "clock's \"nothing new\", not counted in the total):",
+        "",
+        "| | predictions | heartbeats | requests | total | kB | markers |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, row in (("event-triggered", ev), ("time-triggered (E1)", tt)):
+        t = row["traffic_per_uav"]
+        kb = {"mean": t["bytes_sent"]["mean"] / 1e3, "std": t["bytes_sent"]["std"] / 1e3}
+        lines.append(
+            f"| {label} | {_fmt(t['predictions_sent'], 0)} | {_fmt(t['heartbeats_sent'], 0)} | "
+            f"{_fmt(t['requests_sent'], 0)} | {_fmt(t['messages_sent'], 0)} | {_fmt(kb)} | "
+            f"{_fmt(t['markers_sent'], 0)} |"
+        )
+    lines += [
+        "",
         "Settling: the largest edge distance error falls below 20 m and stays there for 10 s; "
         "*after settle* maxima count from that instant (so they start just under 20 m), "
         "*steady* figures from 10 s later.",
@@ -143,7 +195,8 @@ def compare_command(args: argparse.Namespace) -> int:
         scenario = with_overrides(scenario, duration_s=args.duration)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     out_dir = args.out or Path("runs") / f"compare-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    result = asyncio.run(compare(scenario, seeds, out_dir, args.scenario))
+    result = asyncio.run(compare(scenario, seeds, out_dir, args.scenario,
+                                 getattr(args, "publish", None)))
     print(render_markdown(result))
     print(f"written: {out_dir / 'compare.json'}, {out_dir / 'compare.md'}")
     return 0

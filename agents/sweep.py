@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from agents.compare import traffic_per_uav
 from agents.runner import run_single_process
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
 
@@ -64,6 +65,10 @@ def _cell(summaries: list[dict[str, Any]], verdicts: list[list[str]]) -> dict[st
         "ticks_without_single_tracker": sum(s["ticks_without_single_tracker"] for s in summaries),
         "solves_per_uav": statistics.fmean(s["solves_total"] / n_uavs for s in summaries),
         "dropped_share": dropped / (dropped + received) if dropped + received else 0.0,
+        "messages_per_uav_per_s": statistics.fmean(
+            traffic_per_uav(s)["messages_per_s"] for s in summaries),
+        "bytes_per_uav_per_s": statistics.fmean(
+            traffic_per_uav(s)["bytes_per_s"] for s in summaries),
     }
 
 
@@ -75,8 +80,12 @@ async def sweep(
     out_dir: Path,
     scenario_file: Path | None = None,
     burst_length: float | None = None,
+    publish: str | None = None,
 ) -> dict[str, Any]:
-    """Run every (loss, delay, seed); returns (and writes sweep.json / sweep.md) the grid."""
+    """Run every (loss, delay, seed); returns (and writes sweep.json / sweep.md) the grid.
+    ``publish`` overrides ``network.publish`` (default: the file's)."""
+    if publish is not None:
+        scenario = with_overrides(scenario, publish=publish)
     cells = []
     for loss in losses:
         for delay in delays:
@@ -93,6 +102,7 @@ async def sweep(
     result = {
         "scenario": scenario.run.name,
         "trigger": list(scenario.trigger.conditions),
+        "publish": scenario.network.publish,
         "seeds": seeds,
         "loss_model": "bernoulli" if burst_length is None else
                       f"gilbert_elliott, mean burst {burst_length:g} messages",
@@ -112,23 +122,24 @@ def _num(value: float | None, digits: int = 1) -> str:
 def render_markdown(result: dict[str, Any]) -> str:
     lines = [
         f"# {result['scenario']} under network stress: trigger "
-        f"{{{', '.join(result['trigger'])}}}, loss {result['loss_model']}",
+        f"{{{', '.join(result['trigger'])}}}, publish {result.get('publish', 'every_tick')}, "
+        f"loss {result['loss_model']}",
         "",
         f"Seeds {', '.join(map(str, result['seeds']))} per cell; a run survives when it "
         f"settles, keeps {result['separation_m']:g} m separation, enters no obstacle and has "
         "one tracker at every tick.",
         "",
         "| loss | delay ticks | survived | messages lost | solves per UAV "
-        "| steady max distance error m (mean / worst) | min separation m "
-        "| min obstacle clearance m | ticks without one tracker |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| messages per UAV per s | steady max distance error m (mean / worst) "
+        "| min separation m | min obstacle clearance m | ticks without one tracker |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in result["cells"]:
         e = c["steady_max_distance_error_m"]
         lines.append(
             f"| {c['loss']:g} | {c['delay_ticks']} | {c['survived']}/{c['runs']} | "
             f"{100 * c['dropped_share']:.0f} % | {c['solves_per_uav']:.0f} | "
-            f"{_num(e['mean'])} / {_num(e['worst'])} | {_num(c['min_separation_m'])} | "
+            f"{c['messages_per_uav_per_s']:.2f} | {_num(e['mean'])} / {_num(e['worst'])} | {_num(c['min_separation_m'])} | "
             f"{_num(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
     failures = [(c["loss"], c["delay_ticks"], p) for c in result["cells"] for p in c["problems"]]
@@ -156,6 +167,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--burst-length", type=float, default=None,
                    help="Gilbert-Elliott bursts of this mean length (messages) instead of "
                         "independent loss")
+    p.add_argument("--publish", choices=["every_tick", "on_event"], default=None,
+                   help="override network.publish")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
@@ -172,7 +185,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     out_dir = args.out or Path("runs") / f"sweep-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     result = asyncio.run(sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir,
-                               args.scenario, args.burst_length))
+                               args.scenario, args.burst_length, args.publish))
     print(render_markdown(result))
     print(f"written: {out_dir / 'sweep.json'}, {out_dir / 'sweep.md'}")
     return 0
