@@ -28,16 +28,16 @@ def timing_fallbacks(out: Path) -> list[str]:
     return notes
 
 
-@pytest.mark.zenoh
-@pytest.mark.multiprocess
-def test_memory_zenoh_and_launch_write_the_same_log(tmp_path: Path) -> None:
+def write_the_same_log_everywhere(tmp_path: Path, extra: list[str]) -> dict:
+    """Runs memory / zenoh / launch; asserts identical logs; returns the memory summary."""
     outs = {name: tmp_path / name for name in ("memory", "zenoh", "launch")}
     for name, args in (
         ("memory", ["run", str(EXAMPLE3), "--transport", "memory"]),
         ("zenoh", ["run", str(EXAMPLE3), "--transport", "zenoh"]),
         ("launch", ["launch", str(EXAMPLE3)]),
     ):
-        r = run_cli([*args, *IMPAIRED, "--out", str(outs[name])], timeout=240, cwd=tmp_path)
+        r = run_cli([*args, *IMPAIRED, *extra, "--out", str(outs[name])], timeout=240,
+                    cwd=tmp_path)
         assert r.returncode == 0, (name, r.stderr)
     reference = (outs["memory"] / "trajectory.csv").read_bytes()
     s_ref = summary_of(outs["memory"])
@@ -49,3 +49,23 @@ def test_memory_zenoh_and_launch_write_the_same_log(tmp_path: Path) -> None:
         assert {k: v for k, v in s.items() if k not in PER_RUN} == {
             k: v for k, v in s_ref.items() if k not in PER_RUN
         }
+    return s_ref
+
+
+@pytest.mark.zenoh
+@pytest.mark.multiprocess
+def test_memory_zenoh_and_launch_write_the_same_log(tmp_path: Path) -> None:
+    write_the_same_log_everywhere(tmp_path, [])
+
+
+@pytest.mark.zenoh
+@pytest.mark.multiprocess
+def test_the_same_log_everywhere_with_on_event_publishing(tmp_path: Path) -> None:
+    """network.publish = on_event: predictions only on events, heartbeats, requests after a
+    loss and the lockstep markers — still one log (the handovers' lease messages included)."""
+    s = write_the_same_log_everywhere(tmp_path, ["--publish", "on_event"])
+    assert s["publish"] == "on_event"
+    traffic = [u["traffic"] for u in s["uavs"].values()]
+    assert all(t["predictions_sent"] < s["ticks"] and t["heartbeats_sent"] > 0 for t in traffic)
+    assert sum(t["recovery_requests"] for t in traffic) > 0
+    assert sum(t["reasons"].get("lease", 0) for t in traffic) > 0

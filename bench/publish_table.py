@@ -1,0 +1,208 @@
+"""Event-triggered communication: messages and bytes per UAV with ``network.publish`` =
+``every_tick`` and ``on_event``, side by side with solves and steady-state errors
+(docs/results.md, "Event-triggered communication").
+
+    python bench/publish_table.py --seeds 2                  # the table (clean network)
+    python bench/publish_table.py --loss-sweep --seeds 2     # on_event vs every_tick under loss
+    python bench/publish_table.py --seeds 5 --json out.json  # more seeds, machine-readable
+
+Every run is in memory with the lockstep clock (reproducible; the same log as over Zenoh,
+tests/agents/test_same_log_everywhere.py). Figures are means over seeds (± standard
+deviation) and over the UAVs of a run. "messages" are predictions + heartbeats + requests
+sent by one UAV (one publish reaches all its neighbours); the lockstep clock's "nothing new"
+markers are a simulation device and are shown apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from agents.compare import traffic_per_uav  # noqa: E402
+from agents.runner import run_single_process  # noqa: E402
+from swarm_async.scenario import load_scenario, with_overrides  # noqa: E402
+
+SCENARIOS = [
+    "paper_example1", "paper_example2_case_a", "paper_example2_case_b",
+    "paper_example2_case_c", "paper_example2_case_d", "paper_example3_obstacles", "wedge5",
+]
+MODES = ("every_tick", "on_event")
+
+
+def _stat(values: list[float | None]) -> dict[str, float | None]:
+    clean = [v for v in values if v is not None]
+    if not clean:
+        return {"mean": None, "std": None, "n": 0}
+    return {"mean": statistics.fmean(clean),
+            "std": statistics.stdev(clean) if len(clean) > 1 else 0.0, "n": len(clean)}
+
+
+def row_of(summaries: list[dict[str, Any]]) -> dict[str, Any]:
+    """One (scenario, mode[, network]) cell over seeds."""
+    def per_run(s: dict[str, Any]) -> dict[str, float | None]:
+        t = traffic_per_uav(s)
+        n = len(s["uavs"])
+        uavs = [u["traffic"] for u in s["uavs"].values()]
+        return {
+            "solves": s["solves_total"] / n,
+            "predictions": t["predictions_sent"],
+            "heartbeats": t["heartbeats_sent"],
+            "requests": t["requests_sent"],
+            "markers": t["markers_sent"],
+            "messages": t["messages_sent"],
+            "kB": t["bytes_sent"] / 1e3,
+            "messages_per_s": t["messages_per_s"],
+            "recovery_requests": sum(u["recovery_requests"] for u in uavs) / n,
+            "recovered": sum(u["recovered"] for u in uavs) / n,
+            "settle_s": s["formation"]["settle_time_s"],
+            "steady_max_m": s["formation"]["max_distance_error_steady_m"],
+            "steady_rms_m": s["formation"]["rms_distance_error_steady_m"],
+            "min_separation_m": s["min_separation_m"],
+            "min_obstacle_clearance_m": s["min_obstacle_clearance_m"],
+            "ticks_without_single_tracker": s["ticks_without_single_tracker"],
+        }
+    runs = [per_run(s) for s in summaries]
+    out = {k: _stat([r[k] for r in runs]) for k in runs[0]}
+    out["never_settled"] = sum(1 for s in summaries if s["formation"]["settle_time_s"] is None)
+    out["worst_steady_max_m"] = max(
+        (r["steady_max_m"] for r in runs if r["steady_max_m"] is not None), default=None)
+    return out
+
+
+async def run_cell(name: str, seeds: list[int], out: Path, **overrides: Any) -> dict[str, Any]:
+    file = ROOT / "scenarios" / f"{name}.toml"
+    base = load_scenario(file)
+    summaries = []
+    for seed in seeds:
+        sc = with_overrides(base, seed=seed, transport="memory", clock="lockstep", **overrides)
+        tag = "-".join(f"{k}{v}" for k, v in overrides.items() if v is not None)
+        outcome = await run_single_process(sc, out / f"{name}-{tag}-seed{seed}", file)
+        summaries.append(outcome.summary)
+    return row_of(summaries)
+
+
+def fmt(stat: dict[str, float | None], digits: int = 0) -> str:
+    if stat["mean"] is None:
+        return "–"
+    if stat["n"] and stat["n"] > 1:
+        return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+    return f"{stat['mean']:.{digits}f}"
+
+
+def table_markdown(result: dict[str, Any]) -> str:
+    lines = [
+        f"Seeds {', '.join(map(str, result['seeds']))}; per UAV, mean over the UAVs of a run, "
+        "then mean ± std over seeds.",
+        "",
+        "| scenario | publish | solves | predictions | heartbeats | requests | messages "
+        "| kB sent | (markers) | steady max / RMS distance error m | settle s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, modes in result["rows"].items():
+        for mode, r in modes.items():
+            lines.append(
+                f"| {name} | {mode} | {fmt(r['solves'])} | {fmt(r['predictions'])} | "
+                f"{fmt(r['heartbeats'])} | {fmt(r['requests'])} | {fmt(r['messages'])} | "
+                f"{fmt(r['kB'])} | {fmt(r['markers'])} | "
+                f"{fmt(r['steady_max_m'], 1)} / {fmt(r['steady_rms_m'], 1)} | "
+                f"{fmt(r['settle_s'], 1)} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def sweep_markdown(result: dict[str, Any]) -> str:
+    lines = [
+        f"{result['scenario']}, seeds {', '.join(map(str, result['seeds']))} per cell "
+        f"(loss on every link; bursty: Gilbert–Elliott, mean burst {result['burst_length']:g} "
+        "messages, same mean loss rate).",
+        "",
+        "| loss | model | delay ticks | publish | messages per UAV per s | asked / recovered "
+        "per UAV | steady max distance error m (mean / worst) | steady RMS m | never settled |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in result["cells"]:
+        r = c["row"]
+        worst = r["worst_steady_max_m"]
+        lines.append(
+            f"| {c['loss']:g} | {c['model']} | {c['delay_ticks']} | {c['publish']} | "
+            f"{fmt(r['messages_per_s'], 2)} | {fmt(r['recovery_requests'])} / "
+            f"{fmt(r['recovered'])} | {fmt(r['steady_max_m'], 1)} / "
+            f"{'–' if worst is None else f'{worst:.1f}'} | {fmt(r['steady_rms_m'], 1)} | "
+            f"{r['never_settled']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+async def main_async(args: argparse.Namespace) -> dict[str, Any]:
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="publish-table-"))
+    started = time.perf_counter()
+    if not args.loss_sweep:
+        rows: dict[str, dict[str, Any]] = {}
+        for name in args.scenarios:
+            rows[name] = {}
+            for mode in MODES:
+                rows[name][mode] = await run_cell(name, seeds, out, publish=mode,
+                                                  duration_s=args.duration)
+                print(f"  {name} {mode}: done ({time.perf_counter() - started:.0f} s)",
+                      file=sys.stderr, flush=True)
+        return {"kind": "table", "seeds": seeds, "rows": rows}
+    cells = []
+    for loss in args.loss:
+        for model in ("bernoulli", "bursty"):
+            for delay in args.delay_ticks:
+                for mode in MODES:
+                    row = await run_cell(
+                        args.sweep_scenario, seeds, out, publish=mode, loss=loss,
+                        delay_ticks=delay, duration_s=args.duration,
+                        burst_length=args.burst_length if model == "bursty" else None,
+                    )
+                    cells.append({"loss": loss, "model": model, "delay_ticks": delay,
+                                  "publish": mode, "row": row})
+                    print(f"  loss {loss:g} {model} delay {delay} {mode}: done "
+                          f"({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
+    return {"kind": "loss_sweep", "scenario": args.sweep_scenario, "seeds": seeds,
+            "burst_length": args.burst_length, "cells": cells}
+
+
+def _floats(text: str) -> list[float]:
+    return [float(x) for x in text.split(",") if x.strip()]
+
+
+def _ints(text: str) -> list[int]:
+    return [int(x) for x in text.split(",") if x.strip()]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--seeds", type=int, default=2)
+    p.add_argument("--first-seed", type=int, default=1)
+    p.add_argument("--scenarios", type=lambda t: t.split(","), default=SCENARIOS)
+    p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
+    p.add_argument("--loss-sweep", action="store_true",
+                   help="on_event vs every_tick under Bernoulli and bursty loss with delay")
+    p.add_argument("--sweep-scenario", default="paper_example2_case_a")
+    p.add_argument("--loss", type=_floats, default=[0.1, 0.3])
+    p.add_argument("--delay-ticks", type=_ints, default=[0, 2])
+    p.add_argument("--burst-length", type=float, default=3.0)
+    p.add_argument("--out", default=None, help="keep the results folders here")
+    p.add_argument("--json", default=None, help="also write the figures as JSON")
+    args = p.parse_args()
+    result = asyncio.run(main_async(args))
+    print(table_markdown(result) if result["kind"] == "table" else sweep_markdown(result))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
