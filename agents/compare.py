@@ -3,7 +3,10 @@
 Both schemes run on the same seeds (in-memory transport, lockstep clock, so each run is
 reproducible); the table mirrors the paper's Tables 10/11/15: solves per UAV and in total,
 their ratio, settle time, distance error after settling, minimum separation and obstacle
-clearance, as mean and standard deviation over seeds.
+clearance, and the messages and bytes each UAV sent (by kind: predictions, heartbeats,
+requests; the lockstep markers apart), as mean and standard deviation over seeds. The
+event-triggered scheme publishes as ``network.publish`` (or ``--publish``) says; the
+time-triggered baseline always publishes every tick.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ import numpy as np
 
 from agents.coordination import Coordination
 from swarm_async.build import agent_rng, guidance_params, initial_states, nominal_path
-from swarm_async.controller import LocalController, Observation
+from swarm_async.controller import Decision, LocalController, Observation
 from swarm_async.publish import (
     LastPublished,
     PublishConfig,
@@ -56,7 +56,7 @@ from transport.messages import (
 )
 
 #: TrafficCounters field prefix of each kind of message a UAV broadcasts
-_TRAFFIC_NAME = {PredictionMsg: "prediction", HeartbeatMsg: "heartbeat", RequestMsg: "request",
+_TRAFFIC_NAME: dict[type, str] = {PredictionMsg: "prediction", HeartbeatMsg: "heartbeat", RequestMsg: "request",
                  IdleMsg: "marker"}
 
 
@@ -157,7 +157,9 @@ class UavAgent:
             self.arrived[sender] = max(self.arrived[sender], sent_tick)
             self._arrival.set()
 
-    def _count(self, msg: object, direction: str, size: int) -> None:
+    def _count(
+        self, msg: PredictionMsg | HeartbeatMsg | RequestMsg | IdleMsg, direction: str, size: int
+    ) -> None:
         name = _TRAFFIC_NAME[type(msg)]
         self.traffic[f"{name}s_{direction}"] += 1
         self.traffic[f"{name}_bytes_{direction}"] += size
@@ -319,7 +321,9 @@ class UavAgent:
         )
         return (tuple(own), tuple(held))
 
-    async def _publish(self, tick: int, state: np.ndarray, decision, is_tracker: bool) -> None:
+    async def _publish(
+        self, tick: int, state: np.ndarray, decision: Decision, is_tracker: bool
+    ) -> None:
         """Send this tick's message: what :func:`swarm_async.publish.decide_publish` says."""
         leases = self.coord.outgoing_leases(tick)
         target = self.coord.target_info()
@@ -340,11 +344,11 @@ class UavAgent:
         requests = []
         if choice.kind in ("prediction", "heartbeat", "request"):
             requests = [RequestInfo(uav=j, seq=q) for j, q in self.recovery.take_requests().items()]
-        common = dict(run_id=self.run_id, sender=self.uav, tick=tick)
+        run_id, me = self.run_id, self.uav
         msg: PredictionMsg | HeartbeatMsg | RequestMsg | IdleMsg
         if choice.kind == "prediction":
             msg = PredictionMsg(
-                **common, seq=self._seq,
+                run_id=run_id, sender=me, tick=tick, seq=self._seq,
                 states=[tuple(row) for row in decision.predicted_states.tolist()],
                 tracker=is_tracker, target=target, obstacles=self.coord.obstacle_infos(),
                 leases=leases, requests=requests,
@@ -362,12 +366,13 @@ class UavAgent:
                     self.publish_reasons[reason] = self.publish_reasons.get(reason, 0) + 1
         elif choice.kind == "heartbeat":
             assert self.last_published is not None
-            msg = HeartbeatMsg(**common, seq=self.last_published.seq, requests=requests)
+            msg = HeartbeatMsg(run_id=run_id, sender=me, tick=tick, seq=self.last_published.seq,
+                               requests=requests)
             self.last_published = dataclasses.replace(self.last_published, last_message_tick=tick)
         elif choice.kind == "request":
-            msg = RequestMsg(**common, requests=requests)
+            msg = RequestMsg(run_id=run_id, sender=me, tick=tick, requests=requests)
         else:
-            msg = IdleMsg(**common)
+            msg = IdleMsg(run_id=run_id, sender=me, tick=tick)
         payload = encode(msg)
         self._count(msg, "sent", len(payload))
         await self.transport.publish(prediction_key(self.run_id, self.uav), payload, sent_tick=tick)
