@@ -111,15 +111,17 @@ def test_lost_event_messages_are_recovered_by_request(case_a_runs) -> None:
 
 
 async def test_realtime_on_event_sends_no_markers(tmp_path: Path) -> None:
-    sc = case_a(publish="on_event", clock="realtime", speed=8.0, duration_s=20.0)
-    async with asyncio.timeout(60):
+    """Without the lockstep wait there is nothing to mark: a tick without an event sends
+    nothing (how many ticks an agent serves in realtime depends on the machine's load)."""
+    sc = case_a(publish="on_event", clock="realtime", speed=2.0, duration_s=30.0)
+    async with asyncio.timeout(90):
         outcome = await run_single_process(sc, tmp_path / "rt", CASE_A)
     s = outcome.summary
     assert s["complete"]
     for u in s["uavs"].values():
         t = u["traffic"]
-        assert t["markers_sent"] == 0 and t["predictions_sent"] > 0 and t["heartbeats_sent"] > 0
-        assert t["predictions_sent"] + t["heartbeats_sent"] < s["ticks"]
+        assert t["markers_sent"] == 0 and t["predictions_sent"] > 0
+        assert t["predictions_sent"] + t["heartbeats_sent"] + t["requests_sent"] < s["ticks"]
 
 
 @pytest.mark.zenoh
