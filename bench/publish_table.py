@@ -4,6 +4,7 @@
 
     python bench/publish_table.py --seeds 2                  # the table (clean network)
     python bench/publish_table.py --loss-sweep --seeds 2     # on_event vs every_tick under loss
+    python bench/publish_table.py --heartbeat-study 1,2,4,8 --loss 0.2 --seeds 2
     python bench/publish_table.py --seeds 5 --json out.json  # more seeds, machine-readable
 
 Every run is in memory with the lockstep clock (reproducible; the same log as over Zenoh,
@@ -30,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from agents.compare import traffic_per_uav  # noqa: E402
 from agents.runner import run_single_process  # noqa: E402
-from swarm_async.scenario import load_scenario, with_overrides  # noqa: E402
+from swarm_async.scenario import load_scenario, parse_scenario, with_overrides  # noqa: E402
 
 SCENARIOS = [
     "paper_example1", "paper_example2_case_a", "paper_example2_case_b",
@@ -79,13 +80,24 @@ def row_of(summaries: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-async def run_cell(name: str, seeds: list[int], out: Path, **overrides: Any) -> dict[str, Any]:
+def with_heartbeat(scenario, heartbeat_ticks: int | None):
+    """The scenario with ``network.heartbeat_ticks`` replaced (None: unchanged)."""
+    if heartbeat_ticks is None:
+        return scenario
+    data = scenario.model_dump(mode="json")
+    data["network"]["heartbeat_ticks"] = heartbeat_ticks
+    return parse_scenario(data, "<--heartbeat-ticks>")
+
+
+async def run_cell(name: str, seeds: list[int], out: Path, heartbeat_ticks: int | None = None,
+                   **overrides: Any) -> dict[str, Any]:
     file = ROOT / "scenarios" / f"{name}.toml"
-    base = load_scenario(file)
+    base = with_heartbeat(load_scenario(file), heartbeat_ticks)
+    overrides = {k: v for k, v in overrides.items() if v is not None}
     summaries = []
     for seed in seeds:
         sc = with_overrides(base, seed=seed, transport="memory", clock="lockstep", **overrides)
-        tag = "-".join(f"{k}{v}" for k, v in overrides.items() if v is not None)
+        tag = "-".join(f"{k}{v}" for k, v in overrides.items()) + f"-hb{heartbeat_ticks}"
         outcome = await run_single_process(sc, out / f"{name}-{tag}-seed{seed}", file)
         summaries.append(outcome.summary)
     return row_of(summaries)
@@ -158,6 +170,17 @@ async def main_async(args: argparse.Namespace) -> dict[str, Any]:
                       file=sys.stderr, flush=True)
         return {"kind": "table", "seeds": seeds, "rows": rows}
     cells = []
+    if args.heartbeat_study:
+        for hb in args.heartbeat_study:
+            for loss in args.loss:
+                row = await run_cell(args.sweep_scenario, seeds, out, heartbeat_ticks=hb,
+                                     publish="on_event", loss=loss, duration_s=args.duration)
+                cells.append({"loss": loss, "model": "bernoulli", "delay_ticks": 0,
+                              "publish": f"on_event, heartbeat_ticks {hb}", "row": row})
+                print(f"  heartbeat {hb} loss {loss:g}: done "
+                      f"({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
+        return {"kind": "loss_sweep", "scenario": args.sweep_scenario, "seeds": seeds,
+                "burst_length": args.burst_length, "cells": cells}
     for loss in args.loss:
         for model in ("bernoulli", "bursty"):
             for delay in args.delay_ticks:
@@ -191,6 +214,9 @@ def main() -> None:
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
     p.add_argument("--loss-sweep", action="store_true",
                    help="on_event vs every_tick under Bernoulli and bursty loss with delay")
+    p.add_argument("--heartbeat-study", type=_ints, default=None,
+                   help="instead: on_event with these heartbeat_ticks (e.g. 1,2,4,8) at each "
+                        "--loss (Bernoulli, no delay)")
     p.add_argument("--sweep-scenario", default="paper_example2_case_a")
     p.add_argument("--loss", type=_floats, default=[0.1, 0.3])
     p.add_argument("--delay-ticks", type=_ints, default=[0, 2])
@@ -198,6 +224,8 @@ def main() -> None:
     p.add_argument("--out", default=None, help="keep the results folders here")
     p.add_argument("--json", default=None, help="also write the figures as JSON")
     args = p.parse_args()
+    if args.heartbeat_study and not args.loss_sweep:
+        args.loss_sweep = True
     result = asyncio.run(main_async(args))
     print(table_markdown(result) if result["kind"] == "table" else sweep_markdown(result))
     if args.json:
