@@ -63,6 +63,7 @@ def row_of(summaries: list[dict[str, Any]]) -> dict[str, Any]:
             "messages": t["messages_sent"],
             "kB": t["bytes_sent"] / 1e3,
             "messages_per_s": t["messages_per_s"],
+            "kB_per_s": t["bytes_per_s"] / 1e3,
             "recovery_requests": sum(u["recovery_requests"] for u in uavs) / n,
             "recovered": sum(u["recovered"] for u in uavs) / n,
             "settle_s": s["formation"]["settle_time_s"],
@@ -138,16 +139,18 @@ def sweep_markdown(result: dict[str, Any]) -> str:
         f"(loss on every link; bursty: Gilbert–Elliott, mean burst {result['burst_length']:g} "
         "messages, same mean loss rate).",
         "",
-        "| loss | model | delay ticks | publish | messages per UAV per s | asked / recovered "
-        "per UAV | steady max distance error m (mean / worst) | steady RMS m | never settled |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| loss | model | delay ticks | publish | messages per UAV per s | kB per UAV per s "
+        "| asked / recovered per UAV | steady max distance error m (mean / worst) "
+        "| steady RMS m | never settled |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in result["cells"]:
         r = c["row"]
         worst = r["worst_steady_max_m"]
         lines.append(
             f"| {c['loss']:g} | {c['model']} | {c['delay_ticks']} | {c['publish']} | "
-            f"{fmt(r['messages_per_s'], 2)} | {fmt(r['recovery_requests'])} / "
+            f"{fmt(r['messages_per_s'], 2)} | {fmt(r['kB_per_s'], 2)} | "
+            f"{fmt(r['recovery_requests'])} / "
             f"{fmt(r['recovered'])} | {fmt(r['steady_max_m'], 1)} / "
             f"{'–' if worst is None else f'{worst:.1f}'} | {fmt(r['steady_rms_m'], 1)} | "
             f"{r['never_settled']} |"
@@ -223,7 +226,12 @@ def main() -> None:
     p.add_argument("--burst-length", type=float, default=3.0)
     p.add_argument("--out", default=None, help="keep the results folders here")
     p.add_argument("--json", default=None, help="also write the figures as JSON")
+    p.add_argument("--render", default=None, help="only print the table of a --json file")
     args = p.parse_args()
+    if args.render:
+        result = json.loads(Path(args.render).read_text(encoding="utf-8"))
+        print(table_markdown(result) if result["kind"] == "table" else sweep_markdown(result))
+        return
     if args.heartbeat_study and not args.loss_sweep:
         args.loss_sweep = True
     result = asyncio.run(main_async(args))
