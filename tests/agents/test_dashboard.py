@@ -107,3 +107,12 @@ async def test_live_view_runs_and_stops(snapshot: dict, capsys) -> None:
         await task
     out = capsys.readouterr().out  # a non-terminal console: the final frame is printed
     assert f"tick {TICKS}/{TICKS}" in out and "distance errors" in out
+
+
+def test_snapshot_carries_the_traffic_counters(snapshot: dict) -> None:
+    """Messages and bytes by kind per UAV (the dashboard may show them; every_tick here)."""
+    for u in snapshot["uavs"].values():
+        t = u["traffic"]
+        assert t["predictions_sent"] == TICKS and t["prediction_bytes_sent"] > 500 * TICKS
+        assert t["heartbeats_sent"] == t["markers_sent"] == 0
+        assert t["predictions_received"] == u["messages"]["received"]
