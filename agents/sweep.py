@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.compare import traffic_per_uav
 from agents.runner import run_single_process
 from swarm_async.obstacle_fields import ObstacleFieldError, with_random_obstacles
 from swarm_async.scenario import Scenario, ScenarioError, load_scenario, with_overrides
@@ -82,6 +83,10 @@ def _cell(
         "ticks_without_single_tracker": sum(s["ticks_without_single_tracker"] for s in summaries),
         "solves_per_uav": statistics.fmean(s["solves_total"] / n_uavs for s in summaries),
         "dropped_share": dropped / (dropped + received) if dropped + received else 0.0,
+        "messages_per_uav_per_s": statistics.fmean(
+            traffic_per_uav(s)["messages_per_s"] for s in summaries),
+        "bytes_per_uav_per_s": statistics.fmean(
+            traffic_per_uav(s)["bytes_per_s"] for s in summaries),
     }
 
 
@@ -137,13 +142,17 @@ def sweep(
     partition_uavs: list[int] | None = None,
     partition_at_s: float = 30.0,
     faults: list[dict[str, Any]] | None = None,
+    publish: str | None = None,
 ) -> dict[str, Any]:
     """Run every (safety mode, loss, delay, [partition length,] seed); returns (and writes
-    sweep.json / sweep.md) the grid. ``jobs`` > 1 flies runs in that many worker processes;
+    sweep.json / sweep.md) the grid. ``publish`` overrides ``network.publish`` (default:
+    the file's). ``jobs`` > 1 flies runs in that many worker processes;
     every run is seeded on its own, so the grid does not depend on ``jobs``.
     ``partitions_s``: a grid dimension of partition lengths, s (0: none) of
     ``partition_uavs`` (default: the lowest UAV id) from the rest at ``partition_at_s``;
     ``faults``: ``[[faults]]`` entries added to every run."""
+    if publish is not None:
+        scenario = with_overrides(scenario, publish=publish)
     modes: list[str | None] = list(safety_modes) if safety_modes else [None]
     lengths: list[float | None] = list(partitions_s) if partitions_s else [None]
     Key = tuple[str | None, float, int, float | None]
@@ -186,6 +195,7 @@ def sweep(
     result = {
         "scenario": scenario.run.name,
         "trigger": list(scenario.trigger.conditions),
+        "publish": scenario.network.publish,
         "seeds": seeds,
         "loss_model": "bernoulli" if burst_length is None else
                       f"gilbert_elliott, mean burst {burst_length:g} messages",
@@ -217,7 +227,8 @@ def render_markdown(result: dict[str, Any]) -> str:
     with_partition = any("partition_s" in c for c in result["cells"])
     lines = [
         f"# {result['scenario']} under network stress: trigger "
-        f"{{{', '.join(result['trigger'])}}}, loss {result['loss_model']}",
+        f"{{{', '.join(result['trigger'])}}}, publish {result.get('publish', 'every_tick')}, "
+        f"loss {result['loss_model']}",
         "",
         f"Seeds {_seed_range(result['seeds'])} per cell ({len(result['seeds'])} runs); "
         f"obstacles: {result.get('obstacles', 'scenario')}; a run survives when it "
@@ -225,10 +236,10 @@ def render_markdown(result: dict[str, Any]) -> str:
         "one tracker at every tick.",
         "",
         "| safety | loss | delay ticks | " + ("partition s | " if with_partition else "")
-        + "survived | messages lost | solves per UAV "
+        + "survived | messages lost | solves per UAV | messages per UAV per s "
         "| steady max distance error m (mean / worst) | min separation m "
         "| min obstacle clearance m | ticks without one tracker |",
-        "|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else ""),
     ]
     for c in result["cells"]:
         e = c["steady_max_distance_error_m"]
@@ -237,7 +248,7 @@ def render_markdown(result: dict[str, Any]) -> str:
             f"| {c.get('safety', 'scenario')} | "
             f"{c['loss']:g} | {c['delay_ticks']} | {part}{c['survived']}/{c['runs']} | "
             f"{100 * c['dropped_share']:.0f} % | {c['solves_per_uav']:.0f} | "
-            f"{_num(e['mean'])} / {_num(e['worst'])} | {_num(c['min_separation_m'])} | "
+            f"{c['messages_per_uav_per_s']:.2f} | {_num(e['mean'])} / {_num(e['worst'])} | {_num(c['min_separation_m'])} | "
             f"{_num(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
     failures = [(c.get("safety", "scenario"), c["loss"], c["delay_ticks"], c.get("partition_s"), p)
@@ -282,6 +293,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--burst-length", type=float, default=None,
                    help="Gilbert-Elliott bursts of this mean length (messages) instead of "
                         "independent loss")
+    p.add_argument("--publish", choices=["every_tick", "on_event"], default=None,
+                   help="override network.publish")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
@@ -331,7 +344,7 @@ def sweep_command(args: argparse.Namespace) -> int:
                    args.burst_length, safety_modes=args.safety,
                    random_obstacles=args.random_obstacles, jobs=max(1, args.jobs),
                    partitions_s=args.partition_s, partition_uavs=args.partition_uavs,
-                   partition_at_s=args.partition_at_s, faults=faults)
+                   partition_at_s=args.partition_at_s, faults=faults, publish=args.publish)
     elapsed = time.monotonic() - started
     print(render_markdown(result))
     n_runs = sum(c["runs"] for c in result["cells"])

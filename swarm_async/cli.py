@@ -47,6 +47,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--foxglove", nargs="?", const=8765, default=None, type=int, metavar="PORT",
                    help="stream the run live to Foxglove on ws://127.0.0.1:PORT (default 8765)")
     add_fault_option(p)
+    _add_publish_option(p)
 
 
 def add_fault_option(p: argparse.ArgumentParser) -> None:
@@ -59,6 +60,12 @@ def add_fault_option(p: argparse.ArgumentParser) -> None:
 def faults_of(args: argparse.Namespace) -> list[dict]:
     """The ``--fault`` options as ``[[faults]]`` entries (ScenarioError when malformed)."""
     return [parse_fault(text) for text in getattr(args, "fault", None) or []]
+
+
+def _add_publish_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--publish", choices=["every_tick", "on_event"], default=None,
+                   help="override network.publish: a prediction every tick, or only when it "
+                        "changed (plus heartbeats)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--duration", type=float, default=None)
     c.add_argument("--safety", choices=["hard", "soft"], default=None,
                    help="override safety.mode for both arms")
+    _add_publish_option(c)
     ex = sub.add_parser("export", help="a results folder as one MCAP file (Foxglove)")
     ex.add_argument("run_dir", type=Path)
     ex.add_argument("--mcap", nargs="?", const="", default="", metavar="OUT",
@@ -118,6 +126,7 @@ def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
         burst_length=args.burst_length,
         safety_mode=args.safety,
         faults=faults_of(args),
+        publish=args.publish,
     )
 
 
