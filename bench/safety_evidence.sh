@@ -8,13 +8,14 @@
 set -euo pipefail
 out=${1:-runs/safety}
 seeds=${SEEDS:-100}
+jobs=${JOBS:-$(nproc)}
 scenario=scenarios/paper_example3_obstacles.toml
 mkdir -p "$out"
 for field in scenario random3; do
   extra=()
   [ "$field" = random3 ] && extra=(--random-obstacles 3)
-  swarm-async sweep "$scenario" "${extra[@]}" --safety hard,soft --seeds "$seeds" \
+  swarm-async sweep "$scenario" "${extra[@]}" --safety hard,soft --seeds "$seeds" --jobs "$jobs" \
     --loss 0,0.1,0.3,0.5 --delay-ticks 0,2,4 --out "$out/$field-bernoulli"
-  swarm-async sweep "$scenario" "${extra[@]}" --safety hard,soft --seeds "$seeds" \
+  swarm-async sweep "$scenario" "${extra[@]}" --safety hard,soft --seeds "$seeds" --jobs "$jobs" \
     --loss 0.1,0.3,0.5 --delay-ticks 0,2,4 --burst-length 5 --out "$out/$field-bursty"
 done
