@@ -23,6 +23,9 @@ __all__ = [
     "validate_key",
     "validate_key_expr",
     "key_matches",
+    "parse_key",
+    "parse_key_expr",
+    "chunks_intersect",
     "uav_key",
     "prediction_key",
     "control_key",
@@ -115,6 +118,32 @@ def _is_wild(chunk: str) -> bool:
     return chunk in ("*", "**")
 
 
+@lru_cache(maxsize=8192)
+def parse_key_expr(key_expr: str) -> tuple[str, ...]:
+    """The chunks of a validated key expression (ValueError if malformed, see
+    :func:`validate_key_expr`). Cached: an expression is validated once, not per message."""
+    validate_key_expr(key_expr)
+    return tuple(key_expr.split("/"))
+
+
+@lru_cache(maxsize=8192)
+def parse_key(key: str) -> tuple[str, ...]:
+    """The chunks of a validated concrete key (no wildcards; ValueError otherwise). Cached."""
+    validate_key(key)
+    return tuple(key.split("/"))
+
+
+def chunks_intersect(a: tuple[str, ...], b: tuple[str, ...]) -> bool:
+    """True if the (already validated) chunk sequences ``a`` and ``b`` share a concrete key.
+
+    Linear in the chunk counts when neither side has a wildcard (chunk-wise equality),
+    otherwise the dynamic programme of :func:`_intersects` (cached per pair).
+    """
+    if "*" not in a and "**" not in a and "*" not in b and "**" not in b:
+        return a == b
+    return _intersects(a, b)
+
+
 @lru_cache(maxsize=4096)
 def _intersects(a: tuple[str, ...], b: tuple[str, ...]) -> bool:
     """True if the chunk sequences ``a`` and ``b`` share at least one concrete key."""
@@ -154,11 +183,9 @@ def key_matches(key_expr: str, key: str) -> bool:
 
     ``key`` is normally a concrete key, in which case this is "does the subscription
     ``key_expr`` receive a put on ``key``"; both may contain wildcards. Both are validated
-    (ValueError on a malformed expression).
+    (ValueError on a malformed expression; each distinct expression is validated once).
     """
-    validate_key_expr(key_expr)
-    validate_key_expr(key)
-    return _intersects(tuple(key_expr.split("/")), tuple(key.split("/")))
+    return chunks_intersect(parse_key_expr(key_expr), parse_key_expr(key))
 
 
 # --------------------------------------------------------------------------- builders
@@ -215,6 +242,7 @@ def run_id_of(key: str) -> str | None:
     return None
 
 
+@lru_cache(maxsize=8192)
 def sender_of(key: str) -> int | None:
     """The UAV id for keys ``swarm/<run_id>/uav/<i>/...`` (at least one chunk after ``<i>``), else None."""
     chunks = key.split("/")

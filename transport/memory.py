@@ -4,6 +4,12 @@ Deterministic: a publish schedules each matching subscriber's callback with
 ``loop.call_soon`` in subscription-creation order, so the same program yields the same order
 of deliveries. Nothing is copied except that payloads are frozen to ``bytes``.
 
+Routing does not scan unrelated subscriptions: the bus keeps, per concrete key, the tuple of
+subscriptions that match it (computed on the first publish to that key, kept until the next
+subscribe or close), and every key expression is validated and split once, when it is
+subscribed. A publish on a known key costs one dictionary lookup plus one ``call_soon`` per
+matching subscriber, whatever the number of other subscriptions on the bus.
+
 Liveliness tokens are reference-counted per key: subscribers see ``(key, True)`` when the
 first token on a key appears and ``(key, False)`` when the last one is withdrawn. (Zenoh
 1.x differs when two sessions declare the *same* key: it reports the key dead as soon as
@@ -26,15 +32,15 @@ from transport.base import (
     loop_dispatcher,
     validate_sent_tick,
 )
-from transport.keys import key_matches, validate_key, validate_key_expr
+from transport.keys import chunks_intersect, parse_key, parse_key_expr
 
 __all__ = ["MemoryBus", "MemoryTransport"]
 
 
 class _MemSubscription:
-    """A data subscription on the bus."""
+    """A data subscription on the bus (``chunks``: its key expression, validated and split)."""
 
-    __slots__ = ("key_expr", "callback", "schedule", "closed", "_on_close")
+    __slots__ = ("key_expr", "chunks", "callback", "schedule", "closed", "_on_close")
 
     def __init__(
         self,
@@ -44,6 +50,7 @@ class _MemSubscription:
         on_close: Callable[[_MemSubscription], None],
     ) -> None:
         self.key_expr = key_expr
+        self.chunks = parse_key_expr(key_expr)
         self.callback = callback
         self.schedule = schedule
         self.closed = False
@@ -61,9 +68,9 @@ class _MemSubscription:
 
 
 class _MemLivelinessSubscription:
-    """A liveliness subscription on the bus."""
+    """A liveliness subscription on the bus (``chunks``: its key expression, split)."""
 
-    __slots__ = ("key_expr", "callback", "schedule", "closed", "_on_close")
+    __slots__ = ("key_expr", "chunks", "callback", "schedule", "closed", "_on_close")
 
     def __init__(
         self,
@@ -73,6 +80,7 @@ class _MemLivelinessSubscription:
         on_close: Callable[[_MemLivelinessSubscription], None],
     ) -> None:
         self.key_expr = key_expr
+        self.chunks = parse_key_expr(key_expr)
         self.callback = callback
         self.schedule = schedule
         self.closed = False
@@ -110,34 +118,51 @@ class MemoryBus:
     Thread-safe for registration; deliveries are scheduled on each subscriber's own loop.
     """
 
+    ROUTE_CACHE_MAX = 65536
+    """Concrete keys whose matching subscriptions are kept; the cache is emptied when full."""
+
     def __init__(self) -> None:
         self._lock = threading.RLock()
-        self._subs: dict[int, _MemSubscription] = {}
+        self._subs: dict[int, _MemSubscription] = {}  # creation order = delivery order
+        self._routes: dict[str, tuple[_MemSubscription, ...]] = {}  # key -> matching subs
         self._live_subs: dict[int, _MemLivelinessSubscription] = {}
         self._tokens: dict[str, int] = {}  # key -> number of live tokens, insertion-ordered
 
     # -- data -------------------------------------------------------------------------
 
-    def _publish(self, delivery: Delivery) -> None:
+    def _route(self, key: str) -> tuple[_MemSubscription, ...]:
+        """The subscriptions matching the concrete ``key``, in creation order (ValueError if
+        ``key`` is not a valid concrete key). Matched once per key until the next change."""
         with self._lock:
-            targets = [s for s in self._subs.values() if key_matches(s.key_expr, delivery.key)]
-        for sub in targets:
+            targets = self._routes.get(key)
+            if targets is None:
+                chunks = parse_key(key)
+                targets = tuple(s for s in self._subs.values() if chunks_intersect(s.chunks, chunks))
+                if len(self._routes) >= self.ROUTE_CACHE_MAX:
+                    self._routes.clear()
+                self._routes[key] = targets
+            return targets
+
+    def _publish(self, delivery: Delivery) -> None:
+        for sub in self._route(delivery.key):
             sub.schedule(sub.deliver, delivery)
 
     def _add_sub(self, sub: _MemSubscription) -> None:
         with self._lock:
             self._subs[id(sub)] = sub
+            self._routes.clear()
 
     def _remove_sub(self, sub: _MemSubscription) -> None:
         with self._lock:
-            self._subs.pop(id(sub), None)
+            if self._subs.pop(id(sub), None) is not None:
+                self._routes.clear()
 
     # -- liveliness -------------------------------------------------------------------
 
     def _add_live_sub(self, sub: _MemLivelinessSubscription) -> None:
         with self._lock:
             self._live_subs[id(sub)] = sub
-            history = [k for k in self._tokens if key_matches(sub.key_expr, k)]
+            history = [k for k in self._tokens if chunks_intersect(sub.chunks, parse_key(k))]
         for key in history:
             sub.schedule(sub.deliver, key, True)
 
@@ -147,7 +172,8 @@ class MemoryBus:
 
     def _notify_liveliness(self, key: str, alive: bool) -> None:
         with self._lock:
-            targets = [s for s in self._live_subs.values() if key_matches(s.key_expr, key)]
+            chunks = parse_key(key)
+            targets = [s for s in self._live_subs.values() if chunks_intersect(s.chunks, chunks)]
         for sub in targets:
             sub.schedule(sub.deliver, key, alive)
 
@@ -202,15 +228,17 @@ class MemoryTransport(Transport):
     async def publish(self, key: str, payload: bytes, *, sent_tick: int | None = None) -> None:
         """Schedule delivery to every matching subscriber (``call_soon``, FIFO)."""
         self._check_open(f"publish on {key!r}")
-        validate_key(key)
         validate_sent_tick(sent_tick)
+        targets = self._bus._route(key)  # validates the key (once per key)
         data = payload if type(payload) is bytes else bytes(payload)
-        self._bus._publish(Delivery(key=key, payload=data, sent_tick=sent_tick))
+        delivery = Delivery(key=key, payload=data, sent_tick=sent_tick)
+        for sub in targets:
+            sub.schedule(sub.deliver, delivery)
 
     async def subscribe(self, key_expr: str, callback: DeliveryCallback) -> Subscription:
         """Subscribe; callbacks run on the calling loop."""
         self._check_open(f"subscribe to {key_expr!r}")
-        validate_key_expr(key_expr)
+        parse_key_expr(key_expr)  # validates (ValueError) before anything is registered
         schedule = loop_dispatcher(asyncio.get_running_loop())
 
         def on_close(s: _MemSubscription) -> None:
@@ -225,7 +253,7 @@ class MemoryTransport(Transport):
     async def declare_liveliness(self, key: str) -> Subscription:
         """Declare a token on the concrete ``key``."""
         self._check_open(f"declare liveliness token {key!r}")
-        validate_key(key)
+        parse_key(key)
 
         def on_close(t: _MemToken) -> None:
             self._bus._remove_token(t.key)
@@ -241,7 +269,7 @@ class MemoryTransport(Transport):
     ) -> Subscription:
         """Subscribe to token changes; existing tokens are reported first (history)."""
         self._check_open(f"subscribe to liveliness {key_expr!r}")
-        validate_key_expr(key_expr)
+        parse_key_expr(key_expr)
         schedule = loop_dispatcher(asyncio.get_running_loop())
 
         def on_close(s: _MemLivelinessSubscription) -> None:

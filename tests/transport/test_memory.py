@@ -213,3 +213,113 @@ async def test_callback_runs_on_subscribing_loop_thread() -> None:
         await done.wait()
         assert threads == [threading.get_ident()]
         await sub_t.close()
+
+
+# ----------------------------------------------------------------------- routing cache
+
+
+async def test_subscription_added_after_a_publish_to_the_same_key_is_served() -> None:
+    """The route of a key is cached at its first publish; a later subscribe must still get
+    the next publish (exact key and wildcard alike), in subscription order."""
+    async with asyncio.timeout(5):
+        bus = MemoryBus()
+        async with MemoryTransport(bus) as pub, MemoryTransport(bus) as sub:
+            log: list[tuple[str, bytes]] = []
+            key = prediction_key(RUN, 4)
+            await sub.subscribe(key, lambda d: log.append(("first", d.payload)))
+            await pub.publish(key, b"1")
+            await drain()
+            await sub.subscribe(key, lambda d: log.append(("exact", d.payload)))
+            await sub.subscribe(f"swarm/{RUN}/uav/*/prediction", lambda d: log.append(("star", d.payload)))
+            await pub.publish(key, b"2")
+            await drain()
+            assert log == [("first", b"1"), ("first", b"2"), ("exact", b"2"), ("star", b"2")]
+
+
+async def test_subscription_closed_after_a_publish_to_the_same_key_gets_nothing_more() -> None:
+    async with asyncio.timeout(5):
+        bus = MemoryBus()
+        async with MemoryTransport(bus) as pub:
+            a = MemoryTransport(bus)
+            b = MemoryTransport(bus)
+            got_a: list[bytes] = []
+            got_b: list[bytes] = []
+            got_c: list[bytes] = []
+            key = world_state_key(RUN, 2)
+            sub_a = await a.subscribe(key, lambda d: got_a.append(d.payload))
+            await b.subscribe("swarm/**", lambda d: got_b.append(d.payload))
+            await b.subscribe(key, lambda d: got_c.append(d.payload))
+            await pub.publish(key, b"1")
+            await drain()
+            sub_a.close()  # one subscription closed
+            await pub.publish(key, b"2")
+            await drain()
+            await b.close()  # a whole transport closed
+            await pub.publish(key, b"3")
+            await drain()
+            assert got_a == [b"1"]
+            assert got_b == [b"1", b"2"]
+            assert got_c == [b"1", b"2"]
+            resub: list[bytes] = []
+            await a.subscribe(key, lambda d: resub.append(d.payload))  # and one anew
+            await pub.publish(key, b"4")
+            await drain()
+            assert resub == [b"4"] and got_a == [b"1"]
+            await a.close()
+
+
+async def test_invalid_key_still_rejected_after_routes_are_cached() -> None:
+    async with asyncio.timeout(5):
+        bus = MemoryBus()
+        async with MemoryTransport(bus) as t:
+            await t.subscribe("swarm/**", lambda d: None)
+            await t.publish(prediction_key(RUN, 1), b"x")
+            for bad in ("swarm/*/x", "swarm//x", "swarm/a#b"):
+                with pytest.raises(ValueError):
+                    await t.publish(bad, b"x")
+
+
+async def _matcher_calls_while_publishing(
+    monkeypatch: pytest.MonkeyPatch, unrelated: int, publishes: int
+) -> tuple[int, int, int]:
+    """(matcher calls during the first publish, during the rest, deliveries) on a bus with
+    one matching subscription among ``unrelated`` others (other UAVs' keys, as in a run)."""
+    import transport.memory as memory
+
+    calls = 0
+    real = memory.chunks_intersect
+
+    def counting(a: tuple[str, ...], b: tuple[str, ...]) -> bool:
+        nonlocal calls
+        calls += 1
+        return real(a, b)
+
+    monkeypatch.setattr(memory, "chunks_intersect", counting)
+    bus = MemoryBus()
+    got: list[Delivery] = []
+    async with MemoryTransport(bus) as pub, MemoryTransport(bus) as sub:
+        for j in range(unrelated):
+            await sub.subscribe(prediction_key(RUN, 1000 + j), lambda d: None)
+        await sub.subscribe(prediction_key(RUN, 7), got.append)
+        calls = 0
+        await pub.publish(prediction_key(RUN, 7), b"0")
+        first = calls
+        calls = 0
+        for i in range(1, publishes):
+            await pub.publish(prediction_key(RUN, 7), str(i).encode())
+        rest = calls
+        await drain()
+    return first, rest, len(got)
+
+
+async def test_routing_does_not_scan_unrelated_subscriptions(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Counted, not timed: after the first publish to a key, a publish calls the matcher
+    zero times, whether 10 or 1000 unrelated subscriptions share the bus."""
+    async with asyncio.timeout(10):
+        for unrelated in (10, 1000):
+            first, rest, delivered = await _matcher_calls_while_publishing(
+                monkeypatch, unrelated, publishes=200
+            )
+            assert first == unrelated + 1  # the one scan that fills the route
+            assert rest == 0
+            assert delivered == 200
