@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import concurrent.futures
 import secrets
 import signal
 import sys
@@ -21,6 +20,7 @@ from typing import Any
 
 from agents.dashboard import Dashboard
 from agents.recorder import Recorder
+from agents.solver_pool import solver_pool
 from agents.uav import UavAgent
 from agents.world import World
 from swarm_async.scenario import Scenario
@@ -126,7 +126,7 @@ async def run_single_process(
     # World on ports[0] (base_port when fixed), then the UAVs in id order.
     ports = session_ports(scenario, len(ids) + 1) if kind == "zenoh" else []
     recorder = Recorder(out_dir, scenario, scenario_file)
-    executor = concurrent.futures.ThreadPoolExecutor(max_workers=2, thread_name_prefix="fhocp")
+    executor = solver_pool()  # one pool for every agent of this process, a thread per core
     async with AsyncExitStack() as stack:
         if kind == "memory":
             bus = bus if bus is not None else MemoryBus()

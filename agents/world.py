@@ -248,6 +248,7 @@ class World:
         ts = sc.run.ts_s
         self._controls = {}
         self._answered.clear()
+        sensed = self._sensed_traffic()
         for i in self.ids:
             state = self.states[i]
             seen = [
@@ -257,9 +258,7 @@ class World:
             ]
             traffic = [
                 TrafficInfo(uav=j, state=tuple(float(x) for x in self.states[j]))
-                for j in self.ids
-                if j != i and j not in self.neighbours[i]
-                and np.hypot(*(self.states[j][:2] - state[:2])) <= sc.mpc.traffic_range_m
+                for j in sensed[i]
             ]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=tuple(float(x) for x in state), obstacles=seen, traffic=traffic)
@@ -282,6 +281,19 @@ class World:
                 await asyncio.sleep(remaining)
         self._apply(k)
         return True
+
+    def _sensed_traffic(self) -> dict[int, list[int]]:
+        """``i -> ids j`` (sorted) of the non-neighbours within ``mpc.traffic_range_m`` of UAV
+        i: one vectorised distance matrix per tick instead of N^2 scalar hypot calls (the
+        same elementwise hypot, so the same decisions)."""
+        pos = np.array([self.states[i][:2] for i in self.ids])
+        d = np.hypot(pos[None, :, 0] - pos[:, None, 0], pos[None, :, 1] - pos[:, None, 1])
+        near = d <= self.sc.mpc.traffic_range_m
+        return {
+            i: [self.ids[c] for c in np.flatnonzero(near[r])
+                if self.ids[c] != i and self.ids[c] not in self.neighbours[i]]
+            for r, i in enumerate(self.ids)
+        }
 
     def _apply(self, k: int) -> None:
         sc = self.sc
