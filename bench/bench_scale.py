@@ -137,7 +137,8 @@ def plot(rows: list[dict[str, Any]], path: Path, duration: float) -> None:
         ax.plot(ns, [y0 * n / n0 for n in ns], color="grey", linestyle=":", linewidth=1,
                 label="linear in N (from the smallest memory point)")
     ax.axhline(1.0, color="grey", linewidth=0.8)
-    ax.text(ax.get_xlim()[0], 1.0, " real time", va="bottom", color="grey", fontsize=8)
+    ax.text(0.01, 1.0, "real time", transform=ax.get_yaxis_transform(), va="bottom",
+            color="grey", fontsize=8)
     ax.set_xscale("log")
     ax.set_yscale("log")
     sizes = sorted({r["n"] for r in rows})
@@ -208,12 +209,19 @@ def profile_run(n: int, duration: float, top: int) -> dict[str, Any]:
         entries.append({"function": f"{Path(file).name}:{line}({func})" if line else func,
                         "calls": nc, "own_s": round(tt, 3), "cumulative_s": round(ct, 3)})
     entries.sort(key=lambda e: -e["own_s"])
+    loop_entries = [
+        {"function": f"{Path(file).name}:{line}({func})" if line else func, "calls": nc,
+         "own_s": round(tt, 3), "cumulative_s": round(ct, 3)}
+        for (file, line, func), (cc, nc, tt, ct, _) in loop_stats.stats.items()  # type: ignore[attr-defined]
+        if not ("poll" in func and "epoll" in func)
+    ]
+    loop_entries.sort(key=lambda e: -e["own_s"])
     loop_own = sum(v[2] for v in loop_stats.stats.values())  # type: ignore[attr-defined]
     solver_own = sum(v[2] for p in profiles for v in pstats.Stats(p).stats.values())  # type: ignore[attr-defined]
     return {"n": n, "duration_s": duration, "wall_s": round(wall, 2), "run": row,
             "solver_threads_profiled": len(profiles), "loop_thread_own_s": round(loop_own, 2),
             "solver_threads_own_s": round(solver_own, 2), "loop_idle_s": round(idle, 2),
-            "top": entries[:top]}
+            "top": entries[:top], "loop_top": loop_entries[:top]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -223,13 +231,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--triggers", type=_choices(TRIGGERS), default=list(TRIGGERS))
     p.add_argument("--deployments", type=_choices(DEPLOYMENTS), default=list(DEPLOYMENTS))
     p.add_argument("--launch-max", type=int, default=50, help="largest N run under launch")
-    p.add_argument("--png", type=Path, default=ROOT / "docs" / "figures" / "scale.png",
+    p.add_argument("--png", default=str(ROOT / "docs" / "figures" / "scale.png"),
                    help="curve of wall per simulated s against N ('' for none)")
     p.add_argument("--profile", type=int, default=None, metavar="N",
                    help="also cProfile one memory run of N UAVs (event) and print the top")
     p.add_argument("--top", type=int, default=15, help="--profile: functions shown")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.add_argument("--replot", type=Path, default=None, metavar="JSON",
+                   help="only redraw --png from a saved --json output (runs nothing)")
     a = p.parse_args(argv)
+    if a.replot is not None:
+        saved = json.loads(a.replot.read_text(encoding="utf-8"))
+        plot(saved["rows"], Path(a.png), saved["duration_s"])
+        print(f"curve written to {a.png}")
+        return 0
     if not (math.isfinite(a.duration) and a.duration > 0):
         p.exit(2, f"error: --duration must be a positive number of seconds, got {a.duration}\n")
 
@@ -268,15 +283,16 @@ def main(argv: list[str] | None = None) -> int:
                 growth[f"{dep}/{trig}"] = g
     say("growth exponent of wall per simulated s in N (1 = linear): "
         + (", ".join(f"{k} {v}" for k, v in growth.items()) or "n/a (one size)"))
-    if a.png and str(a.png):
-        plot(rows, a.png, a.duration)
+    png = Path(a.png) if a.png else None
+    if png is not None and rows:
+        plot(rows, png, a.duration)
         say(f"curve written to {a.png}")
     result: dict[str, Any] = {
         "python": platform.python_version(), "cpus": os.cpu_count(),
         "solver_threads": solver_threads(), "load_average_1min": round(os.getloadavg()[0], 2),
         "duration_s": a.duration, "clock": "lockstep", "launch_max": a.launch_max,
         "rows": rows, "skipped": skipped, "growth_exponent": growth,
-        "png": str(a.png) if a.png and str(a.png) else None,
+        "png": str(png) if png is not None and rows else None,
     }
     if a.profile is not None:
         prof = profile_run(a.profile, a.duration, a.top)
@@ -289,6 +305,11 @@ def main(argv: list[str] | None = None) -> int:
         say("| function | calls | own s | cumulative s |")
         say("|---|---|---|---|")
         for e in prof["top"]:
+            say(f"| `{e['function']}` | {e['calls']} | {e['own_s']} | {e['cumulative_s']} |")
+        say("\nthe loop thread alone (world, agents' message handling, bus; solves excluded):")
+        say("| function | calls | own s | cumulative s |")
+        say("|---|---|---|---|")
+        for e in prof["loop_top"]:
             say(f"| `{e['function']}` | {e['calls']} | {e['own_s']} | {e['cumulative_s']} |")
     if a.json:
         print(json.dumps(result))
