@@ -2,7 +2,9 @@
 ``launch``; wall time per simulated second and real-time factor for each.
 
 Each run flies :func:`swarm_async.formations.block_scenario` (N UAVs in rows of 5 behind the
-apex on wedge5's path, a tree of edges) in lockstep for ``--duration`` simulated seconds:
+apex on wedge5's path, a tree of edges) in lockstep for ``--duration`` simulated seconds, with
+``clock.deadline_s`` raised to 120 s so that no tick is cut short on a slow machine (the
+``missed ticks`` column should stay 0; a missed tick is a solve not done and not timed):
 
 * ``memory``: world and agents in this process on the in-memory bus (``run_single_process``,
   what ``swarm-async run FILE --transport memory --clock lockstep --no-dashboard`` does);
@@ -49,10 +51,11 @@ from agents import runner  # noqa: E402
 from agents.launcher import launch  # noqa: E402
 from agents.runner import run_single_process  # noqa: E402
 from agents.solver_pool import solver_threads  # noqa: E402
-from swarm_async.formations import block_scenario  # noqa: E402
-from swarm_async.scenario import with_overrides  # noqa: E402
+from swarm_async.formations import block_data  # noqa: E402
+from swarm_async.scenario import parse_scenario  # noqa: E402
 
 TRIGGERS = ("event", "E1")
+LOCKSTEP_DEADLINE_S = 120.0
 DEPLOYMENTS = ("memory", "launch")
 
 
@@ -78,8 +81,12 @@ def _choices(allowed: tuple[str, ...]):
 
 async def fly(n: int, trigger: str, deployment: str, duration: float, out: Path) -> dict[str, Any]:
     """One lockstep run of a block of ``n``; its figures."""
-    sc = block_scenario(n, trigger=trigger, duration_s=duration)  # type: ignore[arg-type]
-    sc = with_overrides(sc, clock="lockstep", transport="memory" if deployment == "memory" else "zenoh")
+    data = block_data(n, trigger=trigger, duration_s=duration)  # type: ignore[arg-type]
+    # lockstep with a long deadline: a tick whose solves outlast the default 5 s on a loaded
+    # machine would otherwise be cut short (a missed tick is work not done, and not timed)
+    data["clock"] = {"mode": "lockstep", "deadline_s": LOCKSTEP_DEADLINE_S}
+    data["transport"] = {"kind": "memory" if deployment == "memory" else "zenoh"}
+    sc = parse_scenario(data, f"<block of {n}>")
     start = time.perf_counter()
     if deployment == "memory":
         outcome = await run_single_process(sc, out)

@@ -240,9 +240,18 @@ class LinkCounters:
 
 
 class _Link:
-    """Random state of one directed link."""
+    """Random state of one directed link.
 
-    __slots__ = ("impairment", "rng", "bad", "counters", "lost_by_sent_tick")
+    The five uniforms of each message are taken from a block of ``BLOCK`` messages' worth
+    drawn at once: the same stream, value for value, as five per message (a Generator's
+    ``random(n)`` is ``n`` successive doubles), with one numpy call (which releases and
+    retakes the GIL) per ``BLOCK`` messages instead of one per message.
+    """
+
+    BLOCK = 64
+    """Messages whose uniforms are drawn in one call."""
+
+    __slots__ = ("impairment", "rng", "bad", "counters", "lost_by_sent_tick", "_uniforms", "_next")
 
     def __init__(self, impairment: LinkImpairment, rng: np.random.Generator) -> None:
         self.impairment = impairment
@@ -250,11 +259,18 @@ class _Link:
         self.bad = False  # Gilbert-Elliott state; starts in Good
         self.counters = LinkCounters()
         self.lost_by_sent_tick: Counter[int] = Counter()
+        self._uniforms: list[float] = []
+        self._next = 0
 
     def draw(self) -> tuple[bool, int, bool]:
         """One message's fate: ``(lost, extra_delay_ticks, duplicate)``."""
         imp = self.impairment
-        u_loss, u_state, u_jitter, u_reorder, u_dup = self.rng.random(5)
+        k = self._next
+        if k + 5 > len(self._uniforms):
+            self._uniforms = self.rng.random(5 * self.BLOCK).tolist()
+            k = 0
+        self._next = k + 5
+        u_loss, u_state, u_jitter, u_reorder, u_dup = self._uniforms[k : k + 5]
         loss = imp.loss
         if loss is None:
             lost = False

@@ -518,3 +518,25 @@ async def test_lost_sent_before_counts_by_send_tick_not_arrival_time() -> None:
         _, rx = await run_links(policy, 5, senders=(1, 2))
         assert sum(c.lost for c in rx.counters.values()) == 10
         assert [rx.lost_sent_before(t) for t in range(6)] == [0, 2, 4, 6, 8, 10]
+
+
+def test_uniforms_drawn_in_blocks_give_the_same_fates_as_one_message_at_a_time() -> None:
+    """The link draws its uniforms BLOCK messages at a time; fates must equal those of five
+    uniforms per message from the same stream (bursty loss, jitter, reorder, duplicates)."""
+    from transport.impairments import _Link
+
+    imp = LinkImpairment(
+        jitter_ticks=3, loss=GilbertElliottLoss(0.1, 0.3, 0.05, 0.9),
+        duplicate_probability=0.2, reorder_probability=0.3, reorder_extra_ticks=2,
+    )
+    policy = ImpairmentPolicy(seed=11, default=imp)
+
+    class OneAtATime(_Link):
+        __slots__ = ()
+        BLOCK = 1
+
+    blocked, single = _Link(imp, policy.rng(3, 1)), OneAtATime(imp, policy.rng(3, 1))
+    fates = [blocked.draw() for _ in range(1000)]
+    assert fates == [single.draw() for _ in range(1000)]
+    assert {f[0] for f in fates} == {True, False} and {f[2] for f in fates} == {True, False}
+    assert {f[1] for f in fates} >= {0, 1, 2, 3, 4, 5}
