@@ -16,7 +16,10 @@ Columns: ``wall_s`` the whole run as the caller sees it (start-up included), ``f
 world's own wall time (summary ``wall_time_s``: from the world's start, so under ``launch`` it
 includes its wait for every UAV to join, but not the interpreter start-ups before),
 ``wall_per_sim_s = flight_s / sim_s`` and ``rtf = sim_s / flight_s`` (real-time factor: > 1 is
-faster than real time). The growth exponent per series is the least-squares slope of
+faster than real time). For memory runs also ``cpu_s`` (CPU seconds of the process, solver
+threads included) and ``loop_cpu_us_per_uav_tick`` (CPU of the event-loop thread, which runs
+the world, the bus and every agent's message handling, per UAV per tick): CPU times barely
+move with the machine's load, wall times do. The growth exponent per series is the least-squares slope of
 log(wall_per_sim_s) against log(N) (1 = linear in N).
 
 ``--profile N`` also profiles one memory run of N UAVs (event-triggered) with cProfile, the
@@ -88,17 +91,19 @@ async def fly(n: int, trigger: str, deployment: str, duration: float, out: Path)
     data["transport"] = {"kind": "memory" if deployment == "memory" else "zenoh"}
     sc = parse_scenario(data, f"<block of {n}>")
     start = time.perf_counter()
+    loop_cpu0, cpu0 = time.thread_time(), time.process_time()
     if deployment == "memory":
         outcome = await run_single_process(sc, out)
     else:
         outcome = await launch(sc, out)
     wall = time.perf_counter() - start
+    loop_cpu, cpu = time.thread_time() - loop_cpu0, time.process_time() - cpu0
     s = outcome.summary
     sim = float(s["sim_time_s"])
     flight = float(s["wall_time_s"])
     return {
         "n": n, "trigger": trigger, "deployment": deployment,
-        "sim_s": sim, "wall_s": round(wall, 3), "flight_s": round(flight, 3),
+        "sim_s": sim, "wall_s": round(wall, 6), "flight_s": round(flight, 6),
         "wall_per_sim_s": round(flight / sim, 4) if sim else None,
         "rtf": round(sim / flight, 3) if flight else None,
         "startup_s": round(wall - flight, 3),
@@ -106,7 +111,18 @@ async def fly(n: int, trigger: str, deployment: str, duration: float, out: Path)
         "solve_ms_median": s["solve_time_ms"]["median"],
         "missed_ticks": sum(u["missed_ticks"] for u in s["uavs"].values()),
         "complete": s["complete"],
+        # memory only (launch runs elsewhere): CPU seconds of this process and of its loop
+        # thread; unlike wall times they hardly move with the machine's load
+        "cpu_s": round(cpu, 3) if deployment == "memory" else None,
+        "loop_cpu_s": round(loop_cpu, 3) if deployment == "memory" else None,
+        "loop_cpu_us_per_uav_tick": (
+            round(loop_cpu / (n * s["ticks"]) * 1e6, 1) if deployment == "memory" and s["ticks"] else None
+        ),
     }
+
+
+def _opt(value: float | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
 
 
 def growth_exponent(rows: list[dict[str, Any]]) -> float | None:
@@ -260,8 +276,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{solver_threads()}, load average {os.getloadavg()[0]:.2f}, {a.duration:g} s simulated "
         f"per run, lockstep")
     say("| N | trigger | deployment | sim s | wall s | flight s | wall per sim s | real-time x "
-        "| start-up s | solves | solve ms median | missed ticks |")
-    say("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        "| start-up s | solves | solve ms median | missed ticks | CPU s | loop CPU us per UAV-tick |")
+    say("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     rows: list[dict[str, Any]] = []
     skipped: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -280,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
                     say(f"| {n} | {'{E2,E4,E5}' if trig == 'event' else 'E1'} | {dep} | "
                         f"{r['sim_s']:g} | {r['wall_s']:.2f} | {r['flight_s']:.2f} | "
                         f"{r['wall_per_sim_s']:.3f} | {r['rtf']:.2f} | {r['startup_s']:.2f} | "
-                        f"{r['solves']} | {r['solve_ms_median'] or 0:.1f} | {r['missed_ticks']} |",
+                        f"{r['solves']} | {r['solve_ms_median'] or 0:.1f} | {r['missed_ticks']} | "
+                        f"{_opt(r['cpu_s'], '.2f')} | {_opt(r['loop_cpu_us_per_uav_tick'], '.0f')} |",
                         flush=True)
     growth = {}
     for dep in a.deployments:

@@ -29,6 +29,7 @@ def test_bench_scale_json_and_png(tmp_path: Path) -> None:
         assert r["complete"] and r["sim_s"] == 2.0
         assert r["rtf"] == pytest.approx(r["sim_s"] / r["flight_s"], rel=2e-3)
         assert r["solves"] > 0
+        assert 0 < r["loop_cpu_s"] <= r["cpu_s"] and r["loop_cpu_us_per_uav_tick"] > 0
     e1 = {r["n"]: r["solves"] for r in rows if r["trigger"] == "E1"}
     assert e1 == {3: 3 * 4, 4: 4 * 4}  # E1: every UAV solves every tick (2 s at Ts = 0.5 s)
     assert set(result["growth_exponent"]) == {"memory/event", "memory/E1"}
