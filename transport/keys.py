@@ -118,17 +118,29 @@ def _is_wild(chunk: str) -> bool:
     return chunk in ("*", "**")
 
 
-@lru_cache(maxsize=8192)
 def parse_key_expr(key_expr: str) -> tuple[str, ...]:
     """The chunks of a validated key expression (ValueError if malformed, see
     :func:`validate_key_expr`). Cached: an expression is validated once, not per message."""
+    if not isinstance(key_expr, str):
+        validate_key_expr(key_expr)  # raises the ValueError naming it
+    return _parse_key_expr(key_expr)
+
+
+def parse_key(key: str) -> tuple[str, ...]:
+    """The chunks of a validated concrete key (no wildcards; ValueError otherwise). Cached."""
+    if not isinstance(key, str):
+        validate_key(key)
+    return _parse_key(key)
+
+
+@lru_cache(maxsize=8192)
+def _parse_key_expr(key_expr: str) -> tuple[str, ...]:
     validate_key_expr(key_expr)
     return tuple(key_expr.split("/"))
 
 
 @lru_cache(maxsize=8192)
-def parse_key(key: str) -> tuple[str, ...]:
-    """The chunks of a validated concrete key (no wildcards; ValueError otherwise). Cached."""
+def _parse_key(key: str) -> tuple[str, ...]:
     validate_key(key)
     return tuple(key.split("/"))
 
@@ -242,9 +254,14 @@ def run_id_of(key: str) -> str | None:
     return None
 
 
-@lru_cache(maxsize=8192)
 def sender_of(key: str) -> int | None:
-    """The UAV id for keys ``swarm/<run_id>/uav/<i>/...`` (at least one chunk after ``<i>``), else None."""
+    """The UAV id for keys ``swarm/<run_id>/uav/<i>/...`` (at least one chunk after ``<i>``), else None.
+    Cached per key (it is asked for every message received)."""
+    return _sender_of(key) if isinstance(key, str) else None
+
+
+@lru_cache(maxsize=8192)
+def _sender_of(key: str) -> int | None:
     chunks = key.split("/")
     if (
         len(chunks) >= 5
