@@ -111,6 +111,9 @@ async def fly(n: int, trigger: str, deployment: str, duration: float, out: Path)
         "solve_ms_median": s["solve_time_ms"]["median"],
         "missed_ticks": sum(u["missed_ticks"] for u in s["uavs"].values()),
         "complete": s["complete"],
+        # a run with missed ticks did less work than asked (an agent failed or was too slow):
+        # it is listed but left out of the growth exponent and the curve
+        "valid": bool(s["complete"]) and sum(u["missed_ticks"] for u in s["uavs"].values()) == 0,
         # memory only (launch runs elsewhere): CPU seconds of this process and of its loop
         # thread; unlike wall times they hardly move with the machine's load
         "cpu_s": round(cpu, 3) if deployment == "memory" else None,
@@ -127,7 +130,8 @@ def _opt(value: float | None, spec: str) -> str:
 
 def growth_exponent(rows: list[dict[str, Any]]) -> float | None:
     """Least-squares slope of log(wall_per_sim_s) on log(N); None with fewer than 2 sizes."""
-    pts = [(math.log(r["n"]), math.log(r["wall_per_sim_s"])) for r in rows if r["wall_per_sim_s"]]
+    pts = [(math.log(r["n"]), math.log(r["wall_per_sim_s"])) for r in rows
+           if r["wall_per_sim_s"] and r.get("valid", True)]
     if len(pts) < 2:
         return None
     mx = sum(x for x, _ in pts) / len(pts)
@@ -147,7 +151,8 @@ def plot(rows: list[dict[str, Any]], path: Path, duration: float) -> None:
     for dep in DEPLOYMENTS:
         for trig in TRIGGERS:
             pts = sorted((r["n"], r["wall_per_sim_s"]) for r in rows
-                         if r["deployment"] == dep and r["trigger"] == trig and r["wall_per_sim_s"])
+                         if r["deployment"] == dep and r["trigger"] == trig and r["wall_per_sim_s"]
+                         and r.get("valid", True))
             if pts:
                 label = f"{dep}, {'{E2,E4,E5}' if trig == 'event' else 'E1'}"
                 ax.plot(*zip(*pts), marker="o" if dep == "memory" else "s",
@@ -299,6 +304,9 @@ def main(argv: list[str] | None = None) -> int:
                         f"{r['solves']} | {r['solve_ms_median'] or 0:.1f} | {r['missed_ticks']} | "
                         f"{_opt(r['cpu_s'], '.2f')} | {_opt(r['loop_cpu_us_per_uav_tick'], '.0f')} |",
                         flush=True)
+                    if not r["valid"]:
+                        say(f"  ^ INVALID: {r['missed_ticks']} missed UAV-ticks (an agent failed or "
+                            "was too slow; see its log): left out of the exponent and the curve")
     growth = {}
     for dep in a.deployments:
         for trig in a.triggers:
