@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import concurrent.futures
 import secrets
 import signal
 import sys
@@ -23,6 +22,7 @@ from agents.dashboard import Dashboard
 from agents.foxglove_live import start_live, stop_live
 from agents.join import JoinDesk
 from agents.recorder import Recorder
+from agents.solver_pool import solver_pool
 from agents.uav import UavAgent
 from agents.world import World
 from swarm_async.export.mcap_export import export_after_run
@@ -137,7 +137,7 @@ async def run_single_process(
     # World on ports[0] (base_port when fixed), then the UAVs in id order.
     ports = session_ports(scenario, len(ids) + 1) if kind == "zenoh" else []
     recorder = Recorder(out_dir, scenario, scenario_file)
-    executor = concurrent.futures.ThreadPoolExecutor(max_workers=2, thread_name_prefix="fhocp")
+    executor = solver_pool()  # one pool for every agent of this process, a thread per core
     async with AsyncExitStack() as stack:
         if kind == "memory":
             bus = bus if bus is not None else MemoryBus()
