@@ -104,10 +104,11 @@ def test_two_launches_at_once(tmp_path: Path, clean_short_run: Path) -> None:
 
 @pytest.mark.multiprocess
 async def test_uav_process_dies_during_launch(tmp_path: Path, capsys) -> None:
-    sc = example1(transport="zenoh", duration_s=120.0)
+    # the compiled solver flies 205 s of Example I in a few wall seconds: kill early
+    sc = example1(transport="zenoh")
     out = tmp_path / "kill"
     async with asyncio.timeout(150):
-        outcome = await launch(sc, out, kill_uav_after_s={3: 3.0})
+        outcome = await launch(sc, out, kill_uav_after_s={3: 0.5})
     s = outcome.summary
     ticks = sc.run.ticks
     assert not outcome.interrupted and s["complete"] is True and s["ticks"] == ticks
