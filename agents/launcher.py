@@ -32,6 +32,7 @@ from agents.foxglove_live import start_live, stop_live
 from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result, session_ports
 from swarm_async.export.mcap_export import export_after_run
 from swarm_async.faults import FaultSchedule
+from swarm_async.kernel import warm_up
 from swarm_async.scenario import Scenario
 from swarm_async.scene import scene_of
 from transport.keys import world_key
@@ -87,6 +88,7 @@ async def launch(
     port = session_ports(scenario, 1)[0]
     endpoint = loopback_endpoint(port)
     out_dir.mkdir(parents=True, exist_ok=True)
+    warm_up()  # compile or load the solver kernel once here, not in every child at once
     run_id = new_run_id(scenario)
     spec = out_dir / ".launch-scenario.json"
     spec.write_text(json.dumps(scenario.model_dump(mode="json")), encoding="utf-8")

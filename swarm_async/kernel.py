@@ -497,3 +497,26 @@ def solve_fhocp(
 def evaluate_plans(problem: KernelProblem, controls: Array) -> tuple[Array, Array, Array]:
     """Stage costs (P, Np), costs (P,) and violations (P,) of plans (P, Np, 2)."""
     return evaluate_batch(problem, np.ascontiguousarray(controls, dtype=np.float64))
+
+
+def warm_up() -> None:
+    """Compile the kernel (or load it from the on-disk cache) now: ``launch`` calls it once
+    before it starts its child processes, so N processes on a fresh machine do not all
+    compile it at once; they load the cache this call wrote."""
+    horizon = 2
+    zeros = np.zeros
+    problem = KernelProblem(
+        state=np.array([0.0, 0.0, 20.0, 0.0]), ts=0.5, a_max=1.0, omega_max=0.2, v_min=10.0,
+        v_max=30.0, v_cruise=20.0, w_distance=1.0, w_angle=1.0, w_tracking=1.0, w_speed=1.0,
+        w_heading=1.0, w_effort=1.0, w_smoothness=1.0, w_speed_band=1.0, w_separation=1.0,
+        w_obstacle=1.0, separation_soft=10.0, neighbour_positions=zeros((0, horizon, 2)),
+        desired_distances=zeros(0), reference_cos=zeros((0, horizon)),
+        reference_sin=zeros((0, horizon)), reference_headings=zeros(horizon),
+        reference_heading_cos=np.ones(horizon), reference_heading_sin=zeros(horizon),
+        tracking_points=zeros((0, 2)), obstacle_centers=zeros((0, 2)),
+        obstacle_penalty_radii=zeros(0), traffic_positions=zeros((0, horizon, 2)),
+        previous_control=zeros(2), lookahead_steps=0, obstacle_keepout_radii=zeros(0),
+        keepout_positions=zeros((0, horizon, 2)), keepout_radii=zeros(0), terminal_loiter=True,
+    )
+    solve_fhocp(problem, PsoConfig(particles=2, iterations=1), np.random.default_rng(0))
+    evaluate_plans(problem, zeros((1, horizon, 2)))
