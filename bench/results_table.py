@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 # the paper's figures, from its text (its tables did not survive extraction)
@@ -28,6 +29,19 @@ def fmt(stat: dict, digits: int = 1) -> str:
     return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
 
 
+def read_compare(f: Path) -> tuple[dict, dict, dict, Callable[[dict], dict]]:
+    """compare.json: the whole, its event and time arms, and solves per UAV of an arm."""
+    c = json.loads(f.read_text())
+    ev, tt = c["event"], c["time"]
+    n_uavs = len(ev["solves_per_uav"])
+
+    def per_uav(row: dict) -> dict:
+        return {k: (v / n_uavs if v is not None else None)
+                for k, v in row["solves_total"].items() if k != "n"}
+
+    return c, ev, tt, per_uav
+
+
 def main(root: Path) -> None:
     print("| scenario | paper: solves per UAV, E1 / event | ours: solves per UAV, E1 | ours: event "
           "| ours: ratio | paper: formation | ours: settle s | ours: max distance error after "
@@ -39,11 +53,7 @@ def main(root: Path) -> None:
         if not f.exists():
             print(f"| {name} | {p_e1} / {p_ev} | (not run) ||||||||")
             continue
-        c = json.loads(f.read_text())
-        ev, tt = c["event"], c["time"]
-        n_uavs = len(ev["solves_per_uav"])
-        per_uav = lambda row: {k: (v / n_uavs if v is not None else None)  # noqa: E731
-                               for k, v in row["solves_total"].items() if k != "n"}
+        c, ev, tt, per_uav = read_compare(f)
         print(
             f"| {name} | {p_e1} / {p_ev} | {fmt(per_uav(tt), 0)} | {fmt(per_uav(ev), 0)} "
             f"| {c['ratio']:.2f} ± {c['ratio_std']:.2f} | {p_form} | {fmt(ev['settle_time_s'])} "
@@ -65,11 +75,7 @@ def safety_cost(root: Path) -> None:
             f = root / f"compare-{name}{suffix}" / "compare.json"
             if not f.exists():
                 continue
-            c = json.loads(f.read_text())
-            ev, tt = c["event"], c["time"]
-            n_uavs = len(ev["solves_per_uav"])
-            per_uav = lambda row: {k: (v / n_uavs if v is not None else None)  # noqa: E731
-                                   for k, v in row["solves_total"].items() if k != "n"}
+            _, ev, tt, per_uav = read_compare(f)
             print(
                 f"| {name} | {mode} | {fmt(per_uav(ev), 0)} | {fmt(per_uav(tt), 0)} "
                 f"| {fmt(ev.get('max_distance_error_steady_m'))} / {fmt(tt.get('max_distance_error_steady_m'))} "
