@@ -17,7 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm_async.cost import LocalProblem
-from swarm_async.kernel import KernelProblem, evaluate_plans, kernel_problem, solve_fhocp
+from swarm_async.kernel import (
+    KernelProblem,
+    evaluate_plans,
+    kernel_problem,
+    ranks_before,
+    solve_fhocp,
+)
 from swarm_async.model import extrapolate, rollout
 from swarm_async.paths import VirtualPath
 from swarm_async.safety import (
@@ -327,8 +333,7 @@ class LocalController:
         _, costs, violations = evaluate_plans(compiled, candidates)
         chosen = 0
         for index in range(1, candidates.shape[0]):
-            a_viol, b_viol = violations[index], violations[chosen]
-            if (a_viol < b_viol) if (a_viol > 0 or b_viol > 0) else costs[index] < costs[chosen]:
+            if ranks_before(costs[index], violations[index], costs[chosen], violations[chosen]):
                 chosen = index
         name = None if chosen == 0 else names[chosen - 1]
         return candidates[chosen].copy(), name
