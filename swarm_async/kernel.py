@@ -367,6 +367,13 @@ def pso_kernel(
 _EMPTY_POSITIONS = np.zeros((0, 1, 2))
 
 
+def _or_zeros(value: Array | None, empty_shape: tuple[int, ...]) -> Array:
+    """``value`` as a C-contiguous float64 array, or zeros of ``empty_shape`` when None."""
+    if value is None:
+        return np.zeros(empty_shape)
+    return np.ascontiguousarray(value, dtype=np.float64)
+
+
 def kernel_problem(problem: LocalProblem) -> KernelProblem:
     """Flatten a :class:`~swarm_async.cost.LocalProblem` for the kernel."""
     w, lim = problem.weights, problem.limits
@@ -380,7 +387,6 @@ def kernel_problem(problem: LocalProblem) -> KernelProblem:
             return np.zeros((0, horizon, 2))
         return np.ascontiguousarray(value, dtype=np.float64)
 
-    keepout_radii = problem.obstacle_keepout_radii
     return KernelProblem(
         state=np.ascontiguousarray(problem.state, dtype=np.float64),
         ts=float(problem.ts),
@@ -407,33 +413,17 @@ def kernel_problem(problem: LocalProblem) -> KernelProblem:
         reference_headings=np.ascontiguousarray(psi, dtype=np.float64),
         reference_heading_cos=np.cos(psi),
         reference_heading_sin=np.sin(psi),
-        tracking_points=(
-            np.zeros((0, 2))
-            if problem.tracking_points is None
-            else np.ascontiguousarray(problem.tracking_points, dtype=np.float64)
-        ),
+        tracking_points=_or_zeros(problem.tracking_points, (0, 2)),
         obstacle_centers=np.ascontiguousarray(problem.obstacle_centers, dtype=np.float64).reshape(
             n_obs, 2
         ),
         obstacle_penalty_radii=np.ascontiguousarray(problem.obstacle_radii, dtype=np.float64),
         traffic_positions=positions(problem.traffic_positions),
-        previous_control=(
-            np.zeros(2)
-            if problem.previous_control is None
-            else np.ascontiguousarray(problem.previous_control, dtype=np.float64)
-        ),
+        previous_control=_or_zeros(problem.previous_control, (2,)),
         lookahead_steps=int(problem.obstacle_lookahead_steps),
-        obstacle_keepout_radii=(
-            np.zeros(n_obs)
-            if keepout_radii is None
-            else np.ascontiguousarray(keepout_radii, dtype=np.float64)
-        ),
+        obstacle_keepout_radii=_or_zeros(problem.obstacle_keepout_radii, (n_obs,)),
         keepout_positions=positions(problem.keepout_positions),
-        keepout_radii=(
-            np.zeros(0)
-            if problem.keepout_radii is None
-            else np.ascontiguousarray(problem.keepout_radii, dtype=np.float64)
-        ),
+        keepout_radii=_or_zeros(problem.keepout_radii, (0,)),
         terminal_loiter=bool(problem.terminal_loiter),
     )
 
