@@ -21,30 +21,9 @@ from typing import Any
 
 from agents.runner import run_single_process
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
+from swarm_async.summary import RunSummary
 
 BASELINE = ["E1"]
-
-#: what a UAV sends, by kind (markers are the lockstep clock's, counted apart)
-ON_AIR = ("prediction", "heartbeat", "request")
-
-
-def traffic_per_uav(summary: dict[str, Any]) -> dict[str, float]:
-    """Mean over the UAVs of one run: messages and bytes sent, by kind and in total
-    (``messages_sent`` / ``bytes_sent``: predictions + heartbeats + requests, without the
-    lockstep markers), and the same per simulated second."""
-    uavs = [u["traffic"] for u in summary["uavs"].values()]
-    n = len(uavs)
-    out: dict[str, float] = {}
-    for kind in (*ON_AIR, "marker"):
-        out[f"{kind}s_sent"] = sum(t[f"{kind}s_sent"] for t in uavs) / n
-        out[f"{kind}_bytes_sent"] = sum(t[f"{kind}_bytes_sent"] for t in uavs) / n
-    out["messages_sent"] = sum(out[f"{k}s_sent"] for k in ON_AIR)
-    out["bytes_sent"] = sum(out[f"{k}_bytes_sent"] for k in ON_AIR)
-    seconds = summary["sim_time_s"] or 1.0
-    out["messages_per_s"] = out["messages_sent"] / seconds
-    out["bytes_per_s"] = out["bytes_sent"] / seconds
-    return out
-
 
 def _stats(values: list[float | None]) -> dict[str, float | None]:
     clean = [v for v in values if v is not None]
@@ -57,31 +36,29 @@ def _stats(values: list[float | None]) -> dict[str, float | None]:
     }
 
 
-def _scheme_row(summaries: list[dict[str, Any]]) -> dict[str, Any]:
-    uav_ids = sorted(summaries[0]["uavs"], key=int)
+def _scheme_row(summaries: list[RunSummary]) -> dict[str, Any]:
+    uav_ids = sorted(summaries[0].uavs, key=int)
+    traffic = [s.mean_traffic_per_uav() for s in summaries]
     return {
-        "solves_per_uav": {u: _stats([s["uavs"][u]["solves"] for s in summaries]) for u in uav_ids},
-        "solves_total": _stats([s["solves_total"] for s in summaries]),
-        "settle_time_s": _stats([s["formation"]["settle_time_s"] for s in summaries]),
+        "solves_per_uav": {u: _stats([s.uavs[u].solves for s in summaries]) for u in uav_ids},
+        "solves_total": _stats([s.solves_total for s in summaries]),
+        "settle_time_s": _stats([s.formation.settle_time_s for s in summaries]),
         "max_distance_error_after_settle_m": _stats(
-            [s["formation"]["max_distance_error_after_settle_m"] for s in summaries]
+            [s.formation.max_distance_error_after_settle_m for s in summaries]
         ),
         "max_shape_error_after_settle_m": _stats(
-            [s["formation"]["max_shape_error_after_settle_m"] for s in summaries]
+            [s.formation.max_shape_error_after_settle_m for s in summaries]
         ),
         "max_distance_error_steady_m": _stats(
-            [s["formation"]["max_distance_error_steady_m"] for s in summaries]
+            [s.formation.max_distance_error_steady_m for s in summaries]
         ),
         "rms_distance_error_steady_m": _stats(
-            [s["formation"]["rms_distance_error_steady_m"] for s in summaries]
+            [s.formation.rms_distance_error_steady_m for s in summaries]
         ),
-        "min_separation_m": _stats([s["min_separation_m"] for s in summaries]),
-        "min_obstacle_clearance_m": _stats([s["min_obstacle_clearance_m"] for s in summaries]),
-        "never_settled": sum(1 for s in summaries if s["formation"]["settle_time_s"] is None),
-        "traffic_per_uav": {
-            k: _stats([traffic_per_uav(s)[k] for s in summaries])
-            for k in traffic_per_uav(summaries[0])
-        },
+        "min_separation_m": _stats([s.min_separation_m for s in summaries]),
+        "min_obstacle_clearance_m": _stats([s.min_obstacle_clearance_m for s in summaries]),
+        "never_settled": sum(1 for s in summaries if s.formation.settle_time_s is None),
+        "traffic_per_uav": {k: _stats([t[k] for t in traffic]) for k in traffic[0]},
     }
 
 
@@ -96,7 +73,7 @@ async def compare(
         scenario = with_overrides(scenario, publish=publish)
     event_trigger = list(scenario.trigger.conditions)
     per_seed = []
-    runs: dict[str, list[dict[str, Any]]] = {"event": [], "time": []}
+    runs: dict[str, list[RunSummary]] = {"event": [], "time": []}
     for seed in seeds:
         pair = {}
         for label, trigger in (("event", event_trigger), ("time", BASELINE)):
@@ -106,8 +83,8 @@ async def compare(
                                 publish=None if label == "event" else "every_tick")
             outcome = await run_single_process(sc, out_dir / f"{label}-seed{seed}", scenario_file)
             runs[label].append(outcome.summary)
-            pair[label] = outcome.summary["solves_total"]
-            pair[f"{label}_messages"] = traffic_per_uav(outcome.summary)["messages_sent"]
+            pair[label] = outcome.summary.solves_total
+            pair[f"{label}_messages"] = outcome.summary.mean_traffic_per_uav()["messages_sent"]
         per_seed.append({"seed": seed, "event_solves": pair["event"], "time_solves": pair["time"],
                          "ratio": pair["event"] / pair["time"],
                          "event_messages_per_uav": pair["event_messages"],

@@ -39,6 +39,7 @@ from agents.uav import UavAgent
 from agents.world import World
 from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario
+from swarm_async.summary import RunSummary
 from swarm_async.scene import scene_of
 from transport.base import Transport
 from transport.impairments import ImpairedTransport
@@ -149,7 +150,7 @@ async def serve_world(
     progress: bool = False,
     on_run_id: Any = None,
     foxglove_port: int | None = None,
-) -> dict[str, Any]:
+) -> RunSummary:
     """Run the world of ``scenario`` on ``transport`` (a client of the router): answer
     joins, wait (at most ``startup_timeout_s``) for every UAV, fly, write ``out_dir``.
     Returns the summary (``complete`` false when stopped)."""
@@ -382,7 +383,7 @@ def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
     out_dir = args.out or default_out_dir(scenario)
     interactive = sys.stdout.isatty() and not args.no_dashboard
 
-    async def main() -> dict[str, Any]:
+    async def main() -> RunSummary:
         stop = _stop_event()
         session = await open_client(args.connect, args.startup_timeout)
         async with session:
@@ -398,7 +399,7 @@ def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
     except RouterUnreachable as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    outcome = RunOutcome(summary, out_dir, not summary["complete"])
+    outcome = RunOutcome(summary, out_dir, not summary.complete)
     print_result(outcome)
     return 130 if outcome.interrupted else 0
 

@@ -153,9 +153,7 @@ class JoinDesk:
             msg = decode(JoinMsg, delivery.payload, key=delivery.key, run_id=w.run_id,
                          max_bytes=w.sc.network.max_message_bytes)
         except MessageRejected as exc:
-            w.rejected += 1
-            w.recorder.event({"t": w.tick * w.sc.run.ts_s, "tick": w.tick, "type": "rejected",
-                              "uav": 0, "reason": exc.reason, "key": delivery.key})
+            w.telemetry.message_rejected(w.tick, exc.reason, delivery.key)
             return
         answer = self._answers.get(msg.nonce)
         if answer is None:
@@ -167,7 +165,6 @@ class JoinDesk:
 
     def _answer(self, msg: JoinMsg) -> WelcomeMsg:
         w = self.world
-        t = w.tick * w.sc.run.ts_s
         reason = None
         if msg.sender not in w.records:
             reason = f"UAV {msg.sender} is not in scenario {w.sc.run.name!r} (ids {w.ids})"
@@ -176,9 +173,9 @@ class JoinDesk:
                       f"{self.expected_hash}: run every host with the same scenario file and "
                       f"the same --seed/--loss/--delay-ticks/--trigger/--clock/--duration options")
         if reason is not None:
-            w.join_refused += 1
-            w.recorder.event({"t": t, "tick": w.tick, "type": "join_refused", "uav": msg.sender,
-                              "scenario_hash": msg.scenario_hash, "reason": reason})
+            w.telemetry.join_refused += 1
+            w.telemetry.event("join_refused", w.tick, uav=msg.sender,
+                              scenario_hash=msg.scenario_hash, reason=reason)
             return WelcomeMsg(run_id=w.run_id, uav=msg.sender, nonce=msg.nonce, accepted=False,
                               tick=w.tick, reason=reason)
         # 0 for a UAV's first agent; one more than the world's newest for any later one

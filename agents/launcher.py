@@ -34,6 +34,7 @@ from swarm_async.export.mcap_export import export_after_run
 from swarm_async.faults import FaultSchedule
 from swarm_async.kernel import warm_up
 from swarm_async.scenario import Scenario
+from swarm_async.summary import RunSummary
 from swarm_async.scene import scene_of
 from transport.keys import world_key
 from transport.zenoh_transport import ZenohTransport, loopback_endpoint
@@ -199,11 +200,11 @@ async def launch(
         spec.unlink(missing_ok=True)
     if failure is not None:
         raise RuntimeError(failure)
+    # the world process wrote the summary; only the launcher knows which children died
     summary_file = out_dir / "summary.json"
-    summary = json.loads(summary_file.read_text())
-    summary["dead_processes"] = sorted(reported)
-    summary_file.write_text(json.dumps(summary, indent=2), encoding="utf-8")
-    return RunOutcome(summary, out_dir, interrupted or not summary["complete"])
+    summary = RunSummary.read(summary_file).model_copy(update={"dead_processes": sorted(reported)})
+    summary.write(summary_file)
+    return RunOutcome(summary, out_dir, interrupted or not summary.complete)
 
 
 def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:

@@ -65,7 +65,7 @@ async def serve(args: argparse.Namespace) -> int:
                 scenario_file=args.scenario_file, startup_timeout_s=args.startup_timeout,
                 deployment="multi-process", stop=stop,
             )
-            return 0 if summary["complete"] else 130
+            return 0 if summary.complete else 130
         try:
             await serve_uavs(scenario, args.ids, session, run_id=args.run_id,
                              startup_timeout_s=args.startup_timeout, stop=stop)

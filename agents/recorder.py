@@ -1,4 +1,5 @@
-"""The results folder writer (format: docs/results-format.md). Only the world uses it.
+"""The results folder writer (format: docs/results-format.md). Only the world's telemetry
+(:mod:`agents.telemetry`) uses it; the columns are those of :mod:`swarm_async.telemetry`.
 
 Rows and events are flushed as they are written, so an interrupted run keeps every tick
 it simulated; ``finish`` writes summary.json (``complete`` false when interrupted).
@@ -15,22 +16,8 @@ from typing import Any
 import numpy as np
 
 from swarm_async.scenario import Scenario
-
-TRAJECTORY_COLUMNS = [
-    "tick", "t", "uav", "px", "py", "v", "theta", "a", "omega", "tracker", "solved", "fired",
-    "vt_s", "vt_x", "vt_y", "vt_speed", "S", "S_star", "on_arc",
-    "msg_sent", "msg_received", "msg_dropped", "msg_late", "msg_rejected", "agent_alive",
-]
-
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "1" if value else "0"
-    if isinstance(value, float | np.floating):
-        return f"{float(value):.6g}" if abs(value) < 1e-3 else f"{float(value):.6f}".rstrip("0").rstrip(".")
-    return str(value)
+from swarm_async.summary import RunSummary
+from swarm_async.telemetry import TRAJECTORY_COLUMNS, UavTick, column_names, row_cells
 
 
 class Recorder:
@@ -46,7 +33,7 @@ class Recorder:
         )
         self._traj = open(out_dir / "trajectory.csv", "w", newline="", encoding="utf-8")
         self._writer = csv.writer(self._traj, lineterminator="\n")
-        self._writer.writerow(TRAJECTORY_COLUMNS)
+        self._writer.writerow(column_names(TRAJECTORY_COLUMNS))
         self._events = open(out_dir / "events.jsonl", "w", encoding="utf-8")
 
     def write_path(self, samples: np.ndarray) -> None:
@@ -55,17 +42,18 @@ class Recorder:
             for s, x, y in samples:
                 f.write(f"{s:.3f},{x:.3f},{y:.3f}\n")
 
-    def rows(self, rows: list[dict[str, Any]]) -> None:
+    def write_rows(self, rows: list[UavTick]) -> None:
+        """One ``trajectory.csv`` row per UAV of a tick, by the declared columns."""
         for row in rows:
-            self._writer.writerow([_fmt(row.get(c)) for c in TRAJECTORY_COLUMNS])
+            self._writer.writerow(row_cells(row, TRAJECTORY_COLUMNS))
         self._traj.flush()
 
     def event(self, event: dict[str, Any]) -> None:
         self._events.write(json.dumps(event, separators=(",", ":")) + "\n")
         self._events.flush()
 
-    def finish(self, summary: dict[str, Any]) -> None:
-        (self.out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    def finish(self, summary: RunSummary) -> None:
+        summary.write(self.out_dir / "summary.json")
         self.close()
 
     def close(self) -> None:

@@ -32,6 +32,7 @@ from agents.uav import UavAgent
 from agents.world import World
 from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario
+from swarm_async.summary import RunSummary
 from transport.base import Transport
 from transport.impairments import (
     BernoulliLoss,
@@ -106,7 +107,7 @@ def new_run_id(scenario: Scenario) -> str:
 
 @dataclass
 class RunOutcome:
-    summary: dict[str, Any]
+    summary: RunSummary
     out_dir: Path
     interrupted: bool
 
@@ -220,7 +221,7 @@ async def run_single_process(
         for task in agent_tasks:
             if task.done() and not task.cancelled() and task.exception() is not None:
                 raise task.exception()
-    return RunOutcome(summary, out_dir, interrupted or not summary["complete"])
+    return RunOutcome(summary, out_dir, interrupted or not summary.complete)
 
 
 def install_stop_handler(stop: asyncio.Event) -> None:
@@ -234,16 +235,16 @@ def install_stop_handler(stop: asyncio.Event) -> None:
 
 def print_result(outcome: RunOutcome) -> None:
     s = outcome.summary
-    f = s["formation"]
-    per_uav = ", ".join(f"UAV {k}: {v['solves']}" for k, v in s["uavs"].items())
-    state = "complete" if s["complete"] else "INTERRUPTED (partial results kept)"
+    f = s.formation
+    per_uav = ", ".join(f"UAV {k}: {v.solves}" for k, v in s.uavs.items())
+    state = "complete" if s.complete else "INTERRUPTED (partial results kept)"
     print(
-        f"{s['scenario']}: {state}: {s['ticks']} ticks, {s['sim_time_s']:.1f} s simulated in "
-        f"{s['wall_time_s']:.1f} s; solves {s['solves_total']} "
+        f"{s.scenario}: {state}: {s.ticks} ticks, {s.sim_time_s:.1f} s simulated in "
+        f"{s.wall_time_s:.1f} s; solves {s.solves_total} "
         f"({per_uav}); "
-        f"settle {fmt(f['settle_time_s'], 's')}; max distance error after settle "
-        f"{fmt(f['max_distance_error_after_settle_m'], 'm')} "
-        f"(steady state {fmt(f['max_distance_error_steady_m'], 'm')}); "
+        f"settle {fmt(f.settle_time_s, 's')}; max distance error after settle "
+        f"{fmt(f.max_distance_error_after_settle_m, 'm')} "
+        f"(steady state {fmt(f.max_distance_error_steady_m, 'm')}); "
         f"results in {outcome.out_dir}"
     )
 

@@ -22,32 +22,32 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.compare import traffic_per_uav
 from agents.runner import run_single_process
 from swarm_async.obstacle_fields import ObstacleFieldError, with_random_obstacles
 from swarm_async.scenario import Scenario, ScenarioError, load_scenario, with_overrides
+from swarm_async.summary import RunSummary
 
 
-def verdict(summary: dict[str, Any], scenario: Scenario) -> list[str]:
+def verdict(summary: RunSummary, scenario: Scenario) -> list[str]:
     """What went wrong in one run (empty list: it survived)."""
     problems = []
-    if not summary["complete"]:
+    if not summary.complete:
         problems.append("incomplete")
-    if summary["formation"]["settle_time_s"] is None:
+    if summary.formation.settle_time_s is None:
         problems.append("never settled")
-    sep = summary["min_separation_m"]
+    sep = summary.min_separation_m
     if sep is not None and sep < scenario.mpc.separation_m:
         problems.append(f"separation {sep:.1f} m")
-    clearance = summary["min_obstacle_clearance_m"]
+    clearance = summary.min_obstacle_clearance_m
     if clearance is not None and clearance < 0.0:
         problems.append(f"obstacle incursion {clearance:.1f} m")
-    if summary["ticks_without_single_tracker"]:
-        problems.append(f"{summary['ticks_without_single_tracker']} ticks without one tracker")
+    if summary.ticks_without_single_tracker:
+        problems.append(f"{summary.ticks_without_single_tracker} ticks without one tracker")
     return problems
 
 
 def _cell(
-    summaries: list[dict[str, Any]], verdicts: list[list[str]], separation_m: float
+    summaries: list[RunSummary], verdicts: list[list[str]], separation_m: float
 ) -> dict[str, Any]:
     def values(get) -> list[float]:
         return [v for v in (get(s) for s in summaries) if v is not None]
@@ -56,37 +56,37 @@ def _cell(
         return {"mean": statistics.fmean(items) if items else None,
                 "worst": max(items) if items else None}
 
-    steady = values(lambda s: s["formation"]["max_distance_error_steady_m"])
-    seps = values(lambda s: s["min_separation_m"])
-    clear = values(lambda s: s["min_obstacle_clearance_m"])
-    clear_all = [s["min_obstacle_clearance_m"] for s in summaries]
-    dropped = sum(u["messages"]["dropped"] for s in summaries for u in s["uavs"].values())
-    received = sum(u["messages"]["received"] for s in summaries for u in s["uavs"].values())
-    n_uavs = len(summaries[0]["uavs"])
+    steady = values(lambda s: s.formation.max_distance_error_steady_m)
+    seps = values(lambda s: s.min_separation_m)
+    clear = values(lambda s: s.min_obstacle_clearance_m)
+    clear_all = [s.min_obstacle_clearance_m for s in summaries]
+    dropped = sum(u.messages.dropped for s in summaries for u in s.uavs.values())
+    received = sum(u.messages.received for s in summaries for u in s.uavs.values())
+    n_uavs = len(summaries[0].uavs)
     return {
         "runs": len(summaries),
         "survived": sum(1 for v in verdicts if not v),
         "problems": [v for v in verdicts if v],
-        "settled": len(values(lambda s: s["formation"]["settle_time_s"])),
+        "settled": len(values(lambda s: s.formation.settle_time_s)),
         "incursions": sum(1 for c in clear_all if c is not None and c < 0.0),
         "separation_breaches": sum(1 for v in seps if v < separation_m),
-        "settle_time_s": stats(values(lambda s: s["formation"]["settle_time_s"])),
-        "steady_max_shape_error_m": stats(values(lambda s: s["formation"]["max_shape_error_steady_m"])),
-        "final_max_shape_error_m": stats(values(lambda s: s["formation"].get("max_shape_error_final_m"))),
-        "fallback_ticks": sum(s.get("safety", {}).get("fallback_ticks", 0) for s in summaries),
+        "settle_time_s": stats(values(lambda s: s.formation.settle_time_s)),
+        "steady_max_shape_error_m": stats(values(lambda s: s.formation.max_shape_error_steady_m)),
+        "final_max_shape_error_m": stats(values(lambda s: s.formation.max_shape_error_final_m)),
+        "fallback_ticks": sum(s.safety.fallback_ticks for s in summaries),
         "steady_max_distance_error_m": {
             "mean": statistics.fmean(steady) if steady else None,
             "worst": max(steady) if steady else None,
         },
         "min_separation_m": min(seps) if seps else None,
         "min_obstacle_clearance_m": min(clear) if clear else None,
-        "ticks_without_single_tracker": sum(s["ticks_without_single_tracker"] for s in summaries),
-        "solves_per_uav": statistics.fmean(s["solves_total"] / n_uavs for s in summaries),
+        "ticks_without_single_tracker": sum(s.ticks_without_single_tracker for s in summaries),
+        "solves_per_uav": statistics.fmean(s.solves_total / n_uavs for s in summaries),
         "dropped_share": dropped / (dropped + received) if dropped + received else 0.0,
         "messages_per_uav_per_s": statistics.fmean(
-            traffic_per_uav(s)["messages_per_s"] for s in summaries),
+            s.mean_traffic_per_uav()["messages_per_s"] for s in summaries),
         "bytes_per_uav_per_s": statistics.fmean(
-            traffic_per_uav(s)["bytes_per_s"] for s in summaries),
+            s.mean_traffic_per_uav()["bytes_per_s"] for s in summaries),
     }
 
 
@@ -99,7 +99,7 @@ class SweepRun:
     scenario_file: Path | None
 
 
-def _fly(run: SweepRun) -> dict[str, Any]:
+def _fly(run: SweepRun) -> RunSummary:
     """Fly one run (in a worker process or inline) and return its summary."""
     outcome = asyncio.run(run_single_process(run.scenario, run.run_dir, run.scenario_file))
     return outcome.summary

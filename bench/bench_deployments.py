@@ -59,10 +59,10 @@ async def bench(files: list[Path], duration: float, repeats: int) -> None:
                     out = Path(tmp) / f"{f.stem}-{kind}-{r}"
                     wall, summary = await one(kind, f, duration, out)
                     times.append(wall)
-                    solve_ms.append(summary["solve_time_ms"]["median"] or 0.0)
+                    solve_ms.append(summary.solve_time_ms.median or 0.0)
                     digests[kind].add(hashlib.sha256((out / "trajectory.csv").read_bytes()).hexdigest())
-                    ticks = summary["ticks"]
-                    n_uavs = len(summary["uavs"])
+                    ticks = summary.ticks
+                    n_uavs = len(summary.uavs)
                 walls[kind] = statistics.median(times)
                 same = digests[kind] == digests["memory"] and len(digests[kind]) == 1
                 print(f"| {f.stem} | {n_uavs} | {kind} | {walls[kind]:.2f} | "

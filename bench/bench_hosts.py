@@ -28,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tests.hosts.netns import NamespaceHosts, namespaces_unavailable  # noqa: E402
+from swarm_async.summary import RunSummary
 
 CLI = Path(sys.executable).with_name("swarm-async")
 SPACING_M = 100.0
@@ -93,8 +94,8 @@ def toml_section(name: str, table: dict) -> str:
     return out
 
 
-def summary(out: Path) -> dict:
-    return json.loads((out / "summary.json").read_text(encoding="utf-8"))
+def summary(out: Path) -> RunSummary:
+    return RunSummary.read(out / "summary.json")
 
 
 def run_hosts(spec: Path, uavs: int, agent_hosts: int, work: Path) -> tuple[float, Path]:
@@ -148,12 +149,12 @@ def main() -> None:
         s = summary(out)
         same = (out / "trajectory.csv").read_bytes() == (work / "memory" / "trajectory.csv").read_bytes()
         result = {
-            "uavs": args.uavs, "hosts": 1 + args.agent_hosts, "sim_s": s["sim_time_s"],
-            "ticks": s["ticks"], "solves_total": s["solves_total"],
-            "memory_wall_per_sim_s": memory_wall / s["sim_time_s"],
-            "hosts_wall_per_sim_s": hosts_wall / s["sim_time_s"],
+            "uavs": args.uavs, "hosts": 1 + args.agent_hosts, "sim_s": s.sim_time_s,
+            "ticks": s.ticks, "solves_total": s.solves_total,
+            "memory_wall_per_sim_s": memory_wall / s.sim_time_s,
+            "hosts_wall_per_sim_s": hosts_wall / s.sim_time_s,
             "ratio_hosts_to_memory": hosts_wall / memory_wall,
-            "missed_ticks": sum(u["missed_ticks"] for u in s["uavs"].values()),
+            "missed_ticks": sum(u.missed_ticks for u in s.uavs.values()),
             "same_trajectory_csv": same,
             "cpus": os.cpu_count(), "python": platform.python_version(),
         }

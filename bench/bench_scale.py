@@ -99,27 +99,27 @@ async def fly(n: int, trigger: str, deployment: str, duration: float, out: Path)
     wall = time.perf_counter() - start
     loop_cpu, cpu = time.thread_time() - loop_cpu0, time.process_time() - cpu0
     s = outcome.summary
-    sim = float(s["sim_time_s"])
-    flight = float(s["wall_time_s"])
+    sim = float(s.sim_time_s)
+    flight = float(s.wall_time_s)
     return {
         "n": n, "trigger": trigger, "deployment": deployment,
         "sim_s": sim, "wall_s": round(wall, 6), "flight_s": round(flight, 6),
         "wall_per_sim_s": round(flight / sim, 4) if sim else None,
         "rtf": round(sim / flight, 3) if flight else None,
         "startup_s": round(wall - flight, 3),
-        "solves": s["solves_total"],
-        "solve_ms_median": s["solve_time_ms"]["median"],
-        "missed_ticks": sum(u["missed_ticks"] for u in s["uavs"].values()),
-        "complete": s["complete"],
+        "solves": s.solves_total,
+        "solve_ms_median": s.solve_time_ms.median,
+        "missed_ticks": sum(u.missed_ticks for u in s.uavs.values()),
+        "complete": s.complete,
         # a run with missed ticks did less work than asked (an agent failed or was too slow):
         # it is listed but left out of the growth exponent and the curve
-        "valid": bool(s["complete"]) and sum(u["missed_ticks"] for u in s["uavs"].values()) == 0,
+        "valid": bool(s.complete) and sum(u.missed_ticks for u in s.uavs.values()) == 0,
         # memory only (launch runs elsewhere): CPU seconds of this process and of its loop
         # thread; unlike wall times they hardly move with the machine's load
         "cpu_s": round(cpu, 3) if deployment == "memory" else None,
         "loop_cpu_s": round(loop_cpu, 3) if deployment == "memory" else None,
         "loop_cpu_us_per_uav_tick": (
-            round(loop_cpu / (n * s["ticks"]) * 1e6, 1) if deployment == "memory" and s["ticks"] else None
+            round(loop_cpu / (n * s.ticks) * 1e6, 1) if deployment == "memory" and s.ticks else None
         ),
     }
 

@@ -73,7 +73,7 @@ async def one_run(sc: Scenario, out: Path) -> dict[str, Any]:
     if o["resettle_s"] is None:
         problems.append("not settled again")
     return {"seed": sc.run.seed, "problems": problems, **o,
-            "min_obstacle_clearance_m": summary["min_obstacle_clearance_m"]}
+            "min_obstacle_clearance_m": summary.min_obstacle_clearance_m}
 
 
 def _fmt(value: float | None) -> str:

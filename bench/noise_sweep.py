@@ -37,11 +37,11 @@ async def sweep(scenario_file: Path, seeds: int, out: Path) -> None:
         for seed in range(1, seeds + 1):
             sc = with_overrides(noisy, seed=seed)
             s = (await run_single_process(sc, out / f"noise{accel}-seed{seed}")).summary
-            n_uavs = len(s["uavs"])
-            solves.append(s["solves_total"] / n_uavs)
-            steady.append(s["formation"]["max_distance_error_steady_m"])
-            for u in s["uavs"].values():
-                fired.update({k: v / (n_uavs * seeds) for k, v in u["fired"].items()})
+            n_uavs = len(s.uavs)
+            solves.append(s.solves_total / n_uavs)
+            steady.append(s.formation.max_distance_error_steady_m)
+            for u in s.uavs.values():
+                fired.update({k: v / (n_uavs * seeds) for k, v in u.fired.items()})
         fired_text = ", ".join(f"{k} {v:.0f}" if v >= 1 else f"{k} {v:.1f}"
                                for k, v in sorted(fired.items()))
         settled = [x for x in steady if x is not None]

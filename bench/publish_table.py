@@ -29,9 +29,9 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from agents.compare import traffic_per_uav  # noqa: E402
 from agents.runner import run_single_process  # noqa: E402
 from swarm_async.scenario import load_scenario, parse_scenario, with_overrides  # noqa: E402
+from swarm_async.summary import RunSummary
 
 SCENARIOS = [
     "paper_example1", "paper_example2_case_a", "paper_example2_case_b",
@@ -48,14 +48,14 @@ def _stat(values: list[float | None]) -> dict[str, float | None]:
             "std": statistics.stdev(clean) if len(clean) > 1 else 0.0, "n": len(clean)}
 
 
-def row_of(summaries: list[dict[str, Any]]) -> dict[str, Any]:
+def row_of(summaries: list[RunSummary]) -> dict[str, Any]:
     """One (scenario, mode[, network]) cell over seeds."""
-    def per_run(s: dict[str, Any]) -> dict[str, float | None]:
-        t = traffic_per_uav(s)
-        n = len(s["uavs"])
-        uavs = [u["traffic"] for u in s["uavs"].values()]
+    def per_run(s: RunSummary) -> dict[str, float | None]:
+        t = s.mean_traffic_per_uav()
+        n = len(s.uavs)
+        uavs = [u.traffic for u in s.uavs.values()]
         return {
-            "solves": s["solves_total"] / n,
+            "solves": s.solves_total / n,
             "predictions": t["predictions_sent"],
             "heartbeats": t["heartbeats_sent"],
             "requests": t["requests_sent"],
@@ -64,18 +64,18 @@ def row_of(summaries: list[dict[str, Any]]) -> dict[str, Any]:
             "kB": t["bytes_sent"] / 1e3,
             "messages_per_s": t["messages_per_s"],
             "kB_per_s": t["bytes_per_s"] / 1e3,
-            "recovery_requests": sum(u["recovery_requests"] for u in uavs) / n,
-            "recovered": sum(u["recovered"] for u in uavs) / n,
-            "settle_s": s["formation"]["settle_time_s"],
-            "steady_max_m": s["formation"]["max_distance_error_steady_m"],
-            "steady_rms_m": s["formation"]["rms_distance_error_steady_m"],
-            "min_separation_m": s["min_separation_m"],
-            "min_obstacle_clearance_m": s["min_obstacle_clearance_m"],
-            "ticks_without_single_tracker": s["ticks_without_single_tracker"],
+            "recovery_requests": sum(u.recovery_requests for u in uavs) / n,
+            "recovered": sum(u.recovered for u in uavs) / n,
+            "settle_s": s.formation.settle_time_s,
+            "steady_max_m": s.formation.max_distance_error_steady_m,
+            "steady_rms_m": s.formation.rms_distance_error_steady_m,
+            "min_separation_m": s.min_separation_m,
+            "min_obstacle_clearance_m": s.min_obstacle_clearance_m,
+            "ticks_without_single_tracker": s.ticks_without_single_tracker,
         }
     runs = [per_run(s) for s in summaries]
     out = {k: _stat([r[k] for r in runs]) for k in runs[0]}
-    out["never_settled"] = sum(1 for s in summaries if s["formation"]["settle_time_s"] is None)
+    out["never_settled"] = sum(1 for s in summaries if s.formation.settle_time_s is None)
     out["worst_steady_max_m"] = max(
         (r["steady_max_m"] for r in runs if r["steady_max_m"] is not None), default=None)
     return out

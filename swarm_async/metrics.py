@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm_async.scenario import EdgeConfig
+from swarm_async.summary import FormationSummary
 
 Array = NDArray[np.float64]
 
@@ -35,22 +36,11 @@ class FormationMetrics:
     max_shape_error_steady_m: float | None = None
     max_shape_error_final_m: float | None = None  # over the last ``hold`` s of the run
 
-    def as_summary(self) -> dict[str, float | None]:
-        return {key: getattr(self, key) for key in FORMATION_SUMMARY_KEYS}
-
-
-#: the keys of ``FormationMetrics.as_summary`` (summary.json "formation")
-FORMATION_SUMMARY_KEYS = (
-    "settle_time_s",
-    "max_distance_error_after_settle_m",
-    "rms_distance_error_m",
-    "max_shape_error_after_settle_m",
-    "steady_from_s",
-    "max_distance_error_steady_m",
-    "rms_distance_error_steady_m",
-    "max_shape_error_steady_m",
-    "max_shape_error_final_m",
-)
+    def as_summary(self) -> FormationSummary:
+        """The figures ``summary.json`` keeps (its ``formation`` object)."""
+        return FormationSummary.model_validate(
+            {key: getattr(self, key) for key in FormationSummary.model_fields}
+        )
 
 
 def settle_time(times: Array, worst_error: Array, threshold: float, hold: float) -> float | None:

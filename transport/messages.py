@@ -14,6 +14,7 @@ from typing import Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from swarm_async.summary import MessageCounts, TrafficCounts
 from transport.keys import sender_of
 
 SCHEMA_VERSION = 1
@@ -161,40 +162,10 @@ class StateMsg(Wire):
     final: bool = False
 
 
-class Counters(Wire):
-    sent: int = 0
-    received: int = 0
-    dropped: int = 0
-    late: int = 0
-    rejected: int = 0
-
-
-class TrafficCounters(Wire):
-    """Messages and bytes (payload) a UAV sent (one publish to all its neighbours) and
-    received (copies delivered to it and decoded), by kind; ``recovery_requests``: the
-    neighbour predictions it asked for (on any message), ``recovered``: those that then
-    arrived; ``reasons`` counts why its ``on_event`` predictions went out
-    (swarm_async/publish.py)."""
-
-    predictions_sent: int = 0
-    prediction_bytes_sent: int = 0
-    heartbeats_sent: int = 0
-    heartbeat_bytes_sent: int = 0
-    requests_sent: int = 0
-    request_bytes_sent: int = 0
-    markers_sent: int = 0
-    marker_bytes_sent: int = 0
-    predictions_received: int = 0
-    prediction_bytes_received: int = 0
-    heartbeats_received: int = 0
-    heartbeat_bytes_received: int = 0
-    requests_received: int = 0
-    request_bytes_received: int = 0
-    markers_received: int = 0
-    marker_bytes_received: int = 0
-    recovery_requests: int = 0
-    recovered: int = 0
-    reasons: dict[str, int] = {}
+# The counters a UAV reports in every control message are the summary's records: one
+# declaration (swarm_async/summary.py) for the wire, the results folder and the report.
+Counters = MessageCounts
+TrafficCounters = TrafficCounts
 
 
 class HandoverNote(Wire):

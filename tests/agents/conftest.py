@@ -17,6 +17,7 @@ from typing import Any
 import pytest
 
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
+from swarm_async.summary import RunSummary
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE1 = ROOT / "scenarios" / "paper_example1.toml"
@@ -37,8 +38,8 @@ def example1(**overrides: Any) -> Scenario:
 # -- results folder ----------------------------------------------------------------------
 
 
-def summary_of(out: Path) -> dict[str, Any]:
-    return json.loads((out / "summary.json").read_text(encoding="utf-8"))
+def summary_of(out: Path) -> RunSummary:
+    return RunSummary.read(out / "summary.json")
 
 
 def rows_of(out: Path) -> list[dict[str, str]]:
@@ -67,22 +68,22 @@ def assert_acceptance(out: Path, scenario: Scenario, *, every_tick_solved: bool 
     s = summary_of(out)
     ticks = scenario.run.ticks
     ids = scenario.uav_ids
-    assert s["complete"] is True
-    assert s["ticks"] == ticks
+    assert s.complete is True
+    assert s.ticks == ticks
     assert assert_whole_ticks(rows_of(out), ids) == ticks
-    f = s["formation"]
+    f = s.formation
     assert f["settle_time_s"] is not None and f["settle_time_s"] <= SETTLE_BY_S, f
     assert f["max_distance_error_after_settle_m"] < DISTANCE_ERROR_M, f
     assert f["max_shape_error_after_settle_m"] < SHAPE_ERROR_M, f
-    assert s["ticks_without_single_tracker"] == 0
+    assert s.ticks_without_single_tracker == 0
     if every_tick_solved:  # E1: a solve at every instant, by every UAV
-        assert s["trigger"] == ["E1"]
+        assert s.trigger == ["E1"]
         for uid in map(str, ids):
-            u = s["uavs"][uid]
-            assert u["solves"] == ticks, (uid, u)
-            assert u["fired"] == {"E1": ticks}, (uid, u)
-            assert u["missed_ticks"] == 0, (uid, u)
-        assert s["solves_total"] == ticks * len(ids)
+            u = s.uavs[uid]
+            assert u.solves == ticks, (uid, u)
+            assert u.fired == {"E1": ticks}, (uid, u)
+            assert u.missed_ticks == 0, (uid, u)
+        assert s.solves_total == ticks * len(ids)
     events = events_of(out)
     assert events[0]["type"] == "run_start"
     end = events[-1]
@@ -92,15 +93,15 @@ def assert_acceptance(out: Path, scenario: Scenario, *, every_tick_solved: bool 
 
 def assert_own_traffic_only(s: dict[str, Any], scenario: Scenario, out: Path) -> None:
     """Counters match this run's own traffic: nothing foreign, nothing rejected."""
-    ticks = s["ticks"]
-    assert s["world_rejected"] == 0
+    ticks = s.ticks
+    assert s.world_rejected == 0
     for uid in scenario.uav_ids:
-        m = s["uavs"][str(uid)]["messages"]
-        assert m["sent"] == ticks, (uid, m)
-        assert m["rejected"] == 0, (uid, m)
-        assert m["dropped"] == 0, (uid, m)
+        m = s.uavs[str(uid)].messages
+        assert m.sent == ticks, (uid, m)
+        assert m.rejected == 0, (uid, m)
+        assert m.dropped == 0, (uid, m)
         # each neighbour's prediction of ticks 0..T-2 is used (T-1's is due after the end)
-        assert m["received"] == (ticks - 1) * len(scenario.neighbours(uid)), (uid, m)
+        assert m.received == (ticks - 1) * len(scenario.neighbours(uid)), (uid, m)
     assert not [e for e in events_of(out) if e["type"] == "rejected"]
 
 

@@ -38,9 +38,9 @@ def test_run_memory_full_scenario(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     sc = example1()
     s = assert_acceptance(out, sc)
-    assert (s["transport"], s["deployment"], s["clock"]) == ("memory", "single-process", "lockstep")
+    assert (s.transport, s.deployment, s.clock) == ("memory", "single-process", "lockstep")
     assert_own_traffic_only(s, sc, out)
-    assert summary_of(out)["ticks"] == 410
+    assert summary_of(out).ticks == 410
     check_progress(r.stdout, 410)
     assert "complete: 410 ticks" in r.stdout
     assert (out / "scenario.toml").read_bytes() == EXAMPLE1.read_bytes()
@@ -54,7 +54,7 @@ def test_run_zenoh_single_process(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     sc = example1(transport="zenoh", duration_s=80.0)
     s = assert_acceptance(out, sc)
-    assert (s["transport"], s["deployment"]) == ("zenoh", "single-process")
+    assert (s.transport, s.deployment) == ("zenoh", "single-process")
     assert_own_traffic_only(s, sc, out)
     check_progress(r.stdout, 160)
 
@@ -68,7 +68,7 @@ def test_launch_full_scenario(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stdout + r.stderr
     sc = example1(transport="zenoh")
     s = assert_acceptance(out, sc)
-    assert (s["transport"], s["deployment"]) == ("zenoh", "multi-process")
+    assert (s.transport, s.deployment) == ("zenoh", "multi-process")
     assert_own_traffic_only(s, sc, out)
     check_progress(r.stdout, 410)
     assert "warning" not in r.stderr

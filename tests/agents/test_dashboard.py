@@ -55,7 +55,7 @@ def snapshot(tmp_path_factory: pytest.TempPathFactory) -> dict:
                 tasks = [asyncio.create_task(a.run()) for a in agents]
                 summary = await world.run()
                 await asyncio.gather(*tasks)
-            assert summary["complete"] and summary["ticks"] == TICKS
+            assert summary.complete and summary.ticks == TICKS
             return world.snapshot
 
     return asyncio.run(main())
@@ -103,21 +103,22 @@ def world_snapshot(sc: Scenario, out: Path, *, tick: int = 40, dead: tuple[int, 
         world.states[i] = st
         rec = world.records[i]
         rec.alive = i not in dead
-        rec.solves = tick // 2
         rec.tracker_claim = i == sc.vtg.default_tracker
-        rec.fired.update({"E2": tick // 4, "E4": tick // 4})
-        rec.solve_ms.append(12.5)
+        stats = world.telemetry.stats[i]
+        stats.solves = tick // 2
+        stats.fired.update({"E2": tick // 4, "E4": tick // 4})
+        stats.solve_ms.append(12.5)
         rec.last = ControlMsg(
             run_id="dash", tick=tick, sender=i, control=(0.0, 0.0), plan=[(0.0, 0.0)] * sc.mpc.horizon,
             tracker=rec.tracker_claim, solved=True, fired=["E2"],
             counters=Counters(sent=tick, received=2 * tick, dropped=tick // 5, late=1, rejected=0),
             neighbour_age_ticks={str(j): (5 if i == 3 else 1) for j in sc.neighbours(i)},
         )
-    world.history_target_s.append(shift + 150.0)  # ahead of the front row
-    world.history_psi.append(0.0)
-    world._update_snapshot(tick)
-    world.recorder.close()
-    return world.snapshot
+    world.telemetry.history_target_s.append(shift + 150.0)  # ahead of the front row
+    world.telemetry.history_psi.append(0.0)
+    snapshot = world.telemetry.snapshot(tick, world.states, world._snapshot_uavs(tick), False)
+    world.telemetry.recorder.close()
+    return snapshot
 
 
 @pytest.fixture(scope="module", params=[3, 12, 100])
@@ -355,7 +356,7 @@ async def test_pause_holds_a_realtime_run(tmp_path: Path) -> None:
             view.key("p")
             summary = await world_task
             await asyncio.gather(*tasks)
-    assert summary["complete"] and summary["ticks"] == sc.run.ticks
+    assert summary.complete and summary.ticks == sc.run.ticks
     assert world.snapshot["paused"] is False
 
 
@@ -406,7 +407,7 @@ def test_q_in_a_terminal_stops_the_run_like_ctrl_c(tmp_path: Path) -> None:
         os.close(master)
     assert rc == 130, seen[-2000:]
     s = summary_of(out)
-    assert s["complete"] is False and 0 < s["ticks"] < 410
+    assert s.complete is False and 0 < s.ticks < 410
     assert b"INTERRUPTED" in seen
 
 
@@ -421,7 +422,7 @@ def test_paused_shows_in_the_header(snapshot: dict) -> None:
 def test_snapshot_carries_the_traffic_counters(snapshot: dict) -> None:
     """Messages and bytes by kind per UAV (the dashboard may show them; every_tick here)."""
     for u in snapshot["uavs"].values():
-        t = u["traffic"]
-        assert t["predictions_sent"] == TICKS and t["prediction_bytes_sent"] > 500 * TICKS
-        assert t["heartbeats_sent"] == t["markers_sent"] == 0
-        assert t["predictions_received"] == u["messages"]["received"]
+        t = u.traffic
+        assert t.predictions_sent == TICKS and t.prediction_bytes_sent > 500 * TICKS
+        assert t.heartbeats_sent == t.markers_sent == 0
+        assert t.predictions_received == u.messages.received

@@ -58,11 +58,11 @@ def assert_survived(out: Path, sc: Scenario, case: str) -> dict:
     """Complete, every tick once, no incursion, separation kept, one tracker, re-settled,
     and every fault logged at its tick with its fields."""
     s = summary_of(out)
-    assert s["complete"] is True, s
+    assert s.complete is True, s
     assert assert_whole_ticks(rows_of(out), sc.uav_ids) == sc.run.ticks
-    assert s["min_obstacle_clearance_m"] > 0.0, s["min_obstacle_clearance_m"]
-    assert s["min_separation_m"] >= sc.mpc.separation_m, s["min_separation_m"]
-    assert s["ticks_without_single_tracker"] == 0
+    assert s.min_obstacle_clearance_m > 0.0, s.min_obstacle_clearance_m
+    assert s.min_separation_m >= sc.mpc.separation_m, s.min_separation_m
+    assert s.ticks_without_single_tracker == 0
     o = outcome(out, sc)
     assert o["resettle_s"] is not None, o
     events = events_of(out)
@@ -107,7 +107,7 @@ def assert_case_effect(out: Path, sc: Scenario, case: str) -> None:
         assert by_tick[(200, "2")]["msg_dropped"] == by_tick[(85, "2")]["msg_dropped"]
     elif case == "stall":
         s = summary_of(out)
-        assert all(u["messages"]["dropped"] == 0 for u in s["uavs"].values())
+        assert all(u.messages.dropped == 0 for u in s.uavs.values())
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -141,8 +141,8 @@ def test_every_fault_on_example3_in_one_process_over_zenoh(tmp_path: Path) -> No
     assert proc.returncode == 0, proc.stdout + proc.stderr
     sc = with_overrides(load_scenario(EXAMPLE3), faults=faults)
     s = summary_of(out)
-    assert s["complete"] and s["min_obstacle_clearance_m"] > 0
-    assert s["min_separation_m"] >= sc.mpc.separation_m
+    assert s.complete and s.min_obstacle_clearance_m > 0
+    assert s.min_separation_m >= sc.mpc.separation_m
     assert outcome(out, sc)["resettle_s"] is not None
     kinds = [e["kind"] for e in events_of(out) if e["type"] == "fault" and e["phase"] == "start"]
     assert kinds == [f.kind for f in FaultSchedule.of(sc).faults]  # by tick, then file order
@@ -161,7 +161,7 @@ def test_a_fault_on_example3_under_launch(tmp_path: Path, case: str) -> None:
     try:
         assert proc.returncode == 0, proc.stdout + proc.stderr
         sc = with_overrides(load_scenario(EXAMPLE3), faults=CASES[case])
-        assert summary_of(out)["deployment"] == "multi-process"
+        assert summary_of(out).deployment == "multi-process"
         assert_survived(out, sc, case)
         assert_case_effect(out, sc, case)
         assert "Traceback" not in proc.stderr

@@ -114,4 +114,4 @@ async def test_live_stream_during_a_run(tmp_path: Path, command: list[str]) -> N
     assert numbers and all(n["uav"] == 2 for n in numbers)
     assert any(n["tracker"] is True for n in numbers)
     assert b"path" in received["/scene/static"][0][1]
-    assert summary_of(out)["complete"] is True
+    assert summary_of(out).complete is True

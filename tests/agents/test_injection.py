@@ -172,7 +172,7 @@ async def test_injected_garbage_is_counted_dropped_and_harmless(
     assert not outcome.interrupted
     assert published == list(INJECT_AT)
     s = summary_of(out)
-    assert s["complete"] is True and s["ticks"] == sc.run.ticks
+    assert s.complete is True and s.ticks == sc.run.ticks
 
     # what each receiver subscribes to: predictions of its neighbours, its own state, bye;
     # the world: every UAV's control
@@ -182,14 +182,14 @@ async def test_injected_garbage_is_counted_dropped_and_harmless(
         mine = [prediction_key(RUN, j) for j in sc.neighbours(uid)]
         mine += [world_state_key(RUN, uid), world_key(RUN, "bye")]
         expected = n * sum(per_key[k] for k in mine)
-        m = s["uavs"][str(uid)]["messages"]
-        assert m["rejected"] == expected, (uid, m, expected)
-        clean = summary_of(clean_short_run)["uavs"][str(uid)]["messages"]
+        m = s.uavs[str(uid)].messages
+        assert m.rejected == expected, (uid, m, expected)
+        clean = summary_of(clean_short_run).uavs[str(uid)].messages
         assert {k: v for k, v in m.items() if k != "rejected"} == {
             k: v for k, v in clean.items() if k != "rejected"
         }
     controls = [k for k in per_key if k.endswith("/control")]
-    assert s["world_rejected"] == n * sum(per_key[k] for k in controls)
+    assert s.world_rejected == n * sum(per_key[k] for k in controls)
 
     # the world logs each control it rejected with its reason; the agents report theirs
     world_rej = Counter(e["reason"] for e in events_of(out) if e["type"] == "rejected" and e["uav"] == 0)
@@ -205,7 +205,7 @@ async def test_injected_garbage_is_counted_dropped_and_harmless(
     assert without_columns(out / "trajectory.csv", "msg_rejected") == without_columns(
         clean_short_run / "trajectory.csv", "msg_rejected"
     )
-    assert s["formation"] == summary_of(clean_short_run)["formation"]
+    assert s.formation == summary_of(clean_short_run).formation
 
 
 async def test_garbage_flood_from_before_the_first_tick(tmp_path: Path) -> None:
@@ -230,7 +230,7 @@ async def test_garbage_flood_from_before_the_first_tick(tmp_path: Path) -> None:
             await asyncio.gather(task, return_exceptions=True)
             await injector.close()
     s = outcome.summary
-    assert s["complete"] is True and s["ticks"] == sc.run.ticks
-    assert s["world_rejected"] > 0
-    assert all(u["messages"]["rejected"] > 0 for u in s["uavs"].values())
-    assert all(u["solves"] == sc.run.ticks for u in s["uavs"].values())
+    assert s.complete is True and s.ticks == sc.run.ticks
+    assert s.world_rejected > 0
+    assert all(u.messages.rejected > 0 for u in s.uavs.values())
+    assert all(u.solves == sc.run.ticks for u in s.uavs.values())

@@ -71,9 +71,9 @@ async def test_garbage_from_a_foreign_zenoh_session_is_counted_and_dropped(tmp_p
 
     assert not outcome.interrupted and published == list(INJECT_AT)
     s = outcome.summary
-    assert s["complete"] is True and s["ticks"] == sc.run.ticks
+    assert s.complete is True and s.ticks == sc.run.ticks
     assert assert_whole_ticks(rows_of(out), sc.uav_ids) == sc.run.ticks
-    assert s["formation"]["settle_time_s"] is not None
+    assert s.formation.settle_time_s is not None
 
     # every garbage message reached its receivers over Zenoh and was rejected there
     n = len(INJECT_AT)
@@ -81,13 +81,13 @@ async def test_garbage_from_a_foreign_zenoh_session_is_counted_and_dropped(tmp_p
     for uid in sc.uav_ids:
         mine = [prediction_key(RUN, j) for j in sc.neighbours(uid)]
         mine += [world_state_key(RUN, uid), world_key(RUN, "bye")]
-        m = s["uavs"][str(uid)]["messages"]
-        assert m["rejected"] == n * sum(per_key[k] for k in mine), (uid, m)
+        m = s.uavs[str(uid)].messages
+        assert m.rejected == n * sum(per_key[k] for k in mine), (uid, m)
         # and the real traffic was untouched: every tick's prediction of each neighbour used
-        assert m["received"] == (sc.run.ticks - 1) * len(sc.neighbours(uid)), (uid, m)
-        assert s["uavs"][str(uid)]["solves"] == sc.run.ticks
+        assert m.received == (sc.run.ticks - 1) * len(sc.neighbours(uid)), (uid, m)
+        assert s.uavs[str(uid)].solves == sc.run.ticks
     controls = [control_key(RUN, i) for i in sc.uav_ids]
-    assert s["world_rejected"] == n * sum(per_key[k] for k in controls)
+    assert s.world_rejected == n * sum(per_key[k] for k in controls)
     reasons = Counter(e["reason"].split(":")[0] for e in events_of(out) if e["type"] == "rejected")
     assert set(reasons) == {"malformed", "version", "oversized", "foreign-run", "bad-horizon",
                             "sender-mismatch"}

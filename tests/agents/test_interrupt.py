@@ -52,11 +52,11 @@ def interrupt_after(args: list[str], out: Path, cwd: Path, min_rows: int, timeou
 
 def check_partial(out: Path, total_ticks: int) -> dict:
     s = summary_of(out)
-    assert s["complete"] is False
+    assert s.complete is False
     rows = rows_of(out)
     ticks = assert_whole_ticks(rows, IDS)  # no partial tick
     assert 0 < ticks < total_ticks
-    assert s["ticks"] == ticks == len(rows) // 3
+    assert s.ticks == ticks == len(rows) // 3
     assert (out / "trajectory.csv").read_bytes().endswith(b"\n")
     events = events_of(out)  # every line is whole JSON
     end = events[-1]
@@ -68,8 +68,8 @@ def check_partial(out: Path, total_ticks: int) -> dict:
     assert all(r["agent_alive"] == "1" and r["solved"] == "1" for r in rows)
     assert not [e for e in events if e["type"] in ("agent_missed", "agent_lost")]
     for uid in map(str, IDS):
-        assert s["uavs"][uid]["solves"] == ticks
-        assert s["uavs"][uid]["missed_ticks"] == 0
+        assert s.uavs[uid].solves == ticks
+        assert s.uavs[uid].missed_ticks == 0
     return s
 
 
@@ -112,7 +112,7 @@ def test_ctrl_c_launch(tmp_path: Path) -> None:
     )
     assert rc == 130, stdout + stderr
     s = check_partial(out, 410)
-    assert s["deployment"] == "multi-process"
+    assert s.deployment == "multi-process"
     assert "INTERRUPTED" in stdout
     assert "Traceback" not in stderr
     assert "Traceback" not in "".join(p.read_text() for p in (out / "logs").iterdir())
@@ -152,9 +152,9 @@ def terminate_after(args: list[str], out: Path, cwd: Path, min_rows: int, timeou
 
 def check_every_tick_once(out: Path, ids: list[int]) -> int:
     s = summary_of(out)
-    assert s["complete"] is False
+    assert s.complete is False
     ticks = assert_whole_ticks(rows_of(out), ids)  # ticks 0..k, each exactly once
-    assert s["ticks"] == ticks
+    assert s.ticks == ticks
     end = events_of(out)[-1]
     assert (end["type"], end["complete"], end["tick"]) == ("run_end", False, ticks)
     return ticks

@@ -64,8 +64,8 @@ async def test_a_dead_directed_link_silences_only_that_direction(tmp_path):
     )
     async with asyncio.timeout(120):
         outcome = await run_single_process(scenario, tmp_path / "run")
-    uavs = outcome.summary["uavs"]
-    ticks = outcome.summary["ticks"]
+    uavs = outcome.summary.uavs
+    ticks = outcome.summary.ticks
     # UAV 2 hears only UAV 3 (one tick of delay: ticks - 1 messages), all of UAV 1's are lost
     assert uavs["2"]["messages"]["received"] == ticks - 1
     assert uavs["2"]["messages"]["dropped"] >= ticks - 2

@@ -44,7 +44,7 @@ async def test_same_seed_same_trajectory_bytes(tmp_path: Path, clean_short_run: 
     # the summaries differ only in what is per run or measured in wall time
     per_run = {"run_id", "wall_time_s", "solve_time_ms"}
     first, second = summary_of(clean_short_run), summary_of(again)
-    assert first["run_id"] != second["run_id"]
+    assert first.run_id != second.run_id
     assert {k: v for k, v in first.items() if k not in per_run} == {
         k: v for k, v in second.items() if k not in per_run
     }
@@ -53,7 +53,7 @@ async def test_same_seed_same_trajectory_bytes(tmp_path: Path, clean_short_run: 
 async def test_different_seed_different_trajectory(tmp_path: Path, clean_short_run: Path) -> None:
     other = tmp_path / "seed2"
     s = await run(example1(duration_s=SHORT_S, seed=2), other)
-    assert s["seed"] == 2
+    assert s.seed == 2
     assert (clean_short_run / "trajectory.csv").read_bytes() != (
         other / "trajectory.csv"
     ).read_bytes()
@@ -81,17 +81,17 @@ async def test_twenty_percent_loss_still_settles(tmp_path: Path) -> None:
     out = tmp_path / "loss20"
     s = await run(sc, out)
     assert_acceptance(out, sc)
-    ticks = s["ticks"]
+    ticks = s.ticks
     rows = rows_of(out)
     for uid in sc.uav_ids:
-        m = s["uavs"][str(uid)]["messages"]
+        m = s.uavs[str(uid)].messages
         n = len(sc.neighbours(uid))
         arrived = ticks * n  # every neighbour prediction reached this UAV's impairment layer
-        assert m["dropped"] > 0
-        assert 0.1 < m["dropped"] / arrived < 0.3, (uid, m)
+        assert m.dropped > 0
+        assert 0.1 < m.dropped / arrived < 0.3, (uid, m)
         # what was not lost was used, except the predictions due after the end
-        assert (ticks - 1) * n <= m["received"] + m["dropped"] <= ticks * n, (uid, m)
-        assert m["rejected"] == 0 and m["sent"] == ticks
+        assert (ticks - 1) * n <= m.received + m.dropped <= ticks * n, (uid, m)
+        assert m.rejected == 0 and m.sent == ticks
         assert last_counters(rows, uid) == m
         assert monotone(rows, uid, "msg_dropped")
     # the "messages" events report the same counters as they grow
@@ -104,12 +104,12 @@ async def test_two_tick_delay_still_settles(tmp_path: Path) -> None:
     out = tmp_path / "delay2"
     s = await run(sc, out)
     assert_acceptance(out, sc)
-    ticks = s["ticks"]
+    ticks = s.ticks
     for uid in sc.uav_ids:
-        m = s["uavs"][str(uid)]["messages"]
+        m = s.uavs[str(uid)].messages
         # a prediction sent at tick k is usable at k + 3: the last three are never used
-        assert m["received"] == (ticks - 3) * len(sc.neighbours(uid)), (uid, m)
-        assert m["dropped"] == 0 and m["late"] == 0 and m["rejected"] == 0, (uid, m)
+        assert m.received == (ticks - 3) * len(sc.neighbours(uid)), (uid, m)
+        assert m.dropped == 0 and m.late == 0 and m.rejected == 0, (uid, m)
     assert all(r["agent_alive"] == "1" for r in rows_of(out))
 
 
@@ -120,24 +120,24 @@ async def test_total_loss_completes_on_own_plans(tmp_path: Path) -> None:
     out = tmp_path / "loss100"
     s = await run(sc, out)
     ticks = sc.run.ticks
-    assert s["complete"] is True and s["ticks"] == ticks
+    assert s.complete is True and s.ticks == ticks
     rows = rows_of(out)
     assert assert_whole_ticks(rows, sc.uav_ids) == ticks
     assert list(rows[0]) == TRAJECTORY_COLUMNS
     for uid in sc.uav_ids:
-        u = s["uavs"][str(uid)]
-        m = u["messages"]
-        assert m["received"] == 0, (uid, m)
+        u = s.uavs[str(uid)]
+        m = u.messages
+        assert m.received == 0, (uid, m)
         # the counters are those of the agent's last report, sent before the neighbours'
         # last predictions reached it
         n = len(sc.neighbours(uid))
-        assert (ticks - 1) * n <= m["dropped"] <= ticks * n, (uid, m)
-        assert m["sent"] == ticks
-        assert u["solves"] == ticks and u["missed_ticks"] == 0
+        assert (ticks - 1) * n <= m.dropped <= ticks * n, (uid, m)
+        assert m.sent == ticks
+        assert u.solves == ticks and u.missed_ticks == 0
         assert all(int(r["msg_received"]) == 0 for r in rows if int(r["uav"]) == uid)
     assert all(r["agent_alive"] == "1" and r["solved"] == "1" for r in rows)
     # each UAV still moved (its own plans were applied) and exactly one tracker throughout
-    assert s["ticks_without_single_tracker"] == 0
+    assert s.ticks_without_single_tracker == 0
     for uid in sc.uav_ids:
         mine = [r for r in rows if int(r["uav"]) == uid]
         assert (mine[0]["px"], mine[0]["py"]) != (mine[-1]["px"], mine[-1]["py"])

@@ -22,9 +22,9 @@ def test_every_trajectory_column_is_documented() -> None:
 
 def test_every_summary_key_is_documented(clean_short_run: Path) -> None:
     s = summary_of(clean_short_run)
-    keys = set(s) | set(s["formation"]) | set(s["solve_time_ms"]) | {"dead_processes"}
-    for u in s["uavs"].values():
-        keys |= set(u) | set(u["messages"]) | set(u["traffic"])
+    keys = set(s) | set(s.formation) | set(s.solve_time_ms) | {"dead_processes"}
+    for u in s.uavs.values():
+        keys |= set(u) | set(u.messages) | set(u.traffic)
     assert sorted(keys - NAMES) == []
 
 

@@ -23,8 +23,8 @@ def timing_fallbacks(out: Path) -> list[str]:
     for, or a message released after its due tick."""
     notes = [e["type"] for e in events_of(out) if e["type"] in ("agent_missed", "agents_missing")]
     s = summary_of(out)
-    notes += [f"uav {u}: {m['messages']['late']} late" for u, m in s["uavs"].items()
-              if m["messages"]["late"]]
+    notes += [f"uav {u}: {m.messages.late} late" for u, m in s.uavs.items()
+              if m.messages.late]
     return notes
 
 
@@ -41,7 +41,7 @@ def write_the_same_log_everywhere(tmp_path: Path, extra: list[str]) -> dict:
         assert r.returncode == 0, (name, r.stderr)
     reference = (outs["memory"] / "trajectory.csv").read_bytes()
     s_ref = summary_of(outs["memory"])
-    assert s_ref["tracker_switches"] and s_ref["uavs"]["1"]["messages"]["dropped"] > 0
+    assert s_ref.tracker_switches and s_ref.uavs["1"].messages.dropped > 0
     for name in ("zenoh", "launch"):
         got = (outs[name] / "trajectory.csv").read_bytes()
         assert got == reference, (name, timing_fallbacks(outs[name]))
@@ -64,8 +64,8 @@ def test_the_same_log_everywhere_with_on_event_publishing(tmp_path: Path) -> Non
     """network.publish = on_event: predictions only on events, heartbeats, requests after a
     loss and the lockstep markers — still one log (the handovers' lease messages included)."""
     s = write_the_same_log_everywhere(tmp_path, ["--publish", "on_event"])
-    assert s["publish"] == "on_event"
-    traffic = [u["traffic"] for u in s["uavs"].values()]
-    assert all(t["predictions_sent"] < s["ticks"] and t["heartbeats_sent"] > 0 for t in traffic)
-    assert sum(t["recovery_requests"] for t in traffic) > 0
-    assert sum(t["reasons"].get("lease", 0) for t in traffic) > 0
+    assert s.publish == "on_event"
+    traffic = [u.traffic for u in s.uavs.values()]
+    assert all(t.predictions_sent < s.ticks and t.heartbeats_sent > 0 for t in traffic)
+    assert sum(t.recovery_requests for t in traffic) > 0
+    assert sum(t.reasons.get("lease", 0) for t in traffic) > 0

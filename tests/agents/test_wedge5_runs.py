@@ -23,14 +23,14 @@ STEADY_DISTANCE_ERROR_M = 15.0
 
 def check_wedge(summary: dict, scenario: Scenario) -> None:
     ticks = scenario.run.ticks
-    f = summary["formation"]
+    f = summary.formation
     assert f["max_distance_error_steady_m"] < STEADY_DISTANCE_ERROR_M, f
-    assert summary["min_separation_m"] >= scenario.mpc.separation_m
-    assert summary["tracker_switches"] == []
+    assert summary.min_separation_m >= scenario.mpc.separation_m
+    assert summary.tracker_switches == []
     for uid in map(str, scenario.uav_ids):
-        solves = summary["uavs"][uid]["solves"]
+        solves = summary.uavs[uid].solves
         assert 0 < solves <= EVENT_SOLVE_FRACTION * ticks, (uid, solves)
-        assert set(summary["uavs"][uid]["fired"]) <= {"init", "E2", "E4", "E5"}
+        assert set(summary.uavs[uid].fired) <= {"init", "E2", "E4", "E5"}
 
 
 def test_the_chain_of_edges_is_what_each_uav_hears() -> None:
@@ -56,8 +56,8 @@ async def test_five_uav_wedge_as_seven_processes_over_zenoh(tmp_path: Path) -> N
     async with asyncio.timeout(180):
         outcome = await launch(sc, tmp_path / "launch", WEDGE5)
     summary = assert_acceptance(tmp_path / "launch", sc, every_tick_solved=False)
-    assert (summary["transport"], summary["deployment"]) == ("zenoh", "multi-process")
-    assert summary["dead_processes"] == []
+    assert (summary.transport, summary.deployment) == ("zenoh", "multi-process")
+    assert summary.dead_processes == []
     assert_own_traffic_only(summary, sc, tmp_path / "launch")
     assert not outcome.interrupted
     check_wedge(summary, sc)

@@ -3,6 +3,8 @@ a UAV process that dies during a launch."""
 
 from __future__ import annotations
 
+import json
+
 import asyncio
 import csv
 import subprocess
@@ -53,12 +55,13 @@ def assert_same_shape(out: Path, reference: Path) -> None:
         ra, rb = list(csv.reader(a)), list(csv.reader(b))
     assert ra[0] == rb[0]
     assert [r[:3] for r in ra] == [r[:3] for r in rb]  # tick, t, uav
-    sa, sb = summary_of(out), summary_of(reference)
+    # the files as written (the model would hide a missing key behind its default)
+    sa, sb = (json.loads((d / "summary.json").read_text(encoding="utf-8")) for d in (out, reference))
     launch_only = {"dead_processes"}  # the launcher adds the processes that died
     assert set(sa) - launch_only == set(sb) - launch_only
     assert set(sa["uavs"]) == set(sb["uavs"])
     assert set(sa["formation"]) == set(sb["formation"])
-    assert sa["ticks"] == sb["ticks"] and sa["solves_total"] == sb["solves_total"]
+    assert sa.ticks == sb.ticks and sa.solves_total == sb.solves_total
 
 
 async def test_two_single_process_zenoh_runs_at_once(tmp_path: Path, clean_short_run: Path) -> None:
@@ -69,7 +72,7 @@ async def test_two_single_process_zenoh_runs_at_once(tmp_path: Path, clean_short
     for outcome, out in zip(outcomes, outs):
         assert not outcome.interrupted
         s = assert_acceptance(out, sc)
-        assert (s["transport"], s["deployment"]) == ("zenoh", "single-process")
+        assert (s.transport, s.deployment) == ("zenoh", "single-process")
         assert_own_traffic_only(s, sc, out)
         assert not [e for e in events_of(out) if e["type"] in ("agent_missed", "agents_missing")]
         assert_same_shape(out, clean_short_run)
@@ -97,7 +100,7 @@ def test_two_launches_at_once(tmp_path: Path, clean_short_run: Path) -> None:
     for p, (stdout, stderr), out in zip(procs, results, outs):
         assert p.returncode == 0, stdout + stderr
         s = assert_acceptance(out, sc)
-        assert s["deployment"] == "multi-process"
+        assert s.deployment == "multi-process"
         assert_own_traffic_only(s, sc, out)
         assert_same_shape(out, clean_short_run)
 
@@ -111,8 +114,8 @@ async def test_uav_process_dies_during_launch(tmp_path: Path, capsys) -> None:
         outcome = await launch(sc, out, kill_uav_after_s={3: 0.5})
     s = outcome.summary
     ticks = sc.run.ticks
-    assert not outcome.interrupted and s["complete"] is True and s["ticks"] == ticks
-    assert s["dead_processes"] == ["uav-3"]
+    assert not outcome.interrupted and s.complete is True and s.ticks == ticks
+    assert s.dead_processes == ["uav-3"]
     assert "warning: uav-3 process exited" in capsys.readouterr().err
 
     rows = rows_of(out)
@@ -122,14 +125,14 @@ async def test_uav_process_dies_during_launch(tmp_path: Path, capsys) -> None:
     died = alive.index(False)
     assert died > 0, "UAV 3 was killed before the world's first tick (machine too slow?)"
     assert not any(alive[died:]), "UAV 3 answered again after it died"
-    assert s["uavs"]["3"]["missed_ticks"] == ticks - died
-    assert s["uavs"]["3"]["solves"] == died
+    assert s.uavs["3"].missed_ticks == ticks - died
+    assert s.uavs["3"].solves == died
     missed = [e["tick"] for e in events_of(out) if e["type"] == "agent_missed" and e["uav"] == 3]
     assert missed == list(range(died, ticks))
     assert [e["uav"] for e in events_of(out) if e["type"] == "agent_lost"] == [3]
     # the others fly on, solving at every tick
     for uid in ("1", "2"):
-        assert s["uavs"][uid]["solves"] == ticks and s["uavs"][uid]["missed_ticks"] == 0
+        assert s.uavs[uid].solves == ticks and s.uavs[uid].missed_ticks == 0
     # the world applies UAV 3's last plan (u at k+1 .. k+Np-1 of its last answer at k), then
     # zero control; UAV 3 keeps moving
     horizon = sc.mpc.horizon
@@ -174,7 +177,7 @@ async def test_fixed_base_port_lets_an_outside_session_watch_the_world(tmp_path:
         finally:
             await observer.close()
     assert not outcome.interrupted
-    run_id = outcome.summary["run_id"]
+    run_id = outcome.summary.run_id
     assert seen, "the outside session heard nothing on the world's fixed port"
     assert all(k.startswith(f"swarm/{run_id}/") for k in seen)
     assert any(k.startswith(f"swarm/{run_id}/world/") for k in seen), sorted(set(seen))[:5]

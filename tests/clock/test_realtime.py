@@ -27,8 +27,8 @@ async def test_realtime_clock_paces_ticks_and_logs_every_tick(tmp_path):
         outcome = await run_single_process(scenario, tmp_path / "rt")
     elapsed = time.monotonic() - started
     summary = outcome.summary
-    assert summary["complete"] and summary["clock"] == "realtime"
-    assert summary["ticks"] == 30
+    assert summary.complete and summary.clock == "realtime"
+    assert summary.ticks == 30
     # paced: 15 s of simulated time at 10x cannot take less than 1.5 s of wall time
     assert elapsed >= 1.5
     assert len(rows(tmp_path / "rt")) == 3 * 30
@@ -44,8 +44,8 @@ async def test_realtime_applies_the_stored_plan_of_an_agent_that_is_too_slow(tmp
     async with asyncio.timeout(180):
         outcome = await run_single_process(scenario, tmp_path / "late")
     summary = outcome.summary
-    assert summary["complete"] and summary["ticks"] == 20
-    missed = {u: v["missed_ticks"] for u, v in summary["uavs"].items()}
+    assert summary.complete and summary.ticks == 20
+    missed = {u: v.missed_ticks for u, v in summary.uavs.items()}
     assert all(m > 0 for m in missed.values()), missed
     logged = rows(tmp_path / "late")
     assert len(logged) == 3 * 20

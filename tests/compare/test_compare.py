@@ -14,6 +14,7 @@ import pytest
 
 from agents.compare import compare
 from swarm_async.scenario import load_scenario
+from swarm_async.summary import RunSummary
 
 ROOT = Path(__file__).resolve().parents[2]
 SEEDS = list(range(1, int(os.environ.get("SWARM_COMPARE_SEEDS", "1")) + 1))
@@ -38,9 +39,9 @@ async def test_event_trigger_solves_less_and_keeps_the_formation(tmp_path, name,
         assert seed_row["ratio"] == seed_row["event_solves"] / seed_row["time_solves"]
     assert result["event"]["never_settled"] == 0
     for seed in SEEDS:
-        summary = json.loads((tmp_path / f"event-seed{seed}" / "summary.json").read_text())
+        summary = RunSummary.read(tmp_path / f"event-seed{seed}" / "summary.json")
         # after settling the largest edge error never again reaches the bound
-        assert summary["formation"]["max_distance_error_after_settle_m"] < error_bound
+        assert summary.formation.max_distance_error_after_settle_m < error_bound
     written = json.loads((tmp_path / "compare.json").read_text())
     assert written["ratio"] == pytest.approx(result["ratio"])
     assert "Ratio" in (tmp_path / "compare.md").read_text()
@@ -56,8 +57,8 @@ async def test_example3_event_trigger_solves_at_most_80_percent_without_incursio
     assert result["event"]["min_obstacle_clearance_m"]["mean"] > 0
     assert result["time"]["min_obstacle_clearance_m"]["mean"] > 0
     for run_dir in tmp_path.glob("*-seed*"):
-        summary = json.loads((run_dir / "summary.json").read_text())
-        assert summary["min_obstacle_clearance_m"] > 0
+        summary = RunSummary.read(run_dir / "summary.json")
+        assert summary.min_obstacle_clearance_m > 0
 
 
 def test_compare_command_prints_the_table_and_writes_json(tmp_path):

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from agents.sweep import sweep
 from swarm_async.scenario import load_scenario, with_overrides
+from swarm_async.summary import RunSummary
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
@@ -32,9 +33,9 @@ def test_compare_with_on_event_reports_messages_and_bytes_of_both_schemes(tmp_pa
     assert ev["predictions_sent"]["mean"] < ticks / 2 and ev["heartbeats_sent"]["mean"] > 0
     assert ev["bytes_sent"]["mean"] < tt["bytes_sent"]["mean"] / 2
     assert data["per_seed"][0]["event_messages_per_uav"] == ev["messages_sent"]["mean"]
-    event_run = json.loads((out / "event-seed1" / "summary.json").read_text())
-    time_run = json.loads((out / "time-seed1" / "summary.json").read_text())
-    assert (event_run["publish"], time_run["publish"]) == ("on_event", "every_tick")
+    event_run = RunSummary.read(out / "event-seed1" / "summary.json")
+    time_run = RunSummary.read(out / "time-seed1" / "summary.json")
+    assert (event_run.publish, time_run.publish) == ("on_event", "every_tick")
 
 
 def test_sweep_reports_messages_per_uav_per_second(tmp_path: Path) -> None:

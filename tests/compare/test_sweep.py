@@ -12,6 +12,7 @@ import pytest
 
 from agents.sweep import sweep, verdict
 from swarm_async.scenario import ScenarioError, bursty_loss, load_scenario, with_overrides
+from swarm_async.summary import RunSummary
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
@@ -26,11 +27,11 @@ def test_grid_cells_count_losses_and_judge_every_run(tmp_path):
     assert cells[(0.0, 0)]["dropped_share"] == 0.0
     assert 0.4 < cells[(0.5, 0)]["dropped_share"] < 0.6
     for (loss, delay), cell in cells.items():
-        runs = [json.loads((tmp_path / f"loss{loss:g}-delay{delay}-seed{seed}" / "summary.json")
-                           .read_text()) for seed in (1, 2)]
+        runs = [RunSummary.read(tmp_path / f"loss{loss:g}-delay{delay}-seed{seed}" / "summary.json")
+                for seed in (1, 2)]
         assert cell["runs"] == 2
         assert cell["survived"] == sum(1 for s in runs if not verdict(s, sc))
-        assert cell["min_separation_m"] == min(s["min_separation_m"] for s in runs)
+        assert cell["min_separation_m"] == min(s.min_separation_m for s in runs)
         # the overrides reached the runs
         copy = json.loads((tmp_path / f"loss{loss:g}-delay{delay}-seed1" / "scenario.json")
                           .read_text())
@@ -72,14 +73,18 @@ def test_random_obstacles_replace_the_scenarios_and_reach_every_run(tmp_path):
     assert fields[0] != fields[1]  # each run's seed draws its own field
 
 
-def test_verdict_names_what_failed():
+def test_verdict_names_what_failed(tmp_path):
+    from tests.report.conftest import write_synthetic_run
+
     sc = load_scenario(CASE_A)
-    ok = {"complete": True, "formation": {"settle_time_s": 10.0}, "min_separation_m": 100.0,
-          "min_obstacle_clearance_m": None, "ticks_without_single_tracker": 0}
+    ok = RunSummary.read(write_synthetic_run(tmp_path / "run") / "summary.json").model_copy(
+        update={"complete": True, "min_separation_m": 100.0, "min_obstacle_clearance_m": None,
+                "ticks_without_single_tracker": 0})
     assert verdict(ok, sc) == []
-    bad = {**ok, "complete": False, "formation": {"settle_time_s": None},
-           "min_separation_m": 40.0, "min_obstacle_clearance_m": -3.0,
-           "ticks_without_single_tracker": 2}
+    bad = ok.model_copy(update={
+        "complete": False, "formation": ok.formation.model_copy(update={"settle_time_s": None}),
+        "min_separation_m": 40.0, "min_obstacle_clearance_m": -3.0,
+        "ticks_without_single_tracker": 2})
     assert verdict(bad, sc) == ["incomplete", "never settled", "separation 40.0 m",
                                 "obstacle incursion -3.0 m", "2 ticks without one tracker"]
 

@@ -49,5 +49,5 @@ async def test_the_minimal_file_in_the_docs_validates_and_flies(tmp_path):
     async with asyncio.timeout(60):
         outcome = await run_single_process(sc, tmp_path / "run")
     s = outcome.summary
-    assert s["complete"] and s["ticks"] == sc.run.ticks
-    assert s["formation"]["settle_time_s"] is not None
+    assert s.complete and s.ticks == sc.run.ticks
+    assert s.formation.settle_time_s is not None

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from swarm_async.metrics import (
-    FORMATION_SUMMARY_KEYS,
     formation_metrics,
     obstacle_clearance,
     settle_time,
@@ -50,7 +49,9 @@ def test_errors_after_settle_and_in_steady_state():
     assert m.rms_distance_error_steady_m == pytest.approx(3.0)
     # right bearing: the shape error equals the distance error
     assert m.max_shape_error_steady_m == pytest.approx(3.0)
-    assert set(m.as_summary()) == set(FORMATION_SUMMARY_KEYS)
+    summary = m.as_summary()  # summary.json's "formation": the same figures
+    assert summary.settle_time_s == m.settle_time_s
+    assert summary.max_distance_error_steady_m == m.max_distance_error_steady_m
 
 
 def test_a_mirrored_formation_has_no_distance_error_but_a_large_shape_error():

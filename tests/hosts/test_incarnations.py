@@ -77,7 +77,7 @@ async def test_stop_and_restart_an_agent_in_process(tmp_path: Path) -> None:
         await asyncio.gather(*(r.task for r in (first[1], first[2], again)))
     executor.shutdown()
     desk.close()
-    assert summary["complete"]
+    assert summary.complete
     events = events_of(tmp_path)
     assert [e["uav"] for e in events if e["type"] == "agent_lost"] == [3]
     rejoin = [e for e in events if e["type"] == "agent_rejoined"]
@@ -88,4 +88,4 @@ async def test_stop_and_restart_an_agent_in_process(tmp_path: Path) -> None:
     assert not any(alive[22:back]) and all(alive[back + 1:])
     received = np.diff([int(r["msg_received"]) for r in rows if r["uav"] == "2"])
     assert set(received[25:back - 1]) == {1} and set(received[back + 3:]) == {2}
-    assert summary_of(tmp_path)["join_refused"] == 0
+    assert summary_of(tmp_path).join_refused == 0

@@ -66,11 +66,11 @@ def test_world_and_uav_processes_write_the_memory_log_and_an_outside_client_sees
     assert procs.wait("world", 120) == 0, procs.log("world")
     assert procs.wait("uav-1-2", 30) == 0, procs.log("uav-1-2")
     assert procs.wait("uav-3", 30) == 0, procs.log("uav-3")
-    run_id = summary_of(out)["run_id"]
+    run_id = summary_of(out).run_id
     assert f"run id: {run_id}" in procs.log("world")
     assert (out / "trajectory.csv").read_bytes() == (reference / "trajectory.csv").read_bytes()
     s = summary_of(out)
-    assert (s["deployment"], s["complete"], s["join_refused"]) == ("multi-host", True, 0)
+    assert (s.deployment, s.complete, s.join_refused) == ("multi-host", True, 0)
 
     procs.stop("watch", signal.SIGTERM)
     lines = [l for l in procs.log("watch").splitlines() if l.startswith("swarm/")]
@@ -80,8 +80,8 @@ def test_world_and_uav_processes_write_the_memory_log_and_an_outside_client_sees
         assert key.startswith(f"swarm/{run_id}/"), key
         if not key.endswith("/snapshot"):
             kinds[json.loads(payload)["kind"]] += 1
-    ticks, uavs = s["ticks"], len(s["uavs"])
-    sent = sum(u["messages"]["sent"] for u in s["uavs"].values())
+    ticks, uavs = s.ticks, len(s.uavs)
+    sent = sum(u.messages.sent for u in s.uavs.values())
     assert sent == ticks * uavs
     assert kinds["prediction"] == sent, kinds  # every prediction of the run, none lost
     assert kinds["control"] == ticks * uavs, kinds
@@ -102,10 +102,10 @@ def test_a_uav_with_another_scenario_is_refused(tmp_path: Path, procs: Procs) ->
     assert procs.wait("world", 120) == 0, procs.log("world")
     assert procs.wait("uavs", 30) == 0
     s = summary_of(out)
-    assert s["complete"] and s["join_refused"] == 1
+    assert s.complete and s.join_refused == 1
     refused = [e for e in events_of(out) if e["type"] == "join_refused"]
     assert [e["uav"] for e in refused] == [2] and "scenario hash" in refused[0]["reason"]
-    assert s["uavs"]["2"]["missed_ticks"] == 0  # the right UAV 2 flew the whole run
+    assert s.uavs["2"].missed_ticks == 0  # the right UAV 2 flew the whole run
 
 
 def test_uav_finds_no_run_or_too_many(tmp_path: Path, procs: Procs) -> None:
@@ -160,7 +160,7 @@ def test_a_killed_uav_process_started_again_rejoins(tmp_path: Path, procs: Procs
     assert [(e["uav"], e["incarnation"]) for e in rejoined] == [(3, 1)], rejoined
     back = rejoined[0]["tick"]
     s = summary_of(out)
-    assert s["complete"] and s["ticks"] == 180
+    assert s.complete and s.ticks == 180
     rows = [r for r in rows_of(out)]
     mine = [r for r in rows if r["uav"] == "3"]
     alive = [r["agent_alive"] == "1" for r in mine]
@@ -184,10 +184,10 @@ def test_a_realtime_run_over_processes(tmp_path: Path, procs: Procs) -> None:
     assert procs.wait("world", 90) == 0, procs.log("world")
     assert procs.wait("uavs", 30) == 0, procs.log("uavs")
     s = summary_of(out)
-    assert s["clock"] == "realtime" and s["complete"] and s["ticks"] == 20
-    assert s["wall_time_s"] >= 0.9 * s["sim_time_s"]  # paced at speed 1, not faster
-    for uid, u in s["uavs"].items():  # a tick lasts 0.5 s: even a loaded machine answers most
-        assert u["solves"] > 0 and u["missed_ticks"] < 10, (uid, u)
+    assert s.clock == "realtime" and s.complete and s.ticks == 20
+    assert s.wall_time_s >= 0.9 * s.sim_time_s  # paced at speed 1, not faster
+    for uid, u in s.uavs.items():  # a tick lasts 0.5 s: even a loaded machine answers most
+        assert u.solves > 0 and u.missed_ticks < 10, (uid, u)
 
 
 def test_launch_with_agents_grouped_and_a_watcher_on_base_port(tmp_path: Path, procs: Procs) -> None:
@@ -206,17 +206,17 @@ def test_launch_with_agents_grouped_and_a_watcher_on_base_port(tmp_path: Path, p
     assert (out / "trajectory.csv").read_bytes() == (reference / "trajectory.csv").read_bytes()
     assert sorted(p.name for p in (out / "logs").iterdir()) == ["uav-1,2.log", "uav-3.log", "world.log"]
     s = summary_of(out)
-    assert s["deployment"] == "multi-process" and s["dead_processes"] == []
+    assert s.deployment == "multi-process" and s.dead_processes == []
     procs.stop("watch", signal.SIGTERM)
     seen: dict[int, list[int]] = {1: [], 2: [], 3: []}
     for line in procs.log("watch").splitlines():
-        if line.startswith(f"swarm/{s['run_id']}/uav/") and "/prediction " in line:
+        if line.startswith(f"swarm/{s.run_id}/uav/") and "/prediction " in line:
             msg = json.loads(line.split(" ", 1)[1])
             seen[msg["sender"]].append(msg["tick"])
     # the watcher may connect once launch's router is up, after the first ticks under load;
     # from then on it gets every prediction, in order, to the last tick
     for uav, ticks in seen.items():
-        assert ticks and ticks == list(range(ticks[0], s["ticks"])), (uav, ticks)
+        assert ticks and ticks == list(range(ticks[0], s.ticks)), (uav, ticks)
 
 
 def test_uav_processes_leave_when_the_world_dies(tmp_path: Path, procs: Procs) -> None:
@@ -255,6 +255,6 @@ async def test_run_over_zenoh_shows_every_message_to_a_client_on_base_port(tmp_p
         outcome = await run_single_process(sc, tmp_path / "run")
         client = await watcher
         await client.close()
-    ticks = outcome.summary["ticks"]
-    assert outcome.summary["complete"] and ticks == 20
+    ticks = outcome.summary.ticks
+    assert outcome.summary.complete and ticks == 20
     assert kinds["prediction"] == kinds["control"] == ticks * 3, kinds

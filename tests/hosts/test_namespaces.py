@@ -71,8 +71,8 @@ def test_a_run_over_three_namespace_hosts_writes_the_memory_log(
     for proc, name in zip(uavs, ("uav-a", "uav-b")):
         assert finish(proc, 30, logs, name) == 0, log(logs, name)
     s = summary_of(out)
-    assert s["deployment"] == "multi-host" and s["complete"]
-    assert s["tracker_switches"] and s["uavs"]["1"]["messages"]["dropped"] > 0
+    assert s.deployment == "multi-host" and s.complete
+    assert s.tracker_switches and s.uavs["1"].messages.dropped > 0
     late = [e["type"] for e in events_of(out) if e["type"] in ("agent_missed", "agents_missing")]
     assert (out / "trajectory.csv").read_bytes() == (reference / "trajectory.csv").read_bytes(), late
 
@@ -105,4 +105,4 @@ def test_a_killed_uav_process_restarted_on_its_host_rejoins(
     back = [e["tick"] for e in events if e["type"] == "agent_rejoined"][0]
     mine = [r["agent_alive"] == "1" for r in rows_of(out) if r["uav"] == "3"]
     assert not all(mine[:back]) and all(mine[back + 1:])
-    assert summary_of(out)["complete"]
+    assert summary_of(out).complete

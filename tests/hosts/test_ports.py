@@ -89,7 +89,7 @@ def test_the_same_fixed_ports_right_after_a_run(tmp_path: Path, command: list[st
         r = run_cli([*command, str(spec), "--no-dashboard", "--duration", "5", "--out", str(out)],
                     timeout=120, cwd=tmp_path)
         assert r.returncode == 0, (n, r.stderr)
-        assert summary_of(out)["complete"]
+        assert summary_of(out).complete
 
 
 @pytest.mark.multiprocess

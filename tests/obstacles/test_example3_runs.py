@@ -30,9 +30,9 @@ def trackers_per_tick(run_dir: Path) -> dict[int, list[int]]:
 
 
 def check_safe(summary: dict, scenario) -> None:
-    assert summary["complete"]
-    assert summary["min_obstacle_clearance_m"] > 0.0  # never within R of a centre
-    assert summary["min_separation_m"] > scenario.mpc.separation_m
+    assert summary.complete
+    assert summary.min_obstacle_clearance_m > 0.0  # never within R of a centre
+    assert summary.min_separation_m > scenario.mpc.separation_m
 
 
 async def run(tmp_path: Path, name: str, **overrides) -> tuple[dict, Path]:
@@ -48,13 +48,13 @@ async def test_example3_avoids_obstacles_and_switches_tracker_as_the_paper(tmp_p
     summary, out = await run(tmp_path, "clean", transport="memory", trigger=trigger)
     scenario = load_scenario(SCENARIO)
     check_safe(summary, scenario)
-    switches = [(s["from"], s["to"]) for s in summary["tracker_switches"]]
+    switches = [(s.from_uav, s.to_uav) for s in summary.tracker_switches]
     assert switches == [(2, 1), (1, 2), (2, 3), (3, 2)]
-    assert summary["ticks_without_single_tracker"] == 0
+    assert summary.ticks_without_single_tracker == 0
     assert all(len(t) == 1 for t in trackers_per_tick(out).values())
     # the formation re-settles after each return to the default tracker
-    returns = [s["t_s"] for s in summary["tracker_switches"] if s["to"] == 2]
-    ticks = summary["ticks"]
+    returns = [s.t_s for s in summary.tracker_switches if s.to_uav == 2]
+    ticks = summary.ticks
     positions = {u: [] for u in (1, 2, 3)}
     with open(out / "trajectory.csv", newline="") as f:
         for row in csv.DictReader(f):
@@ -65,7 +65,7 @@ async def test_example3_avoids_obstacles_and_switches_tracker_as_the_paper(tmp_p
     )
     ts = scenario.run.ts_s
     times = ts * np.arange(len(worst))
-    switch_times = [s["t_s"] for s in summary["tracker_switches"]] + [times[-1] + ts]
+    switch_times = [s.t_s for s in summary.tracker_switches] + [times[-1] + ts]
     for t_return in returns:
         next_switch = min(t for t in switch_times if t > t_return)
         after = times >= t_return
@@ -76,7 +76,7 @@ async def test_example3_avoids_obstacles_and_switches_tracker_as_the_paper(tmp_p
     assert ticks == scenario.run.ticks
     if trigger is None:
         e1_solves = 3 * scenario.run.ticks
-        assert summary["solves_total"] < 0.8 * e1_solves
+        assert summary.solves_total < 0.8 * e1_solves
 
 
 @pytest.mark.zenoh
@@ -84,7 +84,7 @@ async def test_example3_avoids_obstacles_and_switches_tracker_as_the_paper(tmp_p
 async def test_example3_over_zenoh_avoids_obstacles_and_switches_tracker(tmp_path, trigger):
     summary, out = await run(tmp_path, "zenoh", transport="zenoh", trigger=trigger)
     check_safe(summary, load_scenario(SCENARIO))
-    assert [(s["from"], s["to"]) for s in summary["tracker_switches"]] == [(2, 1), (1, 2), (2, 3), (3, 2)]
+    assert [(s.from_uav, s.to_uav) for s in summary.tracker_switches] == [(2, 1), (1, 2), (2, 3), (3, 2)]
     assert all(len(t) == 1 for t in trackers_per_tick(out).values())
 
 
@@ -101,5 +101,5 @@ async def test_example3_keeps_exactly_one_tracker_under_loss_and_delay(tmp_path,
         bad = {k: v for k, v in per_tick.items() if len(v) != 1}
         assert not bad, f"seed {seed}: ticks without exactly one tracker: {sorted(bad)[:10]}"
         if "loss" in impairment:
-            dropped = sum(u["messages"]["dropped"] for u in summary["uavs"].values())
+            dropped = sum(u.messages.dropped for u in summary.uavs.values())
             assert dropped > 0

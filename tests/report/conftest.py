@@ -16,6 +16,17 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 
+from swarm_async.summary import (
+    FormationSummary,
+    MessageCounts,
+    RunSummary,
+    SafetySummary,
+    SolveTimes,
+    TrackerSwitch,
+    TrafficCounts,
+    UavSummary,
+)
+
 TRAJECTORY_COLUMNS = (
     "tick", "t", "uav", "px", "py", "v", "theta", "a", "omega", "tracker", "solved", "fired",
     "vt_s", "vt_x", "vt_y", "vt_speed", "S", "S_star", "on_arc",
@@ -180,24 +191,26 @@ def write_synthetic_run(
     (run_dir / "events.jsonl").write_text(
         "".join(json.dumps(e) + "\n" for e in events), encoding="utf-8")
 
-    summary = {
-        "schema": 1, "scenario": name, "seed": 7, "transport": "memory", "clock": "lockstep",
-        "deployment": "single-process", "ticks": full_ticks, "sim_time_s": end_t,
-        "wall_time_s": 1.23, "complete": not interrupted, "trigger": ["E2", "E4", "E5"],
-        "solves_total": sum(solves.values()),
-        "uavs": {str(i): {"solves": solves[i], "fired": fired_counts[i],
-                          "messages": counters[i]} for i in ids},
-        "formation": {"settle_time_s": 6.5, "max_distance_error_after_settle_m": 13.37,
-                      "rms_distance_error_m": 9.87, "max_shape_error_after_settle_m": 17.25},
-        "min_separation_m": 148.61,
-        "min_obstacle_clearance_m": 91.42 if obstacle else None,
-        "min_obstacle_safe_clearance_m": 61.42 if obstacle else None,
-        "tracker_switches": ([{"t_s": 15.0, "from": 2, "to": 1}, {"t_s": 21.0, "from": 1, "to": 2}]
-                             if tracker_switch else []),
-        "ticks_without_single_tracker": 0,
-        "solve_time_ms": {"median": 3.2, "p95": 3.3},
-    }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    summary = RunSummary(
+        scenario=name, seed=7, run_id=f"{name}-0000", transport="memory", clock="lockstep",
+        deployment="single-process", ticks=full_ticks, sim_time_s=end_t, wall_time_s=1.23,
+        complete=not interrupted, trigger=["E2", "E4", "E5"], publish="every_tick",
+        solves_total=sum(solves.values()),
+        uavs={str(i): UavSummary(solves=solves[i], fired=fired_counts[i],
+                                 messages=MessageCounts(**counters[i]), traffic=TrafficCounts(),
+                                 missed_ticks=0) for i in ids},
+        formation=FormationSummary(settle_time_s=6.5, max_distance_error_after_settle_m=13.37,
+                                   rms_distance_error_m=9.87, max_shape_error_after_settle_m=17.25),
+        min_separation_m=148.61,
+        min_obstacle_clearance_m=91.42 if obstacle else None,
+        min_obstacle_safe_clearance_m=61.42 if obstacle else None,
+        safety=SafetySummary(mode="hard"),
+        tracker_switches=([TrackerSwitch(t_s=15.0, from_uav=2, to_uav=1),
+                           TrackerSwitch(t_s=21.0, from_uav=1, to_uav=2)]
+                          if tracker_switch else []),
+        solve_time_ms=SolveTimes(median=3.2, p95=3.3),
+    )
+    summary.write(run_dir / "summary.json")
     return run_dir
 
 

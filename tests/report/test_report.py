@@ -19,6 +19,7 @@ from swarm_async.report.figures import (
     rolling_increments,
 )
 from swarm_async.report.markdown import fmt
+from swarm_async.summary import RunSummary
 
 ALL = [spec.name for spec in FIGURES]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -73,25 +74,25 @@ def test_markdown_links_figures_and_lists_summary_numbers(synthetic_run: Path) -
     for name, path in result.figures.items():
         assert f"]({path.name})" in md
         assert path.exists()
-    summary = json.loads((synthetic_run / "summary.json").read_text())
-    form = summary["formation"]
+    summary = RunSummary.read(synthetic_run / "summary.json")
+    form = summary.formation
     expected = [
-        "complete", f"| Ticks | {summary['ticks']} |", f"{fmt(summary['sim_time_s'])} s",
+        "complete", f"| Ticks | {summary.ticks} |", f"{fmt(summary.sim_time_s)} s",
         "memory", "lockstep", "single-process", "E2 + E4 + E5",
-        f"| FHOCP solves (total) | {summary['solves_total']} |",
-        f"{fmt(form['settle_time_s'])} s", f"{fmt(form['max_distance_error_after_settle_m'])} m",
-        f"{fmt(form['max_shape_error_after_settle_m'])} m", f"{fmt(form['rms_distance_error_m'])} m",
-        f"{fmt(summary['min_separation_m'])} m", f"{fmt(summary['min_obstacle_clearance_m'])} m",
+        f"| FHOCP solves (total) | {summary.solves_total} |",
+        f"{fmt(form.settle_time_s)} s", f"{fmt(form.max_distance_error_after_settle_m)} m",
+        f"{fmt(form.max_shape_error_after_settle_m)} m", f"{fmt(form.rms_distance_error_m)} m",
+        f"{fmt(summary.min_separation_m)} m", f"{fmt(summary.min_obstacle_clearance_m)} m",
         "15 s: 2 → 1", "21 s: 1 → 2",
-        f"{fmt(summary['solve_time_ms']['median'])} ms / {fmt(summary['solve_time_ms']['p95'])} ms",
+        f"{fmt(summary.solve_time_ms.median)} ms / {fmt(summary.solve_time_ms.p95)} ms",
     ]
     for text in expected:
         assert text in md, text
-    for uid, per in summary["uavs"].items():
-        m = per["messages"]
-        fired = ", ".join(f"{k} {v}" for k, v in sorted(per["fired"].items()))
-        row = (f"| {uid} | {per['solves']} | {fired} | {m['sent']} | {m['received']} | "
-               f"{m['dropped']} | {m['late']} | {m['rejected']} |")
+    for uid, per in summary.uavs.items():
+        m = per.messages
+        fired = ", ".join(f"{k} {v}" for k, v in sorted(per.fired.items()))
+        row = (f"| {uid} | {per.solves} | {fired} | {m.sent} | {m.received} | "
+               f"{m.dropped} | {m.late} | {m.rejected} |")
         assert row in md
     assert "interrupted" not in md
     assert "†" not in md  # nothing had to be derived

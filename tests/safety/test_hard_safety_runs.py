@@ -27,14 +27,14 @@ async def test_hard_mode_keeps_out_keeps_apart_and_reforms(tmp_path, scenario_fi
     assert scenario.safety.mode == "hard"  # the shipped default
     async with asyncio.timeout(240):
         summary = (await run_single_process(scenario, tmp_path / "run", scenario_file)).summary
-    assert summary["complete"]
-    assert summary["min_obstacle_clearance_m"] >= 0.0
-    assert summary["min_separation_m"] >= scenario.mpc.separation_m
-    resettle = summary["obstacle_resettle_s"]
+    assert summary.complete
+    assert summary.min_obstacle_clearance_m >= 0.0
+    assert summary.min_separation_m >= scenario.mpc.separation_m
+    resettle = summary.obstacle_resettle_s
     assert set(resettle) == {str(o.id) for o in scenario.obstacles.items}
     assert all(v is not None for v in resettle.values()), resettle  # re-formed after each
-    assert summary["formation"]["max_shape_error_final_m"] < RESETTLE_SHAPE_M
-    assert summary["ticks_without_single_tracker"] == 0
+    assert summary.formation.max_shape_error_final_m < RESETTLE_SHAPE_M
+    assert summary.ticks_without_single_tracker == 0
 
 
 @pytest.mark.slow

@@ -1,0 +1,135 @@
+"""The telemetry of a run, declared once: the ``trajectory.csv`` columns and the event types.
+
+Each :class:`Column` names its unit, where its value comes from (a function of the
+:class:`UavTick` the world assembles for one UAV at one tick) and how it is written. The
+world fills :class:`UavTick`, the recorder writes :data:`TRAJECTORY_COLUMNS` in order with
+:func:`format_cell`, the report reads the columns by their declared kind, and
+tests/agents/test_results_format_doc.py checks docs/results-format.md against this table.
+Adding a column is adding one :class:`Column` here (and its line in the docs).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+ColumnKind = Literal["int", "float", "flag", "text"]
+CellValue = int | float | bool | str | None
+
+
+@dataclass(frozen=True)
+class UavTick:
+    """What the world knows of one UAV at one tick (SI units: m, s, rad, m/s, m/s², rad/s).
+
+    ``state`` is the true state (px, py, v, theta) at t = tick Ts, before the control;
+    ``control`` the (a, omega) applied over [t, t + Ts); the ``target_*``, ``distance_*``
+    and ``on_arc`` fields are the UAV's own report (None when it never answered or did not
+    answer this tick); ``counters`` its last reported message counters (sent, received,
+    dropped, late, rejected), None before its first answer.
+    """
+
+    tick: int
+    t: float
+    uav: int
+    state: tuple[float, float, float, float]
+    control: tuple[float, float]
+    tracker: bool
+    answered: bool
+    solved: bool
+    fired: tuple[str, ...]
+    target_s: float | None
+    target_xy: tuple[float | None, float | None]
+    target_speed: float | None
+    distance_to_target: float | None
+    desired_distance: float | None
+    on_arc: bool | None
+    counters: tuple[int, int, int, int, int] | None
+
+
+@dataclass(frozen=True)
+class Column:
+    """One ``trajectory.csv`` column: ``unit`` as in the docs ("–" for none, "0/1" for a
+    flag), ``kind`` (how it is written and read), ``source`` (its value in a row) and
+    ``required`` (a folder without it cannot be reported)."""
+
+    name: str
+    unit: str
+    kind: ColumnKind
+    source: Callable[[UavTick], CellValue]
+    required: bool = False
+
+
+def _counter(index: int) -> Callable[[UavTick], CellValue]:
+    return lambda row: None if row.counters is None else row.counters[index]
+
+
+#: the columns of ``trajectory.csv``, in file order (docs/results-format.md)
+TRAJECTORY_COLUMNS: tuple[Column, ...] = (
+    Column("tick", "–", "int", lambda r: r.tick, required=True),
+    Column("t", "s", "float", lambda r: r.t, required=True),
+    Column("uav", "–", "int", lambda r: r.uav, required=True),
+    Column("px", "m", "float", lambda r: r.state[0], required=True),
+    Column("py", "m", "float", lambda r: r.state[1], required=True),
+    Column("v", "m/s", "float", lambda r: r.state[2]),
+    Column("theta", "rad", "float", lambda r: r.state[3]),
+    Column("a", "m/s²", "float", lambda r: r.control[0]),
+    Column("omega", "rad/s", "float", lambda r: r.control[1]),
+    Column("tracker", "0/1", "flag", lambda r: r.tracker),
+    Column("solved", "0/1", "flag", lambda r: r.solved),
+    Column("fired", "–", "text", lambda r: "|".join(r.fired)),
+    Column("vt_s", "m", "float", lambda r: r.target_s),
+    Column("vt_x", "m", "float", lambda r: r.target_xy[0]),
+    Column("vt_y", "m", "float", lambda r: r.target_xy[1]),
+    Column("vt_speed", "m/s", "float", lambda r: r.target_speed),
+    Column("S", "m", "float", lambda r: r.distance_to_target),
+    Column("S_star", "m", "float", lambda r: r.desired_distance),
+    Column("on_arc", "0/1", "flag", lambda r: r.on_arc),
+    Column("msg_sent", "–", "int", _counter(0)),
+    Column("msg_received", "–", "int", _counter(1)),
+    Column("msg_dropped", "–", "int", _counter(2)),
+    Column("msg_late", "–", "int", _counter(3)),
+    Column("msg_rejected", "–", "int", _counter(4)),
+    Column("agent_alive", "0/1", "flag", lambda r: r.answered),
+)
+
+
+def column_names(columns: tuple[Column, ...] = TRAJECTORY_COLUMNS) -> list[str]:
+    return [c.name for c in columns]
+
+
+def format_number(value: float) -> str:
+    """A float as written in the results folder: up to 6 decimals, trailing zeros cut;
+    6 significant digits for magnitudes under 1e-3."""
+    return f"{value:.6g}" if abs(value) < 1e-3 else f"{value:.6f}".rstrip("0").rstrip(".")
+
+
+def format_cell(value: CellValue) -> str:
+    """One CSV cell: empty for None, 1/0 for a flag, :func:`format_number` for a float."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, float):
+        return format_number(value)
+    return str(value)
+
+
+def row_cells(row: UavTick, columns: tuple[Column, ...] = TRAJECTORY_COLUMNS) -> list[str]:
+    """The CSV cells of ``row``, one per column."""
+    return [format_cell(c.source(row)) for c in columns]
+
+
+def parse_cell(text: str) -> float:
+    """A numeric cell as read back: empty -> NaN, else float (ValueError if malformed)."""
+    text = text.strip()
+    return math.nan if text == "" else float(text)
+
+
+#: every ``events.jsonl`` type the world writes (docs/results-format.md lists each)
+EVENT_TYPES: tuple[str, ...] = (
+    "run_start", "solve", "handover", "obstacle_detected", "safety_fallback",
+    "agents_missing", "agent_missed", "agent_lost", "agent_joined", "agent_rejoined",
+    "join_refused", "rejected", "messages", "fault", "run_end",
+)
