@@ -17,7 +17,8 @@ import numpy as np
 
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
-from swarm_async.telemetry import TRAJECTORY_COLUMNS, UavTick, column_names, row_cells
+from swarm_async import telemetry
+from swarm_async.telemetry import UavTick, column_names, row_cells
 
 
 class Recorder:
@@ -33,7 +34,8 @@ class Recorder:
         )
         self._traj = open(out_dir / "trajectory.csv", "w", newline="", encoding="utf-8")
         self._writer = csv.writer(self._traj, lineterminator="\n")
-        self._writer.writerow(column_names(TRAJECTORY_COLUMNS))
+        self._columns = telemetry.columns()  # one declaration for the whole file
+        self._writer.writerow(column_names(self._columns))
         self._events = open(out_dir / "events.jsonl", "w", encoding="utf-8")
 
     def write_path(self, samples: np.ndarray) -> None:
@@ -45,7 +47,7 @@ class Recorder:
     def write_rows(self, rows: list[UavTick]) -> None:
         """One ``trajectory.csv`` row per UAV of a tick, by the declared columns."""
         for row in rows:
-            self._writer.writerow(row_cells(row, TRAJECTORY_COLUMNS))
+            self._writer.writerow(row_cells(row, self._columns))
         self._traj.flush()
 
     def event(self, event: dict[str, Any]) -> None:

@@ -285,6 +285,15 @@ class LinkConfig(Strict):
     reorder_probability: Probability = 0.0
     reorder_extra_ticks: int = Field(default=2, ge=1)
 
+    @property
+    def impairs(self) -> bool:
+        """Whether this link delays, loses, duplicates or reorders messages."""
+        if self.delay_ticks or self.jitter_ticks or self.duplicate_probability or self.reorder_probability:
+            return True
+        if isinstance(self.loss, GilbertElliottSpec):
+            return self.loss.loss_in_good > 0 or (self.loss.p_good_to_bad > 0 and self.loss.loss_in_bad > 0)
+        return self.loss is not None and self.loss.probability > 0
+
 
 class LinkOverride(LinkConfig):
     sender: int = Field(ge=1)
@@ -327,6 +336,11 @@ class NetworkConfig(Strict):
             {**default, **link} if isinstance(link, dict) else link for link in data["links"]
         ]
         return {**data, "links": links}
+
+    @property
+    def impaired(self) -> bool:
+        """Whether any link (the default or an override) impairs messages."""
+        return any(link.impairs for link in (self.default, *self.links))
 
 
 class ClockConfig(Strict):

@@ -95,8 +95,14 @@ TRAJECTORY_COLUMNS: tuple[Column, ...] = (
 )
 
 
-def column_names(columns: tuple[Column, ...] = TRAJECTORY_COLUMNS) -> list[str]:
-    return [c.name for c in columns]
+def columns() -> tuple[Column, ...]:
+    """The declared columns, looked up when called (so the writer and the reader of one
+    process always agree, whatever the declaration holds)."""
+    return TRAJECTORY_COLUMNS
+
+
+def column_names(declared: tuple[Column, ...] | None = None) -> list[str]:
+    return [c.name for c in (declared if declared is not None else columns())]
 
 
 def format_number(value: float) -> str:
@@ -116,9 +122,9 @@ def format_cell(value: CellValue) -> str:
     return str(value)
 
 
-def row_cells(row: UavTick, columns: tuple[Column, ...] = TRAJECTORY_COLUMNS) -> list[str]:
+def row_cells(row: UavTick, declared: tuple[Column, ...] | None = None) -> list[str]:
     """The CSV cells of ``row``, one per column."""
-    return [format_cell(c.source(row)) for c in columns]
+    return [format_cell(c.source(row)) for c in (declared if declared is not None else columns())]
 
 
 def parse_cell(text: str) -> float:

@@ -18,10 +18,9 @@ from typing import Any
 from swarm_async.export import require_foxglove
 from swarm_async.scenario import ScenarioError, parse_scenario
 from swarm_async.scene import Scene, scene_of
+from swarm_async.summary import RunSummary
+from swarm_async.telemetry import columns
 
-BOOL_COLUMNS = ("tracker", "solved", "on_arc", "agent_alive")
-INT_COLUMNS = ("tick", "uav")
-TEXT_COLUMNS = ("fired",)
 
 
 class ExportError(ValueError):
@@ -40,14 +39,16 @@ def default_mcap_path(run_dir: Path) -> Path:
     return run_dir / "run.mcap"
 
 
-def _value(column: str, text: str) -> Any:
-    if column in TEXT_COLUMNS:
+def _value(kind: str | None, text: str) -> Any:
+    """A ``trajectory.csv`` cell as the JSON value of its declared kind
+    (swarm_async/telemetry.py); a column not declared is read as a number."""
+    if kind == "text":
         return text
     if text == "":
         return None
-    if column in INT_COLUMNS:
+    if kind == "int":
         return int(text)
-    if column in BOOL_COLUMNS:
+    if kind == "flag":
         return text == "1"
     value = float(text)
     return value if math.isfinite(value) else None
@@ -81,11 +82,12 @@ def read_ticks(run_dir: Path) -> list[list[dict[str, Any]]]:
         header = next(reader, None)
         if not header or not {"tick", "t", "uav", "px", "py", "theta"} <= set(header):
             raise ExportError(f"{path}: not a trajectory.csv (needs columns tick, t, uav, px, py, theta)")
+        kinds = {c.name: c.kind for c in columns()}
         for line_no, fields in enumerate(reader, start=2):
             if len(fields) != len(header):
                 continue  # the last line of an interrupted run
             try:
-                row = {c: _value(c, v) for c, v in zip(header, fields)}
+                row = {c: _value(kinds.get(c), v) for c, v in zip(header, fields)}
             except ValueError:
                 raise ExportError(f"{path}:{line_no}: not a number in {fields!r}") from None
             if row["px"] is None or row["py"] is None:
@@ -147,7 +149,8 @@ def export_mcap(run_dir: Path, out: Path | None = None) -> ExportResult:
     ticks = read_ticks(run_dir)
     events = read_events(run_dir)
     summary_path = run_dir / "summary.json"
-    summary = json.loads(summary_path.read_text(encoding="utf-8")) if summary_path.exists() else None
+    summary = (json.loads(RunSummary.read(summary_path).to_json())
+               if summary_path.exists() else None)
     out = Path(out) if out is not None else default_mcap_path(run_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
     context = foxglove.Context()

@@ -105,13 +105,12 @@ def fig_trajectories(data: RunData) -> Figure:
             ax.plot(u.px[first[0]], u.py[first[0]], marker="o", markersize=5, zorder=4,
                     color=uav_style(uid)["color"], linestyle="none")
     for ob in data.obstacles:
-        ax.add_patch(Circle(ob.center, ob.radius_m, facecolor="0.35", edgecolor="0.2",
+        ax.add_patch(Circle(ob.center_m, ob.radius_m, facecolor="0.35", edgecolor="0.2",
                             alpha=0.7, zorder=2))
-        if ob.safe_distance_m is not None:
-            ax.add_patch(Circle(ob.center, ob.radius_m + ob.safe_distance_m, fill=False,
-                                edgecolor="0.2", linestyle="--", linewidth=1.0, zorder=2))
-        top = ob.radius_m + (ob.safe_distance_m or 0.0)
-        ax.annotate(f"obstacle {ob.id}", (ob.center[0], ob.center[1] + top), ha="center",
+        ax.add_patch(Circle(ob.center_m, ob.radius_m + ob.safe_distance_m, fill=False,
+                            edgecolor="0.2", linestyle="--", linewidth=1.0, zorder=2))
+        top = ob.radius_m + ob.safe_distance_m
+        ax.annotate(f"obstacle {ob.id}", (ob.center_m[0], ob.center_m[1] + top), ha="center",
                     va="bottom", fontsize=8, color="0.15", zorder=5,
                     xytext=(0, 2), textcoords="offset points")
     # Formation snapshots: the UAVs joined along the neighbour edges every ~20 s.
@@ -142,9 +141,8 @@ def fig_trajectories(data: RunData) -> Figure:
     if data.obstacles:
         handles.append(Circle((0, 0), 1, facecolor="0.35", alpha=0.7))
         labels.append("obstacle (radius R)")
-        if any(o.safe_distance_m is not None for o in data.obstacles):
-            handles.append(Line2D([], [], color="0.2", linestyle="--"))
-            labels.append("safe circle R + ΔR")
+        handles.append(Line2D([], [], color="0.2", linestyle="--"))
+        labels.append("safe circle R + ΔR")
     ax.legend(handles, labels, loc="best", fontsize=8, framealpha=0.9)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (east) [m]")
@@ -160,19 +158,19 @@ def fig_trajectories(data: RunData) -> Figure:
 def fig_distances(data: RunData) -> Figure:
     """Neighbour distances with desired distances, and distance errors (Figs. 15, 20, 26, 32).
 
-    The top axes holds exactly one solid line per edge plus one dashed desired line per edge
-    that has a desired distance.
+    The top axes holds exactly one solid line per edge plus its dashed desired line; without
+    a scenario, one line per pair of UAVs and no desired line.
     """
-    with_desired = [e for e in data.edges if e.distance_m is not None]
+    with_desired = list(data.edges)
     fig = _new_figure(9.0, 7.0 if with_desired else 4.5)
     ax = fig.add_subplot(2 if with_desired else 1, 1, 1)
-    for n, e in enumerate(data.edges):
+    for n, (a, b) in enumerate(data.pairs):
         colour = _COLOURS[n % len(_COLOURS)]
-        ax.plot(data.t, _pair_distance(data, e.a, e.b), color=colour, linewidth=1.4,
-                label=f"{e.label}: UAV {e.a}–UAV {e.b}")
-        if e.distance_m is not None:
-            ax.axhline(e.distance_m, color=colour, linestyle="--", linewidth=1.0,
-                       label=f"desired {e.label} = {e.distance_m:g} m")
+        ax.plot(data.t, _pair_distance(data, a, b), color=colour, linewidth=1.4,
+                label=f"{edge_label(a, b)}: UAV {a}–UAV {b}")
+    for n, e in enumerate(with_desired):
+        ax.axhline(e.distance_m, color=_COLOURS[n % len(_COLOURS)], linestyle="--",
+                   linewidth=1.0, label=f"desired {edge_label(e.a, e.b)} = {e.distance_m:g} m")
     ax.set_ylabel("distance [m]")
     ax.set_xlabel("time [s]")
     ax.grid(True, alpha=0.3)
@@ -182,11 +180,10 @@ def fig_distances(data: RunData) -> Figure:
         ax2 = fig.add_subplot(2, 1, 2, sharex=ax)
         band = error_band(data)
         ax2.axhspan(-band, band, color="tab:green", alpha=0.12, label=f"±{band:g} m")
-        for n, e in enumerate(data.edges):
-            if e.distance_m is None:
-                continue
+        for n, e in enumerate(with_desired):
             ax2.plot(data.t, _pair_distance(data, e.a, e.b) - e.distance_m,
-                     color=_COLOURS[n % len(_COLOURS)], linewidth=1.2, label=f"{e.label} error")
+                     color=_COLOURS[n % len(_COLOURS)], linewidth=1.2,
+                     label=f"{edge_label(e.a, e.b)} error")
         for y in (-band, band):
             ax2.axhline(y, color="tab:green", linestyle="--", linewidth=0.8)
         eps_p = _eps_p(data)
@@ -194,8 +191,8 @@ def fig_distances(data: RunData) -> Figure:
             for n, y in enumerate((-eps_p, eps_p)):
                 ax2.axhline(y, color="tab:purple", linestyle=":", linewidth=1.0,
                             label=f"E3 threshold ±{eps_p:g} m" if n == 0 else None)
-        settle = (data.summary.get("formation") or {}).get("settle_time_s")
-        if isinstance(settle, (int, float)):
+        settle = data.summary.formation.settle_time_s if data.summary is not None else None
+        if settle is not None:
             ax2.axvline(settle, color="black", linestyle=":", linewidth=1.0,
                         label=f"settled at {settle:g} s")
         ax2.set_ylabel("distance error [m]")
@@ -211,20 +208,21 @@ def fig_distances(data: RunData) -> Figure:
     return fig
 
 
+def edge_label(a: int, b: int) -> str:
+    """``d12`` for the edge 1-2 (``d10-11`` once an id has two digits)."""
+    return f"d{a}{b}" if a < 10 and b < 10 else f"d{a}-{b}"
+
+
 def error_band(data: RunData) -> float:
     """The settle band: the scenario's ``formation.settle_threshold_m``, else 20 m."""
-    form = data.scenario.get("formation")
-    value = form.get("settle_threshold_m") if isinstance(form, Mapping) else None
-    return float(value) if isinstance(value, (int, float)) and value > 0 else ERROR_BAND_M
+    return data.scenario.formation.settle_threshold_m if data.scenario else ERROR_BAND_M
 
 
 def _eps_p(data: RunData) -> float | None:
     """E3's distance threshold eps_p when E3 is among the trigger conditions."""
-    trig = data.scenario.get("trigger")
-    if not isinstance(trig, Mapping) or "E3" not in (trig.get("conditions") or []):
+    if data.scenario is None or "E3" not in data.scenario.trigger.conditions:
         return None
-    value = trig.get("eps_p_m")
-    return float(value) if isinstance(value, (int, float)) else None
+    return data.scenario.trigger.eps_p_m
 
 
 # --------------------------------------------------------------------------- 3 states
@@ -234,21 +232,19 @@ def fig_states_controls(data: RunData) -> Figure:
     """v, theta, a, omega per UAV with the limits dashed (Figs. 16, 21, 27, 33)."""
     fig = _new_figure(11.0, 7.5)
     axes = fig.subplots(2, 2, sharex=True).ravel()
-    lim = data.limits
-    panels: list[tuple[str, str, Callable[[np.ndarray], np.ndarray], list[float | None]]] = [
-        ("v", "speed v [m/s]", lambda x: x, [lim.v_min, lim.v_max]),
+    lim = data.scenario.mpc.limits if data.scenario is not None else None
+    panels: list[tuple[str, str, Callable[[np.ndarray], np.ndarray], list[float]]] = [
+        ("v", "speed v [m/s]", lambda x: x, [lim.v_min, lim.v_max] if lim else []),
         ("theta", "heading θ [deg]", lambda x: np.degrees(_unwrap(x)), []),
-        ("a", "acceleration a [m/s²]", lambda x: x,
-         [lim.a_max, -lim.a_max] if lim.a_max is not None else []),
+        ("a", "acceleration a [m/s²]", lambda x: x, [lim.a_max, -lim.a_max] if lim else []),
         ("omega", "turn rate ω [deg/s]", np.degrees,
-         [lim.omega_max, -lim.omega_max] if lim.omega_max is not None else []),
+         [lim.omega_max, -lim.omega_max] if lim else []),
     ]
     for ax, (col, label, conv, limits) in zip(axes, panels):
         for uid in data.uav_ids:
             ax.plot(data.t, conv(data.uavs[uid].columns[col]), linewidth=1.1,
                     label=f"UAV {uid}", **uav_style(uid))
-        shown = [x for x in limits if x is not None]
-        for n, y in enumerate(shown):
+        for n, y in enumerate(limits):
             y_plot = math.degrees(y) if col == "omega" else y
             ax.axhline(y_plot, color="black", linestyle="--", linewidth=0.9,
                        label="limit" if n == 0 else None)
@@ -440,8 +436,8 @@ def min_clearance_per_uav(data: RunData) -> dict[int, np.ndarray]:
     """Per UAV and tick, the distance to the nearest obstacle's edge |p - O| - R, m."""
     out = {}
     for i in data.uav_ids:
-        gaps = [np.hypot(data.uavs[i].px - o.center[0], data.uavs[i].py - o.center[1]) - o.radius_m
-                for o in data.obstacles]
+        gaps = [np.hypot(data.uavs[i].px - o.center_m[0], data.uavs[i].py - o.center_m[1])
+                - o.radius_m for o in data.obstacles]
         out[i] = np.min(gaps, axis=0)
     return out
 
@@ -454,9 +450,9 @@ def fig_safety(data: RunData) -> Figure:
     panels = 2 if data.obstacles else 1
     fig = _new_figure(9.0, 3.2 * panels)
     axes = fig.subplots(panels, 1, sharex=True, squeeze=False)[:, 0]
-    mpc = data.scenario.get("mpc", {})
-    safety = data.scenario.get("safety", {})
-    separation = mpc.get("separation_m")
+    separation = data.scenario.mpc.separation_m if data.scenario is not None else None
+    safety = data.scenario.safety if data.scenario is not None else None
+    hard = safety is not None and safety.mode == "hard"
     fallbacks = data.events_of("safety_fallback")
     fallback_t = np.array([float(e["t"]) for e in fallbacks])
     fallback_uav = [int(e["uav"]) for e in fallbacks]
@@ -476,8 +472,8 @@ def fig_safety(data: RunData) -> Figure:
     if separation is not None:
         ax.axhline(separation, color="tab:red", linestyle="--", linewidth=1.2,
                    label=f"separation {separation:g} m")
-        margin = safety.get("separation_margin_m")
-        if safety.get("mode") == "hard" and margin:
+        margin = safety.separation_margin_m if safety is not None else 0.0
+        if hard and margin:
             ax.axhline(separation + margin, color="tab:red", linestyle=":", linewidth=1.0,
                        label=f"hard constraint {separation + margin:g} m (+ r(age))")
     mark_fallbacks(ax, seps)
@@ -490,11 +486,11 @@ def fig_safety(data: RunData) -> Figure:
         for i in data.uav_ids:
             ax.plot(data.t, clear[i], label=f"UAV {i}", **uav_style(i))
         ax.axhline(0.0, color="tab:red", linestyle="--", linewidth=1.2, label="obstacle edge R")
-        margin = safety.get("obstacle_margin_m")
-        if safety.get("mode") == "hard" and margin:
+        margin = safety.obstacle_margin_m if safety is not None else 0.0
+        if hard and margin:
             ax.axhline(margin, color="tab:red", linestyle=":", linewidth=1.0,
                        label=f"hard constraint R + {margin:g} m")
-        safe = [o.safe_distance_m for o in data.obstacles if o.safe_distance_m is not None]
+        safe = [o.safe_distance_m for o in data.obstacles]
         if safe:
             ax.axhline(min(safe), color="tab:gray", linestyle="--", linewidth=1.0,
                        label=f"R + dR (dR = {min(safe):g} m)")
@@ -505,7 +501,7 @@ def fig_safety(data: RunData) -> Figure:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best", ncol=2)
     axes[-1].set_xlabel("time [s]")
-    mode = safety.get("mode", "soft")
+    mode = safety.mode if safety is not None else "unknown"
     state = "" if data.complete else " [interrupted]"
     axes[0].set_title(f"Separation and obstacle clearance ({mode} safety) — "
                       f"{data.scenario_name}{state}\n(no paper counterpart)")
@@ -514,32 +510,9 @@ def fig_safety(data: RunData) -> Figure:
 
 # --------------------------------------------------------------------------- 7 messages
 
-def link_impaired(link: Mapping[str, Any]) -> bool:
-    """Whether one ``network`` link setting (scenario schema) delays, loses, duplicates or
-    reorders messages."""
-    def pos(key: str) -> bool:
-        value = link.get(key)
-        return isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
-
-    if any(pos(k) for k in ("delay_ticks", "jitter_ticks", "duplicate_probability",
-                            "reorder_probability")):
-        return True
-    loss = link.get("loss")
-    if not isinstance(loss, Mapping):
-        return False
-    p = lambda k: float(loss.get(k) or 0.0)  # noqa: E731
-    if loss.get("model") == "gilbert_elliott":
-        return p("loss_in_good") > 0 or (p("p_good_to_bad") > 0 and loss.get("loss_in_bad", 1.0) > 0)
-    return p("probability") > 0
-
-
 def network_impaired(data: RunData) -> bool:
     """Whether the scenario's ``network`` impairs any link (default or per-link override)."""
-    net = data.scenario.get("network")
-    if not isinstance(net, Mapping):
-        return False
-    links = [net.get("default") or {}, *(net.get("links") or [])]
-    return any(isinstance(link, Mapping) and link_impaired(link) for link in links)
+    return data.scenario is not None and data.scenario.network.impaired
 
 
 def _counter(data: RunData, uid: int, name: str) -> np.ndarray:

@@ -1,10 +1,13 @@
 """Read a results folder (docs/results-format.md, schema 1) into a frozen :class:`RunData`.
 
-The loader only reads. It is strict about what makes a folder a results folder
-(``trajectory.csv`` with its key columns, ``summary.json`` of a known schema when present)
-and tolerant about everything else: a missing optional file, column or scenario key becomes
-a warning and the matching overlay is skipped. An interrupted run is expected: a partially
-written last row and an incomplete final tick are dropped.
+The loader only reads, and reads each file with the declaration its writer used: the
+columns of :mod:`swarm_async.telemetry`, ``summary.json`` as a
+:class:`~swarm_async.summary.RunSummary`, ``scenario.json`` with the scenario schema
+(:class:`~swarm_async.scenario.Scenario`). It is strict about what makes a folder a results
+folder (``trajectory.csv`` with its required columns, ``summary.json`` of a known schema when
+present) and tolerant about a missing or unreadable optional file: a warning, and the
+overlays drawn from it are skipped. An interrupted run is expected: a partially written last
+row and an incomplete final tick are dropped.
 """
 
 from __future__ import annotations
@@ -12,25 +15,34 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
+from swarm_async.scenario import EdgeConfig, ObstacleConfig, Scenario, ScenarioError, parse_scenario
+from swarm_async.summary import RunSummary, RunSummaryError
+from swarm_async import telemetry
+from swarm_async.telemetry import parse_cell
 
-SCHEMA = 1
+KEY_COLUMNS = ("tick", "t", "uav")
 
-#: Columns without which ``trajectory.csv`` cannot be reported.
-REQUIRED_COLUMNS: tuple[str, ...] = ("tick", "t", "uav", "px", "py")
 
-#: Numeric per-UAV columns of ``trajectory.csv`` (``fired`` is the only text column).
-NUMERIC_COLUMNS: tuple[str, ...] = (
-    "px", "py", "v", "theta", "a", "omega", "tracker", "solved",
-    "vt_s", "vt_x", "vt_y", "vt_speed", "S", "S_star", "on_arc", "solve_ms",
-    "msg_sent", "msg_received", "msg_dropped", "msg_late", "msg_rejected", "agent_alive",
-)
+def required_columns() -> tuple[str, ...]:
+    """Columns without which ``trajectory.csv`` cannot be reported (as declared)."""
+    return tuple(c.name for c in telemetry.columns() if c.required)
+
+
+def numeric_columns() -> tuple[str, ...]:
+    """Per-UAV columns read as numbers (NaN where empty), the key columns aside."""
+    return tuple(c.name for c in telemetry.columns()
+                 if c.kind != "text" and c.name not in KEY_COLUMNS)
+
+
+def text_columns() -> tuple[str, ...]:
+    """Columns read as text: ``fired``, the conditions joined by ``|``."""
+    return tuple(c.name for c in telemetry.columns() if c.kind == "text")
 
 
 class ReportError(ValueError):
@@ -62,40 +74,6 @@ class UavTrack:
 
 
 @dataclass(frozen=True)
-class Edge:
-    """A neighbour edge (a, b) with its desired distance (m) and angle (deg), if known."""
-
-    a: int
-    b: int
-    distance_m: float | None
-    angle_deg: float | None
-
-    @property
-    def label(self) -> str:
-        return f"d{self.a}{self.b}" if self.a < 10 and self.b < 10 else f"d{self.a}-{self.b}"
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A circular obstacle: centre (m), radius R (m) and safe distance dR (m, if known)."""
-
-    id: str
-    center: tuple[float, float]
-    radius_m: float
-    safe_distance_m: float | None
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Control and speed limits (SI: m/s², rad/s, m/s); None where the scenario lacks them."""
-
-    a_max: float | None = None
-    omega_max: float | None = None
-    v_min: float | None = None
-    v_max: float | None = None
-
-
-@dataclass(frozen=True)
 class RunData:
     """Everything the report needs from one results folder."""
 
@@ -106,13 +84,9 @@ class RunData:
     ts: float
     uav_ids: tuple[int, ...]
     uavs: Mapping[int, UavTrack]
-    edges: tuple[Edge, ...]
-    edges_from_scenario: bool
-    obstacles: tuple[Obstacle, ...]
-    limits: Limits
     virtual_path: np.ndarray | None
-    scenario: Mapping[str, Any]
-    summary: Mapping[str, Any]
+    scenario: Scenario | None  # None: scenario.json missing or not valid (a warning says)
+    summary: RunSummary | None  # None: no summary.json (a killed run)
     events: tuple[Mapping[str, Any], ...]
     complete: bool
     end_reason: str | None
@@ -129,6 +103,27 @@ class RunData:
         out[single] = ids[np.argmax(flags[:, single], axis=0)]
         return out
 
+    @property
+    def edges(self) -> tuple[EdgeConfig, ...]:
+        """The formation's neighbour edges between UAVs of the trajectory (none without a
+        scenario)."""
+        if self.scenario is None:
+            return ()
+        return tuple(e for e in self.scenario.formation.edges
+                     if e.a in self.uavs and e.b in self.uavs)
+
+    @property
+    def pairs(self) -> tuple[tuple[int, int], ...]:
+        """The UAV pairs whose distance is plotted: the edges, else every pair."""
+        if self.edges:
+            return tuple((e.a, e.b) for e in self.edges)
+        ids = self.uav_ids
+        return tuple((a, b) for n, a in enumerate(ids) for b in ids[n + 1:])
+
+    @property
+    def obstacles(self) -> tuple[ObstacleConfig, ...]:
+        return tuple(self.scenario.obstacles.items) if self.scenario is not None else ()
+
     def events_of(self, kind: str) -> list[Mapping[str, Any]]:
         """The events of one ``type``, in file order."""
         return [e for e in self.events if e.get("type") == kind]
@@ -137,25 +132,7 @@ class RunData:
 # --------------------------------------------------------------------------- helpers
 
 
-def _num(text: str) -> float:
-    """Parse a CSV cell: empty -> NaN, otherwise float (raises ValueError if malformed)."""
-    text = text.strip()
-    return math.nan if text == "" else float(text)
-
-
-def _opt_float(value: Any) -> float | None:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        return None
-    return out if math.isfinite(out) else None
-
-
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ReportError(f"{path.name} in {path.parent} is not valid JSON: {exc}") from exc
+_num = parse_cell
 
 
 # --------------------------------------------------------------------------- trajectory
@@ -179,12 +156,11 @@ def _read_trajectory(path: Path, expected_uavs: list[int] | None, warnings: list
         raise ReportError(f"{path.name} in {path.parent} is empty (no header)")
     header = next(csv.reader([lines[0]]))
     header = [h.strip() for h in header]
-    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    missing = [c for c in required_columns() if c not in header]
     if missing:
         raise ReportError(f"{path.name} in {path.parent} lacks required column(s): {', '.join(missing)}")
-    # solve_ms is no column of schema 1 any more (wall time broke byte-identical logs);
-    # it is read when an older folder has it, and is otherwise in summary.json / events
-    absent = [c for c in (*NUMERIC_COLUMNS, "fired") if c not in header and c != "solve_ms"]
+    numeric = numeric_columns()
+    absent = [c for c in (*numeric, *text_columns()) if c not in header]
     if absent:
         warnings.append(f"{path.name}: column(s) absent, their plots are empty: {', '.join(absent)}")
     index = {name: i for i, name in enumerate(header)}
@@ -231,7 +207,7 @@ def _read_trajectory(path: Path, expected_uavs: list[int] | None, warnings: list
     pos = {int(k): i for i, k in enumerate(ticks)}
     t = np.full(len(ticks), np.nan)
     cols: dict[int, dict[str, np.ndarray]] = {
-        i: {c: np.full(len(ticks), np.nan) for c in NUMERIC_COLUMNS} for i in ids
+        i: {c: np.full(len(ticks), np.nan) for c in numeric} for i in ids
     }
     fired: dict[int, list[tuple[str, ...]]] = {i: [()] * len(ticks) for i in ids}
     bad_cells = 0
@@ -239,7 +215,7 @@ def _read_trajectory(path: Path, expected_uavs: list[int] | None, warnings: list
         j = pos[int(k)]
         t[j] = float(row[index["t"]])
         target = cols[int(u)]
-        for c in NUMERIC_COLUMNS:
+        for c in numeric:
             if c in index:
                 try:
                     target[c][j] = _num(row[index[c]])
@@ -285,39 +261,33 @@ def _read_events(path: Path, warnings: list[str]) -> tuple[Mapping[str, Any], ..
     return tuple(out)
 
 
-def _read_summary(path: Path, warnings: list[str]) -> dict[str, Any]:
-    """Parse ``summary.json`` and check its schema; an absent summary is a warning."""
+def _read_summary(path: Path, warnings: list[str]) -> RunSummary | None:
+    """Parse ``summary.json`` as a :class:`RunSummary`; an absent summary is a warning."""
     if not path.is_file():
         warnings.append(
             f"{path.name} is missing (run killed?): counts are taken from trajectory.csv"
         )
-        return {}
-    summary = _read_json(path)
-    if not isinstance(summary, dict):
-        raise ReportError(f"{path.name} in {path.parent} is not a JSON object")
-    if "schema" not in summary:
-        raise ReportError(f"{path.name} in {path.parent} has no 'schema' key")
-    if summary["schema"] != SCHEMA:
-        raise ReportError(
-            f"{path.name} in {path.parent} has unknown schema {summary['schema']!r}"
-            f" (this report reads schema {SCHEMA})"
-        )
-    return summary
+        return None
+    try:
+        return RunSummary.read(path)
+    except RunSummaryError as exc:
+        raise ReportError(str(exc)) from None
 
 
-def _read_scenario(path: Path, warnings: list[str]) -> dict[str, Any]:
+def _read_scenario(path: Path, warnings: list[str]) -> Scenario | None:
+    """Parse ``scenario.json`` with the scenario schema; missing or invalid is a warning
+    (naming the fields) and the overlays drawn from the scenario are skipped."""
     if not path.is_file():
         warnings.append(f"{path.name} is missing: edges, limits and obstacles are not drawn")
-        return {}
+        return None
     try:
-        obj = json.loads(path.read_text(encoding="utf-8"))
+        return parse_scenario(json.loads(path.read_text(encoding="utf-8")), path)
     except json.JSONDecodeError as exc:
-        warnings.append(f"{path.name} is not valid JSON ({exc}): scenario overlays skipped")
-        return {}
-    if not isinstance(obj, dict):
-        warnings.append(f"{path.name} is not a JSON object: scenario overlays skipped")
-        return {}
-    return obj
+        problem = f"is not valid JSON ({exc})"
+    except ScenarioError as exc:
+        problem = "does not match the scenario schema (" + "; ".join(exc.problems[:5]) + ")"
+    warnings.append(f"{path.name} {problem}: edges, limits and obstacles are not drawn")
+    return None
 
 
 def _read_virtual_path(path: Path, warnings: list[str]) -> np.ndarray | None:
@@ -343,85 +313,14 @@ def _read_virtual_path(path: Path, warnings: list[str]) -> np.ndarray | None:
     return np.array(pts, dtype=float)
 
 
-def _scenario_edges(scenario: Mapping[str, Any], warnings: list[str]) -> list[Edge] | None:
-    raw = (scenario.get("formation") or {}).get("edges") if isinstance(scenario.get("formation"), dict) else None
-    if not isinstance(raw, list) or not raw:
-        if scenario:
-            warnings.append("scenario.json has no formation.edges: all UAV pairs are plotted, no desired distances")
-        return None
-    edges: list[Edge] = []
-    for e in raw:
-        try:
-            a, b = int(e["a"]), int(e["b"])
-        except (TypeError, KeyError, ValueError):
-            warnings.append(f"scenario.json: unreadable formation edge {e!r} skipped")
-            continue
-        dist = _opt_float(e.get("distance_m"))
-        angle = _opt_float(e.get("angle_deg"))
-        if dist is None:
-            warnings.append(f"scenario.json: edge ({a}, {b}) has no distance_m: no desired line")
-        edges.append(Edge(a, b, dist, angle))
-    return edges or None
-
-
-def _scenario_limits(scenario: Mapping[str, Any], warnings: list[str]) -> Limits:
-    mpc = scenario.get("mpc") if isinstance(scenario.get("mpc"), dict) else {}
-    raw = mpc.get("limits") if isinstance(mpc.get("limits"), dict) else scenario.get("limits")
-    if not isinstance(raw, dict):
-        if scenario:
-            warnings.append("scenario.json has no mpc.limits: limit lines are not drawn")
-        return Limits()
-    omega = _opt_float(raw.get("omega_max"))
-    if omega is None:  # tolerate a degree-valued key (e.g. omega_max_deg_s)
-        for key, value in raw.items():
-            if key.startswith("omega_max") and "deg" in key and _opt_float(value) is not None:
-                omega = math.radians(float(value))
-                break
-    limits = Limits(
-        a_max=_opt_float(raw.get("a_max")),
-        omega_max=omega,
-        v_min=_opt_float(raw.get("v_min")),
-        v_max=_opt_float(raw.get("v_max")),
-    )
-    lacking = [k for k, v in vars(limits).items() if v is None]
-    if lacking:
-        warnings.append(f"scenario.json: mpc.limits lacks {', '.join(lacking)}: those lines are not drawn")
-    return limits
-
-
-def _scenario_obstacles(scenario: Mapping[str, Any], warnings: list[str]) -> list[Obstacle]:
-    """Obstacles from ``obstacles.items`` (the scenario schema) or a plain ``obstacles`` list."""
-    raw = scenario.get("obstacles")
-    if isinstance(raw, dict):
-        raw = raw.get("items", [])
-    if raw is None:
-        return []
-    if not isinstance(raw, list):
-        warnings.append("scenario.json: obstacles is not a list: obstacles are not drawn")
-        return []
-    out: list[Obstacle] = []
-    for n, o in enumerate(raw, start=1):
-        try:
-            cx, cy = (float(c) for c in (o["center_m"] if "center_m" in o else o["center"]))
-            radius = float(o["radius_m"])
-        except (TypeError, KeyError, ValueError):
-            warnings.append(f"scenario.json: unreadable obstacle {o!r} skipped")
-            continue
-        safe = _opt_float(o.get("safe_distance_m"))
-        if safe is None:
-            warnings.append(f"scenario.json: obstacle {o.get('id', n)} has no safe_distance_m")
-        out.append(Obstacle(str(o.get("id", n)), (cx, cy), radius, safe))
-    return out
-
-
-def _sample_time(t: np.ndarray, ticks: np.ndarray, configured: Any) -> float:
+def _sample_time(t: np.ndarray, ticks: np.ndarray, configured: float | None) -> float:
     """Ts from the ticks (t = k Ts), else the scenario's ``run.ts_s``, else 1.0."""
     ok = np.isfinite(t) & (ticks > 0)
     if ok.any():
         ts = float(np.median(t[ok] / ticks[ok]))
         if ts > 0:
             return ts
-    return _opt_float(configured) or 1.0
+    return configured or 1.0
 
 
 # --------------------------------------------------------------------------- entry point
@@ -446,22 +345,18 @@ def load_run(run_dir: Path | str) -> RunData:
     virtual_path = _read_virtual_path(run_dir / "virtual_path.csv", warnings)
 
     ids = tuple(sorted(traj.uavs))
-    edges = _scenario_edges(scenario, warnings)
-    from_scenario = edges is not None
-    if edges is not None:
-        unknown = [e for e in edges if e.a not in traj.uavs or e.b not in traj.uavs]
+    if scenario is not None:
+        unknown = [e for e in scenario.formation.edges
+                   if e.a not in traj.uavs or e.b not in traj.uavs]
         if unknown:
             warnings.append(
                 "scenario.json: edge(s) with UAVs absent from trajectory.csv skipped: "
                 + ", ".join(f"({e.a}, {e.b})" for e in unknown)
             )
-            edges = [e for e in edges if e not in unknown]
-    else:
-        edges = [Edge(a, b, None, None) for n, a in enumerate(ids) for b in ids[n + 1:]]
 
     end = next((e for e in reversed(events) if e.get("type") == "run_end"), None)
-    if "complete" in summary:
-        complete = bool(summary["complete"])
+    if summary is not None:
+        complete = summary.complete
     elif end is not None:
         complete = bool(end.get("complete"))
     else:
@@ -473,9 +368,9 @@ def load_run(run_dir: Path | str) -> RunData:
     if end_reason is None and not complete:
         end_reason = "interrupted"
 
-    run_cfg = scenario.get("run") if isinstance(scenario.get("run"), dict) else {}
     name = (
-        summary.get("scenario") or run_cfg.get("name") or scenario.get("name")
+        (summary.scenario if summary is not None else None)
+        or (scenario.run.name if scenario is not None else None)
         or start.get("scenario") or run_dir.name
     )
     return RunData(
@@ -483,16 +378,12 @@ def load_run(run_dir: Path | str) -> RunData:
         scenario_name=str(name),
         ticks=traj.ticks,
         t=traj.t,
-        ts=_sample_time(traj.t, traj.ticks, run_cfg.get("ts_s")),
+        ts=_sample_time(traj.t, traj.ticks, scenario.run.ts_s if scenario is not None else None),
         uav_ids=ids,
         uavs=MappingProxyType(traj.uavs),
-        edges=tuple(edges),
-        edges_from_scenario=from_scenario,
-        obstacles=tuple(_scenario_obstacles(scenario, warnings)),
-        limits=_scenario_limits(scenario, warnings),
         virtual_path=virtual_path,
-        scenario=MappingProxyType(scenario),
-        summary=MappingProxyType(summary),
+        scenario=scenario,
+        summary=summary,
         events=events,
         complete=complete,
         end_reason=str(end_reason) if end_reason is not None else None,

@@ -13,6 +13,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from swarm_async.summary import FormationSummary, RunSummary, SolveTimes, TrackerSwitch
+
 from .figures import FIGURES, error_band
 from .loader import RunData
 
@@ -41,29 +43,32 @@ def fmt(value: Any, unit: str = "") -> str:
 
 
 class _Numbers:
-    """Summary values with fallbacks from the trajectory, remembering which were derived."""
-
-    #: Where a summary key lives in scenario.json (section, key).
-    _SCENARIO_KEYS = {"seed": ("run", "seed"), "transport": ("transport", "kind"),
-                      "clock": ("clock", "mode"), "trigger": ("trigger", "conditions")}
+    """Summary values; without ``summary.json`` (a killed run) the run_start event's, the
+    scenario's, or a count derived from the trajectory (remembered, to mark it)."""
 
     def __init__(self, data: RunData) -> None:
         self.data = data
-        self.summary: Mapping[str, Any] = data.summary
+        self.summary: RunSummary | None = data.summary
         self.derived = False
         self.start: Mapping[str, Any] = next(iter(data.events_of("run_start")), {})
+
+    def _from_scenario(self, key: str) -> Any:
+        sc = self.data.scenario
+        if sc is None:
+            return None
+        return {"seed": sc.run.seed, "transport": sc.transport.kind, "clock": sc.clock.mode,
+                "trigger": list(sc.trigger.conditions)}.get(key)
 
     def get(self, key: str, fallback: Any = None) -> tuple[Any, bool]:
         """(value, derived?) from summary.json, else run_start, else scenario.json, else
         ``fallback`` (derived from the trajectory)."""
-        if key in self.summary:
-            return self.summary[key], False
+        if self.summary is not None:
+            return getattr(self.summary, key), False
         if key in self.start:
             return self.start[key], False
-        section, sub = self._SCENARIO_KEYS.get(key, ("", ""))
-        conf = self.data.scenario.get(section)
-        if isinstance(conf, Mapping) and sub in conf:
-            return conf[sub], False
+        value = self._from_scenario(key)
+        if value is not None:
+            return value, False
         if fallback is not None:
             self.derived = True
         return fallback, fallback is not None
@@ -80,11 +85,11 @@ def _solves(data: RunData, uid: int) -> tuple[int, Counter[str]]:
     return int(solved.sum()), fired
 
 
-def _tracker_switches(data: RunData) -> list[dict[str, Any]]:
+def _tracker_switches(data: RunData) -> list[TrackerSwitch]:
     tid = data.tracker_id
     finite = np.flatnonzero(np.isfinite(tid))
     return [
-        {"t_s": float(data.t[j]), "from": int(tid[i]), "to": int(tid[j])}
+        TrackerSwitch(t_s=float(data.t[j]), from_uav=int(tid[i]), to_uav=int(tid[j]))
         for i, j in zip(finite, finite[1:])
         if tid[j] != tid[i]
     ]
@@ -99,14 +104,6 @@ def _min_separation(data: RunData) -> float | None:
             if np.isfinite(d).any():
                 best = min(best, float(np.nanmin(d)))
     return best if math.isfinite(best) else None
-
-
-def _solve_times(data: RunData) -> dict[str, float] | None:
-    ms = np.concatenate([data.uavs[u].solve_ms for u in data.uav_ids])
-    ms = ms[np.isfinite(ms)]
-    if not ms.size:
-        return None
-    return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95))}
 
 
 def _fired_text(fired: Mapping[str, Any]) -> str:
@@ -127,19 +124,16 @@ def run_table(data: RunData, nums: _Numbers) -> list[str]:
         nums.derived |= bool(seen)
     trigger_text = (" + ".join(trigger) if isinstance(trigger, list) else fmt(trigger))
     total = sum(_solves(data, u)[0] for u in data.uav_ids)
-    form = nums.summary.get("formation") or {}
+    form = nums.summary.formation if nums.summary is not None else FormationSummary()
     band = error_band(data)
-    conf = data.scenario.get("formation")
-    hold = conf.get("settle_hold_s", 10.0) if isinstance(conf, Mapping) else 10.0
-    settle = form.get("settle_time_s") if "settle_time_s" in form else None
-    settle_text = fmt(settle, "s") if settle is not None else (
-        "not settled" if "settle_time_s" in form else _MISSING)
+    hold = data.scenario.formation.settle_hold_s if data.scenario is not None else 10.0
+    settle_text = fmt(form.settle_time_s, "s") if form.settle_time_s is not None else (
+        "not settled" if nums.summary is not None else _MISSING)
     switches, sw_derived = nums.get("tracker_switches", _tracker_switches(data))
     switch_text = ", ".join(
-        f"{fmt(s.get('t_s'), 's')}: {s.get('from')} → {s.get('to')}" for s in switches
+        f"{fmt(s.t_s, 's')}: {s.from_uav} → {s.to_uav}" for s in switches
     ) if switches else "none"
-    solve_t, st_derived = nums.get("solve_time_ms", _solve_times(data))
-    solve_t = solve_t or {}
+    solve_t = nums.summary.solve_time_ms if nums.summary is not None else SolveTimes()
     dag = lambda d: _DAGGER if d else ""  # noqa: E731
     rows = [
         ("Status", status),
@@ -155,24 +149,21 @@ def run_table(data: RunData, nums: _Numbers) -> list[str]:
         ("Trigger set", trigger_text + dag(trig_derived)),
         ("FHOCP solves (total)", nums.cell("solves_total", total)),
         (f"Settle time (all edge errors < {fmt(band)} m for {fmt(hold)} s)", settle_text),
-        ("Max distance error after settle", fmt(form.get("max_distance_error_after_settle_m"), "m")),
-        ("Max shape error after settle", fmt(form.get("max_shape_error_after_settle_m"), "m")),
-        ("RMS distance error", fmt(form.get("rms_distance_error_m"), "m")),
-        (f"Steady state (from {fmt(form.get('steady_from_s'), 's')}): max / RMS distance error",
-         f"{fmt(form.get('max_distance_error_steady_m'), 'm')} / "
-         f"{fmt(form.get('rms_distance_error_steady_m'), 'm')}"),
-        ("Max shape error in steady state", fmt(form.get("max_shape_error_steady_m"), "m")),
+        ("Max distance error after settle", fmt(form.max_distance_error_after_settle_m, "m")),
+        ("Max shape error after settle", fmt(form.max_shape_error_after_settle_m, "m")),
+        ("RMS distance error", fmt(form.rms_distance_error_m, "m")),
+        (f"Steady state (from {fmt(form.steady_from_s, 's')}): max / RMS distance error",
+         f"{fmt(form.max_distance_error_steady_m, 'm')} / "
+         f"{fmt(form.rms_distance_error_steady_m, 'm')}"),
+        ("Max shape error in steady state", fmt(form.max_shape_error_steady_m, "m")),
         ("Min separation between UAVs", nums.cell("min_separation_m", _min_separation(data), "m")),
         ("Min obstacle clearance (to R)", _clearance(nums, "min_obstacle_clearance_m", data)),
         ("Min obstacle clearance (to R + ΔR)", _clearance(nums, "min_obstacle_safe_clearance_m", data)),
         ("Tracker switches", switch_text + dag(sw_derived)),
         ("Ticks without a single tracker", nums.cell(
             "ticks_without_single_tracker", int(np.isnan(data.tracker_id).sum()))),
-        ("Solve time median / p95",
-         f"{fmt(solve_t.get('median'), 'ms')} / {fmt(solve_t.get('p95'), 'ms')}" + dag(st_derived)),
+        ("Solve time median / p95", f"{fmt(solve_t.median, 'ms')} / {fmt(solve_t.p95, 'ms')}"),
     ]
-    if not form and nums.summary:
-        rows.insert(12, ("Formation metrics", "not in summary.json"))
     out = ["| quantity | value |", "|---|---|"]
     out += [f"| {k} | {v} |" for k, v in rows]
     return out
@@ -181,28 +172,27 @@ def run_table(data: RunData, nums: _Numbers) -> list[str]:
 def _clearance(nums: _Numbers, key: str, data: RunData) -> str:
     value, _ = nums.get(key)
     if value is None:
-        return "no obstacles" if not data.obstacles and key in nums.summary else _MISSING
+        return "no obstacles" if not data.obstacles and nums.summary is not None else _MISSING
     return fmt(value, "m")
 
 
 def uav_table(data: RunData, nums: _Numbers) -> list[str]:
     """Per-UAV solves, fired counts and message counters."""
-    per = nums.summary.get("uavs") or {}
+    per = nums.summary.uavs if nums.summary is not None else {}
     out = [
         "| UAV | solves | fired (count per condition) | sent | received | dropped (lost) "
         "| late | rejected |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for uid in data.uav_ids:
-        s = per.get(str(uid)) or per.get(uid) or {}
+        s = per.get(str(uid))
         solves, fired = _solves(data, uid)
         cells = []
-        cells.append(fmt(s["solves"]) if "solves" in s else fmt(solves) + _DAGGER)
-        cells.append(_fired_text(s["fired"]) if "fired" in s else _fired_text(fired) + _DAGGER)
-        msgs = s.get("messages") or {}
+        cells.append(fmt(s.solves) if s is not None else fmt(solves) + _DAGGER)
+        cells.append(_fired_text(s.fired) if s is not None else _fired_text(fired) + _DAGGER)
         for c in _COUNTERS:
-            if c in msgs:
-                cells.append(fmt(msgs[c]))
+            if s is not None:
+                cells.append(fmt(getattr(s.messages, c)))
             else:
                 col = data.uavs[uid].columns[f"msg_{c}"]
                 last = col[np.isfinite(col)]

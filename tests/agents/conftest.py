@@ -72,9 +72,9 @@ def assert_acceptance(out: Path, scenario: Scenario, *, every_tick_solved: bool 
     assert s.ticks == ticks
     assert assert_whole_ticks(rows_of(out), ids) == ticks
     f = s.formation
-    assert f["settle_time_s"] is not None and f["settle_time_s"] <= SETTLE_BY_S, f
-    assert f["max_distance_error_after_settle_m"] < DISTANCE_ERROR_M, f
-    assert f["max_shape_error_after_settle_m"] < SHAPE_ERROR_M, f
+    assert f.settle_time_s is not None and f.settle_time_s <= SETTLE_BY_S, f
+    assert f.max_distance_error_after_settle_m < DISTANCE_ERROR_M, f
+    assert f.max_shape_error_after_settle_m < SHAPE_ERROR_M, f
     assert s.ticks_without_single_tracker == 0
     if every_tick_solved:  # E1: a solve at every instant, by every UAV
         assert s.trigger == ["E1"]

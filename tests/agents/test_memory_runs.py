@@ -7,8 +7,8 @@ import asyncio
 import csv
 from pathlib import Path
 
-from agents.recorder import TRAJECTORY_COLUMNS
 from agents.runner import run_single_process
+from swarm_async.telemetry import column_names
 from tests.agents.conftest import (
     SHORT_S,
     assert_acceptance,
@@ -45,9 +45,7 @@ async def test_same_seed_same_trajectory_bytes(tmp_path: Path, clean_short_run: 
     per_run = {"run_id", "wall_time_s", "solve_time_ms"}
     first, second = summary_of(clean_short_run), summary_of(again)
     assert first.run_id != second.run_id
-    assert {k: v for k, v in first.items() if k not in per_run} == {
-        k: v for k, v in second.items() if k not in per_run
-    }
+    assert first.model_dump(exclude=per_run) == second.model_dump(exclude=per_run)
 
 
 async def test_different_seed_different_trajectory(tmp_path: Path, clean_short_run: Path) -> None:
@@ -92,7 +90,7 @@ async def test_twenty_percent_loss_still_settles(tmp_path: Path) -> None:
         # what was not lost was used, except the predictions due after the end
         assert (ticks - 1) * n <= m.received + m.dropped <= ticks * n, (uid, m)
         assert m.rejected == 0 and m.sent == ticks
-        assert last_counters(rows, uid) == m
+        assert last_counters(rows, uid) == m.model_dump()
         assert monotone(rows, uid, "msg_dropped")
     # the "messages" events report the same counters as they grow
     msgs = [e for e in events_of(out) if e["type"] == "messages"]
@@ -123,7 +121,7 @@ async def test_total_loss_completes_on_own_plans(tmp_path: Path) -> None:
     assert s.complete is True and s.ticks == ticks
     rows = rows_of(out)
     assert assert_whole_ticks(rows, sc.uav_ids) == ticks
-    assert list(rows[0]) == TRAJECTORY_COLUMNS
+    assert list(rows[0]) == column_names()
     for uid in sc.uav_ids:
         u = s.uavs[str(uid)]
         m = u.messages
@@ -143,8 +141,3 @@ async def test_total_loss_completes_on_own_plans(tmp_path: Path) -> None:
         assert (mine[0]["px"], mine[0]["py"]) != (mine[-1]["px"], mine[-1]["py"])
     end = events_of(out)[-1]
     assert (end["type"], end["complete"]) == ("run_end", True)
-
-
-def test_trajectory_header_is_the_documented_one(clean_short_run: Path) -> None:
-    with open(clean_short_run / "trajectory.csv", newline="") as f:
-        assert next(csv.reader(f)) == TRAJECTORY_COLUMNS

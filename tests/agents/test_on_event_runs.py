@@ -59,7 +59,7 @@ def test_case_a_on_event_sends_about_one_prediction_per_solve(case_a_runs) -> No
         assert sent + t.requests_sent + t.markers_sent == s.ticks, (uid, t)
         assert u.messages.sent == t.predictions_sent
     f = s.formation
-    assert f["max_distance_error_steady_m"] < DISTANCE_ERROR_M, f
+    assert f.max_distance_error_steady_m < DISTANCE_ERROR_M, f
     assert s.ticks_without_single_tracker == 0
 
 

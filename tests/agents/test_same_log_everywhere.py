@@ -46,9 +46,7 @@ def write_the_same_log_everywhere(tmp_path: Path, extra: list[str]) -> dict:
         got = (outs[name] / "trajectory.csv").read_bytes()
         assert got == reference, (name, timing_fallbacks(outs[name]))
         s = summary_of(outs[name])
-        assert {k: v for k, v in s.items() if k not in PER_RUN} == {
-            k: v for k, v in s_ref.items() if k not in PER_RUN
-        }
+        assert s.model_dump(exclude=PER_RUN) == s_ref.model_dump(exclude=PER_RUN)
     return s_ref
 
 

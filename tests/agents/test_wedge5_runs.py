@@ -24,7 +24,7 @@ STEADY_DISTANCE_ERROR_M = 15.0
 def check_wedge(summary: dict, scenario: Scenario) -> None:
     ticks = scenario.run.ticks
     f = summary.formation
-    assert f["max_distance_error_steady_m"] < STEADY_DISTANCE_ERROR_M, f
+    assert f.max_distance_error_steady_m < STEADY_DISTANCE_ERROR_M, f
     assert summary.min_separation_m >= scenario.mpc.separation_m
     assert summary.tracker_switches == []
     for uid in map(str, scenario.uav_ids):

@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 
 from tests.agents.conftest import CLI, EXAMPLE1, ROOT, events_of, rows_of, summary_of
 from tests.export.protowire import pose_in_frame
+from swarm_async.summary import RunSummary
 
 EXAMPLE3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
 DOC = (ROOT / "docs" / "results-format.md").read_text(encoding="utf-8")
@@ -118,7 +119,7 @@ def test_numbers_events_and_summary(exported: Path) -> None:
     assert set(last["distance_error_m"]) == {"2-1", "2-3"} and last["trackers"] == [2]
     assert last["max_abs_distance_error_m"] == max(abs(v) for v in last["distance_error_m"].values())
     (summary,) = [json.loads(m.data) for t, _, m in messages if t == "/summary"]
-    assert summary == summary_of(exported)
+    assert RunSummary.model_validate(summary) == summary_of(exported)
 
 
 def test_export_command_of_an_interrupted_folder(exported: Path, tmp_path: Path) -> None:

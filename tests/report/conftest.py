@@ -26,8 +26,10 @@ from swarm_async.summary import (
     TrafficCounts,
     UavSummary,
 )
+from swarm_async.telemetry import column_names
 
-TRAJECTORY_COLUMNS = (
+#: the order in which this fixture produces a row's values (written by the declared columns)
+SYNTHETIC_FIELDS = (
     "tick", "t", "uav", "px", "py", "v", "theta", "a", "omega", "tracker", "solved", "fired",
     "vt_s", "vt_x", "vt_y", "vt_speed", "S", "S_star", "on_arc",
     "msg_sent", "msg_received", "msg_dropped", "msg_late", "msg_rejected", "agent_alive",
@@ -173,8 +175,8 @@ def write_synthetic_run(
 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(TRAJECTORY_COLUMNS)
-    w.writerows(rows)
+    w.writerow(column_names())
+    w.writerows([dict(zip(SYNTHETIC_FIELDS, r)).get(c, "") for c in column_names()] for r in rows)
     text = buf.getvalue()
     full_ticks = ticks
     if interrupted:

@@ -238,26 +238,37 @@ def test_missing_scenario_and_path_are_warnings(synthetic_run: Path) -> None:
     assert any("virtual_path.csv is missing" in w for w in result.warnings)
     assert set(ALL) - set(result.figures) <= {"messages"}
     data = load_run(synthetic_run)
-    assert not data.edges_from_scenario and len(data.edges) == 3  # all pairs
+    assert data.scenario is None and data.edges == () and len(data.pairs) == 3  # all pairs
     top = fig_distances(data).axes[0]
     assert len(top.lines) == 3 and len(fig_distances(data).axes) == 1
 
 
-def test_missing_scenario_keys_skip_overlays(synthetic_run: Path) -> None:
+def test_a_scenario_json_off_the_schema_is_a_warning_naming_the_fields(synthetic_run: Path) -> None:
     path = synthetic_run / "scenario.json"
     scenario = json.loads(path.read_text())
-    del scenario["mpc"]["limits"]
     del scenario["obstacles"]["items"][0]["safe_distance_m"]
-    scenario["formation"]["edges"][0].pop("distance_m")
+    scenario["formation"]["edges"][0]["distance_m"] = -1.0
     path.write_text(json.dumps(scenario))
     result = write_report(synthetic_run)
-    assert sorted(result.figures) == sorted(ALL)
+    assert sorted(result.figures) == sorted(ALL)  # drawn, without the scenario's overlays
     joined = "\n".join(result.warnings)
-    assert "mpc.limits" in joined and "safe_distance_m" in joined and "distance_m" in joined
+    assert "does not match the scenario schema" in joined
+    assert "obstacles.items.0.safe_distance_m" in joined and "formation.edges.0.distance_m" in joined
     data = load_run(synthetic_run)
+    assert data.scenario is None and data.obstacles == ()
     top = fig_distances(data).axes[0]
-    assert len(top.lines) == 3  # two edges, one desired line
+    assert len(top.lines) == 3  # every pair, no desired line
     assert all(ln.get_color() != "black" for ax in fig_states_controls(data).axes for ln in ax.lines)
+
+
+def test_the_loader_reads_what_the_scenario_schema_reads(synthetic_run: Path) -> None:
+    from swarm_async.scenario import parse_scenario
+
+    data = load_run(synthetic_run)
+    expected = parse_scenario(json.loads((synthetic_run / "scenario.json").read_text()))
+    assert data.scenario == expected
+    assert data.obstacles == tuple(expected.obstacles.items)
+    assert data.edges == tuple(expected.formation.edges)
 
 
 def test_malformed_row_in_the_middle_is_skipped(synthetic_run: Path) -> None:
