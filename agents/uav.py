@@ -1,8 +1,8 @@
 """The UAV agent: one asyncio task (or one OS process) per UAV.
 
 Each tick it receives its true state from the world, releases the neighbour messages due
-(through the impairment layer), evaluates its triggers and solves off the loop thread when
-one fires, then publishes its prediction (to its neighbours' subscriptions) and its control
+(its transport's tick gate, ``Transport.advance_to``), evaluates its triggers and solves off
+the loop thread when one fires, then publishes its prediction (to its neighbours' subscriptions) and its control
 (to the world). It subscribes only to its neighbours' predictions. The code is the same
 whatever the transport: in-memory, or Zenoh in one process or many.
 """
@@ -30,7 +30,6 @@ from swarm_async.publish import (
 from swarm_async.scenario import Scenario
 from swarm_async.vtg import initial_target
 from transport.base import Delivery, Transport
-from transport.impairments import ImpairedTransport
 from transport.keys import (
     control_key,
     liveliness_key,
@@ -71,7 +70,8 @@ class AgentCounters:
 
 
 class UavAgent:
-    """One UAV. ``transport`` should be an :class:`ImpairedTransport` for this receiver."""
+    """One UAV over any :class:`Transport` (in a run, the impaired transport of this receiver:
+    its tick gate, arrival notices and link counters are those of the Transport interface)."""
 
     def __init__(
         self,
@@ -150,15 +150,17 @@ class UavAgent:
         self.rejections.append(f"{exc.reason}: {exc.detail}")
 
     def _on_state(self, delivery: Delivery) -> None:
+        msg: StateMsg | ByeMsg
         try:
             if delivery.key.endswith("/bye"):
                 msg = decode(ByeMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
                              max_bytes=self.max_bytes)
             else:
-                msg = decode(StateMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
-                             max_bytes=self.max_bytes)
-                if msg.uav != self.uav:
-                    raise MessageRejected("sender-mismatch", f"state for UAV {msg.uav}")
+                state = decode(StateMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
+                               max_bytes=self.max_bytes)
+                if state.uav != self.uav:
+                    raise MessageRejected("sender-mismatch", f"state for UAV {state.uav}")
+                msg = state
         except MessageRejected as exc:
             self._reject(exc)
             return
@@ -216,8 +218,7 @@ class UavAgent:
         t = self.transport
         subs = [await t.subscribe(world_state_key(self.run_id, self.uav), self._on_state)]
         subs.append(await t.subscribe(world_key(self.run_id, "bye"), self._on_state))
-        if isinstance(t, ImpairedTransport):
-            t.watch_arrivals(self._on_neighbour_arrival)
+        t.watch_arrivals(self._on_neighbour_arrival)
         for j in self.neighbour_ids:
             subs.append(await t.subscribe(prediction_key(self.run_id, j), self._on_prediction))
         role = agent_role(self.uav, self.incarnation)
@@ -263,9 +264,8 @@ class UavAgent:
 
     async def handle_tick(self, msg: StateMsg) -> None:
         tick = msg.tick
-        if isinstance(self.transport, ImpairedTransport):
-            await self._await_neighbours(tick)
-            self.transport.advance_to(tick)
+        await self._await_neighbours(tick)
+        self.transport.advance_to(tick)
         state = np.asarray(msg.state, dtype=float)
         detected = self.coord.learn_obstacles(msg.obstacles)
         new_obstacles = detected + self._pending_detections
@@ -427,15 +427,11 @@ class UavAgent:
     def _network_counters(self, tick: int) -> Counters:
         """Message counters as of this tick: ``dropped`` counts the lost neighbour messages
         sent before ``tick`` (those sent at ``tick`` may or may not have arrived yet)."""
-        lost = late = 0
-        if isinstance(self.transport, ImpairedTransport):
-            lost = self.transport.lost_sent_before(tick)
-            for c in self.transport.counters.values():
-                late += c.late
+        late = sum(c.late for c in self.transport.link_counters().values())
         return Counters(
             sent=self.counters.sent,
             received=self.counters.received,
-            dropped=lost,
+            dropped=self.transport.lost_sent_before(tick),
             late=late + self.counters.stale,
             rejected=self.counters.rejected,
         )

@@ -3,9 +3,26 @@
 The transport moves opaque bytes; it knows nothing about MPC or message schemas. Keys follow
 Zenoh key-expression semantics (see :mod:`transport.keys`).
 
-Threading contract: every callback handed to :meth:`Transport.subscribe` or
-:meth:`Transport.subscribe_liveliness` runs on the asyncio event-loop thread that called it,
-never on a library thread; callbacks must not block (they run on the loop).
+Threading contract: every callback handed to :meth:`Transport.subscribe`,
+:meth:`Transport.subscribe_liveliness` or :meth:`Transport.watch_arrivals` runs on the asyncio
+event-loop thread that called it, never on a library thread; callbacks must not block (they
+run on the loop).
+
+One interface for every agent. Besides publish/subscribe and liveliness, a :class:`Transport`
+carries the three things a receiving agent needs from the network, with defaults that are
+exact for a transport that delivers every message at once and loses none (memory, Zenoh):
+
+* the tick gate :meth:`Transport.advance_to` -- the receiver enters a simulated tick; a
+  transport that holds messages back (:class:`~transport.impairments.ImpairedTransport`)
+  releases those due by then. Default: nothing is held, nothing to do;
+* the arrival notice :meth:`Transport.watch_arrivals` -- ``callback(sender, sent_tick)`` for
+  every message on a UAV's key that reached this endpoint, whether it was then lost, held
+  or delivered (a lockstep agent waits on it for its neighbours). Default: told right after
+  each delivery, since arrival is delivery;
+* the network counters :meth:`Transport.link_counters` (per sending UAV) and
+  :meth:`Transport.lost_sent_before`. Default: no link counted, nothing lost.
+
+An agent calls them on whatever transport it holds and never asks which one it is.
 """
 
 from __future__ import annotations
@@ -17,8 +34,12 @@ from dataclasses import dataclass
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
 
+from transport.keys import sender_of
+
 __all__ = [
+    "ArrivalCallback",
     "Delivery",
+    "LinkCounters",
     "Subscription",
     "Transport",
     "TransportClosedError",
@@ -51,6 +72,25 @@ DeliveryCallback = Callable[[Delivery], None]
 LivelinessCallback = Callable[[str, bool], None]
 """Called with ``(token_key, alive)`` on the subscribing loop's thread."""
 
+ArrivalCallback = Callable[[int, int | None], None]
+"""Called with ``(sender_uav, sent_tick)`` for every UAV message reaching a receiver."""
+
+
+@dataclass(slots=True)
+class LinkCounters:
+    """Per-link message counts at one receiver (see :meth:`Transport.link_counters`).
+
+    arrived: messages that reached the impairment layer; lost: dropped by a loss draw;
+    duplicated: extra copies created; delivered: copies handed to callbacks (duplicates
+    included); late: copies delivered at once because their release tick had already gone by.
+    """
+
+    arrived: int = 0
+    lost: int = 0
+    duplicated: int = 0
+    delivered: int = 0
+    late: int = 0
+
 
 @runtime_checkable
 class Subscription(Protocol):
@@ -66,7 +106,15 @@ class TransportClosedError(RuntimeError):
 
 
 class Transport(ABC):
-    """Abstract pub/sub transport. Use as ``async with`` to close it on exit."""
+    """Abstract pub/sub transport. Use as ``async with`` to close it on exit.
+
+    Subclasses implement the abstract methods and set ``self._closed = True`` in
+    :meth:`close`; the agent-facing extension points have the defaults of the module
+    docstring and are overridden by transports that hold or lose messages.
+    """
+
+    _closed: bool = False
+    _arrival_watchers: tuple[ArrivalCallback, ...] = ()
 
     @abstractmethod
     async def publish(self, key: str, payload: bytes, *, sent_tick: int | None = None) -> None:
@@ -101,9 +149,49 @@ class Transport(ABC):
         """Close every subscription and token, release resources. Idempotent."""
 
     @property
-    @abstractmethod
     def closed(self) -> bool:
         """True once :meth:`close` has been called."""
+        return self._closed
+
+    def _check_open(self, what: str) -> None:
+        """Raise TransportClosedError (``cannot <what>``) once this transport is closed."""
+        if self._closed:
+            raise TransportClosedError(f"cannot {what}: this {type(self).__name__} is closed")
+
+    # -- what an agent needs of the network (defaults: nothing held, nothing lost) ----
+
+    def advance_to(self, tick: int) -> None:
+        """Tick gate: the receiver enters simulated ``tick`` (call it at the start of each
+        tick, on the loop thread); a transport that holds messages releases those due by
+        ``tick``. Default: nothing is held, so nothing happens."""
+
+    def watch_arrivals(self, callback: ArrivalCallback) -> None:
+        """Call ``callback(sender, sent_tick)`` on the loop thread for every message on a
+        UAV's key (``keys.sender_of``) that reaches this endpoint, once it has been lost,
+        held or delivered. Default: right after each delivery (arrival is delivery)."""
+        self._arrival_watchers = (*self._arrival_watchers, callback)
+
+    def link_counters(self) -> dict[int, LinkCounters]:
+        """Snapshot ``sender -> LinkCounters`` of the links this receiver counts. Default:
+        none (a plain transport counts nothing per link)."""
+        return {}
+
+    def lost_sent_before(self, tick: int) -> int:
+        """Messages lost on the way to this receiver among those sent before ``tick``.
+        Default: 0 (a plain transport loses nothing)."""
+        return 0
+
+    def _tell_arrival(self, sender: int, sent_tick: int | None) -> None:
+        """Tell every :meth:`watch_arrivals` callback of one arrival."""
+        for watcher in self._arrival_watchers:
+            watcher(sender, sent_tick)
+
+    def _delivered(self, delivery: Delivery) -> None:
+        """For transports that deliver at once: call after each delivery to a subscriber."""
+        if self._arrival_watchers:
+            sender = sender_of(delivery.key)
+            if sender is not None:
+                self._tell_arrival(sender, delivery.sent_tick)
 
     async def __aenter__(self) -> Self:
         return self

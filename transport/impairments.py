@@ -40,21 +40,15 @@ import heapq
 import itertools
 import math
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Union
 
 import numpy as np
 
-from transport.base import (
-    Delivery,
-    DeliveryCallback,
-    LivelinessCallback,
-    Subscription,
-    Transport,
-    TransportClosedError,
-)
+from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Subscription, Transport
+from transport.base import LinkCounters
 from transport.keys import sender_of
 
 __all__ = [
@@ -63,7 +57,6 @@ __all__ = [
     "LossModel",
     "LinkImpairment",
     "ImpairmentPolicy",
-    "LinkCounters",
     "LinkWindow",
     "ImpairedTransport",
 ]
@@ -277,22 +270,6 @@ class ImpairmentPolicy:
 # --------------------------------------------------------------------------- link state
 
 
-@dataclass(slots=True)
-class LinkCounters:
-    """Per-link message counts at one receiver.
-
-    arrived: messages that reached the impairment layer; lost: dropped by a loss draw;
-    duplicated: extra copies created; delivered: copies handed to callbacks (duplicates
-    included); late: copies delivered at once because their release tick had already gone by.
-    """
-
-    arrived: int = 0
-    lost: int = 0
-    duplicated: int = 0
-    delivered: int = 0
-    late: int = 0
-
-
 class _Link:
     """Random state of one directed link.
 
@@ -371,6 +348,13 @@ class ImpairedTransport(Transport):
     Publishing, liveliness and non-UAV keys pass straight through. Call :meth:`advance_to`
     at the start of each tick, on the loop thread, to release held deliveries. Closing this
     transport closes the inner one unless ``close_inner=False``.
+
+    The agent-facing extension points of :class:`Transport`: :meth:`advance_to` releases the
+    held copies; :meth:`watch_arrivals` callbacks are told of every UAV message once this
+    layer has dropped, held or delivered it (so a lockstep waiter told of an arrival can rely
+    on :meth:`advance_to` releasing it; a second subscription on the inner transport could be
+    told before this layer holds it); :meth:`link_counters` and :meth:`lost_sent_before`
+    count per link.
     """
 
     def __init__(
@@ -391,8 +375,6 @@ class ImpairedTransport(Transport):
         self._seq = itertools.count()
         self._links: dict[int, _Link] = {}
         self._subs: dict[int, _ImpairedSubscription] = {}
-        self._closed = False
-        self._arrival_watchers: list[Callable[[int, int | None], None]] = []
         self._lost_settled = 0  # losses with a send tick before the last lost_sent_before tick
         self._lost_query_tick = 0
 
@@ -421,10 +403,14 @@ class ImpairedTransport(Transport):
         """Number of held copies not yet released."""
         return sum(1 for item in self._heap if not item[3].closed)
 
-    @property
-    def counters(self) -> dict[int, LinkCounters]:
+    def link_counters(self) -> dict[int, LinkCounters]:
         """Snapshot ``sender -> LinkCounters`` of every link that has seen traffic."""
         return {s: dataclasses.replace(link.counters) for s, link in sorted(self._links.items())}
+
+    @property
+    def counters(self) -> dict[int, LinkCounters]:
+        """:meth:`link_counters` as a property."""
+        return self.link_counters()
 
     def lost_sent_before(self, tick: int) -> int:
         """Copies lost of the messages sent before ``tick``, over every link. Unlike
@@ -439,21 +425,6 @@ class ImpairedTransport(Transport):
             for sent in [t for t in link.lost_by_sent_tick if t < tick]:
                 self._lost_settled += link.lost_by_sent_tick.pop(sent)
         return self._lost_settled
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
-    def watch_arrivals(self, callback: Callable[[int, int | None], None]) -> None:
-        """Call ``callback(sender, sent_tick)`` on the loop thread for every UAV message
-        that reaches this receiver, after it was dropped, held or delivered: a lockstep
-        waiter told of an arrival can then rely on :meth:`advance_to` releasing it (a second
-        subscription on the inner transport could be told before this layer holds it)."""
-        self._arrival_watchers.append(callback)
-
-    def _tell_watchers(self, sender: int, sent_tick: int | None) -> None:
-        for watcher in self._arrival_watchers:
-            watcher(sender, sent_tick)
 
     # -- impairment -------------------------------------------------------------------
 
@@ -485,7 +456,7 @@ class ImpairedTransport(Transport):
             link.counters.lost += 1
             sent = delivery.sent_tick if delivery.sent_tick is not None else (self._now or 0)
             link.lost_by_sent_tick[sent] += 1
-            self._tell_watchers(sender, delivery.sent_tick)
+            self._tell_arrival(sender, delivery.sent_tick)
             return
         if delivery.sent_tick is not None:
             base = delivery.sent_tick
@@ -500,7 +471,7 @@ class ImpairedTransport(Transport):
             again = release + 1
             self._place(sender, link, sub, delivery,
                         again if hold is None else hold(sender, self._receiver, again))
-        self._tell_watchers(sender, delivery.sent_tick)
+        self._tell_arrival(sender, delivery.sent_tick)
 
     def _place(
         self, sender: int, link: _Link, sub: _ImpairedSubscription, delivery: Delivery, release: int
@@ -539,10 +510,6 @@ class ImpairedTransport(Transport):
             raise first_error
 
     # -- Transport --------------------------------------------------------------------
-
-    def _check_open(self, what: str) -> None:
-        if self._closed:
-            raise TransportClosedError(f"cannot {what}: this ImpairedTransport is closed")
 
     async def publish(self, key: str, payload: bytes, *, sent_tick: int | None = None) -> None:
         """Pass-through to the inner transport (impairment is applied by receivers)."""

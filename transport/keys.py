@@ -114,10 +114,6 @@ def validate_key(key: str) -> str:
 # --------------------------------------------------------------------------- matching
 
 
-def _is_wild(chunk: str) -> bool:
-    return chunk in ("*", "**")
-
-
 def parse_key_expr(key_expr: str) -> tuple[str, ...]:
     """The chunks of a validated key expression (ValueError if malformed, see
     :func:`validate_key_expr`). Cached: an expression is validated once, not per message."""

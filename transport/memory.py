@@ -21,95 +21,87 @@ from __future__ import annotations
 import asyncio
 import threading
 from collections.abc import Callable
+from typing import Self
 
-from transport.base import (
-    Delivery,
-    DeliveryCallback,
-    LivelinessCallback,
-    Subscription,
-    Transport,
-    TransportClosedError,
-    loop_dispatcher,
-    validate_sent_tick,
-)
+from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Subscription, Transport
+from transport.base import loop_dispatcher, validate_sent_tick
 from transport.keys import chunks_intersect, parse_key, parse_key_expr
 
 __all__ = ["MemoryBus", "MemoryTransport"]
 
 
-class _MemSubscription:
-    """A data subscription on the bus (``chunks``: its key expression, validated and split)."""
+class _MemHandle:
+    """A subscription or token of a :class:`MemoryTransport`: ``close()`` runs ``on_close``
+    once (idempotent)."""
 
-    __slots__ = ("key_expr", "chunks", "callback", "schedule", "closed", "_on_close")
+    __slots__ = ("closed", "_on_close")
 
-    def __init__(
-        self,
-        key_expr: str,
-        callback: DeliveryCallback,
-        schedule: Callable[..., None],
-        on_close: Callable[[_MemSubscription], None],
-    ) -> None:
-        self.key_expr = key_expr
-        self.chunks = parse_key_expr(key_expr)
-        self.callback = callback
-        self.schedule = schedule
+    def __init__(self, on_close: Callable[[Self], None]) -> None:
         self.closed = False
         self._on_close = on_close
+
+    def close(self: Self) -> None:
+        if not self.closed:
+            self.closed = True
+            self._on_close(self)
+
+
+class _MemToken(_MemHandle):
+    """A liveliness token; close() withdraws it."""
+
+    __slots__ = ("key",)
+
+    def __init__(self, key: str, on_close: Callable[[Self], None]) -> None:
+        super().__init__(on_close)
+        self.key = key
+
+
+class _MemMatcher(_MemHandle):
+    """A subscription on the bus (``chunks``: its key expression, validated and split;
+    ``schedule``: runs a call on the subscriber's loop)."""
+
+    __slots__ = ("key_expr", "chunks", "schedule")
+
+    def __init__(
+        self, key_expr: str, schedule: Callable[..., None], on_close: Callable[[Self], None]
+    ) -> None:
+        super().__init__(on_close)
+        self.key_expr = key_expr
+        self.chunks = parse_key_expr(key_expr)
+        self.schedule = schedule
+
+
+class _MemSubscription(_MemMatcher):
+    """A data subscription; ``delivered`` is told after each delivery (arrival notices)."""
+
+    __slots__ = ("callback", "delivered")
+
+    def __init__(self, key_expr: str, callback: DeliveryCallback, delivered: DeliveryCallback,
+                 schedule: Callable[..., None], on_close: Callable[[Self], None]) -> None:
+        super().__init__(key_expr, schedule, on_close)
+        self.callback = callback
+        self.delivered = delivered
 
     def deliver(self, delivery: Delivery) -> None:
         """Run on the subscriber's loop; drops deliveries that arrive after close()."""
         if not self.closed:
             self.callback(delivery)
-
-    def close(self) -> None:
-        if not self.closed:
-            self.closed = True
-            self._on_close(self)
+            self.delivered(delivery)
 
 
-class _MemLivelinessSubscription:
-    """A liveliness subscription on the bus (``chunks``: its key expression, split)."""
+class _MemLivelinessSubscription(_MemMatcher):
+    """A liveliness subscription."""
 
-    __slots__ = ("key_expr", "chunks", "callback", "schedule", "closed", "_on_close")
+    __slots__ = ("callback",)
 
-    def __init__(
-        self,
-        key_expr: str,
-        callback: LivelinessCallback,
-        schedule: Callable[..., None],
-        on_close: Callable[[_MemLivelinessSubscription], None],
-    ) -> None:
-        self.key_expr = key_expr
-        self.chunks = parse_key_expr(key_expr)
+    def __init__(self, key_expr: str, callback: LivelinessCallback,
+                 schedule: Callable[..., None], on_close: Callable[[Self], None]) -> None:
+        super().__init__(key_expr, schedule, on_close)
         self.callback = callback
-        self.schedule = schedule
-        self.closed = False
-        self._on_close = on_close
 
     def deliver(self, key: str, alive: bool) -> None:
         if not self.closed:
             self.callback(key, alive)
-
-    def close(self) -> None:
-        if not self.closed:
-            self.closed = True
-            self._on_close(self)
-
-
-class _MemToken:
-    """A liveliness token; close() withdraws it."""
-
-    __slots__ = ("key", "closed", "_on_close")
-
-    def __init__(self, key: str, on_close: Callable[[_MemToken], None]) -> None:
-        self.key = key
-        self.closed = False
-        self._on_close = on_close
-
-    def close(self) -> None:
-        if not self.closed:
-            self.closed = True
-            self._on_close(self)
 
 
 class MemoryBus:
@@ -206,21 +198,12 @@ class MemoryTransport(Transport):
 
     def __init__(self, bus: MemoryBus) -> None:
         self._bus = bus
-        self._closed = False
         self._owned: dict[int, Subscription] = {}  # subscriptions and tokens, for close()
 
     @property
     def bus(self) -> MemoryBus:
         """The bus this transport is attached to."""
         return self._bus
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
-    def _check_open(self, what: str) -> None:
-        if self._closed:
-            raise TransportClosedError(f"cannot {what}: this MemoryTransport is closed")
 
     def _forget(self, handle: Subscription) -> None:
         self._owned.pop(id(handle), None)
@@ -238,14 +221,14 @@ class MemoryTransport(Transport):
     async def subscribe(self, key_expr: str, callback: DeliveryCallback) -> Subscription:
         """Subscribe; callbacks run on the calling loop."""
         self._check_open(f"subscribe to {key_expr!r}")
-        parse_key_expr(key_expr)  # validates (ValueError) before anything is registered
         schedule = loop_dispatcher(asyncio.get_running_loop())
 
         def on_close(s: _MemSubscription) -> None:
             self._bus._remove_sub(s)
             self._forget(s)
 
-        sub = _MemSubscription(key_expr, callback, schedule, on_close)
+        # validates key_expr (ValueError) before anything is registered
+        sub = _MemSubscription(key_expr, callback, self._delivered, schedule, on_close)
         self._owned[id(sub)] = sub
         self._bus._add_sub(sub)
         return sub
@@ -269,14 +252,13 @@ class MemoryTransport(Transport):
     ) -> Subscription:
         """Subscribe to token changes; existing tokens are reported first (history)."""
         self._check_open(f"subscribe to liveliness {key_expr!r}")
-        parse_key_expr(key_expr)
         schedule = loop_dispatcher(asyncio.get_running_loop())
 
         def on_close(s: _MemLivelinessSubscription) -> None:
             self._bus._remove_live_sub(s)
             self._forget(s)
 
-        sub = _MemLivelinessSubscription(key_expr, callback, schedule, on_close)
+        sub = _MemLivelinessSubscription(key_expr, callback, schedule, on_close)  # validates
         self._owned[id(sub)] = sub
         self._bus._add_live_sub(sub)
         return sub

@@ -16,7 +16,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from transport.keys import sender_of
 
-SCHEMA_VERSION = 1
 REJECT_REASONS = (
     "oversized",
     "malformed",
@@ -24,7 +23,6 @@ REJECT_REASONS = (
     "foreign-run",
     "sender-mismatch",
     "bad-horizon",
-    "stale",
 )
 
 Vec2 = tuple[float, float]
@@ -33,6 +31,27 @@ Vec4 = tuple[float, float, float, float]
 
 class Wire(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=False)
+
+
+class Envelope(Wire):
+    """The head of every message: schema version ``v``, ``kind`` (each message fixes it to
+    its own literal) and ``run_id``, in this order on the wire."""
+
+    v: Literal[1] = 1
+    kind: str
+    run_id: str
+
+
+class FromUav(Envelope):
+    """A message a UAV sends: the head, then its ``sender`` id (checked against the key)."""
+
+    sender: int = Field(ge=1)
+
+
+class FromUavAtTick(FromUav):
+    """A UAV message whose sender's ``tick`` follows the sender on the wire."""
+
+    tick: int = Field(ge=0)
 
 
 class TargetInfo(Wire):
@@ -76,13 +95,10 @@ class RequestInfo(Wire):
     seq: int = Field(ge=0)
 
 
-class PredictionMsg(Wire):
+class PredictionMsg(FromUav):
     """UAV -> neighbours: predicted states for ticks tick..tick+Np, plus coordination."""
 
-    v: Literal[1] = 1
     kind: Literal["prediction"] = "prediction"
-    run_id: str
-    sender: int = Field(ge=1)
     seq: int = Field(ge=0)
     tick: int = Field(ge=0)
     states: list[Vec4]
@@ -95,39 +111,27 @@ class PredictionMsg(Wire):
     requests: list[RequestInfo] = []
 
 
-class HeartbeatMsg(Wire):
+class HeartbeatMsg(FromUavAtTick):
     """UAV -> neighbours (``on_event``): alive at ``tick``, and prediction ``seq`` still holds."""
 
-    v: Literal[1] = 1
     kind: Literal["heartbeat"] = "heartbeat"
-    run_id: str
-    sender: int = Field(ge=1)
-    tick: int = Field(ge=0)
     seq: int = Field(ge=0)
     requests: list[RequestInfo] = []
 
 
-class RequestMsg(Wire):
+class RequestMsg(FromUavAtTick):
     """UAV -> neighbours (``on_event``): asks the named UAVs for their current prediction,
     sent when the requester has nothing else to send this tick."""
 
-    v: Literal[1] = 1
     kind: Literal["request"] = "request"
-    run_id: str
-    sender: int = Field(ge=1)
-    tick: int = Field(ge=0)
     requests: list[RequestInfo] = Field(min_length=1)
 
 
-class IdleMsg(Wire):
+class IdleMsg(FromUavAtTick):
     """UAV -> neighbours (``on_event``, lockstep clock only): "nothing new at ``tick``", the
     marker that lets a lockstep neighbour stop waiting; it carries no information."""
 
-    v: Literal[1] = 1
     kind: Literal["idle"] = "idle"
-    run_id: str
-    sender: int = Field(ge=1)
-    tick: int = Field(ge=0)
 
 
 #: every message a UAV publishes on its prediction key, by ``kind``
@@ -146,12 +150,10 @@ class TrafficInfo(Wire):
     state: Vec4
 
 
-class StateMsg(Wire):
+class StateMsg(Envelope):
     """World -> UAV i: its true state at ``tick`` and the obstacles within its range."""
 
-    v: Literal[1] = 1
     kind: Literal["state"] = "state"
-    run_id: str
     tick: int = Field(ge=0)
     t: float
     uav: int = Field(ge=1)
@@ -207,14 +209,10 @@ class HandoverNote(Wire):
     messages: int
 
 
-class ControlMsg(Wire):
+class ControlMsg(FromUavAtTick):
     """UAV -> world: the control for ``tick`` and the rest of the plan, plus telemetry."""
 
-    v: Literal[1] = 1
     kind: Literal["control"] = "control"
-    run_id: str
-    sender: int = Field(ge=1)
-    tick: int = Field(ge=0)
     control: Vec2
     plan: list[Vec2]  # u(tick) .. u(tick + Np - 1): the world applies it if later ticks go unanswered
     solved: bool
@@ -237,12 +235,10 @@ class ControlMsg(Wire):
     incarnation: int = Field(default=0, ge=0, description="the sender's agent incarnation")
 
 
-class ByeMsg(Wire):
+class ByeMsg(Envelope):
     """World -> everyone: the run is over."""
 
-    v: Literal[1] = 1
     kind: Literal["bye"] = "bye"
-    run_id: str
     tick: int = Field(ge=0)
     reason: str
 
@@ -287,8 +283,9 @@ def decode(
         if where == "v":
             raise MessageRejected("version", f"unsupported version on {key}") from None
         raise MessageRejected("malformed", f"{where}: {first['msg']} on {key}") from None
-    if message.run_id != run_id:
-        raise MessageRejected("foreign-run", f"run {message.run_id!r} on {key}")
+    message_run_id = getattr(message, "run_id", None)  # every top-level message has one
+    if message_run_id != run_id:
+        raise MessageRejected("foreign-run", f"run {message_run_id!r} on {key}")
     key_sender = sender_of(key)
     sender = getattr(message, "sender", None)
     if sender is not None and key_sender is not None and key_sender != sender:

@@ -64,15 +64,8 @@ from typing import Any, Literal
 
 import zenoh
 
-from transport.base import (
-    Delivery,
-    DeliveryCallback,
-    LivelinessCallback,
-    Subscription,
-    Transport,
-    TransportClosedError,
-    validate_sent_tick,
-)
+from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Subscription, Transport
+from transport.base import validate_sent_tick
 from transport.keys import validate_key, validate_key_expr
 
 __all__ = [
@@ -275,7 +268,6 @@ class ZenohTransport(Transport):
         )
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._handles: dict[int, _ZenohHandle] = {}
-        self._closed = False
         self._close_task: asyncio.Future[None] | None = None
 
     @classmethod
@@ -314,22 +306,17 @@ class ZenohTransport(Transport):
         """The underlying Zenoh session (for diagnostics: ``session.info.peers_zid()``)."""
         return self._session
 
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
     def peer_count(self) -> int:
         """Number of peers this session currently has a link with."""
         if self._closed:
             return 0
         return len(self._session.info.peers_zid())
 
-    def _check_open(self, what: str) -> None:
-        if self._closed:
-            raise TransportClosedError(f"cannot {what}: this ZenohTransport is closed")
-
     def _new_handle(self) -> _ZenohHandle:
-        handle = _ZenohHandle(lambda h: self._handles.pop(id(h), None))
+        def forget(h: _ZenohHandle) -> None:
+            self._handles.pop(id(h), None)
+
+        handle = _ZenohHandle(forget)
         self._handles[id(handle)] = handle
         return handle
 
@@ -357,6 +344,7 @@ class ZenohTransport(Transport):
         def deliver(delivery: Delivery) -> None:  # on the loop
             if not handle.closed:
                 callback(delivery)
+                self._delivered(delivery)
 
         def on_sample(sample: zenoh.Sample) -> None:  # on a Zenoh thread: copy, parse, post
             try:

@@ -98,3 +98,25 @@ def test_random_bytes_are_rejected_not_raised(payload: bytes) -> None:
     except MessageRejected as exc:
         assert exc.reason in {"oversized", "malformed", "version", "foreign-run",
                               "sender-mismatch", "bad-horizon"}
+
+
+def test_every_reject_reason_is_raised_and_documented() -> None:
+    """No reason in REJECT_REASONS is dead: each one is what decoding some payload says, and
+    docs/results-format.md names them all."""
+    from pathlib import Path
+
+    from transport.messages import REJECT_REASONS
+
+    good = json.loads(encode(SAMPLES[0]))
+    seen = {
+        rejected(b"x" * 5000),
+        rejected(b"not json"),
+        rejected(json.dumps({**good, "v": 2}).encode()),
+        rejected(json.dumps({**good, "run_id": "run-b"}).encode()),
+        rejected(encode(SAMPLES[0]), key="swarm/run-a/uav/3/prediction"),
+        rejected(json.dumps({**good, "states": good["states"][:-1]}).encode()),
+    }
+    assert seen == set(REJECT_REASONS)
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "results-format.md").read_text()
+    row = next(line for line in doc.splitlines() if line.startswith("| `msg_sent`"))
+    assert all(reason in row for reason in REJECT_REASONS), row
