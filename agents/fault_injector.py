@@ -124,7 +124,8 @@ class Restarter:
         self.make_agent = make_agent
         self.tasks = tasks
         self.agents = agents
-        self.restarts = {f.start_tick: [] for f in world.faults.of_kind("restart")}
+        self.restarts: dict[int, list[int]] = {
+            f.start_tick: [] for f in world.faults.of_kind("restart")}
         for f in world.faults.of_kind("restart"):
             self.restarts[f.start_tick].append(f.uavs[0])
 
@@ -158,7 +159,8 @@ async def inject_process_faults(
     gets SIGCONT (a stopped process would outlive the run)."""
     todo = sorted(
         [(f.start_tick, f.kind, f.uavs[0]) for f in schedule.of_kind("kill", "restart", "pause")]
-        + [(f.end_tick, "resume", f.uavs[0]) for f in schedule.of_kind("pause")],
+        + [(f.end_tick, "resume", f.uavs[0]) for f in schedule.of_kind("pause")
+           if f.end_tick is not None],  # a pause always ends
         key=lambda item: item[0],
     )
     stopped: set[str] = set()
