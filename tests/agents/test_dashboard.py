@@ -30,7 +30,8 @@ from swarm_async.scene import scene_of
 from tests.agents.conftest import ROOT, example1
 from transport.impairments import ImpairedTransport
 from transport.memory import MemoryBus, MemoryTransport
-from transport.messages import ControlMsg, Counters
+from swarm_async.summary import MessageCounts
+from transport.messages import ControlMsg
 
 TICKS = 6
 SIZES = [(80, 24), (200, 50)]
@@ -111,7 +112,7 @@ def world_snapshot(sc: Scenario, out: Path, *, tick: int = 40, dead: tuple[int, 
         rec.last = ControlMsg(
             run_id="dash", tick=tick, sender=i, control=(0.0, 0.0), plan=[(0.0, 0.0)] * sc.mpc.horizon,
             tracker=rec.tracker_claim, solved=True, fired=["E2"],
-            counters=Counters(sent=tick, received=2 * tick, dropped=tick // 5, late=1, rejected=0),
+            counters=MessageCounts(sent=tick, received=2 * tick, dropped=tick // 5, late=1, rejected=0),
             neighbour_age_ticks={str(j): (5 if i == 3 else 1) for j in sc.neighbours(i)},
         )
     world.telemetry.history_target_s.append(shift + 150.0)  # ahead of the front row
