@@ -28,6 +28,7 @@ from swarm_async.publish import (
     decide_publish,
 )
 from swarm_async.scenario import Scenario
+from swarm_async.summary import MessageCounts, TrafficCounts
 from swarm_async.vtg import initial_target
 from transport.base import Delivery, Transport
 from transport.keys import (
@@ -37,7 +38,6 @@ from transport.keys import (
     world_key,
     world_state_key,
 )
-from swarm_async.summary import MessageCounts, TrafficCounts
 from transport.messages import (
     ByeMsg,
     ControlMsg,
