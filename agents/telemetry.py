@@ -198,7 +198,8 @@ class RunTelemetry:
             "wall_s": time.monotonic() - self.started_wall,
             # for the map and the header (dashboard, live Foxglove)
             "vt": [float(x) for x in self.path.position(target_s)], "psi": psi,
-            "shape_errors": shape_errors(self.scene.edges, {i: states[i][:2] for i in self.ids}, psi),
+            "shape_errors": shape_errors(
+                self.scene.edges, {i: (float(states[i][0]), float(states[i][1])) for i in self.ids}, psi),
             "min_separation_m": self._min_sep, "min_clearance_m": self._min_clear,
             "paused": paused,
         }
@@ -211,7 +212,7 @@ class RunTelemetry:
         sc = self.sc
         ts = sc.run.ts_s
         n = len(self.history_psi)
-        times = ts * np.arange(n)
+        times = np.asarray(ts * np.arange(n), dtype=np.float64)
         formation = FormationSummary()
         min_sep = clearance = safe_clearance = None
         resettle: dict[str, float | None] = {}

@@ -48,6 +48,11 @@ from transport.messages import (
 )
 
 
+def vec4(state: np.ndarray) -> tuple[float, float, float, float]:
+    """A true state (px, py, v, theta) as the wire's four floats."""
+    return (float(state[0]), float(state[1]), float(state[2]), float(state[3]))
+
+
 @dataclass
 class UavRecord:
     """What the world keeps per UAV to fly it: its newest control message and plan, and
@@ -334,11 +339,11 @@ class World:
                 if np.hypot(*(np.asarray(o.center) - state[:2])) - o.radius <= detection_range(sc, i)
             ]
             traffic = [
-                TrafficInfo(uav=j, state=tuple(float(x) for x in self.states[j]))
+                TrafficInfo(uav=j, state=vec4(self.states[j]))
                 for j in sensed[i]
             ]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
-                           state=tuple(float(x) for x in state), obstacles=seen, traffic=traffic)
+                           state=vec4(state), obstacles=seen, traffic=traffic)
             payload = encode(msg)
             self._state_payloads[i] = payload
             await self.transport.publish(world_state_key(self.run_id, i), payload, sent_tick=k)

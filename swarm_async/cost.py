@@ -130,9 +130,11 @@ def obstacle_intrusion(problem: LocalProblem, points: Array) -> Array:
     rel = points[:, None, :, :] - problem.obstacle_centers[None, :, None, :]
     dist = np.hypot(rel[..., 0], rel[..., 1])  # (P, O, K)
     intrusion = np.maximum(0.0, problem.obstacle_radii[None, :, None] - dist)
-    return np.sum(intrusion**2, axis=1)
+    total: Array = np.sum(intrusion**2, axis=1)
+    return total
 
 
 def plan_cost(problem: LocalProblem, controls: Array) -> Array:
     """Total FHOCP cost J for each candidate plan, shape (P,)."""
-    return stage_costs(problem, controls).sum(axis=-1)
+    total: Array = stage_costs(problem, controls).sum(axis=-1)
+    return total

@@ -81,7 +81,7 @@ class LastPublished:
     states: Array  # (Np + 1, 4), ticks tick .. tick + Np
     tracker: bool
     obstacles: frozenset[int]
-    lease_state: tuple
+    lease_state: tuple[object, ...]
     target_s: float  # m, the target it published, valid at target_tick
     target_speed: float  # m/s
     target_tick: int
@@ -97,7 +97,7 @@ class PublishInputs:
     state: Array  # (4,) measured
     tracker: bool
     obstacles: frozenset[int]
-    lease_state: tuple
+    lease_state: tuple[object, ...]
     lease_messages: bool  # offers / acks / confirms to piggyback this tick
     target_s: float  # m, the target this UAV would publish now, valid at target_tick
     target_tick: int

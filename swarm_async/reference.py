@@ -91,7 +91,7 @@ def run_reference(scenario: Scenario, ticks: int | None = None) -> ReferenceResu
             published[i] = NeighbourPrediction(i, k, d.predicted_states)
             states[i] = advance_true_state(scenario, states[i], d.control, rng)
         target = decisions[tracker].next_target
-    times = ts * np.arange(n_ticks)
+    times = np.asarray(ts * np.arange(n_ticks), dtype=np.float64)
     psi = path.heading(target_s)
     metrics = formation_metrics(
         times,

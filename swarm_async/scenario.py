@@ -603,7 +603,7 @@ def _format_errors(error: ValidationError) -> list[str]:
     return problems
 
 
-def parse_scenario(data: dict, file: Path | str = "<scenario>") -> Scenario:
+def parse_scenario(data: dict[str, Any], file: Path | str = "<scenario>") -> Scenario:
     """Validate an already-parsed mapping; raises :class:`ScenarioError`."""
     try:
         return Scenario.model_validate(data)

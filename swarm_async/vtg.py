@@ -112,7 +112,7 @@ def predict_target(
 
     Returns (s (Np,), positions (Np, 2), headings (Np,)).
     """
-    s = target.s + target.speed * ts * np.arange(1, horizon + 1)
+    s = np.asarray(target.s + target.speed * ts * np.arange(1, horizon + 1), dtype=np.float64)
     return s, path.position(s), path.heading(s)
 
 

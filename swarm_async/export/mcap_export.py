@@ -13,13 +13,17 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 from swarm_async.export import require_foxglove
 from swarm_async.scenario import ScenarioError, parse_scenario
 from swarm_async.scene import Scene, scene_of
 from swarm_async.summary import RunSummary
 from swarm_async.telemetry import columns
+
+if TYPE_CHECKING:
+    from swarm_async.export.foxglove_channels import TickFrame
 
 
 
@@ -111,7 +115,7 @@ def read_events(run_dir: Path) -> list[dict[str, Any]]:
     return out
 
 
-def tick_frames(scene: Scene, ticks: list[list[dict[str, Any]]]):
+def tick_frames(scene: Scene, ticks: list[list[dict[str, Any]]]) -> Iterator[TickFrame]:
     """One :class:`TickFrame` per tick of trajectory.csv. The virtual target and the
     reference heading are the single tracker's (the last one known when there is none or
     several), as the world computes them."""

@@ -66,7 +66,8 @@ def _condition_key(cond: str) -> tuple[str, int, str]:
 
 def _pair_distance(data: RunData, a: int, b: int) -> np.ndarray:
     ua, ub = data.uavs[a], data.uavs[b]
-    return np.hypot(ua.px - ub.px, ua.py - ub.py)
+    distance: np.ndarray = np.hypot(ua.px - ub.px, ua.py - ub.py)
+    return distance
 
 
 # --------------------------------------------------------------------------- 1 trajectories
@@ -536,7 +537,8 @@ def rolling_increments(cumulative: np.ndarray, window: int) -> np.ndarray:
     """Per-tick increments of a cumulative counter, summed over the last ``window`` ticks."""
     c = np.nan_to_num(np.maximum.accumulate(np.nan_to_num(cumulative, nan=0.0)))
     shifted = np.concatenate([np.zeros(window), c])[: len(c)]
-    return c - shifted
+    increments: np.ndarray = c - shifted
+    return increments
 
 
 def fig_messages(data: RunData) -> Figure:

@@ -62,7 +62,7 @@ class UavTrack:
     fired: tuple[tuple[str, ...], ...]
 
     def __getattr__(self, name: str) -> np.ndarray:
-        cols = object.__getattribute__(self, "columns")
+        cols: Mapping[str, np.ndarray] = object.__getattribute__(self, "columns")
         if name in cols:
             return cols[name]
         raise AttributeError(name)

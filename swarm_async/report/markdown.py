@@ -134,7 +134,10 @@ def run_table(data: RunData, nums: _Numbers) -> list[str]:
         f"{fmt(s.t_s, 's')}: {s.from_uav} → {s.to_uav}" for s in switches
     ) if switches else "none"
     solve_t = nums.summary.solve_time_ms if nums.summary is not None else SolveTimes()
-    dag = lambda d: _DAGGER if d else ""  # noqa: E731
+
+    def dag(derived: bool) -> str:
+        return _DAGGER if derived else ""
+
     rows = [
         ("Status", status),
         ("Scenario", fmt(data.scenario_name)),

@@ -423,7 +423,7 @@ def test_paused_shows_in_the_header(snapshot: dict) -> None:
 def test_snapshot_carries_the_traffic_counters(snapshot: dict) -> None:
     """Messages and bytes by kind per UAV (the dashboard may show them; every_tick here)."""
     for u in snapshot["uavs"].values():
-        t = u.traffic
-        assert t.predictions_sent == TICKS and t.prediction_bytes_sent > 500 * TICKS
-        assert t.heartbeats_sent == t.markers_sent == 0
-        assert t.predictions_received == u.messages.received
+        t = u["traffic"]
+        assert t["predictions_sent"] == TICKS and t["prediction_bytes_sent"] > 500 * TICKS
+        assert t["heartbeats_sent"] == t["markers_sent"] == 0
+        assert t["predictions_received"] == u["messages"]["received"]

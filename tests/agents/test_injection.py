@@ -185,9 +185,7 @@ async def test_injected_garbage_is_counted_dropped_and_harmless(
         m = s.uavs[str(uid)].messages
         assert m.rejected == expected, (uid, m, expected)
         clean = summary_of(clean_short_run).uavs[str(uid)].messages
-        assert {k: v for k, v in m.items() if k != "rejected"} == {
-            k: v for k, v in clean.items() if k != "rejected"
-        }
+        assert m.model_dump(exclude={"rejected"}) == clean.model_dump(exclude={"rejected"})
     controls = [k for k in per_key if k.endswith("/control")]
     assert s.world_rejected == n * sum(per_key[k] for k in controls)
 

@@ -61,7 +61,7 @@ def assert_same_shape(out: Path, reference: Path) -> None:
     assert set(sa) - launch_only == set(sb) - launch_only
     assert set(sa["uavs"]) == set(sb["uavs"])
     assert set(sa["formation"]) == set(sb["formation"])
-    assert sa.ticks == sb.ticks and sa.solves_total == sb.solves_total
+    assert sa["ticks"] == sb["ticks"] and sa["solves_total"] == sb["solves_total"]
 
 
 async def test_two_single_process_zenoh_runs_at_once(tmp_path: Path, clean_short_run: Path) -> None:
