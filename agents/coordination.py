@@ -28,12 +28,12 @@ import numpy as np
 
 from swarm_async.controller import NeighbourPrediction
 from swarm_async.obstacles import (
-    CircularObstacle,
     ObstacleGeometryError,
     apply_detours,
     nearest_uav_to_line_of_travel,
 )
 from swarm_async.paths import VirtualPath
+from swarm_async.scenario import Obstacle
 from swarm_async.vtg import GuidanceParams, VirtualTarget, anchored_target
 from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, TargetInfo
 
@@ -66,7 +66,7 @@ class Coordination:
     neighbour_seq: dict[int, int] = field(default_factory=dict)
     neighbour_incarnation: dict[int, int] = field(default_factory=dict)
     neighbour_tracker: dict[int, bool] = field(default_factory=dict)
-    obstacles: dict[int, CircularObstacle] = field(default_factory=dict)
+    obstacles: dict[int, Obstacle] = field(default_factory=dict)
     path: VirtualPath = field(init=False)
     detour_spans: dict[int, tuple[float, float]] = field(default_factory=dict)  # id -> (s_in, s_out)
     path_problems: list[str] = field(default_factory=list)
@@ -86,8 +86,8 @@ class Coordination:
         new = []
         for o in infos:
             if o.id not in self.obstacles:
-                self.obstacles[o.id] = CircularObstacle(
-                    o.id, (o.center[0], o.center[1]), o.radius, o.safe_distance
+                self.obstacles[o.id] = Obstacle(
+                    id=o.id, center_m=o.center, radius_m=o.radius, safe_distance_m=o.safe_distance
                 )
                 new.append(o.id)
         if new:

@@ -27,7 +27,7 @@ from rich.console import Console, Group
 from rich.live import Live
 from rich.text import Text
 
-from swarm_async.scene import Scene, SceneObstacle
+from swarm_async.scene import Scene
 
 Snapshot = dict[str, Any]
 

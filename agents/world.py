@@ -26,7 +26,6 @@ from swarm_async.build import (
     detection_range,
     initial_states,
     nominal_path,
-    obstacles as scenario_obstacles,
     world_rng,
 )
 from swarm_async.metrics import (
@@ -103,7 +102,7 @@ class World:
         self.records = {i: UavRecord() for i in self.ids}
         self.states = initial_states(scenario)
         self.rng = world_rng(scenario)
-        self.obstacles = scenario_obstacles(scenario)
+        self.obstacles = scenario.obstacles.items
         path = nominal_path(scenario)
         try:
             self.path, _ = apply_detours(path, self.obstacles)

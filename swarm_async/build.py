@@ -6,10 +6,6 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from swarm_async.obstacles import CircularObstacle
 
 from swarm_async.model import integrate_exact, euler_step
 from swarm_async.paths import VirtualPath
@@ -32,15 +28,6 @@ def nominal_path(scenario: Scenario) -> VirtualPath:
     return VirtualPath.from_pieces(
         scenario.vtg.start_m, math.radians(scenario.vtg.start_heading_deg), pieces
     )
-
-
-def obstacles(scenario: Scenario) -> list["CircularObstacle"]:
-    from swarm_async.obstacles import CircularObstacle
-
-    return [
-        CircularObstacle(o.id, tuple(o.center_m), o.radius_m, o.safe_distance_m)
-        for o in scenario.obstacles.items
-    ]
 
 
 def initial_states(scenario: Scenario) -> dict[int, NDArray[np.float64]]:

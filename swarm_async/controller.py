@@ -11,7 +11,6 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +30,7 @@ from swarm_async.safety import (
     keepout_radius,
     prediction_staleness_s,
 )
-from swarm_async.scenario import Scenario
+from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.triggers import TriggerContext, TriggerSet
 from swarm_async.vtg import (
     GuidanceParams,
@@ -41,9 +40,6 @@ from swarm_async.vtg import (
     predict_target,
     tracking_points,
 )
-
-if TYPE_CHECKING:
-    from swarm_async.obstacles import CircularObstacle
 
 Array = NDArray[np.float64]
 
@@ -98,7 +94,7 @@ class Observation:
     path: VirtualPath
     target: VirtualTarget  # at this tick
     is_tracker: bool
-    obstacles: Sequence[CircularObstacle] = ()
+    obstacles: Sequence[Obstacle] = ()
     traffic: Mapping[int, Array] = field(default_factory=dict)  # sensed UAVs' states (any)
     new_obstacle: bool = False
     tracker_changed: bool = False

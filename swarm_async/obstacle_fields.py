@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_async.build import nominal_path
-from swarm_async.scenario import Scenario, parse_scenario
+from swarm_async.scenario import Obstacle, Scenario, parse_scenario
 
 RADIUS_RANGE_M = (40.0, 100.0)
 SAFE_DISTANCE_M = 50.0
@@ -38,8 +38,8 @@ class ObstacleFieldError(ValueError):
     """The path is too short for K obstacles at the documented spacing."""
 
 
-def random_obstacles(scenario: Scenario, count: int) -> list[dict[str, object]]:
-    """K obstacle entries (``obstacles.items`` form) drawn from the scenario's seed."""
+def random_obstacles(scenario: Scenario, count: int) -> list[Obstacle]:
+    """K obstacles (ids 1..K) drawn from the scenario's seed."""
     if count < 0:
         raise ObstacleFieldError(f"--random-obstacles must be >= 0, got {count}")
     if count == 0:
@@ -66,7 +66,7 @@ def random_obstacles(scenario: Scenario, count: int) -> list[dict[str, object]]:
     slack = usable - (count - 1) * SPACING_M
     cuts = np.sort(rng.uniform(0.0, slack, count))
     stations = FIRST_S_M + cuts + SPACING_M * np.arange(count)
-    items: list[dict[str, object]] = []
+    items: list[Obstacle] = []
     for index, s_nominal in enumerate(stations):
         kind = KINDS[index % len(KINDS)]
         radius = float(rng.uniform(*RADIUS_RANGE_M))
@@ -89,12 +89,12 @@ def random_obstacles(scenario: Scenario, count: int) -> list[dict[str, object]]:
         if np.min(np.hypot(*(starts - center).T)) < avoid + START_CLEARANCE_M:
             raise ObstacleFieldError(f"obstacle {index + 1} would cover a UAV's start")
         items.append(
-            {
-                "id": index + 1,
-                "center_m": [float(center[0]), float(center[1])],
-                "radius_m": radius,
-                "safe_distance_m": SAFE_DISTANCE_M,
-            }
+            Obstacle(
+                id=index + 1,
+                center_m=(float(center[0]), float(center[1])),
+                radius_m=radius,
+                safe_distance_m=SAFE_DISTANCE_M,
+            )
         )
     return items
 
@@ -102,5 +102,5 @@ def random_obstacles(scenario: Scenario, count: int) -> list[dict[str, object]]:
 def with_random_obstacles(scenario: Scenario, count: int) -> Scenario:
     """The scenario with its obstacles replaced by :func:`random_obstacles` (re-validated)."""
     data = scenario.model_dump(mode="json")
-    data["obstacles"]["items"] = random_obstacles(scenario, count)
+    data["obstacles"]["items"] = [o.model_dump(mode="json") for o in random_obstacles(scenario, count)]
     return parse_scenario(data, "<random obstacles>")

@@ -1,6 +1,7 @@
 """Virtual-target-guidance obstacle detours (Cai et al. 2020, section 3.3, Fig. 9).
 
-A circular obstacle has centre O, radius R and safe distance dR (m). Where the circle of
+A circular obstacle (:class:`swarm_async.scenario.Obstacle`) has centre O, radius R and
+safe distance dR (m). Where the circle of
 radius R + dR about O cuts the virtual trajectory, the part between the enter point A and
 the exit point B is replaced by the arc of that circle from A to B on the far side of the
 chord AB from O — the minor arc. The detour meets the original path at A and B with a
@@ -19,9 +20,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from swarm_async.paths import ArcSegment, LineSegment, VirtualPath
+from swarm_async.scenario import Obstacle
 
 __all__ = [
-    "CircularObstacle",
     "Detour",
     "ObstacleGeometryError",
     "circle_cuts",
@@ -45,34 +46,6 @@ class ObstacleGeometryError(ValueError):
     def __init__(self, message: str, obstacle_ids: Sequence[int] = ()) -> None:
         super().__init__(message)
         self.obstacle_ids: tuple[int, ...] = tuple(obstacle_ids)
-
-
-@dataclass(frozen=True)
-class CircularObstacle:
-    """Circular obstacle: centre (m), radius R (m > 0), safe distance dR (m >= 0)."""
-
-    id: int
-    center: tuple[float, float]
-    radius: float
-    safe_distance: float
-
-    def __post_init__(self) -> None:
-        c = np.asarray(self.center, dtype=float)
-        if c.shape != (2,) or not np.all(np.isfinite(c)):
-            raise ValueError(f"obstacle {self.id}: center must be a finite (x, y) pair in m, got {self.center!r}")
-        object.__setattr__(self, "center", (float(c[0]), float(c[1])))
-        r, dr = float(self.radius), float(self.safe_distance)
-        if not (math.isfinite(r) and r > 0.0):
-            raise ValueError(f"obstacle {self.id}: radius must be > 0 m, got {self.radius!r}")
-        if not (math.isfinite(dr) and dr >= 0.0):
-            raise ValueError(f"obstacle {self.id}: safe_distance must be >= 0 m, got {self.safe_distance!r}")
-        object.__setattr__(self, "radius", r)
-        object.__setattr__(self, "safe_distance", dr)
-
-    @property
-    def avoid_radius(self) -> float:
-        """Radius of the avoidance circle R + dR, m."""
-        return self.radius + self.safe_distance
 
 
 @dataclass(frozen=True)
@@ -195,7 +168,7 @@ def circle_cuts(path: VirtualPath, center: ArrayLike, radius: float, s_from: flo
 
 # ---------------------------------------------------------------------- detours
 def _passes(
-    path: VirtualPath, obstacle: CircularObstacle, s_from: float, first_only: bool
+    path: VirtualPath, obstacle: Obstacle, s_from: float, first_only: bool
 ) -> list[tuple[float, float]]:
     """(s_A, s_B) enter/exit pairs of the avoidance circle at or after s_from (m)."""
     rc = obstacle.avoid_radius
@@ -240,7 +213,7 @@ def _passes(
 
 def _make_detour(
     path: VirtualPath,
-    obstacle: CircularObstacle,
+    obstacle: Obstacle,
     s_a: float,
     s_b: float,
     side_hint: ArrayLike | None,
@@ -274,7 +247,7 @@ def _make_detour(
 
 def plan_detour(
     path: VirtualPath,
-    obstacle: CircularObstacle,
+    obstacle: Obstacle,
     s_from: float = 0.0,
     side_hint: ArrayLike | None = None,
 ) -> Detour | None:
@@ -310,7 +283,7 @@ def path_clearance(path: VirtualPath, center: ArrayLike, s_from: float = 0.0) ->
 
 def apply_detours(
     path: VirtualPath,
-    obstacles: Sequence[CircularObstacle],
+    obstacles: Sequence[Obstacle],
     s_from: float = 0.0,
     *,
     side_hints: Mapping[int, ArrayLike] | None = None,
@@ -335,7 +308,7 @@ def apply_detours(
         raise ValueError(f"obstacle ids must be unique, got {sorted(ids)}")
     hints = dict(side_hints or {})
     ordered = sorted(obstacles, key=lambda ob: ob.id)
-    cuts: list[tuple[float, int, float, CircularObstacle]] = []
+    cuts: list[tuple[float, int, float, Obstacle]] = []
     for ob in ordered:
         for s_a, s_b in _passes(path, ob, float(s_from), first_only=False):
             cuts.append((s_a, ob.id, s_b, ob))

@@ -238,16 +238,44 @@ class TriggerConfig(Strict):
         return names
 
 
-class ObstacleConfig(Strict):
+class Obstacle(Strict):
+    """A circular obstacle: centre O (m), radius R (m, > 0) and safe distance dR (m, > 0).
+
+    The one obstacle type of the project: the scenario's ``obstacles.items``, the detour
+    geometry (swarm_async.obstacles), the controllers, the scene and what UAVs learn from
+    messages. The fields carry the file names; ``center``, ``radius``, ``safe_distance`` and
+    ``avoid_radius`` are the names the geometry reads.
+    """
+
     id: int = Field(ge=1)
     center_m: Point
     radius_m: PositiveFloat
     safe_distance_m: PositiveFloat
 
+    @property
+    def center(self) -> Point:
+        """Centre O, m."""
+        return self.center_m
+
+    @property
+    def radius(self) -> float:
+        """Radius R, m."""
+        return self.radius_m
+
+    @property
+    def safe_distance(self) -> float:
+        """Safe distance dR, m."""
+        return self.safe_distance_m
+
+    @property
+    def avoid_radius(self) -> float:
+        """Radius of the avoidance circle R + dR (the detour arc), m."""
+        return self.radius_m + self.safe_distance_m
+
 
 class ObstaclesConfig(Strict):
     detection_range_m: PositiveFloat = 350.0
-    items: list[ObstacleConfig] = []
+    items: tuple[Obstacle, ...] = ()
     handover_margin_ticks: int = Field(default=12, ge=1)
     handover_lead_m: NonNegFloat = Field(
         default=150.0, description="the lease starts when the target is this far before the arc"

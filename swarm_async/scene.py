@@ -12,25 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm_async.build import nominal_path, obstacles as scenario_obstacles
+from swarm_async.build import nominal_path
 from swarm_async.obstacles import ObstacleGeometryError, apply_detours
 from swarm_async.paths import VirtualPath
-from swarm_async.scenario import Scenario
-
-
-@dataclass(frozen=True)
-class SceneObstacle:
-    """One circular obstacle: centre (m), radius R (m) and safety margin dR (m)."""
-
-    id: int
-    center: tuple[float, float]
-    radius: float
-    safe_distance: float
-
-    @property
-    def avoid_radius(self) -> float:
-        """R + dR, m."""
-        return self.radius + self.safe_distance
+from swarm_async.scenario import Obstacle, Scenario
 
 
 @dataclass(frozen=True)
@@ -54,7 +39,7 @@ class Scene:
     name: str
     uav_ids: tuple[int, ...]
     path_xy: NDArray[np.float64]  # (M, 2) the virtual trajectory as flown (detours applied), m
-    obstacles: tuple[SceneObstacle, ...]
+    obstacles: tuple[Obstacle, ...]  # the scenario's own obstacle objects
     edges: tuple[SceneEdge, ...]
     ts_s: float
     path: VirtualPath  # the same path, for positions and headings by arc length
@@ -62,7 +47,7 @@ class Scene:
 
 def scene_of(scenario: Scenario, spacing_m: float = 5.0) -> Scene:
     """The scene of ``scenario``; the path is sampled every ``spacing_m`` (m)."""
-    obs = scenario_obstacles(scenario)
+    obs = scenario.obstacles.items
     path = nominal_path(scenario)
     try:
         path, _ = apply_detours(path, obs)
@@ -72,11 +57,7 @@ def scene_of(scenario: Scenario, spacing_m: float = 5.0) -> Scene:
         name=scenario.run.name,
         uav_ids=tuple(scenario.uav_ids),
         path_xy=path.sample(spacing_m)[:, 1:3].copy(),
-        obstacles=tuple(
-            SceneObstacle(o.id, (float(o.center[0]), float(o.center[1])), float(o.radius),
-                          float(o.safe_distance))
-            for o in obs
-        ),
+        obstacles=obs,
         edges=tuple(
             SceneEdge(e.a, e.b, float(e.distance_m), math.radians(e.angle_deg))
             for e in scenario.formation.edges
@@ -116,7 +97,7 @@ def min_separation(xy: NDArray[np.float64]) -> float | None:
     return float(d.min())
 
 
-def min_clearance(xy: NDArray[np.float64], obstacles: Sequence[SceneObstacle]) -> float | None:
+def min_clearance(xy: NDArray[np.float64], obstacles: Sequence[Obstacle]) -> float | None:
     """Smallest |p - O| - R over the (N, 2) positions and the obstacles, m (None without obstacles)."""
     if not obstacles or len(xy) == 0:
         return None

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from pydantic import ValidationError
 
 from swarm_async.obstacles import (
-    CircularObstacle,
     Detour,
     ObstacleGeometryError,
     apply_detours,
@@ -20,8 +20,14 @@ from swarm_async.obstacles import (
     plan_detour,
 )
 from swarm_async.paths import LineSegment, Segment, VirtualPath
+from swarm_async.scenario import Obstacle
 
 DEG = math.pi / 180.0
+
+
+def circle(ident: int, center: tuple[float, float], radius: float, safe_distance: float) -> Obstacle:
+    """The obstacle ``ident``: centre (m), radius R (m), safe distance dR (m)."""
+    return Obstacle(id=ident, center_m=center, radius_m=radius, safe_distance_m=safe_distance)
 
 
 @pytest.fixture
@@ -42,7 +48,7 @@ def arc_points(det: Detour, n: int = 101) -> np.ndarray:
     return det.arc.point_at(np.linspace(0.0, det.arc.length, n))
 
 
-def assert_detour_invariants(old: VirtualPath, det: Detour, obstacle: CircularObstacle) -> None:
+def assert_detour_invariants(old: VirtualPath, det: Detour, obstacle: Obstacle) -> None:
     new = det.path
     rc = obstacle.avoid_radius
     O = np.asarray(obstacle.center)
@@ -113,20 +119,20 @@ def test_circle_cuts_on_arcs(example_i: VirtualPath) -> None:
 def test_circle_cuts_through_a_joint_is_counted_once(example_i: VirtualPath) -> None:
     # circle touching both the line and the arc at their joint (1500, 0): one tangency
     np.testing.assert_allclose(circle_cuts(example_i, (1500.0, -100.0), 100.0), [1500.0], atol=1e-6)
-    assert plan_detour(example_i, CircularObstacle(1, (1500.0, -100.0), 90.0, 10.0)) is None
+    assert plan_detour(example_i, circle(1, (1500.0, -100.0), 90.0, 10.0)) is None
     # circle through the joint, entered there (reported by both segments) and left on the arc
     centre = (1560.0, -80.0)
     cuts = circle_cuts(example_i, centre, 100.0)
     assert len(cuts) == 2
     assert cuts[0] == pytest.approx(1500.0, abs=1e-6) and example_i.is_arc(cuts[1])
-    det = plan_detour(example_i, CircularObstacle(1, centre, 80.0, 20.0))
+    det = plan_detour(example_i, circle(1, centre, 80.0, 20.0))
     assert det is not None and det.s_enter == pytest.approx(1500.0, abs=1e-6)
-    assert_detour_invariants(example_i, det, CircularObstacle(1, centre, 80.0, 20.0))
+    assert_detour_invariants(example_i, det, circle(1, centre, 80.0, 20.0))
 
 
 # ---------------------------------------------------------------------- plan_detour
 def test_detour_on_a_line_bulges_away_from_centre(east_line: VirtualPath) -> None:
-    ob = CircularObstacle(1, (500.0, -90.0), 100.0, 30.0)
+    ob = circle(1, (500.0, -90.0), 100.0, 30.0)
     assert ob.avoid_radius == 130.0
     det = plan_detour(east_line, ob)
     assert det is not None and det.obstacle_id == 1
@@ -147,7 +153,7 @@ def test_detour_on_a_line_bulges_away_from_centre(east_line: VirtualPath) -> Non
 
 
 def test_detour_obstacle_on_the_left_turns_counter_clockwise(east_line: VirtualPath) -> None:
-    ob = CircularObstacle(4, (500.0, 90.0), 100.0, 30.0)
+    ob = circle(4, (500.0, 90.0), 100.0, 30.0)
     det = plan_detour(east_line, ob)
     assert det is not None and det.arc.sweep > 0
     np.testing.assert_allclose(det.path.position(det.s_enter + det.arc.length / 2), (500.0, -40.0), atol=1e-9)
@@ -161,7 +167,7 @@ def test_detour_obstacle_on_the_left_turns_counter_clockwise(east_line: VirtualP
 def test_detour_centre_on_the_path_goes_away_from_side_hint(
     east_line: VirtualPath, side_hint: tuple[float, float] | None, expected_y: float
 ) -> None:
-    ob = CircularObstacle(2, (500.0, 0.0), 100.0, 30.0)
+    ob = circle(2, (500.0, 0.0), 100.0, 30.0)
     det = plan_detour(east_line, ob, side_hint=side_hint)
     assert det is not None
     assert abs(det.arc.sweep) == pytest.approx(math.pi)
@@ -170,16 +176,16 @@ def test_detour_centre_on_the_path_goes_away_from_side_hint(
 
 
 def test_detour_none_when_not_cutting(east_line: VirtualPath, example_i: VirtualPath) -> None:
-    assert plan_detour(east_line, CircularObstacle(1, (500.0, 200.0), 100.0, 30.0)) is None
-    assert plan_detour(east_line, CircularObstacle(1, (500.0, 130.0), 100.0, 30.0)) is None  # tangent only
-    assert plan_detour(east_line, CircularObstacle(1, (1500.0, 0.0), 100.0, 30.0)) is None  # beyond the end
+    assert plan_detour(east_line, circle(1, (500.0, 200.0), 100.0, 30.0)) is None
+    assert plan_detour(east_line, circle(1, (500.0, 130.0), 100.0, 30.0)) is None  # tangent only
+    assert plan_detour(east_line, circle(1, (1500.0, 0.0), 100.0, 30.0)) is None  # beyond the end
     # the cut is behind s_from
-    assert plan_detour(east_line, CircularObstacle(1, (300.0, 50.0), 50.0, 20.0), s_from=600.0) is None
-    assert plan_detour(example_i, CircularObstacle(1, (3000.0, 0.0), 100.0, 30.0)) is None
+    assert plan_detour(east_line, circle(1, (300.0, 50.0), 50.0, 20.0), s_from=600.0) is None
+    assert plan_detour(example_i, circle(1, (3000.0, 0.0), 100.0, 30.0)) is None
 
 
 def test_detour_on_an_arc_of_example_i(example_i: VirtualPath) -> None:
-    ob = CircularObstacle(5, (1900.0, 100.0), 50.0, 20.0)  # just outside the first arc
+    ob = circle(5, (1900.0, 100.0), 50.0, 20.0)  # just outside the first arc
     det = plan_detour(example_i, ob)
     assert det is not None
     assert example_i.is_arc(det.s_enter) and example_i.is_arc(det.s_exit)
@@ -192,7 +198,7 @@ def test_detour_on_an_arc_of_example_i(example_i: VirtualPath) -> None:
     mid = det.arc.point_at(det.arc.length / 2)
     assert np.linalg.norm(mid - c1) < 500.0
     # and one whose centre is inside the path's circle
-    ob_in = CircularObstacle(6, (1800.0, 150.0), 60.0, 20.0)
+    ob_in = circle(6, (1800.0, 150.0), 60.0, 20.0)
     det_in = plan_detour(example_i, ob_in)
     assert det_in is not None
     assert np.linalg.norm(det_in.arc.point_at(det_in.arc.length / 2) - c1) > 500.0
@@ -202,7 +208,7 @@ def test_detour_on_an_arc_of_example_i(example_i: VirtualPath) -> None:
 def test_detour_from_s_from_uses_next_pass() -> None:
     # hairpin: the circle is cut by both branches; s_from after the first pass picks the second
     hairpin = VirtualPath.from_pieces((0, 0), 0.0, [("line", 1000.0), ("arc", 50.0, math.pi), ("line", 1000.0)])
-    ob = CircularObstacle(9, (500.0, 50.0), 60.0, 20.0)
+    ob = circle(9, (500.0, 50.0), 60.0, 20.0)
     first = plan_detour(hairpin, ob)
     assert first is not None and first.s_exit < 1000.0
     second = plan_detour(hairpin, ob, s_from=first.s_exit + 1.0)
@@ -219,31 +225,45 @@ def test_detour_from_s_from_uses_next_pass() -> None:
 
 def test_path_starting_or_ending_inside_raises(east_line: VirtualPath) -> None:
     with pytest.raises(ObstacleGeometryError, match="path starts inside obstacle 3's avoidance circle") as exc:
-        plan_detour(east_line, CircularObstacle(3, (20.0, 10.0), 40.0, 10.0))
+        plan_detour(east_line, circle(3, (20.0, 10.0), 40.0, 10.0))
     assert exc.value.obstacle_ids == (3,)
     assert isinstance(exc.value, ValueError)
     with pytest.raises(ObstacleGeometryError, match="starts inside obstacle 3"):
-        plan_detour(east_line, CircularObstacle(3, (500.0, 10.0), 40.0, 10.0), s_from=490.0)
+        plan_detour(east_line, circle(3, (500.0, 10.0), 40.0, 10.0), s_from=490.0)
     with pytest.raises(ObstacleGeometryError, match="path ends inside obstacle 8's avoidance circle"):
-        plan_detour(east_line, CircularObstacle(8, (990.0, 0.0), 40.0, 10.0))
+        plan_detour(east_line, circle(8, (990.0, 0.0), 40.0, 10.0))
     with pytest.raises(ObstacleGeometryError, match="starts inside obstacle 3"):
-        apply_detours(east_line, [CircularObstacle(3, (20.0, 10.0), 40.0, 10.0)])
+        apply_detours(east_line, [circle(3, (20.0, 10.0), 40.0, 10.0)])
 
 
-def test_obstacle_validation() -> None:
-    with pytest.raises(ValueError, match="radius must be > 0"):
-        CircularObstacle(1, (0.0, 0.0), 0.0, 10.0)
-    with pytest.raises(ValueError, match="safe_distance must be >= 0"):
-        CircularObstacle(1, (0.0, 0.0), 10.0, -1.0)
-    with pytest.raises(ValueError, match="center"):
-        CircularObstacle(1, (0.0, float("nan")), 10.0, 1.0)
-    assert CircularObstacle(1, (0.0, 0.0), 10.0, 0.0).avoid_radius == 10.0
+@pytest.mark.parametrize(
+    "center, radius, safe_distance, field",
+    [
+        ((0.0, 0.0), 0.0, 10.0, "radius_m"),
+        ((0.0, 0.0), 10.0, 0.0, "safe_distance_m"),
+        ((0.0, 0.0), 10.0, -1.0, "safe_distance_m"),
+        ((0.0, float("nan")), 10.0, 1.0, "center_m.1"),
+        ((float("inf"), 0.0), 10.0, 1.0, "center_m.0"),
+    ],
+)
+def test_obstacle_validation_names_the_field(center, radius, safe_distance, field) -> None:
+    with pytest.raises(ValidationError) as info:
+        circle(1, center, radius, safe_distance)
+    assert [".".join(map(str, e["loc"])) for e in info.value.errors()] == [field]
+
+
+def test_obstacle_geometry_names_read_its_fields() -> None:
+    ob = circle(1, (3, -4), 10, 2.5)  # ints become floats, as from a TOML file
+    assert ob.center == ob.center_m == (3.0, -4.0) and type(ob.center[0]) is float
+    assert (ob.radius, ob.safe_distance, ob.avoid_radius) == (10.0, 2.5, 12.5)
+    with pytest.raises(ValidationError, match="frozen"):
+        ob.radius_m = 1.0  # type: ignore[misc]
 
 
 # ---------------------------------------------------------------------- apply_detours
 def test_overlapping_obstacles_raise_naming_both(east_line: VirtualPath) -> None:
-    a = CircularObstacle(7, (500.0, -50.0), 80.0, 20.0)
-    b = CircularObstacle(3, (600.0, 50.0), 80.0, 20.0)
+    a = circle(7, (500.0, -50.0), 80.0, 20.0)
+    b = circle(3, (600.0, 50.0), 80.0, 20.0)
     for order in ([a, b], [b, a]):
         with pytest.raises(ObstacleGeometryError, match="obstacles 3 and 7 overlap") as exc:
             apply_detours(east_line, order)
@@ -251,8 +271,8 @@ def test_overlapping_obstacles_raise_naming_both(east_line: VirtualPath) -> None
 
 
 def test_detour_arc_intruding_into_another_circle_raises(east_line: VirtualPath) -> None:
-    a = CircularObstacle(1, (500.0, -100.0), 100.0, 20.0)  # detour bulges up to y = +20
-    b = CircularObstacle(2, (500.0, 130.0), 100.0, 25.0)  # does not cut the line, but reaches y = 5
+    a = circle(1, (500.0, -100.0), 100.0, 20.0)  # detour bulges up to y = +20
+    b = circle(2, (500.0, 130.0), 100.0, 25.0)  # does not cut the line, but reaches y = 5
     assert plan_detour(east_line, b) is None
     with pytest.raises(ObstacleGeometryError, match="obstacles 1 and 2 overlap") as exc:
         apply_detours(east_line, [b, a])
@@ -260,8 +280,8 @@ def test_detour_arc_intruding_into_another_circle_raises(east_line: VirtualPath)
 
 
 def test_separate_obstacles_get_two_detours_in_any_order(east_line: VirtualPath) -> None:
-    a = CircularObstacle(2, (700.0, 40.0), 80.0, 20.0)
-    b = CircularObstacle(1, (300.0, -50.0), 60.0, 20.0)
+    a = circle(2, (700.0, 40.0), 80.0, 20.0)
+    b = circle(1, (300.0, -50.0), 60.0, 20.0)
     new_ab, dets_ab = apply_detours(east_line, [a, b])
     new_ba, dets_ba = apply_detours(east_line, [b, a])
     assert new_ab == new_ba and dets_ab == dets_ba
@@ -283,16 +303,16 @@ def test_separate_obstacles_get_two_detours_in_any_order(east_line: VirtualPath)
     assert np.all(new_ab.joint_gaps() < 1e-6)
     np.testing.assert_allclose(new_ab.end, east_line.end, atol=1e-9)
     # non-cutting obstacles are ignored; duplicate ids are refused
-    far = CircularObstacle(5, (500.0, 900.0), 50.0, 10.0)
+    far = circle(5, (500.0, 900.0), 50.0, 10.0)
     assert apply_detours(east_line, [far, a, b])[0] == new_ab
     assert apply_detours(east_line, [far]) == (east_line, ())
     with pytest.raises(ValueError, match="unique"):
-        apply_detours(east_line, [a, CircularObstacle(2, (0.0, 500.0), 1.0, 1.0)])
+        apply_detours(east_line, [a, circle(2, (0.0, 500.0), 1.0, 1.0)])
 
 
 def test_apply_detours_side_hints_and_s_from(east_line: VirtualPath) -> None:
-    on_path = CircularObstacle(1, (300.0, 0.0), 50.0, 10.0)
-    beside = CircularObstacle(2, (700.0, 30.0), 50.0, 10.0)
+    on_path = circle(1, (300.0, 0.0), 50.0, 10.0)
+    beside = circle(2, (700.0, 30.0), 50.0, 10.0)
     new, dets = apply_detours(east_line, [on_path, beside], side_hints={1: (200.0, 20.0)})
     assert dets[0].arc.point_at(dets[0].arc.length / 2)[1] == pytest.approx(-60.0)
     new2, dets2 = apply_detours(east_line, [on_path, beside], s_from=500.0)
@@ -344,22 +364,22 @@ def polylines(draw: st.DrawFn, with_arcs: bool = False) -> VirtualPath:
 
 
 @st.composite
-def obstacles_near(draw: st.DrawFn, path: VirtualPath, ident: int = 1) -> CircularObstacle:
+def obstacles_near(draw: st.DrawFn, path: VirtualPath, ident: int = 1) -> Obstacle:
     """Obstacles mostly placed so that their avoidance circle reaches the path."""
-    radius, safe = draw(st.floats(5.0, 250.0)), draw(st.floats(0.0, 60.0))
+    radius, safe = draw(st.floats(5.0, 250.0)), draw(st.floats(0.0, 60.0, exclude_min=True))
     if draw(st.booleans()):
-        return CircularObstacle(ident, (draw(coord), draw(coord)), radius, safe)
+        return circle(ident, (draw(coord), draw(coord)), radius, safe)
     margin = min(1.3 * (radius + safe), 0.5 * path.length)  # mostly keep the ends outside
     s = margin + draw(st.floats(0.0, 1.0)) * (path.length - 2 * margin)
     normal = np.array([-math.sin(float(path.heading(s))), math.cos(float(path.heading(s)))])
     centre = path.position(s) + draw(st.floats(-1.2, 1.2)) * (radius + safe) * normal
-    return CircularObstacle(ident, (float(centre[0]), float(centre[1])), radius, safe)
+    return circle(ident, (float(centre[0]), float(centre[1])), radius, safe)
 
 
 @st.composite
 def path_and_obstacles(
     draw: st.DrawFn, n: int, with_arcs: bool = False
-) -> tuple[VirtualPath, list[CircularObstacle]]:
+) -> tuple[VirtualPath, list[Obstacle]]:
     path = draw(polylines(with_arcs))
     return path, [draw(obstacles_near(path, i + 1)) for i in range(n)]
 
@@ -367,13 +387,13 @@ def path_and_obstacles(
 @settings(max_examples=300, deadline=None)
 @given(case=path_and_obstacles(1), hint=st.none() | st.tuples(coord, coord))
 def test_property_detour_is_continuous_and_on_circle(
-    case: tuple[VirtualPath, list[CircularObstacle]], hint: tuple[float, float] | None
+    case: tuple[VirtualPath, list[Obstacle]], hint: tuple[float, float] | None
 ) -> None:
     path, (ob,) = case
     check_single_detour(path, ob, hint)
 
 
-def check_single_detour(path: VirtualPath, ob: CircularObstacle, hint: tuple[float, float] | None) -> None:
+def check_single_detour(path: VirtualPath, ob: Obstacle, hint: tuple[float, float] | None) -> None:
     try:
         det = plan_detour(path, ob, side_hint=hint)
     except ObstacleGeometryError:
@@ -391,7 +411,7 @@ def check_single_detour(path: VirtualPath, ob: CircularObstacle, hint: tuple[flo
 @settings(max_examples=200, deadline=None)
 @given(case=path_and_obstacles(1, with_arcs=True), hint=st.none() | st.tuples(coord, coord))
 def test_property_detour_on_paths_with_arcs(
-    case: tuple[VirtualPath, list[CircularObstacle]], hint: tuple[float, float] | None
+    case: tuple[VirtualPath, list[Obstacle]], hint: tuple[float, float] | None
 ) -> None:
     path, (ob,) = case
     check_single_detour(path, ob, hint)
@@ -399,7 +419,7 @@ def test_property_detour_on_paths_with_arcs(
 
 @settings(max_examples=200, deadline=None)
 @given(case=path_and_obstacles(2))
-def test_property_apply_detours_clears_all_circles(case: tuple[VirtualPath, list[CircularObstacle]]) -> None:
+def test_property_apply_detours_clears_all_circles(case: tuple[VirtualPath, list[Obstacle]]) -> None:
     path, (a, b) = case
     try:
         new, dets = apply_detours(path, [a, b])

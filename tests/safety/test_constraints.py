@@ -21,7 +21,6 @@ from swarm_async.kernel import (
     solve_fhocp,
 )
 from swarm_async.model import rollout
-from swarm_async.obstacles import CircularObstacle
 from swarm_async.safety import (
     ESCAPE_NAMES,
     escape_manoeuvres,
@@ -29,7 +28,14 @@ from swarm_async.safety import (
     prediction_staleness_s,
     staleness_radius,
 )
-from swarm_async.scenario import LimitsConfig, PsoConfig, SafetyConfig, WeightsConfig, load_scenario
+from swarm_async.scenario import (
+    LimitsConfig,
+    Obstacle,
+    PsoConfig,
+    SafetyConfig,
+    WeightsConfig,
+    load_scenario,
+)
 from swarm_async.vtg import VirtualTarget
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -61,6 +67,8 @@ def clearance(problem: LocalProblem, controls: np.ndarray, center, radius: float
 # obstacle constraint ----------------------------------------------------------------------
 
 OBSTACLE = dict(obstacle_centers=np.array([[90.0, 0.0]]), obstacle_radii=np.array([60.0]))
+#: 60 m ahead of a UAV at the origin; its keep-out disc (R 80 m + margin) already holds it
+TRAPPING_OBSTACLE = Obstacle(id=9, center_m=(60.0, 0.0), radius_m=80.0, safe_distance_m=50.0)
 
 
 def test_a_plan_that_would_clip_an_obstacle_is_rejected():
@@ -185,7 +193,7 @@ def test_no_feasible_plan_flies_the_least_violating_escape_and_says_so():
     ctrl, obs = example3_controller()
     # an obstacle 60 m ahead whose keep-out disc (R 80 + 5 m) already holds the UAV:
     # every plan starts inside it; the least-violating way out is a manoeuvre
-    trapped = replace(obs, obstacles=(CircularObstacle(9, (60.0, 0.0), 80.0, 50.0),))
+    trapped = replace(obs, obstacles=(TRAPPING_OBSTACLE,))
     decision = ctrl.decide(trapped)
     assert decision.solved
     assert decision.violation_m > 0
@@ -249,7 +257,7 @@ def test_soft_mode_has_no_constraints():
     soft = ctrl.scenario.model_copy(update={"safety": SafetyConfig(mode="soft")})
     soft_ctrl = LocalController(2, soft, np.random.default_rng(1))
     problem, _ = soft_ctrl.build_problem(
-        replace(obs, obstacles=(CircularObstacle(9, (60.0, 0.0), 80.0, 50.0),))
+        replace(obs, obstacles=(TRAPPING_OBSTACLE,))
     )
     assert problem.keepout_positions is None and problem.obstacle_keepout_radii is None
     assert "E8" not in soft_ctrl.triggers.names and "E8" in ctrl.triggers.names
