@@ -108,6 +108,30 @@ BAD_CASES: list[tuple[str, Callable[[dict[str, Any]], None], list[str]]] = [
         ["trigger.conditions", "E9"],
     ),
     (
+        "obstacle_radius_negative",
+        edit("obstacles", {"items": [{"id": 1, "center_m": [900.0, 50.0], "radius_m": -5.0,
+                                      "safe_distance_m": 20.0}]}),
+        ["obstacles.items.0.radius_m", "greater than 0"],
+    ),
+    (
+        "obstacle_safe_distance_zero",
+        edit("obstacles", {"items": [{"id": 1, "center_m": [900.0, 50.0], "radius_m": 40.0,
+                                      "safe_distance_m": 0.0}]}),
+        ["obstacles.items.0.safe_distance_m", "greater than 0"],
+    ),
+    (
+        "obstacle_center_one_number",
+        edit("obstacles", {"items": [{"id": 1, "center_m": [900.0], "radius_m": 40.0,
+                                      "safe_distance_m": 20.0}]}),
+        ["obstacles.items.0.center_m"],
+    ),
+    (
+        "obstacle_unknown_key",
+        edit("obstacles", {"items": [{"id": 1, "center_m": [900.0, 50.0], "radius_m": 40.0,
+                                      "safe_distance_m": 20.0, "height_m": 30.0}]}),
+        ["obstacles.items.0.height_m", "Extra inputs"],
+    ),
+    (
         "loss_probability_above_one",
         edit("network", {"default": {"loss": {"model": "bernoulli", "probability": 1.5}}}),
         ["network.default.loss", "probability"],
