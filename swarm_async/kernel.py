@@ -364,9 +364,6 @@ def pso_kernel(
 # Python side: the problem in kernel form, and the seeded solve
 
 
-_EMPTY_POSITIONS = np.zeros((0, 1, 2))
-
-
 def _or_zeros(value: Array | None, empty_shape: tuple[int, ...]) -> Array:
     """``value`` as a C-contiguous float64 array, or zeros of ``empty_shape`` when None."""
     if value is None:

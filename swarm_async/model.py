@@ -11,7 +11,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 STATE_DIM = 4
-CONTROL_DIM = 2
 PX, PY, V, THETA = range(4)
 ACCEL, TURN_RATE = range(2)
 

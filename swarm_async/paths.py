@@ -155,11 +155,6 @@ class ArcSegment:
         return self.radius * abs(self.sweep)
 
     @property
-    def curvature(self) -> float:
-        """Signed curvature, 1/m (+ = turning left)."""
-        return self.turn / self.radius
-
-    @property
     def start_heading(self) -> float:
         """Tangent angle at the start (rad)."""
         return self.start_angle + self.turn * (math.pi / 2.0)
