@@ -181,8 +181,9 @@ class LocalController:
                 obs.path, target_s, target_positions, guidance.desired_distance
             )
         if obs.obstacles:
-            centers = np.array([o.center for o in obs.obstacles], dtype=float)
-            radii = np.array([o.radius + 0.5 * o.safe_distance for o in obs.obstacles])
+            # the fields themselves, not the geometry's property names: this runs per solve
+            centers = np.array([o.center_m for o in obs.obstacles], dtype=float)
+            radii = np.array([o.radius_m + 0.5 * o.safe_distance_m for o in obs.obstacles])
         else:
             centers, radii = np.zeros((0, 2)), np.zeros(0)
         steps = np.arange(1, horizon + 1)
@@ -245,7 +246,7 @@ class LocalController:
         horizon = self.horizon
         return {
             "obstacle_keepout_radii": np.array(
-                [o.radius + safety.obstacle_margin_m for o in obs.obstacles]
+                [o.radius_m + safety.obstacle_margin_m for o in obs.obstacles]
             ).reshape(centers.shape[0]),
             "keepout_positions": (
                 np.stack(keep_positions) if keep_positions else np.zeros((0, horizon, 2))
