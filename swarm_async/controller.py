@@ -11,7 +11,6 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +30,7 @@ from swarm_async.safety import (
     keepout_radius,
     prediction_staleness_s,
 )
-from swarm_async.scenario import Scenario
+from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.triggers import TriggerContext, TriggerSet
 from swarm_async.vtg import (
     GuidanceParams,
@@ -41,9 +40,6 @@ from swarm_async.vtg import (
     predict_target,
     tracking_points,
 )
-
-if TYPE_CHECKING:
-    from swarm_async.obstacles import CircularObstacle
 
 Array = NDArray[np.float64]
 
@@ -98,7 +94,7 @@ class Observation:
     path: VirtualPath
     target: VirtualTarget  # at this tick
     is_tracker: bool
-    obstacles: Sequence[CircularObstacle] = ()
+    obstacles: Sequence[Obstacle] = ()
     traffic: Mapping[int, Array] = field(default_factory=dict)  # sensed UAVs' states (any)
     new_obstacle: bool = False
     tracker_changed: bool = False
@@ -185,8 +181,9 @@ class LocalController:
                 obs.path, target_s, target_positions, guidance.desired_distance
             )
         if obs.obstacles:
-            centers = np.array([o.center for o in obs.obstacles], dtype=float)
-            radii = np.array([o.radius + 0.5 * o.safe_distance for o in obs.obstacles])
+            # the fields themselves, not the geometry's property names: this runs per solve
+            centers = np.array([o.center_m for o in obs.obstacles], dtype=float)
+            radii = np.array([o.radius_m + 0.5 * o.safe_distance_m for o in obs.obstacles])
         else:
             centers, radii = np.zeros((0, 2)), np.zeros(0)
         steps = np.arange(1, horizon + 1)
@@ -249,7 +246,7 @@ class LocalController:
         horizon = self.horizon
         return {
             "obstacle_keepout_radii": np.array(
-                [o.radius + safety.obstacle_margin_m for o in obs.obstacles]
+                [o.radius_m + safety.obstacle_margin_m for o in obs.obstacles]
             ).reshape(centers.shape[0]),
             "keepout_positions": (
                 np.stack(keep_positions) if keep_positions else np.zeros((0, horizon, 2))
