@@ -38,6 +38,18 @@ from swarm_async.vtg import GuidanceParams, VirtualTarget, anchored_target
 from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, TargetInfo
 
 
+def obstacle_info(obstacle: Obstacle) -> ObstacleInfo:
+    """The wire form of an obstacle (what the world senses and UAVs gossip)."""
+    return ObstacleInfo(id=obstacle.id, center=obstacle.center_m, radius=obstacle.radius_m,
+                        safe_distance=obstacle.safe_distance_m)
+
+
+def obstacle_of(info: ObstacleInfo) -> Obstacle:
+    """The scenario's obstacle from its wire form (validated by the same rules)."""
+    return Obstacle(id=info.id, center_m=info.center, radius_m=info.radius,
+                    safe_distance_m=info.safe_distance)
+
+
 @dataclass
 class Lease:
     info: LeaseInfo
@@ -86,9 +98,7 @@ class Coordination:
         new = []
         for o in infos:
             if o.id not in self.obstacles:
-                self.obstacles[o.id] = Obstacle(
-                    id=o.id, center_m=o.center, radius_m=o.radius, safe_distance_m=o.safe_distance
-                )
+                self.obstacles[o.id] = obstacle_of(o)
                 new.append(o.id)
         if new:
             self._replan()
@@ -129,8 +139,8 @@ class Coordination:
                     lease.revoked = True
         if msg.target is not None:
             self._consider_target(msg.target)
-        for lease in msg.leases:
-            self._receive_lease(lease, msg.tick)
+        for info in msg.leases:
+            self._receive_lease(info, msg.tick)
         return True
 
     def _consider_target(self, info: TargetInfo) -> None:
@@ -234,7 +244,7 @@ class Coordination:
                 now = pred.states_at(np.array([tick]), self.ts)[0]
                 positions[j], headings[j] = now[:2], float(now[3])
             holder = nearest_uav_to_line_of_travel(
-                self.obstacles[oid].center, positions, headings
+                self.obstacles[oid].center_m, positions, headings
             )
             if holder == self.uav:
                 continue
@@ -292,6 +302,5 @@ class Coordination:
 
     def obstacle_infos(self) -> list[ObstacleInfo]:
         return [
-            ObstacleInfo(id=o.id, center=o.center, radius=o.radius, safe_distance=o.safe_distance)
-            for o in sorted(self.obstacles.values(), key=lambda o: o.id)
+            obstacle_info(o) for o in sorted(self.obstacles.values(), key=lambda o: o.id)
         ]

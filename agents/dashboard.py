@@ -251,13 +251,13 @@ def _draw_scene(canvas: _Canvas, view: View, scene: Scene | None, *, path_style:
     xs, ys = view.centres()
     half = view.m_per_col * 0.75
     for o in scene.obstacles:
-        d = np.hypot(xs - o.center[0], ys - o.center[1])
+        d = np.hypot(xs - o.center_m[0], ys - o.center_m[1])
         for r, c in zip(*np.nonzero(np.abs(d - o.avoid_radius) <= half)):
             canvas.put(int(r), int(c), ".", "yellow")
-        for r, c in zip(*np.nonzero(d <= o.radius)):
+        for r, c in zip(*np.nonzero(d <= o.radius_m)):
             canvas.put(int(r), int(c), "▒", "red")
-        if _inside(view, *o.center):
-            r, c = view.cell(*o.center)
+        if _inside(view, *o.center_m):
+            r, c = view.cell(*o.center_m)
             canvas.put(r, c, "O", "bold red")
 
 
@@ -291,7 +291,7 @@ def map_lines(snap: Snapshot, scene: Scene | None, cols: int, rows: int, *,
     if whole_path and scene is not None:
         focus.append(scene.path_xy)
         for o in scene.obstacles:
-            focus.append(np.array(o.center) + o.avoid_radius * np.array([[-1, -1], [1, 1]]))
+            focus.append(np.array(o.center_m) + o.avoid_radius * np.array([[-1, -1], [1, 1]]))
     view = fit_view(np.vstack(focus), cols, rows)
     canvas = _Canvas(cols, rows)
     _draw_scene(canvas, view, scene)
@@ -332,7 +332,7 @@ def _inset(canvas: _Canvas, snap: Snapshot, scene: Scene, main: View, busy: set)
                    if canvas.chars[r][c] in "▒.O")
 
     r0, c0 = min(free, key=ink)
-    pts = [scene.path_xy] + [np.array(o.center) + o.avoid_radius * np.array([[-1, -1], [1, 1]])
+    pts = [scene.path_xy] + [np.array(o.center_m) + o.avoid_radius * np.array([[-1, -1], [1, 1]])
                              for o in scene.obstacles]
     inner = _Canvas(w - 2, h - 2)
     view = fit_view(np.vstack(pts), w - 2, h - 2, margin=0.0, min_m_per_col=0.0)

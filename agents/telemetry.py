@@ -226,8 +226,8 @@ class RunTelemetry:
             formation = m.as_summary()
             min_sep = m.min_separation_m if len(self.ids) > 1 else None
             if obstacles:
-                centers = np.array([o.center for o in obstacles])
-                clearance = obstacle_clearance(positions, centers, np.array([o.radius for o in obstacles]))
+                centers = np.array([o.center_m for o in obstacles])
+                clearance = obstacle_clearance(positions, centers, np.array([o.radius_m for o in obstacles]))
                 safe_clearance = obstacle_clearance(
                     positions, centers, np.array([o.avoid_radius for o in obstacles])
                 )

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.coordination import obstacle_info
 from agents.join import parse_agent_role
 from agents.recorder import Recorder
 from agents.telemetry import RunTelemetry
@@ -39,7 +40,6 @@ from transport.messages import (
     ByeMsg,
     ControlMsg,
     MessageRejected,
-    ObstacleInfo,
     StateMsg,
     TrafficInfo,
     decode,
@@ -333,9 +333,9 @@ class World:
         for i in self.ids:
             state = self.states[i]
             seen = [
-                ObstacleInfo(id=o.id, center=o.center, radius=o.radius, safe_distance=o.safe_distance)
+                obstacle_info(o)
                 for o in self.obstacles
-                if np.hypot(*(np.asarray(o.center) - state[:2])) - o.radius <= detection_range(sc, i)
+                if np.hypot(*(np.asarray(o.center_m) - state[:2])) - o.radius_m <= detection_range(sc, i)
             ]
             traffic = [
                 TrafficInfo(uav=j, state=vec4(self.states[j]))

@@ -9,6 +9,7 @@ prediction to publish.
 from __future__ import annotations
 
 import time
+from typing import Any
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -52,12 +53,12 @@ class NeighbourPrediction:
     tick: int
     states: Array
 
-    def states_at(self, ticks: Array, ts: float) -> Array:
+    def states_at(self, ticks: NDArray[np.integer[Any]], ts: float) -> Array:
         """States at absolute ``ticks``, aligned by age; past the end extrapolated."""
         index = np.asarray(ticks) - self.tick
         last = self.states.shape[0] - 1
         inside = np.clip(index, 0, last)
-        out = self.states[inside].copy()
+        out: Array = self.states[inside].copy()
         beyond = index > last
         if np.any(beyond):
             out[beyond] = extrapolate(self.states[last], index[beyond] - last, ts)

@@ -172,7 +172,7 @@ def _passes(
 ) -> list[tuple[float, float]]:
     """(s_A, s_B) enter/exit pairs of the avoidance circle at or after s_from (m)."""
     rc = obstacle.avoid_radius
-    O = np.asarray(obstacle.center)
+    O = np.asarray(obstacle.center_m)
     tol = _tol(rc)
     L = path.length
     if s_from <= L:
@@ -219,7 +219,7 @@ def _make_detour(
     side_hint: ArrayLike | None,
 ) -> Detour:
     rc = obstacle.avoid_radius
-    O = np.asarray(obstacle.center)
+    O = np.asarray(obstacle.center_m)
     A, B = path.position([s_a, s_b])
     chord = B - A
     n_left = np.array([-chord[1], chord[0]]) / float(np.linalg.norm(chord))
@@ -240,7 +240,7 @@ def _make_detour(
     if sweep == 0.0:  # pragma: no cover - excluded by the chord check in _passes
         raise ObstacleGeometryError(f"obstacle {obstacle.id}: degenerate detour", (obstacle.id,))
     assert abs(sweep) <= math.pi + 1e-6, "detour must be the minor arc"
-    arc = ArcSegment(obstacle.center, rc, alpha_a, sweep)
+    arc = ArcSegment(obstacle.center_m, rc, alpha_a, sweep)
     new_path = path.replace_between(s_a, s_b, [arc])
     return Detour(obstacle.id, float(s_a), float(s_b), arc, new_path, float(s_a) + arc.length)
 
@@ -333,7 +333,7 @@ def apply_detours(
         detours.append(det)
     # a detour arc may bulge into a neighbouring avoidance circle
     for ob in ordered:
-        dist, s_near = path_clearance(current, ob.center, s_from)
+        dist, s_near = path_clearance(current, ob.center_m, s_from)
         if dist < ob.avoid_radius - 1e-6 * max(1.0, ob.avoid_radius):
             culprit = next((d for d in detours if d.s_enter <= s_near <= d.s_arc_end), None)
             other = culprit.obstacle_id if culprit is not None else None

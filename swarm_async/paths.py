@@ -256,7 +256,7 @@ class VirtualPath:
                 if len(piece) != 3:
                     raise ValueError(f"piece {k}: an arc piece is ('arc', radius_m, sweep_rad), got {piece!r}")
                 radius = _as_finite(piece[1], f"piece {k} arc radius")
-                sweep = _as_finite(piece[2], f"piece {k} arc sweep")  # type: ignore[misc]
+                sweep = _as_finite(piece[2], f"piece {k} arc sweep")
                 if radius <= 0.0:
                     raise ValueError(f"piece {k}: arc radius must be > 0 m, got {radius!r}")
                 if sweep == 0.0:

@@ -253,21 +253,6 @@ class Obstacle(Strict):
     safe_distance_m: PositiveFloat
 
     @property
-    def center(self) -> Point:
-        """Centre O, m."""
-        return self.center_m
-
-    @property
-    def radius(self) -> float:
-        """Radius R, m."""
-        return self.radius_m
-
-    @property
-    def safe_distance(self) -> float:
-        """Safe distance dR, m."""
-        return self.safe_distance_m
-
-    @property
     def avoid_radius(self) -> float:
         """Radius of the avoidance circle R + dR (the detour arc), m."""
         return self.radius_m + self.safe_distance_m

@@ -101,7 +101,7 @@ def min_clearance(xy: NDArray[np.float64], obstacles: Sequence[Obstacle]) -> flo
     """Smallest |p - O| - R over the (N, 2) positions and the obstacles, m (None without obstacles)."""
     if not obstacles or len(xy) == 0:
         return None
-    centers = np.array([o.center for o in obstacles])
-    radii = np.array([o.radius for o in obstacles])
+    centers = np.array([o.center_m for o in obstacles])
+    radii = np.array([o.radius_m for o in obstacles])
     d = np.hypot(*(xy[:, None, :] - centers[None, :, :]).transpose(2, 0, 1)) - radii[None, :]
     return float(d.min())

@@ -176,12 +176,12 @@ class SwarmChannels:
                 points=[m.Point3(x=float(x), y=float(y), z=0.0) for x, y in self.scene.path_xy])],
         )]
         for o in self.scene.obstacles:
-            cx, cy = o.center
+            cx, cy = o.center_m
             entities.append(m.SceneEntity(
                 timestamp=stamp, frame_id=FRAME, id=f"obstacle-{o.id}",
                 cylinders=[
                     m.CylinderPrimitive(pose=self._pose(cx, cy, z=10.0),
-                                        size=m.Vector3(x=2 * o.radius, y=2 * o.radius, z=20.0),
+                                        size=m.Vector3(x=2 * o.radius_m, y=2 * o.radius_m, z=20.0),
                                         bottom_scale=1.0, top_scale=1.0, color=self._color(0.9, 0.2, 0.2, 0.7)),
                     m.CylinderPrimitive(pose=self._pose(cx, cy, z=1.0),
                                         size=m.Vector3(x=2 * o.avoid_radius, y=2 * o.avoid_radius, z=2.0),
@@ -189,7 +189,7 @@ class SwarmChannels:
                 ],
                 texts=[m.TextPrimitive(pose=self._pose(cx, cy, z=25.0), billboard=True, font_size=14.0,
                                        scale_invariant=True, color=self._color(1, 1, 1),
-                                       text=f"O{o.id} R {o.radius:.0f} m + {o.safe_distance:.0f} m")],
+                                       text=f"O{o.id} R {o.radius_m:.0f} m + {o.safe_distance_m:.0f} m")],
             ))
         return m.SceneUpdate(entities=entities)
 

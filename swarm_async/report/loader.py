@@ -21,7 +21,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
-from swarm_async.scenario import EdgeConfig, ObstacleConfig, Scenario, ScenarioError, parse_scenario
+from swarm_async.scenario import EdgeConfig, Obstacle, Scenario, ScenarioError, parse_scenario
 from swarm_async.summary import RunSummary, RunSummaryError
 from swarm_async import telemetry
 from swarm_async.telemetry import parse_cell
@@ -121,7 +121,7 @@ class RunData:
         return tuple((a, b) for n, a in enumerate(ids) for b in ids[n + 1:])
 
     @property
-    def obstacles(self) -> tuple[ObstacleConfig, ...]:
+    def obstacles(self) -> tuple[Obstacle, ...]:
         return tuple(self.scenario.obstacles.items) if self.scenario is not None else ()
 
     def events_of(self, kind: str) -> list[Mapping[str, Any]]:

@@ -31,10 +31,10 @@ def test_fields_are_seeded_spaced_off_the_starts_and_detourable(base, seed):
     items = random_obstacles(sc, 3)
     assert items == random_obstacles(sc, 3)  # same seed, same field
     path = nominal_path(sc)
-    centers = np.array([o.center for o in items])
+    centers = np.array([o.center_m for o in items])
     for o in items:
-        assert RADIUS_RANGE_M[0] <= o.radius <= RADIUS_RANGE_M[1]
-        assert o.safe_distance == SAFE_DISTANCE_M
+        assert RADIUS_RANGE_M[0] <= o.radius_m <= RADIUS_RANGE_M[1]
+        assert o.safe_distance_m == SAFE_DISTANCE_M
     starts = np.array([u.position_m for u in sc.uavs])
     for o, c in zip(items, centers):
         assert np.hypot(*(starts - c).T).min() > o.avoid_radius
@@ -53,7 +53,7 @@ def test_fields_are_seeded_spaced_off_the_starts_and_detourable(base, seed):
 def test_spacing_along_a_straight_path():
     for seed in range(1, 30):
         items = random_obstacles(with_overrides(EX3, seed=seed), 3)
-        xs = sorted(o.center[0] for o in items)
+        xs = sorted(o.center_m[0] for o in items)
         assert min(np.diff(xs)) >= SPACING_M - 1e-6
 
 

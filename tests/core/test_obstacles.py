@@ -51,7 +51,7 @@ def arc_points(det: Detour, n: int = 101) -> np.ndarray:
 def assert_detour_invariants(old: VirtualPath, det: Detour, obstacle: Obstacle) -> None:
     new = det.path
     rc = obstacle.avoid_radius
-    O = np.asarray(obstacle.center)
+    O = np.asarray(obstacle.center_m)
     # cut points on the avoidance circle, and A before B
     assert det.s_enter < det.s_exit
     for s in (det.s_enter, det.s_exit):
@@ -66,7 +66,7 @@ def assert_detour_invariants(old: VirtualPath, det: Detour, obstacle: Obstacle) 
         assert np.linalg.norm(b - a) < 1e-4
     # the arc lies on the avoidance circle, is a minor arc and the s bookkeeping adds up
     np.testing.assert_allclose(np.linalg.norm(arc_points(det) - O, axis=1), rc, rtol=1e-9)
-    assert det.arc.radius == pytest.approx(rc) and det.arc.center == obstacle.center
+    assert det.arc.radius == pytest.approx(rc) and det.arc.center == obstacle.center_m
     assert abs(det.arc.sweep) <= math.pi + 1e-9
     assert det.s_arc_end == pytest.approx(det.s_enter + det.arc.length)
     assert new.length == pytest.approx(old.length + det.arc.length - (det.s_exit - det.s_enter))
@@ -192,7 +192,7 @@ def test_detour_on_an_arc_of_example_i(example_i: VirtualPath) -> None:
     c1 = np.asarray(example_i.segments[1].center)
     for p in det.arc.point_at([0.0, det.arc.length]):  # endpoints lie on both circles
         assert np.linalg.norm(p - c1) == pytest.approx(500.0)
-        assert np.linalg.norm(p - np.asarray(ob.center)) == pytest.approx(70.0)
+        assert np.linalg.norm(p - np.asarray(ob.center_m)) == pytest.approx(70.0)
     assert_detour_invariants(example_i, det, ob)
     # O is outside the path's circle, so the detour goes inside it (towards the arc centre)
     mid = det.arc.point_at(det.arc.length / 2)
@@ -220,7 +220,7 @@ def test_detour_from_s_from_uses_next_pass() -> None:
     # apply_detours handles every pass
     new, dets = apply_detours(hairpin, [ob])
     assert [d.obstacle_id for d in dets] == [9, 9]
-    assert path_clearance(new, ob.center)[0] == pytest.approx(80.0)
+    assert path_clearance(new, ob.center_m)[0] == pytest.approx(80.0)
 
 
 def test_path_starting_or_ending_inside_raises(east_line: VirtualPath) -> None:
@@ -252,10 +252,10 @@ def test_obstacle_validation_names_the_field(center, radius, safe_distance, fiel
     assert [".".join(map(str, e["loc"])) for e in info.value.errors()] == [field]
 
 
-def test_obstacle_geometry_names_read_its_fields() -> None:
+def test_an_obstacle_holds_floats_and_its_avoidance_radius() -> None:
     ob = circle(1, (3, -4), 10, 2.5)  # ints become floats, as from a TOML file
-    assert ob.center == ob.center_m == (3.0, -4.0) and type(ob.center[0]) is float
-    assert (ob.radius, ob.safe_distance, ob.avoid_radius) == (10.0, 2.5, 12.5)
+    assert ob.center_m == (3.0, -4.0) and type(ob.center_m[0]) is float
+    assert (ob.radius_m, ob.safe_distance_m, ob.avoid_radius) == (10.0, 2.5, 12.5)
     with pytest.raises(ValidationError, match="frozen"):
         ob.radius_m = 1.0  # type: ignore[misc]
 
@@ -297,9 +297,9 @@ def test_separate_obstacles_get_two_detours_in_any_order(east_line: VirtualPath)
     for det, ob in ((first, b), (second, a)):
         s = np.linspace(det.s_enter, det.s_arc_end, 25)
         np.testing.assert_allclose(
-            np.linalg.norm(new_ab.position(s) - np.asarray(ob.center), axis=1), ob.avoid_radius, rtol=1e-9
+            np.linalg.norm(new_ab.position(s) - np.asarray(ob.center_m), axis=1), ob.avoid_radius, rtol=1e-9
         )
-        assert path_clearance(new_ab, ob.center)[0] == pytest.approx(ob.avoid_radius)
+        assert path_clearance(new_ab, ob.center_m)[0] == pytest.approx(ob.avoid_radius)
     assert np.all(new_ab.joint_gaps() < 1e-6)
     np.testing.assert_allclose(new_ab.end, east_line.end, atol=1e-9)
     # non-cutting obstacles are ignored; duplicate ids are refused
@@ -398,10 +398,10 @@ def check_single_detour(path: VirtualPath, ob: Obstacle, hint: tuple[float, floa
         det = plan_detour(path, ob, side_hint=hint)
     except ObstacleGeometryError:
         return
-    cuts = circle_cuts(path, ob.center, ob.avoid_radius)
+    cuts = circle_cuts(path, ob.center_m, ob.avoid_radius)
     if det is None:
         # no crossing: the path never gets (materially) inside the circle
-        assert path_clearance(path, ob.center)[0] >= ob.avoid_radius - 1e-6
+        assert path_clearance(path, ob.center_m)[0] >= ob.avoid_radius - 1e-6
         return
     assume(det.s_exit - det.s_enter > 1e-3)
     assert det.s_enter in cuts and det.s_exit in cuts
@@ -428,5 +428,5 @@ def test_property_apply_detours_clears_all_circles(case: tuple[VirtualPath, list
     assert apply_detours(path, [b, a]) == (new, dets)
     assert np.all(new.joint_gaps() < 1e-6)
     for ob in (a, b):
-        assert path_clearance(new, ob.center)[0] >= ob.avoid_radius - 1e-6
+        assert path_clearance(new, ob.center_m)[0] >= ob.avoid_radius - 1e-6
     np.testing.assert_allclose(new.end, path.end, atol=1e-6)

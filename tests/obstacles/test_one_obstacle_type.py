@@ -44,7 +44,7 @@ def test_the_scenario_holds_obstacles_and_the_scene_holds_the_same_objects():
     assert len(items) == 2 and all(type(o) is Obstacle for o in items)
     with EX3_FILE.open("rb") as fh:
         in_file = tomllib.load(fh)["obstacles"]["items"]
-    assert [(o.id, o.center, o.radius, o.safe_distance) for o in items] == [
+    assert [(o.id, o.center_m, o.radius_m, o.safe_distance_m) for o in items] == [
         (o["id"], tuple(o["center_m"]), o["radius_m"], o["safe_distance_m"]) for o in in_file
     ]
     scene = scene_of(EX3)
@@ -59,7 +59,7 @@ def test_the_geometry_and_a_uav_get_the_scenario_obstacles():
     # what the world sends and a UAV learns from it: the same type, equal values
     coord = coordination(2)
     assert coord.learn_obstacles([
-        ObstacleInfo(id=o.id, center=o.center, radius=o.radius, safe_distance=o.safe_distance)
+        ObstacleInfo(id=o.id, center=o.center_m, radius=o.radius_m, safe_distance=o.safe_distance_m)
         for o in items
     ]) == [1, 2]
     learnt = tuple(coord.obstacles.values())

@@ -118,5 +118,5 @@ def test_every_reject_reason_is_raised_and_documented() -> None:
     }
     assert seen == set(REJECT_REASONS)
     doc = (Path(__file__).resolve().parents[2] / "docs" / "results-format.md").read_text()
-    row = next(line for line in doc.splitlines() if line.startswith("| `msg_sent`"))
+    row = next(line for line in doc.splitlines() if line.startswith("| `msg_rejected`"))
     assert all(reason in row for reason in REJECT_REASONS), row
