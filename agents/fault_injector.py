@@ -10,7 +10,7 @@
   and signals the child processes: SIGKILL, SIGSTOP / SIGCONT, and a restart callback that
   starts a new process.
 - ``clock_skew``: :class:`SkewedTransport` stamps the UAV's predictions with its skewed
-  clock (realtime runs).
+  clock (realtime runs); :func:`agents.wiring.agent_transport` picks it for a skewed UAV.
 
 The world logs every fault as a ``fault`` event at its scheduled tick.
 """
@@ -62,15 +62,6 @@ class SkewedTransport(ImpairedTransport):
         await super().publish(key, payload, sent_tick=sent_tick)
 
 
-def agent_transport(inner: Transport, policy: ImpairmentPolicy, uav: int,
-                    schedule: FaultSchedule, run_id: str, **kwargs: Any) -> ImpairedTransport:
-    """The impaired transport of UAV ``uav``: skewed if the schedule skews its clock."""
-    if any(uav in f.uavs for f in schedule.of_kind("clock_skew")):
-        return SkewedTransport(inner, policy, uav,
-                               lambda k: schedule.clock_offset_ticks(uav, k), run_id, **kwargs)
-    return ImpairedTransport(inner, policy, uav, **kwargs)
-
-
 # -- process faults in one process ------------------------------------------------------------
 
 
@@ -118,7 +109,7 @@ class Restarter:
     messages, an ``agent_rejoined`` event) should replace the incarnation kept here.
     """
 
-    def __init__(self, world: Any, make_agent: Callable[[int, int], ScheduledFaultAgent],
+    def __init__(self, world: Any, make_agent: Callable[[int, int], UavAgent],
                  tasks: list[asyncio.Task], agents: dict[int, UavAgent]) -> None:
         self.world = world
         self.make_agent = make_agent

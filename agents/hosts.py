@@ -20,30 +20,31 @@ from __future__ import annotations
 import argparse
 import asyncio
 import concurrent.futures
-import contextlib
-import os
-import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from agents.dashboard import Dashboard
-from agents.fault_injector import agent_transport
-from agents.foxglove_live import start_live, stop_live
-from agents.join import JoinDesk, JoinError, find_run, request_join, world_token_key
-from agents.recorder import Recorder
-from agents.runner import RunOutcome, default_out_dir, impairment_policy, new_run_id, print_result
+from agents.join import JoinError, find_run, request_join, world_token_key
+from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result
+from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
-from agents.world import World
+from agents.wiring import (
+    DEFAULT_STARTUP_TIMEOUT_S,
+    agent_transport,
+    impairment_policy,
+    make_agent,
+    pause_on_signals,
+    run_world,
+    stop_on_signals,
+    world_of,
+)
 from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
-from swarm_async.scene import scene_of
 from transport.base import Transport
 from transport.impairments import ImpairedTransport
-from transport.keys import validate_run_id, world_key
+from transport.keys import validate_run_id
 
 __all__ = [
     "DEFAULT_ROUTER_LISTEN",
@@ -56,8 +57,6 @@ __all__ = [
 ]
 
 DEFAULT_ROUTER_LISTEN = "tcp/0.0.0.0:7447"
-#: default bound on waiting for the UAVs (world) or for a world (uav), s
-DEFAULT_STARTUP_TIMEOUT_S = 60.0
 #: after the world's token vanished, how long (beyond clock.deadline_s) agents may still
 #: take to reach its bye before the process gives up on the world, s
 WORLD_GONE_GRACE_S = 5.0
@@ -83,11 +82,6 @@ def parse_ids(text: str) -> list[int]:
     if not ids:
         raise ValueError("--ids: no UAV id given")
     return sorted(ids)
-
-
-def _executor(agents: int) -> concurrent.futures.ThreadPoolExecutor:
-    workers = max(1, min(agents, os.cpu_count() or 1))
-    return concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="fhocp")
 
 
 class WorldGone(RuntimeError):
@@ -148,52 +142,23 @@ async def serve_world(
     stop: asyncio.Event | None = None,
     dashboard: bool = False,
     progress: bool = False,
-    on_run_id: Any = None,
+    on_run_id: Callable[[str], None] | None = None,
     foxglove_port: int | None = None,
+    transport_name: str = "zenoh",
 ) -> RunSummary:
     """Run the world of ``scenario`` on ``transport`` (a client of the router): answer
     joins, wait (at most ``startup_timeout_s``) for every UAV, fly, write ``out_dir``.
-    Returns the summary (``complete`` false when stopped)."""
+    Returns the summary (``complete`` false when stopped). ``transport_name``: what the
+    summary calls the transport (``memory`` when a test serves the world on a memory bus)."""
     run_id = run_id or new_run_id(scenario)
     if on_run_id is not None:
         on_run_id(run_id)
-    recorder = Recorder(out_dir, scenario, scenario_file)
-    world = World(scenario, transport, run_id, recorder, transport_name="zenoh",
-                  deployment=deployment, settle_s=0.5, startup_timeout_s=startup_timeout_s)
-    world.snapshot_key = world_key(run_id, "snapshot")
-    desk = JoinDesk(world)
-    await desk.start()
-    token = await transport.declare_liveliness(world_token_key(run_id))
-    view = Dashboard(lambda: world.snapshot, live=dashboard, progress=progress,
-                     scene=scene_of(scenario), on_quit=(stop or asyncio.Event()).set,
-                     on_pause=world.set_paused)
-    view_task = asyncio.create_task(view.run())
-    live = start_live(view.scene, lambda: world.snapshot, foxglove_port)
-    loop = asyncio.get_running_loop()
-    with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-        # launch's dashboard 'p': SIGUSR1 holds the world, SIGUSR2 resumes it
-        loop.add_signal_handler(signal.SIGUSR1, world.set_paused, True)
-        loop.add_signal_handler(signal.SIGUSR2, world.set_paused, False)
-    task = asyncio.create_task(world.run())
-    stopper = asyncio.create_task((stop or asyncio.Event()).wait())
-    try:
-        done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
-        if stopper in done:
-            world.request_stop()
-        return await task
-    finally:
-        stopper.cancel()
-        if not task.done():
-            world.request_stop()
-            try:
-                await asyncio.wait_for(asyncio.shield(task), 10)
-            except BaseException:
-                task.cancel()
-        view.stop()
-        await asyncio.gather(view_task, return_exceptions=True)
-        await stop_live(live)
-        token.close()
-        desk.close()
+    async with world_of(scenario, transport, out_dir, run_id=run_id, scenario_file=scenario_file,
+                        transport_name=transport_name, deployment=deployment,
+                        startup_timeout_s=startup_timeout_s, served=True) as world:
+        pause_on_signals(world)  # launch's dashboard 'p'
+        return await run_world(world, stop or asyncio.Event(), dashboard=dashboard,
+                               progress=progress, foxglove_port=foxglove_port)
 
 
 # --------------------------------------------------------------------------- UAVs
@@ -236,8 +201,8 @@ async def start_uav_incarnation(
     welcome = await request_join(session, scenario, uav, run_id, timeout_s=startup_timeout_s)
     impaired = agent_transport(session, impairment_policy(scenario), uav,
                                FaultSchedule.of(scenario), run_id, close_inner=False)
-    agent = UavAgent(scenario, uav, impaired, run_id, executor,
-                     incarnation=welcome.incarnation, join_target=welcome.target)
+    agent = make_agent(scenario, uav, impaired, run_id, executor,
+                       incarnation=welcome.incarnation, join_target=welcome.target)
     task = asyncio.create_task(agent.run(), name=f"uav-{uav}-{welcome.incarnation}")
     return UavIncarnation(uav, welcome.incarnation, welcome.tick, agent, impaired, task)
 
@@ -261,7 +226,7 @@ async def serve_uavs(
                         f"(ids {scenario.uav_ids})")
     if run_id is None:
         run_id = await find_run(session, scenario, timeout_s=startup_timeout_s)
-    executor = _executor(len(ids))
+    executor = solver_pool_for(len(ids))
     running: list[UavIncarnation] = []
     stopper = asyncio.create_task((stop or asyncio.Event()).wait())
     gone = asyncio.Event()
@@ -339,14 +304,6 @@ def add_host_arguments(p: argparse.ArgumentParser, *, world: bool) -> None:
                        help="the run to join (default: the one run of this scenario found)")
 
 
-def _stop_event() -> asyncio.Event:
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
-    return stop
-
-
 def router_command(args: argparse.Namespace) -> int:
     listen = args.listen or [DEFAULT_ROUTER_LISTEN]
     problem = _bad_endpoints("--listen", listen)
@@ -355,7 +312,7 @@ def router_command(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
 
     async def main() -> None:
-        await serve_router(listen, _stop_event())
+        await serve_router(listen, stop_on_signals())
 
     try:
         asyncio.run(main())
@@ -384,7 +341,7 @@ def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
     interactive = sys.stdout.isatty() and not args.no_dashboard
 
     async def main() -> RunSummary:
-        stop = _stop_event()
+        stop = stop_on_signals()
         session = await open_client(args.connect, args.startup_timeout)
         async with session:
             return await serve_world(
@@ -417,7 +374,7 @@ def uav_command(scenario: Scenario, args: argparse.Namespace) -> int:
             return EXIT_BAD_INPUT
 
     async def main() -> str:
-        stop = _stop_event()
+        stop = stop_on_signals()
         session = await open_client(args.connect, args.startup_timeout)
         async with session:
             return await serve_uavs(scenario, args.ids, session, run_id=args.run_id,

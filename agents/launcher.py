@@ -26,10 +26,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.dashboard import Dashboard
 from agents.fault_injector import inject_process_faults
-from agents.foxglove_live import start_live, stop_live
 from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result, session_ports
+from agents.wiring import PAUSE_SIGNAL, RESUME_SIGNAL, RunView, stop_on_signals
 from swarm_async.export.mcap_export import export_after_run
 from swarm_async.faults import FaultSchedule
 from swarm_async.kernel import warm_up
@@ -127,14 +126,12 @@ async def launch(
         group_of.update(dict.fromkeys(group, list(group)))
     stop = stop or asyncio.Event()
 
-    def pause(paused: bool) -> None:  # agents.hosts.serve_world: SIGUSR1 holds, SIGUSR2 resumes
+    def pause(paused: bool) -> None:  # agents.wiring.pause_on_signals in the world process
         if procs["world"].poll() is None:
-            procs["world"].send_signal(signal.SIGUSR1 if paused else signal.SIGUSR2)
+            procs["world"].send_signal(PAUSE_SIGNAL if paused else RESUME_SIGNAL)
 
-    view = Dashboard(lambda: snapshot, live=dashboard, progress=progress,
-                     scene=scene_of(scenario), on_quit=stop.set, on_pause=pause)
-    view_task = asyncio.create_task(view.run())
-    live = start_live(view.scene, lambda: snapshot, foxglove_port)
+    view = RunView(lambda: snapshot, scene_of(scenario), stop=stop, on_pause=pause,
+                   dashboard=dashboard, progress=progress, foxglove_port=foxglove_port)
     first_tick: float | None = None  # when the world's first snapshot (tick 0 done) came
     reported: set[str] = set()
 
@@ -174,9 +171,8 @@ async def launch(
             await asyncio.sleep(0.1)
     finally:
         faults.cancel()  # and every process it stopped gets SIGCONT
-        view.stop()
-        await asyncio.gather(view_task, faults, return_exceptions=True)
-        await stop_live(live)
+        await view.close()
+        await asyncio.gather(faults, return_exceptions=True)
         if procs["world"].poll() is None:
             procs["world"].send_signal(signal.SIGINT)
         deadline = time.monotonic() + 10
@@ -212,12 +208,8 @@ def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
     interactive = sys.stdout.isatty() and not args.no_dashboard
 
     async def main() -> RunOutcome:
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-        loop.add_signal_handler(signal.SIGINT, stop.set)
-        loop.add_signal_handler(signal.SIGTERM, stop.set)
         return await launch(scenario, out_dir, args.scenario, dashboard=interactive,
-                            progress=not interactive, stop=stop,
+                            progress=not interactive, stop=stop_on_signals(),
                             foxglove_port=getattr(args, "foxglove", None),
                             ids_per_process=getattr(args, "ids_per_process", 1))
 

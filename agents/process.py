@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import signal
 import sys
 from pathlib import Path
 
@@ -29,6 +28,7 @@ from agents.hosts import (
     serve_world,
 )
 from agents.join import JoinError
+from agents.wiring import stop_on_signals
 from swarm_async.scenario import parse_scenario
 
 
@@ -53,10 +53,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 async def serve(args: argparse.Namespace) -> int:
     scenario = parse_scenario(json.loads(args.scenario.read_text()), args.scenario)
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
     session = await open_client(args.connect, args.startup_timeout)
     async with session:
         if args.role == "world":

@@ -10,78 +10,44 @@ from __future__ import annotations
 import argparse
 import asyncio
 import secrets
-import signal
 import sys
 import time
 from contextlib import AsyncExitStack
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from agents.dashboard import Dashboard
-from agents.foxglove_live import start_live, stop_live
-from agents.join import JoinDesk
-from agents.recorder import Recorder
-from agents.solver_pool import solver_pool
+from agents.fault_injector import Restarter
+from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
-from agents.world import World
+from agents.wiring import (
+    AGENT_GRACE_S,
+    agent_transport,
+    impairment_policy,
+    link_impairment,
+    make_agent,
+    run_world,
+    stop_on_signals,
+    world_of,
+)
 from swarm_async.export.mcap_export import export_after_run
-from agents.fault_injector import Restarter, ScheduledFaultAgent, agent_transport, fault_windows
-from agents.recorder import Recorder
-from agents.uav import UavAgent
-from agents.world import World
 from swarm_async.faults import FaultSchedule
+from swarm_async.formatting import with_unit
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
 from transport.base import Transport
-from transport.impairments import (
-    BernoulliLoss,
-    GilbertElliottLoss,
-    ImpairedTransport,
-    ImpairmentPolicy,
-    LinkImpairment,
-)
 from transport.memory import MemoryBus, MemoryTransport
 
-
-def link_impairment(cfg: Any) -> LinkImpairment:
-    loss = None
-    if cfg.loss is not None:
-        if cfg.loss.model == "bernoulli":
-            loss = BernoulliLoss(cfg.loss.probability)
-        else:
-            loss = GilbertElliottLoss(
-                cfg.loss.p_good_to_bad, cfg.loss.p_bad_to_good, cfg.loss.loss_in_good,
-                cfg.loss.loss_in_bad,
-            )
-    return LinkImpairment(
-        delay_ticks=cfg.delay_ticks,
-        jitter_ticks=cfg.jitter_ticks,
-        loss=loss,
-        duplicate_probability=cfg.duplicate_probability,
-        reorder_probability=cfg.reorder_probability,
-        reorder_extra_ticks=cfg.reorder_extra_ticks,
-    )
-
-
-def impairment_policy(scenario: Scenario) -> ImpairmentPolicy:
-    net = scenario.network
-    return ImpairmentPolicy(
-        seed=scenario.run.seed,
-        default=link_impairment(net.default),
-        overrides={(o.sender, o.receiver): link_impairment(o) for o in net.links},
-        windows=fault_windows(FaultSchedule.of(scenario)),  # partitions and stalls
-    )
-
-
-def network_impaired(scenario: Scenario) -> bool:
-    net = scenario.network
-    links = [net.default, *net.links]
-    return any(
-        (l.loss is not None and (getattr(l.loss, "probability", 1.0) > 0))
-        or l.delay_ticks or l.jitter_ticks or l.duplicate_probability or l.reorder_probability
-        for l in links
-    )
+__all__ = [
+    "RunOutcome",
+    "default_out_dir",
+    "impairment_policy",  # agents.wiring's, importable from here as before
+    "link_impairment",
+    "new_run_id",
+    "print_result",
+    "run_command",
+    "run_single_process",
+    "session_ports",
+]
 
 
 def session_ports(scenario: Scenario, count: int) -> list[int]:
@@ -134,103 +100,78 @@ async def run_single_process(
     kind = scenario.transport.kind
     ids = scenario.uav_ids
     policy = impairment_policy(scenario)
+    schedule = FaultSchedule.of(scenario)
     # before anything is written: a busy fixed port range leaves no results folder.
     # World on ports[0] (base_port when fixed), then the UAVs in id order.
     ports = session_ports(scenario, len(ids) + 1) if kind == "zenoh" else []
-    recorder = Recorder(out_dir, scenario, scenario_file)
-    executor = solver_pool()  # one pool for every agent of this process, a thread per core
+    executor = solver_pool_for(len(ids))  # one pool for every agent of this process
     async with AsyncExitStack() as stack:
-        if kind == "memory":
-            bus = bus if bus is not None else MemoryBus()
-            world_t: Transport = MemoryTransport(bus)
-            agent_inner = {i: MemoryTransport(bus) for i in ids}
-            settle = 0.0
-        else:
-            from transport.zenoh_transport import ZenohTransport, mesh_endpoints
-
-            listen, connect = mesh_endpoints(ports, 0)
-            # a router on base_port: an outside client connected there gets every message
-            world_t = await ZenohTransport.open(listen=listen, connect=connect, mode="router")
-            agent_inner = {}
-            for n, i in enumerate(ids, start=1):
-                listen, connect = mesh_endpoints(ports, n)
-                agent_inner[i] = await ZenohTransport.open(listen=listen, connect=connect)
-            settle = 0.5
-        stack.push_async_callback(world_t.close)
-        schedule = FaultSchedule.of(scenario)
+        world_t, agent_inner = await _open_sessions(scenario, ports, bus, stack)
         transports = {i: agent_transport(agent_inner[i], policy, i, schedule, run_id) for i in ids}
         for t in transports.values():
             stack.push_async_callback(t.close)
-        world = World(
-            scenario, world_t, run_id, recorder, transport_name=kind,
-            deployment="single-process", settle_s=settle,
-        )
-        # answers join requests: agents.hosts.start_uav_incarnation restarts an agent here
-        desk = JoinDesk(world)
-        await desk.start()
-        stack.callback(desk.close)
-        agents = [ScheduledFaultAgent(scenario, i, transports[i], run_id, executor,
-                                      schedule=schedule) for i in ids]
+        world = await stack.enter_async_context(world_of(
+            scenario, world_t, out_dir, run_id=run_id, scenario_file=scenario_file,
+            transport_name=kind, deployment="single-process"))
+        agents = [make_agent(scenario, i, transports[i], run_id, executor, plays_faults=schedule)
+                  for i in ids]
         agent_tasks = [asyncio.create_task(a.run(), name=f"uav-{a.uav}") for a in agents]
         if schedule.of_kind("restart"):
 
-            def reincarnate(i: int, incarnation: int) -> ScheduledFaultAgent:
+            def reincarnate(i: int, incarnation: int) -> UavAgent:
                 t = agent_transport(agent_inner[i], policy, i, schedule, run_id, close_inner=False)
                 stack.push_async_callback(t.close)
-                return ScheduledFaultAgent(scenario, i, t, run_id, executor, schedule=schedule,
-                                           incarnation=incarnation)
+                return make_agent(scenario, i, t, run_id, executor, plays_faults=schedule,
+                                  incarnation=incarnation)
 
             world.before_tick = Restarter(world, reincarnate, agent_tasks,
                                           {a.uav: a for a in agents})
-        world_task = asyncio.create_task(world.run(), name="world")
-        stop = stop or asyncio.Event()
-        view = Dashboard(lambda: world.snapshot, live=dashboard, progress=progress,
-                         scene=world.scene, on_quit=stop.set, on_pause=world.set_paused)
-        view_task = asyncio.create_task(view.run(), name="dashboard")
-        live = start_live(world.scene, lambda: world.snapshot, foxglove_port)
-        stop_task = asyncio.create_task(stop.wait())
-        interrupted = False
         try:
-            done, _ = await asyncio.wait(
-                {world_task, stop_task}, return_when=asyncio.FIRST_COMPLETED
-            )
-            if stop_task in done:
-                interrupted = True
-                world.request_stop()
-                await world_task
+            summary = await run_world(world, stop or asyncio.Event(), dashboard=dashboard,
+                                      progress=progress, foxglove_port=foxglove_port)
         finally:
-            stop_task.cancel()
-            if not world_task.done():
-                world.request_stop()
-                try:
-                    await asyncio.wait_for(asyncio.shield(world_task), 10)
-                except BaseException:
-                    world_task.cancel()
-            view.stop()
-            await asyncio.gather(view_task, return_exceptions=True)
-            await stop_live(live)
-            for task in agent_tasks:
-                if not task.done():
-                    try:
-                        await asyncio.wait_for(task, 2.0)
-                    except BaseException:
-                        task.cancel()
-            await asyncio.gather(*agent_tasks, return_exceptions=True)
+            await _finish_agents(agent_tasks)
             executor.shutdown(wait=True, cancel_futures=True)
-        summary = world_task.result() if world_task.done() and not world_task.cancelled() else world.final_summary
         for task in agent_tasks:
-            if task.done() and not task.cancelled() and task.exception() is not None:
-                raise task.exception()
-    return RunOutcome(summary, out_dir, interrupted or not summary.complete)
+            if not task.cancelled() and task.exception() is not None:
+                raise task.exception()  # type: ignore[misc]
+    return RunOutcome(summary, out_dir, not summary.complete)
 
 
-def install_stop_handler(stop: asyncio.Event) -> None:
-    loop = asyncio.get_running_loop()
-    try:
-        loop.add_signal_handler(signal.SIGINT, stop.set)
-        loop.add_signal_handler(signal.SIGTERM, stop.set)
-    except (NotImplementedError, RuntimeError):
-        pass
+async def _open_sessions(
+    scenario: Scenario, ports: list[int], bus: MemoryBus | None, stack: AsyncExitStack
+) -> tuple[Transport, dict[int, Transport]]:
+    """The world's transport and each UAV's inner one: on ``bus`` (a new one by default)
+    with ``memory``; with ``zenoh`` a router on ``ports[0]`` for the world (an outside
+    client connected there gets every message) and a peer session per UAV, a full mesh."""
+    ids = scenario.uav_ids
+    if scenario.transport.kind == "memory":
+        bus = bus if bus is not None else MemoryBus()
+        world_t: Transport = MemoryTransport(bus)
+        stack.push_async_callback(world_t.close)
+        return world_t, {i: MemoryTransport(bus) for i in ids}
+    from transport.zenoh_transport import ZenohTransport, mesh_endpoints
+
+    listen, connect = mesh_endpoints(ports, 0)
+    world_t = await ZenohTransport.open(listen=listen, connect=connect, mode="router")
+    stack.push_async_callback(world_t.close)
+    inner: dict[int, Transport] = {}
+    for n, i in enumerate(ids, start=1):
+        listen, connect = mesh_endpoints(ports, n)
+        inner[i] = await ZenohTransport.open(listen=listen, connect=connect)
+    return world_t, inner
+
+
+async def _finish_agents(tasks: list[asyncio.Task[None]]) -> None:
+    """After the world's bye: each agent task may take :data:`AGENT_GRACE_S` to end, then
+    it is cancelled."""
+    for task in tasks:
+        if not task.done():
+            try:
+                await asyncio.wait_for(task, AGENT_GRACE_S)
+            except BaseException:
+                task.cancel()
+    await asyncio.gather(*tasks, return_exceptions=True)
 
 
 def print_result(outcome: RunOutcome) -> None:
@@ -242,16 +183,11 @@ def print_result(outcome: RunOutcome) -> None:
         f"{s.scenario}: {state}: {s.ticks} ticks, {s.sim_time_s:.1f} s simulated in "
         f"{s.wall_time_s:.1f} s; solves {s.solves_total} "
         f"({per_uav}); "
-        f"settle {fmt(f.settle_time_s, 's')}; max distance error after settle "
-        f"{fmt(f.max_distance_error_after_settle_m, 'm')} "
-        f"(steady state {fmt(f.max_distance_error_steady_m, 'm')}); "
+        f"settle {with_unit(f.settle_time_s, 's')}; max distance error after settle "
+        f"{with_unit(f.max_distance_error_after_settle_m, 'm')} "
+        f"(steady state {with_unit(f.max_distance_error_steady_m, 'm')}); "
         f"results in {outcome.out_dir}"
     )
-
-
-def fmt(value: float | None, unit: str) -> str:
-    """A summary number to one decimal with its unit, or 'never' for null."""
-    return "never" if value is None else f"{value:.1f} {unit}"
 
 
 def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
@@ -259,11 +195,9 @@ def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
     interactive = sys.stdout.isatty() and not args.no_dashboard
 
     async def main() -> RunOutcome:
-        stop = asyncio.Event()
-        install_stop_handler(stop)
         return await run_single_process(
             scenario, out_dir, args.scenario, dashboard=interactive, progress=not interactive,
-            stop=stop, foxglove_port=getattr(args, "foxglove", None),
+            stop=stop_on_signals(), foxglove_port=getattr(args, "foxglove", None),
         )
 
     from transport.zenoh_transport import PortsInUseError

@@ -15,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
+from swarm_async.formatting import format_number
+
 ColumnKind = Literal["int", "float", "flag", "text"]
 CellValue = int | float | bool | str | None
 
@@ -103,12 +105,6 @@ def columns() -> tuple[Column, ...]:
 
 def column_names(declared: tuple[Column, ...] | None = None) -> list[str]:
     return [c.name for c in (declared if declared is not None else columns())]
-
-
-def format_number(value: float) -> str:
-    """A float as written in the results folder: up to 6 decimals, trailing zeros cut;
-    6 significant digits for magnitudes under 1e-3."""
-    return f"{value:.6g}" if abs(value) < 1e-3 else f"{value:.6f}".rstrip("0").rstrip(".")
 
 
 def format_cell(value: CellValue) -> str:

@@ -1,0 +1,278 @@
+"""The wiring of a run, written once: every deployment builds its pieces here.
+
+``run`` (:mod:`agents.runner`, one process), ``launch``'s children (:mod:`agents.process`)
+and the several-hosts commands (:mod:`agents.hosts`) all take from this module:
+
+* :func:`impairment_policy` -- the scenario's network (loss, delay, duplicates, reordering,
+  per-link overrides, partitions and stalls) as the impairment layer's policy;
+* :func:`agent_transport` -- one UAV's impaired view of a transport (clock-skewed when the
+  fault schedule skews it), and :func:`make_agent` -- its agent;
+* :func:`world_of` -- the world with its recorder (the results folder) and its join desk,
+  and, for agents in other processes, the snapshot key and the world's liveliness token;
+* :func:`~agents.solver_pool.solver_pool_for` -- the one executor policy (re-exported);
+* :func:`stop_on_signals` -- SIGINT/SIGTERM set an :class:`asyncio.Event`;
+* :class:`RunView` -- the terminal dashboard and the live Foxglove stream of a run;
+* :func:`run_world` -- fly the world until it ends or ``stop`` is set, then request its
+  stop, wait for it (bounded) and close the view.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import contextlib
+import signal
+from collections.abc import AsyncIterator, Callable
+from pathlib import Path
+from typing import Any
+
+from agents.dashboard import Dashboard
+from agents.fault_injector import ScheduledFaultAgent, SkewedTransport, fault_windows
+from agents.foxglove_live import Snapshot, start_live, stop_live
+from agents.join import JoinDesk, world_token_key
+from agents.recorder import Recorder
+from agents.solver_pool import solver_pool_for
+from agents.uav import UavAgent
+from agents.world import World
+from swarm_async.faults import FaultSchedule
+from swarm_async.scenario import LinkConfig, Scenario
+from swarm_async.scene import Scene
+from swarm_async.summary import RunSummary
+from transport.base import Transport
+from transport.impairments import (
+    BernoulliLoss,
+    GilbertElliottLoss,
+    ImpairedTransport,
+    ImpairmentPolicy,
+    LinkImpairment,
+)
+from transport.keys import world_key
+from transport.messages import TargetInfo
+
+__all__ = [
+    "AGENT_GRACE_S",
+    "DEFAULT_STARTUP_TIMEOUT_S",
+    "PAUSE_SIGNAL",
+    "RESUME_SIGNAL",
+    "STOP_GRACE_S",
+    "ZENOH_SETTLE_S",
+    "RunView",
+    "agent_transport",
+    "impairment_policy",
+    "link_impairment",
+    "make_agent",
+    "pause_on_signals",
+    "run_world",
+    "solver_pool_for",
+    "stop_on_signals",
+    "world_of",
+]
+
+#: default bound on the world's wait for every UAV to be alive (and for a restarted one), s;
+#: a ``uav`` process waits as long for a world
+DEFAULT_STARTUP_TIMEOUT_S = 60.0
+#: after every agent is alive, a world on Zenoh waits this long before tick 0 (subscriptions
+#: propagate), s; on the memory bus it starts at once
+ZENOH_SETTLE_S = 0.5
+#: after ``stop``: how long the world may take to end its tick and write its summary, s
+STOP_GRACE_S = 10.0
+#: after the world's bye: how long each agent of this process may take to end, s
+AGENT_GRACE_S = 2.0
+#: ``launch``'s dashboard 'p': the launcher holds the world process with this signal ...
+PAUSE_SIGNAL = signal.SIGUSR1
+#: ... and lets it go on with this one
+RESUME_SIGNAL = signal.SIGUSR2
+
+
+# --------------------------------------------------------------------------- network
+
+
+def link_impairment(cfg: LinkConfig) -> LinkImpairment:
+    """One link's impairment (``network.default`` or a ``[[network.links]]`` entry)."""
+    loss: BernoulliLoss | GilbertElliottLoss | None = None
+    if cfg.loss is not None:
+        if cfg.loss.model == "bernoulli":
+            loss = BernoulliLoss(cfg.loss.probability)
+        else:
+            loss = GilbertElliottLoss(
+                cfg.loss.p_good_to_bad, cfg.loss.p_bad_to_good, cfg.loss.loss_in_good,
+                cfg.loss.loss_in_bad,
+            )
+    return LinkImpairment(
+        delay_ticks=cfg.delay_ticks,
+        jitter_ticks=cfg.jitter_ticks,
+        loss=loss,
+        duplicate_probability=cfg.duplicate_probability,
+        reorder_probability=cfg.reorder_probability,
+        reorder_extra_ticks=cfg.reorder_extra_ticks,
+    )
+
+
+def impairment_policy(scenario: Scenario) -> ImpairmentPolicy:
+    """The scenario's network as the policy every UAV's impairment layer applies
+    (seeded by ``run.seed``; partitions and stalls as time windows)."""
+    net = scenario.network
+    return ImpairmentPolicy(
+        seed=scenario.run.seed,
+        default=link_impairment(net.default),
+        overrides={(o.sender, o.receiver): link_impairment(o) for o in net.links},
+        windows=fault_windows(FaultSchedule.of(scenario)),  # partitions and stalls
+    )
+
+
+def agent_transport(inner: Transport, policy: ImpairmentPolicy, uav: int,
+                    schedule: FaultSchedule, run_id: str, **kwargs: Any) -> ImpairedTransport:
+    """The impaired transport of UAV ``uav`` over ``inner``: skewed if the schedule skews
+    its clock. ``kwargs`` go to :class:`~transport.impairments.ImpairedTransport` (e.g.
+    ``close_inner=False`` over a session shared by several agents)."""
+    if any(uav in f.uavs for f in schedule.of_kind("clock_skew")):
+        return SkewedTransport(inner, policy, uav,
+                               lambda k: schedule.clock_offset_ticks(uav, k), run_id, **kwargs)
+    return ImpairedTransport(inner, policy, uav, **kwargs)
+
+
+# --------------------------------------------------------------------------- agents
+
+
+def make_agent(
+    scenario: Scenario,
+    uav: int,
+    transport: Transport,
+    run_id: str,
+    executor: concurrent.futures.Executor | None,
+    *,
+    plays_faults: FaultSchedule | None = None,
+    incarnation: int = 0,
+    join_target: TargetInfo | None = None,
+) -> UavAgent:
+    """The agent of UAV ``uav`` on ``transport`` (its impaired view), solving on
+    ``executor``. ``plays_faults``: in one process the agent plays its own scheduled kill
+    and pause (:class:`~agents.fault_injector.ScheduledFaultAgent`); in a process of its
+    own (None) the launcher signals the process instead."""
+    if plays_faults is not None:
+        return ScheduledFaultAgent(scenario, uav, transport, run_id, executor,
+                                   schedule=plays_faults, incarnation=incarnation)
+    return UavAgent(scenario, uav, transport, run_id, executor,
+                    incarnation=incarnation, join_target=join_target)
+
+
+# --------------------------------------------------------------------------- world
+
+
+@contextlib.asynccontextmanager
+async def world_of(
+    scenario: Scenario,
+    transport: Transport,
+    out_dir: Path,
+    *,
+    run_id: str,
+    scenario_file: Path | None,
+    transport_name: str,
+    deployment: str,
+    startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
+    served: bool = False,
+) -> AsyncIterator[World]:
+    """The world of ``scenario`` on ``transport``, writing the results folder ``out_dir``,
+    with its join desk answering (agents started, or restarted, through
+    :func:`agents.hosts.start_uav_incarnation` join there). ``served``: its agents live in
+    other processes, so the world also publishes its snapshots (the launcher's dashboard)
+    and holds its liveliness token (how ``uav`` processes find the run). On exit the desk
+    stops answering and the token goes."""
+    recorder = Recorder(out_dir, scenario, scenario_file)
+    settle_s = 0.0 if transport_name == "memory" else ZENOH_SETTLE_S
+    world = World(scenario, transport, run_id, recorder, transport_name=transport_name,
+                  deployment=deployment, settle_s=settle_s, startup_timeout_s=startup_timeout_s)
+    if served:
+        world.snapshot_key = world_key(run_id, "snapshot")
+    desk = JoinDesk(world)
+    await desk.start()
+    token = await transport.declare_liveliness(world_token_key(run_id)) if served else None
+    try:
+        yield world
+    finally:
+        if token is not None:
+            token.close()
+        desk.close()
+
+
+def stop_on_signals(stop: asyncio.Event | None = None) -> asyncio.Event:
+    """``stop`` (a new event by default), set by SIGINT or SIGTERM on the running loop:
+    the one way every command turns Ctrl-C into a clean end (where the loop cannot take
+    signal handlers, e.g. off the main thread, the event is only set by its owner)."""
+    stop = stop if stop is not None else asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+            loop.add_signal_handler(sig, stop.set)
+    return stop
+
+
+def pause_on_signals(world: World) -> None:
+    """:data:`PAUSE_SIGNAL` holds ``world`` at its next tick, :data:`RESUME_SIGNAL` lets it
+    go on (how ``launch``'s dashboard pauses the world process)."""
+    loop = asyncio.get_running_loop()
+    with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+        loop.add_signal_handler(PAUSE_SIGNAL, world.set_paused, True)
+        loop.add_signal_handler(RESUME_SIGNAL, world.set_paused, False)
+
+
+class RunView:
+    """The terminal view of a run (a live dashboard, progress lines, or nothing) and, with
+    ``foxglove_port``, its live Foxglove stream; both read ``snapshot()``. Its 'q' sets
+    ``stop``; its 'p' calls ``on_pause``. Start it inside the loop; :meth:`close` it."""
+
+    def __init__(
+        self,
+        snapshot: Callable[[], Snapshot],
+        scene: Scene,
+        *,
+        stop: asyncio.Event,
+        on_pause: Callable[[bool], None] | None,
+        dashboard: bool = False,
+        progress: bool = False,
+        foxglove_port: int | None = None,
+    ) -> None:
+        self.dashboard = Dashboard(snapshot, live=dashboard, progress=progress, scene=scene,
+                                   on_quit=stop.set, on_pause=on_pause)
+        self._task = asyncio.create_task(self.dashboard.run(), name="dashboard")
+        self._live = start_live(scene, snapshot, foxglove_port)
+
+    async def close(self) -> None:
+        self.dashboard.stop()
+        await asyncio.gather(self._task, return_exceptions=True)
+        await stop_live(self._live)
+
+
+async def run_world(
+    world: World,
+    stop: asyncio.Event,
+    *,
+    dashboard: bool = False,
+    progress: bool = False,
+    foxglove_port: int | None = None,
+    grace_s: float = STOP_GRACE_S,
+) -> RunSummary:
+    """Fly ``world`` with its view until it ends or ``stop`` is set; then request its stop
+    (it ends the tick it serves and writes its summary), wait for it at most ``grace_s``
+    (then cancel it) and close the view. Returns the summary (``complete`` false when
+    stopped); an error of the world is raised."""
+    task = asyncio.create_task(world.run(), name="world")
+    view = RunView(lambda: world.snapshot, world.scene, stop=stop, on_pause=world.set_paused,
+                   dashboard=dashboard, progress=progress, foxglove_port=foxglove_port)
+    stopper = asyncio.create_task(stop.wait())
+    try:
+        await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        stopper.cancel()
+        if not task.done():
+            world.request_stop()
+            try:
+                await asyncio.wait_for(asyncio.shield(task), grace_s)
+            except BaseException:
+                task.cancel()
+                await asyncio.gather(task, return_exceptions=True)
+        await view.close()
+    if task.cancelled():
+        summary: RunSummary = world.final_summary
+        return summary
+    return task.result()
