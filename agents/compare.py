@@ -14,26 +14,24 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import statistics
 import time
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from agents.runner import run_single_process
+from agents.batch import BatchRun, fly_batch
+from swarm_async.aggregate import stats
+from swarm_async.formatting import mean_std
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
 from swarm_async.summary import RunSummary
 
 BASELINE = ["E1"]
+ARMS = ("event", "time")
 
-def _stats(values: list[float | None]) -> dict[str, float | None]:
-    clean = [v for v in values if v is not None]
-    if not clean:
-        return {"mean": None, "std": None, "n": 0}
-    return {
-        "mean": statistics.fmean(clean),
-        "std": statistics.stdev(clean) if len(clean) > 1 else 0.0,
-        "n": len(clean),
-    }
+
+def _stats(values: Iterable[float | int | None]) -> dict[str, float | int | None]:
+    """A figure over seeds as compare.json stores it: ``{"mean", "std", "n"}``."""
+    return stats(values).mean_std_n()
 
 
 def _scheme_row(summaries: list[RunSummary]) -> dict[str, Any]:
@@ -57,47 +55,48 @@ def _scheme_row(summaries: list[RunSummary]) -> dict[str, Any]:
         ),
         "min_separation_m": _stats([s.min_separation_m for s in summaries]),
         "min_obstacle_clearance_m": _stats([s.min_obstacle_clearance_m for s in summaries]),
-        "never_settled": sum(1 for s in summaries if s.formation.settle_time_s is None),
+        "never_settled": stats(s.formation.settle_time_s for s in summaries).missing,
         "traffic_per_uav": {k: _stats([t[k] for t in traffic]) for k in traffic[0]},
     }
 
 
 async def compare(
     scenario: Scenario, seeds: list[int], out_dir: Path, scenario_file: Path | None = None,
-    publish: str | None = None,
+    publish: str | None = None, *, jobs: int = 1,
 ) -> dict[str, Any]:
     """Run both schemes on every seed; returns (and writes) the comparison. ``publish``
     overrides ``network.publish`` of the event-triggered scheme (default: the file's); the
-    time-triggered one always publishes at every tick."""
+    time-triggered one always publishes at every tick. ``jobs`` > 1 flies the runs in that
+    many worker processes (the same result: every run is seeded on its own)."""
     if publish is not None:
         scenario = with_overrides(scenario, publish=publish)
     event_trigger = list(scenario.trigger.conditions)
-    per_seed = []
-    runs: dict[str, list[RunSummary]] = {"event": [], "time": []}
+    batch: list[BatchRun] = []
     for seed in seeds:
-        pair = {}
         for label, trigger in (("event", event_trigger), ("time", BASELINE)):
             # the time-triggered scheme publishes at every tick, as in the paper
             sc = with_overrides(scenario, seed=seed, trigger=trigger, transport="memory",
                                 clock="lockstep",
                                 publish=None if label == "event" else "every_tick")
-            outcome = await run_single_process(sc, out_dir / f"{label}-seed{seed}", scenario_file)
-            runs[label].append(outcome.summary)
-            pair[label] = outcome.summary.solves_total
-            pair[f"{label}_messages"] = outcome.summary.mean_traffic_per_uav()["messages_sent"]
-        per_seed.append({"seed": seed, "event_solves": pair["event"], "time_solves": pair["time"],
-                         "ratio": pair["event"] / pair["time"],
-                         "event_messages_per_uav": pair["event_messages"],
-                         "time_messages_per_uav": pair["time_messages"]})
-    ratios = [p["ratio"] for p in per_seed]
+            batch.append(BatchRun(sc, out_dir / f"{label}-seed{seed}", scenario_file))
+    summaries = await fly_batch(batch, jobs)
+    runs = {arm: summaries[n::len(ARMS)] for n, arm in enumerate(ARMS)}
+    per_seed = [
+        {"seed": seed, "event_solves": ev.solves_total, "time_solves": tt.solves_total,
+         "ratio": ev.solves_total / tt.solves_total,
+         "event_messages_per_uav": ev.mean_traffic_per_uav()["messages_sent"],
+         "time_messages_per_uav": tt.mean_traffic_per_uav()["messages_sent"]}
+        for seed, ev, tt in zip(seeds, runs["event"], runs["time"])
+    ]
+    ratio = stats(p["ratio"] for p in per_seed)
     result = {
         "scenario": scenario.run.name,
         "seeds": seeds,
         "event_trigger": event_trigger,
         "baseline_trigger": BASELINE,
         "publish": scenario.network.publish,
-        "ratio": statistics.fmean(ratios),
-        "ratio_std": statistics.stdev(ratios) if len(ratios) > 1 else 0.0,
+        "ratio": ratio.mean,
+        "ratio_std": ratio.std,
         "per_seed": per_seed,
         "event": _scheme_row(runs["event"]),
         "time": _scheme_row(runs["time"]),
@@ -106,12 +105,6 @@ async def compare(
     (out_dir / "compare.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
     (out_dir / "compare.md").write_text(render_markdown(result), encoding="utf-8")
     return result
-
-
-def _fmt(stat: dict[str, float | None], digits: int = 1) -> str:
-    if stat["mean"] is None:
-        return "–"
-    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
 
 
 def render_markdown(result: dict[str, Any]) -> str:
@@ -132,13 +125,13 @@ def render_markdown(result: dict[str, Any]) -> str:
     for label, row in (("event-triggered", ev), ("time-triggered (E1)", tt)):
         lines.append(
             f"| {label} | "
-            + " | ".join(_fmt(row["solves_per_uav"][u], 0) for u in uavs)
-            + f" | {_fmt(row['solves_total'], 0)} | {_fmt(row['settle_time_s'])} | "
-            f"{_fmt(row['max_distance_error_after_settle_m'])} | "
-            f"{_fmt(row['max_shape_error_after_settle_m'])} | "
-            f"{_fmt(row['max_distance_error_steady_m'])} / {_fmt(row['rms_distance_error_steady_m'])} | "
-            f"{_fmt(row['min_separation_m'])} | "
-            f"{_fmt(row['min_obstacle_clearance_m'])} |"
+            + " | ".join(mean_std(row["solves_per_uav"][u], 0) for u in uavs)
+            + f" | {mean_std(row['solves_total'], 0)} | {mean_std(row['settle_time_s'])} | "
+            f"{mean_std(row['max_distance_error_after_settle_m'])} | "
+            f"{mean_std(row['max_shape_error_after_settle_m'])} | "
+            f"{mean_std(row['max_distance_error_steady_m'])} / {mean_std(row['rms_distance_error_steady_m'])} | "
+            f"{mean_std(row['min_separation_m'])} | "
+            f"{mean_std(row['min_obstacle_clearance_m'])} |"
         )
     lines += [
         "",
@@ -155,9 +148,9 @@ def render_markdown(result: dict[str, Any]) -> str:
         t = row["traffic_per_uav"]
         kb = {"mean": t["bytes_sent"]["mean"] / 1e3, "std": t["bytes_sent"]["std"] / 1e3}
         lines.append(
-            f"| {label} | {_fmt(t['predictions_sent'], 0)} | {_fmt(t['heartbeats_sent'], 0)} | "
-            f"{_fmt(t['requests_sent'], 0)} | {_fmt(t['messages_sent'], 0)} | {_fmt(kb)} | "
-            f"{_fmt(t['markers_sent'], 0)} |"
+            f"| {label} | {mean_std(t['predictions_sent'], 0)} | {mean_std(t['heartbeats_sent'], 0)} | "
+            f"{mean_std(t['requests_sent'], 0)} | {mean_std(t['messages_sent'], 0)} | {mean_std(kb)} | "
+            f"{mean_std(t['markers_sent'], 0)} |"
         )
     lines += [
         "",
@@ -176,7 +169,8 @@ def compare_command(args: argparse.Namespace) -> int:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     out_dir = args.out or Path("runs") / f"compare-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     result = asyncio.run(compare(scenario, seeds, out_dir, args.scenario,
-                                 getattr(args, "publish", None)))
+                                 getattr(args, "publish", None),
+                                 jobs=max(1, getattr(args, "jobs", 1))))
     print(render_markdown(result))
     print(f"written: {out_dir / 'compare.json'}, {out_dir / 'compare.md'}")
     return 0

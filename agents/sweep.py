@@ -11,18 +11,16 @@ obstacle's radius R and every tick has exactly one tracker.
 from __future__ import annotations
 
 import argparse
-import asyncio
-import concurrent.futures
 import json
-import multiprocessing
 import os
-import statistics
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from agents.runner import run_single_process
+from agents.batch import BatchRun, fly_batch_sync
+from swarm_async.aggregate import Stats, stats
+from swarm_async.formatting import number
 from swarm_async.obstacle_fields import ObstacleFieldError, with_random_obstacles
 from swarm_async.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 from swarm_async.summary import RunSummary
@@ -49,60 +47,36 @@ def verdict(summary: RunSummary, scenario: Scenario) -> list[str]:
 def _cell(
     summaries: list[RunSummary], verdicts: list[list[str]], separation_m: float
 ) -> dict[str, Any]:
-    def values(get) -> list[float]:
-        return [v for v in (get(s) for s in summaries) if v is not None]
+    def of(get: Callable[[RunSummary], float | int | None]) -> Stats:
+        return stats(get(s) for s in summaries)
 
-    def stats(items: list[float]) -> dict[str, float | None]:
-        return {"mean": statistics.fmean(items) if items else None,
-                "worst": max(items) if items else None}
-
-    steady = values(lambda s: s.formation.max_distance_error_steady_m)
-    seps = values(lambda s: s.min_separation_m)
-    clear = values(lambda s: s.min_obstacle_clearance_m)
+    seps = [v for v in (s.min_separation_m for s in summaries) if v is not None]
     clear_all = [s.min_obstacle_clearance_m for s in summaries]
     dropped = sum(u.messages.dropped for s in summaries for u in s.uavs.values())
     received = sum(u.messages.received for s in summaries for u in s.uavs.values())
     n_uavs = len(summaries[0].uavs)
+    settle = of(lambda s: s.formation.settle_time_s)
     return {
         "runs": len(summaries),
         "survived": sum(1 for v in verdicts if not v),
         "problems": [v for v in verdicts if v],
-        "settled": len(values(lambda s: s.formation.settle_time_s)),
+        "settled": settle.n,
         "incursions": sum(1 for c in clear_all if c is not None and c < 0.0),
         "separation_breaches": sum(1 for v in seps if v < separation_m),
-        "settle_time_s": stats(values(lambda s: s.formation.settle_time_s)),
-        "steady_max_shape_error_m": stats(values(lambda s: s.formation.max_shape_error_steady_m)),
-        "final_max_shape_error_m": stats(values(lambda s: s.formation.max_shape_error_final_m)),
+        "settle_time_s": settle.mean_worst(),
+        "steady_max_shape_error_m": of(lambda s: s.formation.max_shape_error_steady_m).mean_worst(),
+        "final_max_shape_error_m": of(lambda s: s.formation.max_shape_error_final_m).mean_worst(),
         "fallback_ticks": sum(s.safety.fallback_ticks for s in summaries),
-        "steady_max_distance_error_m": {
-            "mean": statistics.fmean(steady) if steady else None,
-            "worst": max(steady) if steady else None,
-        },
-        "min_separation_m": min(seps) if seps else None,
-        "min_obstacle_clearance_m": min(clear) if clear else None,
+        "steady_max_distance_error_m":
+            of(lambda s: s.formation.max_distance_error_steady_m).mean_worst(),
+        "min_separation_m": stats(seps).min,
+        "min_obstacle_clearance_m": stats(clear_all).min,
         "ticks_without_single_tracker": sum(s.ticks_without_single_tracker for s in summaries),
-        "solves_per_uav": statistics.fmean(s.solves_total / n_uavs for s in summaries),
+        "solves_per_uav": of(lambda s: s.solves_total / n_uavs).mean,
         "dropped_share": dropped / (dropped + received) if dropped + received else 0.0,
-        "messages_per_uav_per_s": statistics.fmean(
-            s.mean_traffic_per_uav()["messages_per_s"] for s in summaries),
-        "bytes_per_uav_per_s": statistics.fmean(
-            s.mean_traffic_per_uav()["bytes_per_s"] for s in summaries),
+        "messages_per_uav_per_s": of(lambda s: s.mean_traffic_per_uav()["messages_per_s"]).mean,
+        "bytes_per_uav_per_s": of(lambda s: s.mean_traffic_per_uav()["bytes_per_s"]).mean,
     }
-
-
-@dataclass(frozen=True)
-class SweepRun:
-    """One run of the grid: what to fly and where to write it."""
-
-    scenario: Scenario
-    run_dir: Path
-    scenario_file: Path | None
-
-
-def _fly(run: SweepRun) -> RunSummary:
-    """Fly one run (in a worker process or inline) and return its summary."""
-    outcome = asyncio.run(run_single_process(run.scenario, run.run_dir, run.scenario_file))
-    return outcome.summary
 
 
 def run_scenario(
@@ -160,7 +134,7 @@ def sweep(
         (mode, loss, delay, length)
         for mode in modes for loss in losses for delay in delays for length in lengths
     ]
-    runs: list[tuple[Key, SweepRun]] = []
+    runs: list[tuple[Key, BatchRun]] = []
     for key in keys:
         mode, loss, delay, length = key
         cut = partition_fault(scenario, length, partition_uavs, partition_at_s)
@@ -172,14 +146,9 @@ def sweep(
             name = "" if mode is None else f"{mode}-"
             name += f"loss{loss:g}-delay{delay}"
             name += "" if length is None else f"-partition{length:g}"
-            runs.append((key, SweepRun(sc, out_dir / f"{name}-seed{seed}", scenario_file)))
-    if jobs > 1:
-        context = multiprocessing.get_context("spawn")  # no fork of a process holding Zenoh/threads
-        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
-            summaries = list(pool.map(_fly, [r for _, r in runs]))
-    else:
-        summaries = [_fly(r) for _, r in runs]
-    by_cell: dict[Key, tuple[list, list]] = {k: ([], []) for k in keys}
+            runs.append((key, BatchRun(sc, out_dir / f"{name}-seed{seed}", scenario_file)))
+    summaries = fly_batch_sync([r for _, r in runs], jobs)
+    by_cell: dict[Key, tuple[list[RunSummary], list[list[str]]]] = {k: ([], []) for k in keys}
     for (key, run), summary in zip(runs, summaries):
         by_cell[key][0].append(summary)
         by_cell[key][1].append(verdict(summary, run.scenario))
@@ -219,10 +188,6 @@ def partition_fault(scenario: Scenario, length: float | None, uavs: list[int] | 
     return [{"kind": "partition", "uavs": list(side), "at_s": at_s, "duration_s": length}]
 
 
-def _num(value: float | None, digits: int = 1) -> str:
-    return "–" if value is None else f"{value:.{digits}f}"
-
-
 def render_markdown(result: dict[str, Any]) -> str:
     with_partition = any("partition_s" in c for c in result["cells"])
     lines = [
@@ -248,8 +213,8 @@ def render_markdown(result: dict[str, Any]) -> str:
             f"| {c.get('safety', 'scenario')} | "
             f"{c['loss']:g} | {c['delay_ticks']} | {part}{c['survived']}/{c['runs']} | "
             f"{100 * c['dropped_share']:.0f} % | {c['solves_per_uav']:.0f} | "
-            f"{c['messages_per_uav_per_s']:.2f} | {_num(e['mean'])} / {_num(e['worst'])} | {_num(c['min_separation_m'])} | "
-            f"{_num(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
+            f"{c['messages_per_uav_per_s']:.2f} | {number(e['mean'])} / {number(e['worst'])} | {number(c['min_separation_m'])} | "
+            f"{number(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
     failures = [(c.get("safety", "scenario"), c["loss"], c["delay_ticks"], c.get("partition_s"), p)
                 for c in result["cells"] for p in c["problems"]]
@@ -337,7 +302,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             for seed in seeds:
                 with_random_obstacles(with_overrides(scenario, seed=seed), args.random_obstacles)
         except ObstacleFieldError as exc:
-            raise ScenarioError(str(args.scenario), [f"--random-obstacles: {exc}"]) from exc
+            raise ScenarioError(args.scenario, [f"--random-obstacles: {exc}"]) from exc
     out_dir = args.out or Path("runs") / f"sweep-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     started = time.monotonic()
     result = sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir, args.scenario,

@@ -19,7 +19,6 @@ import argparse
 import asyncio
 import csv
 import json
-import statistics
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,9 @@ import numpy as np
 
 from agents.runner import run_single_process
 from agents.sweep import verdict
+from swarm_async.aggregate import stats
 from swarm_async.faults import fault_outcome
+from swarm_async.formatting import number
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,10 +77,6 @@ async def one_run(sc: Scenario, out: Path) -> dict[str, Any]:
             "min_obstacle_clearance_m": summary.min_obstacle_clearance_m}
 
 
-def _fmt(value: float | None) -> str:
-    return "never" if value is None else f"{value:.1f}"
-
-
 async def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenarios", default="ex3,wedge5")
@@ -106,16 +103,14 @@ async def main() -> None:
                                     faults=faults)
                 slug = "".join(c if c.isalnum() else "-" for c in label)
                 runs.append(await one_run(sc, out / f"{name}-{slug}-seed{seed}"))
-            resettle = [r["resettle_s"] for r in runs]
-            known = [x for x in resettle if x is not None]
-            worst = None if len(known) < len(resettle) else max(known)
-            clear = [r["min_obstacle_clearance_m"] for r in runs
-                     if r["min_obstacle_clearance_m"] is not None]
+            resettle = stats(r["resettle_s"] for r in runs)  # never settled again: worst
+            clear = stats(r["min_obstacle_clearance_m"] for r in runs)
             print(f"| {name} | {label} | {sum(not r['problems'] for r in runs)}/{len(runs)} | "
-                  f"{_fmt(statistics.fmean(known) if known else None)} / {_fmt(worst)} | "
+                  f"{number(resettle.mean, none='never')} / "
+                  f"{number(resettle.worst_if_all, none='never')} | "
                   f"{min(r['worst_separation_m'] for r in runs):.1f} | "
                   f"{max(r['worst_distance_error_m'] for r in runs):.1f} | "
-                  f"{f'{min(clear):.1f}' if clear else '–'} |", flush=True)
+                  f"{number(clear.min)} |", flush=True)
             for r in runs:
                 if r["problems"]:
                     print(f"|   | seed {r['seed']}: {', '.join(r['problems'])} | | | | | |")

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import statistics
 import sys
 import tempfile
 import time
@@ -29,9 +28,11 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from agents.runner import run_single_process  # noqa: E402
+from agents.batch import BatchRun, fly_batch  # noqa: E402
 from swarm_async.scenario import load_scenario, parse_scenario, with_overrides  # noqa: E402
-from swarm_async.summary import RunSummary
+from swarm_async.aggregate import stats  # noqa: E402
+from swarm_async.formatting import mean_std, number  # noqa: E402
+from swarm_async.summary import RunSummary  # noqa: E402
 
 SCENARIOS = [
     "paper_example1", "paper_example2_case_a", "paper_example2_case_b",
@@ -40,12 +41,8 @@ SCENARIOS = [
 MODES = ("every_tick", "on_event")
 
 
-def _stat(values: list[float | None]) -> dict[str, float | None]:
-    clean = [v for v in values if v is not None]
-    if not clean:
-        return {"mean": None, "std": None, "n": 0}
-    return {"mean": statistics.fmean(clean),
-            "std": statistics.stdev(clean) if len(clean) > 1 else 0.0, "n": len(clean)}
+def _stat(values: list[float | None]) -> dict[str, float | int | None]:
+    return stats(values).mean_std_n()
 
 
 def row_of(summaries: list[RunSummary]) -> dict[str, Any]:
@@ -74,10 +71,9 @@ def row_of(summaries: list[RunSummary]) -> dict[str, Any]:
             "ticks_without_single_tracker": s.ticks_without_single_tracker,
         }
     runs = [per_run(s) for s in summaries]
-    out = {k: _stat([r[k] for r in runs]) for k in runs[0]}
-    out["never_settled"] = sum(1 for s in summaries if s.formation.settle_time_s is None)
-    out["worst_steady_max_m"] = max(
-        (r["steady_max_m"] for r in runs if r["steady_max_m"] is not None), default=None)
+    out: dict[str, Any] = {k: _stat([r[k] for r in runs]) for k in runs[0]}
+    out["never_settled"] = stats(s.formation.settle_time_s for s in summaries).missing
+    out["worst_steady_max_m"] = stats(r["steady_max_m"] for r in runs).max
     return out
 
 
@@ -95,21 +91,16 @@ async def run_cell(name: str, seeds: list[int], out: Path, heartbeat_ticks: int 
     file = ROOT / "scenarios" / f"{name}.toml"
     base = with_heartbeat(load_scenario(file), heartbeat_ticks)
     overrides = {k: v for k, v in overrides.items() if v is not None}
-    summaries = []
-    for seed in seeds:
-        sc = with_overrides(base, seed=seed, transport="memory", clock="lockstep", **overrides)
-        tag = "-".join(f"{k}{v}" for k, v in overrides.items()) + f"-hb{heartbeat_ticks}"
-        outcome = await run_single_process(sc, out / f"{name}-{tag}-seed{seed}", file)
-        summaries.append(outcome.summary)
-    return row_of(summaries)
+    tag = "-".join(f"{k}{v}" for k, v in overrides.items()) + f"-hb{heartbeat_ticks}"
+    batch = [BatchRun(with_overrides(base, seed=seed, transport="memory", clock="lockstep",
+                                     **overrides), out / f"{name}-{tag}-seed{seed}", file)
+             for seed in seeds]
+    return row_of(await fly_batch(batch))
 
 
-def fmt(stat: dict[str, float | None], digits: int = 0) -> str:
-    if stat["mean"] is None:
-        return "–"
-    if stat["n"] and stat["n"] > 1:
-        return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
-    return f"{stat['mean']:.{digits}f}"
+def fmt(stat: dict[str, float | int | None], digits: int = 0) -> str:
+    """mean ± std over seeds (the mean alone for one seed)."""
+    return mean_std(stat, digits, bare_single=True)
 
 
 def table_markdown(result: dict[str, Any]) -> str:
@@ -152,7 +143,7 @@ def sweep_markdown(result: dict[str, Any]) -> str:
             f"{fmt(r['messages_per_s'], 2)} | {fmt(r['kB_per_s'], 2)} | "
             f"{fmt(r['recovery_requests'])} / "
             f"{fmt(r['recovered'])} | {fmt(r['steady_max_m'], 1)} / "
-            f"{'–' if worst is None else f'{worst:.1f}'} | {fmt(r['steady_rms_m'], 1)} | "
+            f"{number(worst)} | {fmt(r['steady_rms_m'], 1)} | "
             f"{r['never_settled']} |"
         )
     return "\n".join(lines) + "\n"

@@ -10,6 +10,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from swarm_async.formatting import mean_std
+
 # the paper's figures, from its text (its tables did not survive extraction)
 PAPER = {
     "paper_example1": ("~410 (E1)", "-", "distances converge after ~19.5 s"),
@@ -23,10 +25,9 @@ PAPER = {
 }
 
 
-def fmt(stat: dict, digits: int = 1) -> str:
-    if stat["mean"] is None:
-        return "-"
-    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+def fmt(stat: dict | None, digits: int = 1) -> str:
+    """mean ± std of a compare.json figure; "-" when it is not there (older files)."""
+    return "-" if stat is None else mean_std(stat, digits, none="-")
 
 
 def read_compare(f: Path) -> tuple[dict, dict, dict, Callable[[dict], dict]]:

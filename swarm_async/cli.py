@@ -88,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--duration", type=float, default=None)
     c.add_argument("--safety", choices=["hard", "soft"], default=None,
                    help="override safety.mode for both arms")
+    c.add_argument("--jobs", type=int, default=1,
+                   help="worker processes flying the runs (default 1; the result does not "
+                        "depend on it)")
     _add_publish_option(c)
     ex = sub.add_parser("export", help="a results folder as one MCAP file (Foxglove)")
     ex.add_argument("run_dir", type=Path)
