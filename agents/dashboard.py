@@ -729,19 +729,19 @@ def frame_of_run(scenario_file: str, at_s: float, width: int, height: int,
                         duration_s=at_s, **(overrides or {}))
     with tempfile.TemporaryDirectory() as tmp:
         seen: list[Snapshot] = []
-        import agents.runner as runner
+        import agents.wiring as wiring  # where every deployment builds its dashboard
 
         class Capture(Dashboard):  # keeps the last snapshot of the run
             async def run(self) -> None:
                 await self._stopped.wait()
                 seen.append(self.snapshot())
 
-        saved = runner.Dashboard
-        runner.Dashboard = Capture  # type: ignore[misc]
+        saved = wiring.Dashboard
+        wiring.Dashboard = Capture  # type: ignore[misc]
         try:
             asyncio.run(run_single_process(sc, Path(tmp) / "run"))
         finally:
-            runner.Dashboard = saved  # type: ignore[misc]
+            wiring.Dashboard = saved  # type: ignore[misc]
     console = Console(record=True, width=width, height=height, color_system=None, file=io.StringIO())
     console.print(render(seen[-1], width=width, height=height, scene=scene_of(sc), keys_help=True))
     return console.export_text().rstrip("\n")

@@ -6,7 +6,7 @@ snapshot a few times a second and logs the ticks it has not seen yet, so the run
 waited on. Ticks between two polls are not streamed (the MCAP export has them all); solve
 and handover events are derived from the snapshots (solve counters that grew, a tracker
 that changed). Any deployment that has a snapshot callable can serve it:
-:class:`FoxgloveLive` (``start`` then ``await run()``, ``stop``) or :func:`serve_snapshots`.
+:class:`FoxgloveLive` (``start`` then ``await run()``, ``stop``), as :func:`start_live` does.
 """
 
 from __future__ import annotations
@@ -148,20 +148,6 @@ class FoxgloveLive:
                     pass
         finally:
             self.close()
-
-
-async def serve_snapshots(scene: Scene, snapshot: Callable[[], Snapshot], stop: asyncio.Event,
-                          *, port: int = DEFAULT_PORT, on_start: Callable[[int], None] | None = None) -> None:
-    """Serve ``snapshot()`` on 127.0.0.1:``port`` until ``stop`` is set (for the ``world``
-    command and any other deployment); ``on_start`` gets the bound port."""
-    live = FoxgloveLive(scene, snapshot, port=port)
-    bound = live.start()
-    if on_start is not None:
-        on_start(bound)
-    task = asyncio.create_task(live.run())
-    await stop.wait()
-    live.stop()
-    await task
 
 
 def start_live(scene: Scene, snapshot: Callable[[], Snapshot], port: int | None):

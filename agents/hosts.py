@@ -26,11 +26,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from agents.join import JoinError, find_run, request_join, world_token_key
-from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result
+from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id
 from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
 from agents.wiring import (
     DEFAULT_STARTUP_TIMEOUT_S,
+    ViewOptions,
     agent_transport,
     impairment_policy,
     make_agent,
@@ -140,10 +141,8 @@ async def serve_world(
     startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
     deployment: str = "multi-host",
     stop: asyncio.Event | None = None,
-    dashboard: bool = False,
-    progress: bool = False,
+    view: ViewOptions = ViewOptions(),
     on_run_id: Callable[[str], None] | None = None,
-    foxglove_port: int | None = None,
     transport_name: str = "zenoh",
 ) -> RunSummary:
     """Run the world of ``scenario`` on ``transport`` (a client of the router): answer
@@ -157,8 +156,7 @@ async def serve_world(
                         transport_name=transport_name, deployment=deployment,
                         startup_timeout_s=startup_timeout_s, served=True) as world:
         pause_on_signals(world)  # launch's dashboard 'p'
-        return await run_world(world, stop or asyncio.Event(), dashboard=dashboard,
-                               progress=progress, foxglove_port=foxglove_port)
+        return await run_world(world, stop or asyncio.Event(), view)
 
 
 # --------------------------------------------------------------------------- UAVs
@@ -338,7 +336,6 @@ def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
         print(problem, file=sys.stderr)
         return EXIT_BAD_INPUT
     out_dir = args.out or default_out_dir(scenario)
-    interactive = sys.stdout.isatty() and not args.no_dashboard
 
     async def main() -> RunSummary:
         stop = stop_on_signals()
@@ -346,8 +343,7 @@ def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
         async with session:
             return await serve_world(
                 scenario, session, out_dir, scenario_file=args.scenario,
-                startup_timeout_s=args.startup_timeout, stop=stop, dashboard=interactive,
-                progress=not interactive,
+                startup_timeout_s=args.startup_timeout, stop=stop, view=ViewOptions.of_args(args),
                 on_run_id=lambda r: print(f"run id: {r}", flush=True),
             )
 
@@ -356,9 +352,7 @@ def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
     except RouterUnreachable as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    outcome = RunOutcome(summary, out_dir, not summary.complete)
-    print_result(outcome)
-    return 130 if outcome.interrupted else 0
+    return finish_command(RunOutcome(summary, out_dir, not summary.complete), args)
 
 
 def uav_command(scenario: Scenario, args: argparse.Namespace) -> int:

@@ -27,9 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from agents.fault_injector import inject_process_faults
-from agents.runner import RunOutcome, default_out_dir, new_run_id, print_result, session_ports
-from agents.wiring import PAUSE_SIGNAL, RESUME_SIGNAL, RunView, stop_on_signals
-from swarm_async.export.mcap_export import export_after_run
+from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id, session_ports
+from agents.wiring import PAUSE_SIGNAL, RESUME_SIGNAL, RunView, ViewOptions, stop_on_signals
 from swarm_async.faults import FaultSchedule
 from swarm_async.kernel import warm_up
 from swarm_async.scenario import Scenario
@@ -72,15 +71,14 @@ async def launch(
     out_dir: Path,
     scenario_file: Path | None = None,
     *,
-    dashboard: bool = False,
-    progress: bool = False,
     stop: asyncio.Event | None = None,
     kill_uav_after_s: dict[int, float] | None = None,
-    foxglove_port: int | None = None,
     ids_per_process: int = 1,
+    view: ViewOptions = ViewOptions(),
 ) -> RunOutcome:
-    """Run ``scenario`` as separate processes; ``kill_uav_after_s`` (UAV id -> wall seconds
-    after the world's first tick) kills the process of that UAV, for fault tests."""
+    """Run ``scenario`` as separate processes, shown as ``view`` says (from the world's
+    snapshots); ``kill_uav_after_s`` (UAV id -> wall seconds after the world's first tick)
+    kills the process of that UAV, for fault tests."""
     ids = scenario.uav_ids
     groups = uav_groups(ids, ids_per_process)
     # the router on base_port when fixed; taken before anything is written, so a busy
@@ -130,8 +128,7 @@ async def launch(
         if procs["world"].poll() is None:
             procs["world"].send_signal(PAUSE_SIGNAL if paused else RESUME_SIGNAL)
 
-    view = RunView(lambda: snapshot, scene_of(scenario), stop=stop, on_pause=pause,
-                   dashboard=dashboard, progress=progress, foxglove_port=foxglove_port)
+    shown = RunView(lambda: snapshot, scene_of(scenario), view, stop=stop, on_pause=pause)
     first_tick: float | None = None  # when the world's first snapshot (tick 0 done) came
     reported: set[str] = set()
 
@@ -171,7 +168,7 @@ async def launch(
             await asyncio.sleep(0.1)
     finally:
         faults.cancel()  # and every process it stopped gets SIGCONT
-        await view.close()
+        await shown.close()
         await asyncio.gather(faults, return_exceptions=True)
         if procs["world"].poll() is None:
             procs["world"].send_signal(signal.SIGINT)
@@ -205,13 +202,11 @@ async def launch(
 
 def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
     out_dir = args.out or default_out_dir(scenario)
-    interactive = sys.stdout.isatty() and not args.no_dashboard
 
     async def main() -> RunOutcome:
-        return await launch(scenario, out_dir, args.scenario, dashboard=interactive,
-                            progress=not interactive, stop=stop_on_signals(),
-                            foxglove_port=getattr(args, "foxglove", None),
-                            ids_per_process=getattr(args, "ids_per_process", 1))
+        return await launch(scenario, out_dir, args.scenario, stop=stop_on_signals(),
+                            ids_per_process=getattr(args, "ids_per_process", 1),
+                            view=ViewOptions.of_args(args))
 
     if getattr(args, "ids_per_process", 1) < 1:
         print(f"error: --ids-per-process must be >= 1, got {args.ids_per_process}", file=sys.stderr)
@@ -221,6 +216,4 @@ def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
     except RuntimeError as exc:  # PortsInUseError included: it names transport.base_port
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    print_result(outcome)
-    export_after_run(out_dir, getattr(args, "mcap", None))
-    return 130 if outcome.interrupted else 0
+    return finish_command(outcome, args)

@@ -21,6 +21,7 @@ from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
 from agents.wiring import (
     AGENT_GRACE_S,
+    ViewOptions,
     agent_transport,
     impairment_policy,
     link_impairment,
@@ -39,7 +40,9 @@ from transport.memory import MemoryBus, MemoryTransport
 
 __all__ = [
     "RunOutcome",
+    "EXIT_INTERRUPTED",
     "default_out_dir",
+    "finish_command",
     "impairment_policy",  # agents.wiring's, importable from here as before
     "link_impairment",
     "new_run_id",
@@ -71,6 +74,10 @@ def new_run_id(scenario: Scenario) -> str:
     return f"{scenario.run.name}-{secrets.token_hex(4)}"
 
 
+#: exit code of a run stopped before its last tick (Ctrl-C, SIGTERM, the dashboard's 'q')
+EXIT_INTERRUPTED = 130
+
+
 @dataclass
 class RunOutcome:
     summary: RunSummary
@@ -83,18 +90,16 @@ async def run_single_process(
     out_dir: Path,
     scenario_file: Path | None = None,
     *,
-    dashboard: bool = False,
-    progress: bool = False,
     run_id: str | None = None,
     stop: asyncio.Event | None = None,
     bus: MemoryBus | None = None,
-    foxglove_port: int | None = None,
+    view: ViewOptions = ViewOptions(),
 ) -> RunOutcome:
-    """Run ``scenario`` with the world and all agents in this event loop.
+    """Run ``scenario`` with the world and all agents in this event loop, shown as ``view``
+    says (by default not at all).
 
     ``bus``: with the memory transport, use this bus (so a test can attach its own
     :class:`MemoryTransport` to it, e.g. to inject messages); a fresh one by default.
-    ``foxglove_port``: also stream the run to a live Foxglove server on 127.0.0.1 (0: any port).
     """
     run_id = run_id or new_run_id(scenario)
     kind = scenario.transport.kind
@@ -127,8 +132,7 @@ async def run_single_process(
             world.before_tick = Restarter(world, reincarnate, agent_tasks,
                                           {a.uav: a for a in agents})
         try:
-            summary = await run_world(world, stop or asyncio.Event(), dashboard=dashboard,
-                                      progress=progress, foxglove_port=foxglove_port)
+            summary = await run_world(world, stop or asyncio.Event(), view)
         finally:
             await _finish_agents(agent_tasks)
             executor.shutdown(wait=True, cancel_futures=True)
@@ -192,13 +196,10 @@ def print_result(outcome: RunOutcome) -> None:
 
 def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
     out_dir = args.out or default_out_dir(scenario)
-    interactive = sys.stdout.isatty() and not args.no_dashboard
 
     async def main() -> RunOutcome:
-        return await run_single_process(
-            scenario, out_dir, args.scenario, dashboard=interactive, progress=not interactive,
-            stop=stop_on_signals(), foxglove_port=getattr(args, "foxglove", None),
-        )
+        return await run_single_process(scenario, out_dir, args.scenario, stop=stop_on_signals(),
+                                        view=ViewOptions.of_args(args))
 
     from transport.zenoh_transport import PortsInUseError
 
@@ -207,6 +208,12 @@ def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
     except PortsInUseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    return finish_command(outcome, args)
+
+
+def finish_command(outcome: RunOutcome, args: argparse.Namespace) -> int:
+    """The end of ``run``, ``launch`` and ``world``: the result line, the MCAP export
+    when ``--mcap`` asks for it, and the exit code (130 when interrupted, else 0)."""
     print_result(outcome)
-    export_after_run(out_dir, getattr(args, "mcap", None))
-    return 130 if outcome.interrupted else 0
+    export_after_run(outcome.out_dir, getattr(args, "mcap", None))
+    return EXIT_INTERRUPTED if outcome.interrupted else 0

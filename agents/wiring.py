@@ -11,18 +11,22 @@ and the several-hosts commands (:mod:`agents.hosts`) all take from this module:
   and, for agents in other processes, the snapshot key and the world's liveliness token;
 * :func:`~agents.solver_pool.solver_pool_for` -- the one executor policy (re-exported);
 * :func:`stop_on_signals` -- SIGINT/SIGTERM set an :class:`asyncio.Event`;
-* :class:`RunView` -- the terminal dashboard and the live Foxglove stream of a run;
+* :class:`ViewOptions` and :class:`RunView` -- the terminal dashboard and the live
+  Foxglove stream of a run;
 * :func:`run_world` -- fly the world until it ends or ``stop`` is set, then request its
   stop, wait for it (bounded) and close the view.
 """
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import concurrent.futures
 import contextlib
 import signal
+import sys
 from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +61,7 @@ __all__ = [
     "STOP_GRACE_S",
     "ZENOH_SETTLE_S",
     "RunView",
+    "ViewOptions",
     "agent_transport",
     "impairment_policy",
     "link_impairment",
@@ -216,26 +221,43 @@ def pause_on_signals(world: World) -> None:
         loop.add_signal_handler(RESUME_SIGNAL, world.set_paused, False)
 
 
+@dataclass(frozen=True)
+class ViewOptions:
+    """How a run is shown while it flies: the live terminal ``dashboard``, plain
+    ``progress`` lines (or neither), and a live Foxglove stream on ``foxglove_port``
+    (127.0.0.1; 0: any free port; None: none)."""
+
+    dashboard: bool = False
+    progress: bool = False
+    foxglove_port: int | None = None
+
+    @classmethod
+    def of_args(cls, args: argparse.Namespace) -> ViewOptions:
+        """The command line's choice: the dashboard on a terminal unless ``--no-dashboard``,
+        else progress lines; ``--foxglove [PORT]``."""
+        interactive = sys.stdout.isatty() and not args.no_dashboard
+        return cls(dashboard=interactive, progress=not interactive,
+                   foxglove_port=getattr(args, "foxglove", None))
+
+
 class RunView:
-    """The terminal view of a run (a live dashboard, progress lines, or nothing) and, with
-    ``foxglove_port``, its live Foxglove stream; both read ``snapshot()``. Its 'q' sets
-    ``stop``; its 'p' calls ``on_pause``. Start it inside the loop; :meth:`close` it."""
+    """The terminal view of a run and its live Foxglove stream as ``options`` say; both
+    read ``snapshot()``. Its 'q' sets ``stop``; its 'p' calls ``on_pause``. Start it inside
+    the loop; :meth:`close` it."""
 
     def __init__(
         self,
         snapshot: Callable[[], Snapshot],
         scene: Scene,
+        options: ViewOptions,
         *,
         stop: asyncio.Event,
         on_pause: Callable[[bool], None] | None,
-        dashboard: bool = False,
-        progress: bool = False,
-        foxglove_port: int | None = None,
     ) -> None:
-        self.dashboard = Dashboard(snapshot, live=dashboard, progress=progress, scene=scene,
-                                   on_quit=stop.set, on_pause=on_pause)
+        self.dashboard = Dashboard(snapshot, live=options.dashboard, progress=options.progress,
+                                   scene=scene, on_quit=stop.set, on_pause=on_pause)
         self._task = asyncio.create_task(self.dashboard.run(), name="dashboard")
-        self._live = start_live(scene, snapshot, foxglove_port)
+        self._live = start_live(scene, snapshot, options.foxglove_port)
 
     async def close(self) -> None:
         self.dashboard.stop()
@@ -244,21 +266,16 @@ class RunView:
 
 
 async def run_world(
-    world: World,
-    stop: asyncio.Event,
-    *,
-    dashboard: bool = False,
-    progress: bool = False,
-    foxglove_port: int | None = None,
+    world: World, stop: asyncio.Event, view: ViewOptions = ViewOptions(), *,
     grace_s: float = STOP_GRACE_S,
 ) -> RunSummary:
-    """Fly ``world`` with its view until it ends or ``stop`` is set; then request its stop
+    """Fly ``world``, shown as ``view`` says, until it ends or ``stop`` is set; then request its stop
     (it ends the tick it serves and writes its summary), wait for it at most ``grace_s``
     (then cancel it) and close the view. Returns the summary (``complete`` false when
     stopped); an error of the world is raised."""
     task = asyncio.create_task(world.run(), name="world")
-    view = RunView(lambda: world.snapshot, world.scene, stop=stop, on_pause=world.set_paused,
-                   dashboard=dashboard, progress=progress, foxglove_port=foxglove_port)
+    shown = RunView(lambda: world.snapshot, world.scene, view, stop=stop,
+                    on_pause=world.set_paused)
     stopper = asyncio.create_task(stop.wait())
     try:
         await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
@@ -271,7 +288,7 @@ async def run_world(
             except BaseException:
                 task.cancel()
                 await asyncio.gather(task, return_exceptions=True)
-        await view.close()
+        await shown.close()
     if task.cancelled():
         summary: RunSummary = world.final_summary
         return summary

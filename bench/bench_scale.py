@@ -211,9 +211,9 @@ def profile_run(n: int, duration: float, top: int) -> dict[str, Any]:
     """cProfile of one memory run of ``n`` UAVs (event-triggered): the loop thread plus every
     solver thread, merged; returns the top functions by own time."""
     profiles: list[cProfile.Profile] = []
-    original = runner.solver_pool
-    runner.solver_pool = lambda workers=None: _ProfiledPool(  # type: ignore[assignment]
-        profiles, max_workers=workers or solver_threads(), thread_name_prefix="fhocp")
+    original = runner.solver_pool_for  # the run's one pool, as agents.solver_pool sizes it
+    runner.solver_pool_for = lambda agents: _ProfiledPool(  # type: ignore[assignment]
+        profiles, max_workers=max(1, min(agents, solver_threads())), thread_name_prefix="fhocp")
     main = cProfile.Profile()
     try:
         with tempfile.TemporaryDirectory() as tmp:
@@ -223,7 +223,7 @@ def profile_run(n: int, duration: float, top: int) -> dict[str, Any]:
             wall = time.perf_counter() - start
             main.disable()
     finally:
-        runner.solver_pool = original
+        runner.solver_pool_for = original
     loop_stats = pstats.Stats(main)
     total = pstats.Stats(main)
     for p in profiles:
