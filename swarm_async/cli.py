@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from swarm_async.scenario import (
     Scenario,
@@ -57,7 +58,7 @@ def add_fault_option(p: argparse.ArgumentParser) -> None:
                         '"kind=partition,uavs=1+2,at_s=30,duration_s=10" (repeatable)')
 
 
-def faults_of(args: argparse.Namespace) -> list[dict]:
+def faults_of(args: argparse.Namespace) -> list[dict[str, Any]]:
     """The ``--fault`` options as ``[[faults]]`` entries (ScenarioError when malformed)."""
     return [parse_fault(text) for text in getattr(args, "fault", None) or []]
 
