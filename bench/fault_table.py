@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import csv
 import json
 import tempfile
 from pathlib import Path
@@ -30,6 +29,7 @@ from agents.sweep import verdict
 from swarm_async.aggregate import stats
 from swarm_async.faults import fault_outcome
 from swarm_async.formatting import number
+from swarm_async.report.loader import load_run
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,13 +58,10 @@ SCENARIOS: dict[str, tuple[Path, dict[str, list[dict[str, Any]]]]] = {
 
 
 def outcome_of(out: Path, sc: Scenario) -> dict[str, Any]:
-    with open(out / "trajectory.csv", newline="", encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
-    ids = sc.uav_ids
-    times = np.array([float(r["t"]) for r in rows if int(r["uav"]) == ids[0]])
-    pos = {i: np.array([[float(r["px"]), float(r["py"])] for r in rows if int(r["uav"]) == i])
-           for i in ids}
-    return fault_outcome(sc, times, pos)
+    """The fault outcome of a results folder, read with the report's loader."""
+    run = load_run(out)
+    pos = {i: np.column_stack([run.uavs[i].px, run.uavs[i].py]) for i in sc.uav_ids}
+    return fault_outcome(sc, run.t, pos)
 
 
 async def one_run(sc: Scenario, out: Path) -> dict[str, Any]:
