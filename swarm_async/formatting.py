@@ -5,9 +5,13 @@ standard deviation of a statistic). Pure: no I/O.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from typing import Any
 
-__all__ = ["MISSING", "format_number", "mean_std", "number", "with_unit"]
+import numpy as np
+
+__all__ = ["MISSING", "format_number", "mean_std", "number", "report_value", "with_unit"]
 
 #: what a table shows for a figure that is not there (null, no value over the seeds)
 MISSING = "–"
@@ -42,3 +46,23 @@ def mean_std(stat: Mapping[str, float | int | None], digits: int = 1, *,
         return f"{mean:.{digits}f}"
     std = stat["std"]
     return f"{mean:.{digits}f} ± {std if std is not None else 0.0:.{digits}f}"
+
+
+def report_value(value: Any, unit: str = "") -> str:
+    """A figure of the run report: at most two decimals, trailing zeros cut; ``yes``/``no``
+    for a flag; :data:`MISSING` for null or NaN; then ``unit`` if given."""
+    if value is None:
+        return MISSING
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        text = str(int(value))
+    elif isinstance(value, (float, np.floating)):
+        if not math.isfinite(value):
+            return MISSING
+        text = f"{float(value):.2f}".rstrip("0").rstrip(".")
+        if text in ("-0", ""):
+            text = "0"
+    else:
+        text = str(value)
+    return f"{text} {unit}".rstrip() if unit else text

@@ -13,33 +13,16 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from swarm_async.formatting import MISSING
+from swarm_async.formatting import report_value as fmt
 from swarm_async.summary import FormationSummary, RunSummary, SolveTimes, TrackerSwitch
 
 from .figures import FIGURES, error_band
 from .loader import RunData
 
 _DAGGER = "†"
-_MISSING = "–"
+_MISSING = MISSING
 _COUNTERS = ("sent", "received", "dropped", "late", "rejected")
-
-
-def fmt(value: Any, unit: str = "") -> str:
-    """A number with at most two decimals and no trailing zeros; '–' for None/NaN."""
-    if value is None:
-        return _MISSING
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, (int, np.integer)):
-        text = str(int(value))
-    elif isinstance(value, (float, np.floating)):
-        if not math.isfinite(value):
-            return _MISSING
-        text = f"{float(value):.2f}".rstrip("0").rstrip(".")
-        if text in ("-0", ""):
-            text = "0"
-    else:
-        text = str(value)
-    return f"{text} {unit}".rstrip() if unit else text
 
 
 class _Numbers:

@@ -18,7 +18,7 @@ from swarm_async.report.figures import (
     fig_vtg,
     rolling_increments,
 )
-from swarm_async.report.markdown import fmt
+from swarm_async.formatting import report_value as fmt
 from swarm_async.summary import RunSummary
 
 ALL = [spec.name for spec in FIGURES]
