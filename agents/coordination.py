@@ -33,8 +33,9 @@ from swarm_async.obstacles import (
     nearest_uav_to_line_of_travel,
 )
 from swarm_async.paths import VirtualPath
-from swarm_async.scenario import Obstacle
-from swarm_async.vtg import GuidanceParams, VirtualTarget, anchored_target
+from swarm_async.build import guidance_params, initial_states, nominal_path
+from swarm_async.scenario import Obstacle, Scenario
+from swarm_async.vtg import GuidanceParams, VirtualTarget, anchored_target, initial_target
 from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, TargetInfo
 
 
@@ -87,6 +88,22 @@ class Coordination:
     next_lease_id: int = 0
     was_tracker: bool | None = None
     last_tick: int = -1  # the tick of the last begin_tick: deliveries now are for last_tick + 1
+
+
+    @classmethod
+    def of(cls, scenario: Scenario, uav: int) -> Coordination:
+        """UAV ``uav``'s coordination at the start of a run: the nominal path, no obstacle
+        known, the default tracker owning the target it starts from."""
+        path = nominal_path(scenario)
+        start = initial_states(scenario)[scenario.vtg.default_tracker]
+        guidance = guidance_params(scenario)
+        return cls(
+            uav=uav, default_tracker=scenario.vtg.default_tracker, ts=scenario.run.ts_s,
+            margin=scenario.obstacles.handover_margin_ticks,
+            lead_m=scenario.obstacles.handover_lead_m, guidance=guidance, nominal_path=path,
+            target=initial_target(path, start[:2], float(start[2]), guidance),
+            target_owner=scenario.vtg.default_tracker,
+        )
 
     def __post_init__(self) -> None:
         self.path = self.nominal_path

@@ -18,7 +18,7 @@ import numpy as np
 
 from agents.coordination import Coordination
 from agents.join import agent_role
-from swarm_async.build import agent_rng, guidance_params, initial_states, nominal_path
+from swarm_async.build import agent_rng
 from swarm_async.controller import Decision, LocalController, Observation
 from swarm_async.publish import (
     LastPublished,
@@ -29,7 +29,6 @@ from swarm_async.publish import (
 )
 from swarm_async.scenario import Scenario
 from swarm_async.summary import MessageCounts, TrafficCounts
-from swarm_async.vtg import initial_target
 from transport.base import Delivery, Transport
 from transport.keys import (
     control_key,
@@ -94,20 +93,7 @@ class UavAgent:
         self.executor = executor
         self.controller = LocalController(uav, scenario, agent_rng(scenario, uav))
         self.neighbour_ids = scenario.neighbours(uav)
-        path = nominal_path(scenario)
-        start = initial_states(scenario)[scenario.vtg.default_tracker]
-        target = initial_target(path, start[:2], float(start[2]), guidance_params(scenario))
-        self.coord = Coordination(
-            uav=uav,
-            default_tracker=scenario.vtg.default_tracker,
-            ts=scenario.run.ts_s,
-            margin=scenario.obstacles.handover_margin_ticks,
-            lead_m=scenario.obstacles.handover_lead_m,
-            guidance=guidance_params(scenario),
-            nominal_path=path,
-            target=target,
-            target_owner=scenario.vtg.default_tracker,
-        )
+        self.coord = Coordination.of(scenario, uav)
         if join_target is not None:
             self.coord._consider_target(join_target)
         self.counters = AgentCounters()

@@ -10,9 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.coordination import Coordination
-from swarm_async.build import guidance_params, initial_states, nominal_path
 from swarm_async.scenario import load_scenario
-from swarm_async.vtg import initial_target
 from transport.messages import ObstacleInfo, PredictionMsg
 
 SCENARIO = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "paper_example3_obstacles.toml")
@@ -22,15 +20,7 @@ Drop = Callable[[PredictionMsg], bool]
 
 
 def coordination(uav: int) -> Coordination:
-    path = nominal_path(SCENARIO)
-    start = initial_states(SCENARIO)[SCENARIO.vtg.default_tracker]
-    return Coordination(
-        uav=uav, default_tracker=SCENARIO.vtg.default_tracker, ts=SCENARIO.run.ts_s,
-        margin=SCENARIO.obstacles.handover_margin_ticks, lead_m=SCENARIO.obstacles.handover_lead_m,
-        guidance=guidance_params(SCENARIO), nominal_path=path,
-        target=initial_target(path, start[:2], float(start[2]), guidance_params(SCENARIO)),
-        target_owner=SCENARIO.vtg.default_tracker,
-    )
+    return Coordination.of(SCENARIO, uav)
 
 
 def state(uav: int, tick: int) -> np.ndarray:

@@ -14,12 +14,12 @@ import pytest
 from pydantic import ValidationError
 
 from agents.coordination import Coordination
-from swarm_async.build import guidance_params, initial_states, nominal_path
+from swarm_async.build import nominal_path
 from swarm_async.controller import LocalController, Observation
 from swarm_async.obstacles import apply_detours
 from swarm_async.scenario import Obstacle, Scenario, load_scenario, parse_scenario
 from swarm_async.scene import scene_of
-from swarm_async.vtg import VirtualTarget, initial_target
+from swarm_async.vtg import VirtualTarget
 from transport.messages import ObstacleInfo
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,15 +28,7 @@ EX3 = load_scenario(EX3_FILE)
 
 
 def coordination(uav: int) -> Coordination:
-    path = nominal_path(EX3)
-    start = initial_states(EX3)[EX3.vtg.default_tracker]
-    return Coordination(
-        uav=uav, default_tracker=EX3.vtg.default_tracker, ts=EX3.run.ts_s,
-        margin=EX3.obstacles.handover_margin_ticks, lead_m=EX3.obstacles.handover_lead_m,
-        guidance=guidance_params(EX3), nominal_path=path,
-        target=initial_target(path, start[:2], float(start[2]), guidance_params(EX3)),
-        target_owner=EX3.vtg.default_tracker,
-    )
+    return Coordination.of(EX3, uav)
 
 
 def test_the_scenario_holds_obstacles_and_the_scene_holds_the_same_objects():
