@@ -16,6 +16,7 @@ import csv
 import io
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -59,7 +60,13 @@ class UavTrack:
 
     id: int
     columns: Mapping[str, np.ndarray]
-    fired: tuple[tuple[str, ...], ...]
+    texts: Mapping[str, tuple[str, ...]]  # the text columns, one cell per tick ("" if none)
+
+    @cached_property
+    def fired(self) -> tuple[tuple[str, ...], ...]:
+        """Per tick, the conditions that fired (the ``fired`` cell split at ``|``)."""
+        return tuple(tuple(x.strip() for x in cell.split("|") if x.strip())
+                     for cell in self.texts["fired"])
 
     def __getattr__(self, name: str) -> np.ndarray:
         cols: Mapping[str, np.ndarray] = object.__getattribute__(self, "columns")
@@ -209,7 +216,10 @@ def _read_trajectory(path: Path, expected_uavs: list[int] | None, warnings: list
     cols: dict[int, dict[str, np.ndarray]] = {
         i: {c: np.full(len(ticks), np.nan) for c in numeric} for i in ids
     }
-    fired: dict[int, list[tuple[str, ...]]] = {i: [()] * len(ticks) for i in ids}
+    text_cols = text_columns()
+    texts: dict[int, dict[str, list[str]]] = {
+        i: {c: [""] * len(ticks) for c in text_cols} for i in ids
+    }
     bad_cells = 0
     for row, k, u in zip(rows, tick_col, uav_col):
         j = pos[int(k)]
@@ -221,15 +231,18 @@ def _read_trajectory(path: Path, expected_uavs: list[int] | None, warnings: list
                     target[c][j] = _num(row[index[c]])
                 except ValueError:
                     bad_cells += 1
-        if "fired" in index:
-            fired[int(u)][j] = tuple(x.strip() for x in row[index["fired"]].split("|") if x.strip())
+        for c in text_cols:
+            if c in index:
+                texts[int(u)][c][j] = row[index[c]]
     if bad_cells:
         warnings.append(f"{path.name}: {bad_cells} unreadable cell(s) read as empty")
     holes = [i for i in ids if np.isnan(cols[i]["px"]).any()]
     if holes:
         warnings.append(f"{path.name}: UAV(s) {', '.join(map(str, holes))} lack rows at some ticks")
     uavs = {
-        i: UavTrack(id=i, columns=MappingProxyType(cols[i]), fired=tuple(fired[i])) for i in ids
+        i: UavTrack(id=i, columns=MappingProxyType(cols[i]),
+                    texts=MappingProxyType({c: tuple(v) for c, v in texts[i].items()}))
+        for i in ids
     }
     return _Trajectory(ticks=ticks, t=t, uavs=uavs, dropped_partial_tick=dropped)
 

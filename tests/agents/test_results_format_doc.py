@@ -65,17 +65,20 @@ def test_writer_and_reader_follow_the_column_declaration(clean_short_run: Path) 
 
 def test_a_column_added_to_the_declaration_is_written_and_read(tmp_path: Path,
                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
-    """The one change a new column needs: its declaration (here: the speed above cruise)."""
+    """The one change a new column needs: its declaration (here a number and a text)."""
     extra = Column("speed_above_cruise", "m/s", "float", lambda r: r.state[2] - 25.0)
-    monkeypatch.setattr(telemetry, "TRAJECTORY_COLUMNS", (*TRAJECTORY_COLUMNS, extra))
+    role = Column("role", "–", "text", lambda r: "tracker" if r.tracker else "wing")
+    monkeypatch.setattr(telemetry, "TRAJECTORY_COLUMNS", (*TRAJECTORY_COLUMNS, extra, role))
     out = tmp_path / "run"
     run_in_memory(example1(duration_s=5.0), out)
     with open(out / "trajectory.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
-    assert list(rows[0])[-1] == "speed_above_cruise"
+    assert list(rows[0])[-2:] == ["speed_above_cruise", "role"]
     data = load_run(out)
+    assert data.warnings == ()
     for uid, track in data.uavs.items():
         np.testing.assert_allclose(track.columns["speed_above_cruise"], track.v - 25.0, atol=1e-5)
+        assert track.texts["role"] == tuple("tracker" if f else "wing" for f in track.tracker)
 
 
 def test_every_summary_field_is_written_read_and_documented(clean_short_run: Path) -> None:
