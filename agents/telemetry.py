@@ -18,7 +18,6 @@ import numpy as np
 
 from agents.recorder import Recorder
 from swarm_async.metrics import formation_metrics, obstacle_clearance, resettle_after_obstacles
-from swarm_async.paths import VirtualPath
 from swarm_async.scenario import Scenario
 from swarm_async.scene import Scene, min_clearance, min_separation, shape_errors
 from swarm_async.summary import (
@@ -54,12 +53,12 @@ class UavStats:
 class RunTelemetry:
     """Writes one run's results folder (through ``recorder``) and keeps its statistics."""
 
-    def __init__(self, scenario: Scenario, recorder: Recorder, scene: Scene, path: VirtualPath,
-                 *, run_id: str, transport_name: str, deployment: str) -> None:
+    def __init__(self, scenario: Scenario, recorder: Recorder, scene: Scene, *, run_id: str,
+                 transport_name: str, deployment: str) -> None:
         self.sc = scenario
         self.recorder = recorder
         self.scene = scene
-        self.path = path  # as flown (detours applied)
+        self.path = scene.path  # as flown (detours applied)
         self.run_id = run_id
         self.transport_name = transport_name
         self.deployment = deployment

@@ -30,7 +30,6 @@ from swarm_async.build import (
     nominal_path,
     world_rng,
 )
-from swarm_async.obstacles import ObstacleGeometryError, apply_detours
 from swarm_async.scenario import Scenario
 from swarm_async.scene import scene_of
 from swarm_async.summary import RunSummary
@@ -93,14 +92,10 @@ class World:
         self.states = initial_states(scenario)
         self.rng = world_rng(scenario)
         self.obstacles = scenario.obstacles.items
-        path = nominal_path(scenario)
-        try:
-            self.path, _ = apply_detours(path, self.obstacles)
-        except ObstacleGeometryError:
-            self.path = path
-        recorder.write_path(path.sample(5.0))
-        self.scene = scene_of(scenario)  # edges and obstacles of the snapshot's figures
-        self.telemetry = RunTelemetry(scenario, recorder, self.scene, self.path, run_id=run_id,
+        recorder.write_path(nominal_path(scenario).sample(5.0))
+        # the path as flown (detours applied), edges and obstacles
+        self.scene = scene_of(scenario)
+        self.telemetry = RunTelemetry(scenario, recorder, self.scene, run_id=run_id,
                                       transport_name=transport_name, deployment=deployment)
         self._controls: dict[int, ControlMsg] = {}
         self._answered = asyncio.Event()

@@ -179,25 +179,11 @@ def block_data(
     }
 
 
-def block_scenario(
-    n: int,
-    *,
-    trigger: TriggerChoice = "event",
-    columns: int = 5,
-    spacing_m: float = 150.0,
-    seed: int = 1,
-    duration_s: float = 240.0,
-    name: str | None = None,
-) -> Scenario:
-    """A validated scenario of a block of ``n`` UAVs (ScenarioError if it does not validate).
-
-    ``trigger``: ``"event"`` for wedge5's {E2, E4, E5}, ``"E1"`` for time-triggered.
-    """
-    data = block_data(
-        n, trigger=trigger, columns=columns, spacing_m=spacing_m, seed=seed,
-        duration_s=duration_s, name=name,
-    )
-    return parse_scenario(data, f"<block of {n}>")
+def block_scenario(n: int, **options: Any) -> Scenario:
+    """:func:`block_data` validated (the same ``options``; ScenarioError if it does not
+    validate). ``trigger``: ``"event"`` for wedge5's {E2, E4, E5}, ``"E1"`` for
+    time-triggered."""
+    return parse_scenario(block_data(n, **options), f"<block of {n}>")
 
 
 # --------------------------------------------------------------------------- TOML

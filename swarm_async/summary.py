@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -155,10 +156,15 @@ class RunSummary(_Record):
         default=None, description="launch only: the child processes that exited before the end"
     )
 
-    def to_json(self) -> str:
-        """The file's text (keys in field order, ``dead_processes`` only when known)."""
+    def as_file_object(self) -> dict[str, Any]:
+        """The JSON object of the file: keys in field order, ``dead_processes`` only when
+        known."""
         exclude = {"dead_processes"} if self.dead_processes is None else set()
-        return json.dumps(self.model_dump(mode="json", by_alias=True, exclude=exclude), indent=2)
+        return self.model_dump(mode="json", by_alias=True, exclude=exclude)
+
+    def to_json(self) -> str:
+        """The file's text."""
+        return json.dumps(self.as_file_object(), indent=2)
 
     def write(self, path: Path) -> None:
         path.write_text(self.to_json(), encoding="utf-8")

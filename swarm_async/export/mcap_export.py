@@ -153,8 +153,7 @@ def export_mcap(run_dir: Path, out: Path | None = None) -> ExportResult:
     ticks = read_ticks(run_dir)
     events = read_events(run_dir)
     summary_path = run_dir / "summary.json"
-    summary = (json.loads(RunSummary.read(summary_path).to_json())
-               if summary_path.exists() else None)
+    summary = RunSummary.read(summary_path).as_file_object() if summary_path.exists() else None
     out = Path(out) if out is not None else default_mcap_path(run_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
     context = foxglove.Context()

@@ -136,12 +136,6 @@ class RunData:
         return [e for e in self.events if e.get("type") == kind]
 
 
-# --------------------------------------------------------------------------- helpers
-
-
-_num = parse_cell
-
-
 # --------------------------------------------------------------------------- trajectory
 
 
@@ -228,7 +222,7 @@ def _read_trajectory(path: Path, expected_uavs: list[int] | None, warnings: list
         for c in numeric:
             if c in index:
                 try:
-                    target[c][j] = _num(row[index[c]])
+                    target[c][j] = parse_cell(row[index[c]])
                 except ValueError:
                     bad_cells += 1
         for c in text_cols:
@@ -317,7 +311,7 @@ def _read_virtual_path(path: Path, warnings: list[str]) -> np.ndarray | None:
         for row in reader:
             row = {(k or "").strip(): v for k, v in row.items()}
             try:
-                pts.append((_num(row.get("s") or ""), float(row["x"]), float(row["y"])))
+                pts.append((parse_cell(row.get("s") or ""), float(row["x"]), float(row["y"])))
             except (TypeError, ValueError):
                 continue
     if not pts:

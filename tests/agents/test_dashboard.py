@@ -3,17 +3,19 @@ UAVs, and prints plain progress lines.
 
 Two kinds of snapshot: one from a real run of Example I (world and agents on a memory bus),
 and snapshots of 3, 12 and 100 UAVs made by the world's own snapshot code
-(``World._update_snapshot``) on a scenario built for the size, with states placed by hand.
+(``RunTelemetry.snapshot``) on a scenario built for the size, with states placed by hand.
 """
 
 from __future__ import annotations
 
 import asyncio
-import io
 import concurrent.futures
+import contextlib
+import io
 import json
 import math
 import re
+from collections.abc import AsyncIterator
 from pathlib import Path
 
 import numpy as np
@@ -22,20 +24,36 @@ from rich.console import Console
 
 from agents.dashboard import ARROWS, TRACKER_ARROWS, Dashboard, progress_line, render
 from agents.recorder import Recorder
-from agents.runner import impairment_policy
-from agents.uav import UavAgent
+from agents.wiring import agent_transport, impairment_policy, make_agent, world_of
 from agents.world import World
+from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario, load_scenario, parse_scenario
 from swarm_async.scene import scene_of
 from tests.agents.conftest import ROOT, example1
-from transport.impairments import ImpairedTransport
-from transport.memory import MemoryBus, MemoryTransport
 from swarm_async.summary import MessageCounts
+from transport.memory import MemoryBus, MemoryTransport
 from transport.messages import ControlMsg
 
 TICKS = 6
 SIZES = [(80, 24), (200, 50)]
 EXAMPLE3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
+
+
+@contextlib.asynccontextmanager
+async def world_and_agents(sc: Scenario, out: Path,
+                           run_id: str) -> AsyncIterator[tuple[World, list[asyncio.Task[None]]]]:
+    """A world on a memory bus (results in ``out``) and every UAV agent running on it, built
+    by the wiring every deployment uses."""
+    bus = MemoryBus()
+    policy = impairment_policy(sc)
+    schedule = FaultSchedule.of(sc)
+    async with world_of(sc, MemoryTransport(bus), out, run_id=run_id, scenario_file=None,
+                        transport_name="memory", deployment="single-process") as world:
+        with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+            agents = [make_agent(sc, i, agent_transport(MemoryTransport(bus), policy, i, schedule,
+                                                        run_id), run_id, pool)
+                      for i in sc.uav_ids]
+            yield world, [asyncio.create_task(a.run()) for a in agents]
 
 
 @pytest.fixture(scope="module")
@@ -45,19 +63,11 @@ def snapshot(tmp_path_factory: pytest.TempPathFactory) -> dict:
     out = tmp_path_factory.mktemp("dash")
 
     async def main() -> dict:
-        async with asyncio.timeout(60):
-            bus = MemoryBus()
-            world = World(sc, MemoryTransport(bus), "dash", Recorder(out, sc, None),
-                          transport_name="memory", deployment="single-process")
-            policy = impairment_policy(sc)
-            with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-                agents = [UavAgent(sc, i, ImpairedTransport(MemoryTransport(bus), policy, i), "dash",
-                                   pool) for i in sc.uav_ids]
-                tasks = [asyncio.create_task(a.run()) for a in agents]
-                summary = await world.run()
-                await asyncio.gather(*tasks)
-            assert summary.complete and summary.ticks == TICKS
-            return world.snapshot
+        async with asyncio.timeout(60), world_and_agents(sc, out, "dash") as (world, agents):
+            summary = await world.run()
+            await asyncio.gather(*agents)
+        assert summary.complete and summary.ticks == TICKS
+        return world.snapshot
 
     return asyncio.run(main())
 
@@ -334,29 +344,21 @@ async def test_pause_holds_a_realtime_run(tmp_path: Path) -> None:
     """``p`` (World.set_paused) holds the world at a tick boundary; resumed, the run ends
     complete with every tick."""
     sc = example1(duration_s=4.0, clock="realtime", speed=8.0)
-    async with asyncio.timeout(60):
-        bus = MemoryBus()
-        world = World(sc, MemoryTransport(bus), "pause", Recorder(tmp_path, sc, None),
-                      transport_name="memory", deployment="single-process")
-        policy = impairment_policy(sc)
-        with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-            agents = [UavAgent(sc, i, ImpairedTransport(MemoryTransport(bus), policy, i), "pause",
-                               pool) for i in sc.uav_ids]
-            tasks = [asyncio.create_task(a.run()) for a in agents]
-            world_task = asyncio.create_task(world.run())
-            view = Dashboard(lambda: world.snapshot, live=False, progress=False,
-                             on_pause=world.set_paused)
-            while world.snapshot.get("tick", 0) < 2:
-                await asyncio.sleep(0.01)
-            view.key("p")
-            await asyncio.sleep(0.3)  # let the tick under way finish
-            held = world.snapshot["tick"]
-            assert world.snapshot["paused"] is True
-            await asyncio.sleep(1.0)  # 16 ticks at speed 8
-            assert world.snapshot["tick"] == held
-            view.key("p")
-            summary = await world_task
-            await asyncio.gather(*tasks)
+    async with asyncio.timeout(60), world_and_agents(sc, tmp_path, "pause") as (world, tasks):
+        world_task = asyncio.create_task(world.run())
+        view = Dashboard(lambda: world.snapshot, live=False, progress=False,
+                         on_pause=world.set_paused)
+        while world.snapshot.get("tick", 0) < 2:
+            await asyncio.sleep(0.01)
+        view.key("p")
+        await asyncio.sleep(0.3)  # let the tick under way finish
+        held = world.snapshot["tick"]
+        assert world.snapshot["paused"] is True
+        await asyncio.sleep(1.0)  # 16 ticks at speed 8
+        assert world.snapshot["tick"] == held
+        view.key("p")
+        summary = await world_task
+        await asyncio.gather(*tasks)
     assert summary.complete and summary.ticks == sc.run.ticks
     assert world.snapshot["paused"] is False
 

@@ -3,10 +3,12 @@ folder that is whole up to the last simulated tick."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -31,8 +33,11 @@ def data_lines(out: Path) -> int:
         return 0
 
 
-def interrupt_after(args: list[str], out: Path, cwd: Path, min_rows: int, timeout: float):
-    """Start ``swarm-async ARGS``, SIGINT it once trajectory.csv has ``min_rows`` rows."""
+@contextlib.contextmanager
+def running_until_rows(args: list[str], out: Path, cwd: Path, min_rows: int,
+                       timeout: float) -> Iterator[subprocess.Popen[str]]:
+    """``swarm-async ARGS`` started and let run until trajectory.csv has ``min_rows`` rows
+    (asserting it still runs); killed on leaving if it is still alive."""
     proc = subprocess.Popen([str(CLI), *args], cwd=cwd, env=cli_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
@@ -40,13 +45,19 @@ def interrupt_after(args: list[str], out: Path, cwd: Path, min_rows: int, timeou
         while data_lines(out) < min_rows:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no rows written in time"
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=60)
+            time.sleep(0.02)
+        yield proc
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+
+
+def interrupt_after(args: list[str], out: Path, cwd: Path, min_rows: int, timeout: float):
+    """Start ``swarm-async ARGS``, SIGINT it once trajectory.csv has ``min_rows`` rows."""
+    with running_until_rows(args, out, cwd, min_rows, timeout) as proc:
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
     return proc.returncode, stdout, stderr
 
 
@@ -129,24 +140,13 @@ EXIT_WITHIN_S = 5.0
 def terminate_after(args: list[str], out: Path, cwd: Path, min_rows: int, timeout: float):
     """Start ``swarm-async ARGS``, SIGTERM it once trajectory.csv has ``min_rows`` rows;
     returns (exit code, stderr, seconds until it and every process of the run were gone)."""
-    proc = subprocess.Popen([str(CLI), *args], cwd=cwd, env=cli_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + timeout
-        while data_lines(out) < min_rows:
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline, "no rows written in time"
-            time.sleep(0.02)
+    with running_until_rows(args, out, cwd, min_rows, timeout) as proc:
         sent = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         _, stderr = proc.communicate(timeout=60)
         while our_processes(out) and time.monotonic() - sent < 30:
             time.sleep(0.05)
         gone_after = time.monotonic() - sent
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
     return proc.returncode, stderr, gone_after
 
 

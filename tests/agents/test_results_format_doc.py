@@ -88,7 +88,7 @@ def test_every_summary_field_is_written_read_and_documented(clean_short_run: Pat
     assert list(raw) == [k for k in declared if k != "dead_processes"]
     # the reader: the file parses back to the same model
     summary = summary_of(clean_short_run)
-    assert json.loads(summary.to_json()) == raw
+    assert summary.as_file_object() == raw and json.loads(summary.to_json()) == raw
     # the docs: every key of the model and its nested records
     assert sorted(model_keys(RunSummary) - NAMES) == []
 
