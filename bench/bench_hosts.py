@@ -1,7 +1,8 @@
-"""Benchmark of a run over several hosts: a block formation of N UAVs (default 50 = 5 rows
-x 10) flown by ``swarm-async router | world | uav`` on network-namespace hosts (router and
-world on one, the UAV agents split over the others, ``--ids`` ranges), against the same
-lockstep run in memory in one process.
+"""Benchmark of a run over several hosts: a block formation of N UAVs
+(:func:`swarm_async.formations.block_data`, default 50: rows of 5 behind the apex on
+wedge5's path, as ``scenarios/block50.toml``) flown by ``swarm-async router | world | uav``
+on network-namespace hosts (router and world on one, the UAV agents split over the
+others, ``--ids`` ranges), against the same lockstep run in memory in one process.
 
 Prints the wall time per simulated second of each, their ratio, the ticks at which the
 world had to apply a stored plan (``missed``), and whether the two wrote the same
@@ -21,77 +22,16 @@ import subprocess
 import sys
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from swarm_async.formations import block_data, scenario_toml  # noqa: E402
+from swarm_async.summary import RunSummary  # noqa: E402
 from tests.hosts.netns import NamespaceHosts, namespaces_unavailable  # noqa: E402
-from swarm_async.summary import RunSummary
 
 CLI = Path(sys.executable).with_name("swarm-async")
-SPACING_M = 100.0
-ROWS = 5
-
-
-def block_scenario(uavs: int, duration_s: float) -> str:
-    """TOML of wedge5's settings with ``uavs`` UAVs in ROWS rows flying east on a straight
-    line: row r trails its front UAV by SPACING_M per place; the front UAVs sit beside the
-    centre row's front UAV (the tracker). Edges form a tree: each UAV to the one ahead in
-    its row, each front UAV to its inner neighbour row's front UAV."""
-    base = tomllib.loads((ROOT / "scenarios" / "wedge5.toml").read_text(encoding="utf-8"))
-    cols = -(-uavs // ROWS)
-    centre = ROWS // 2
-    ids: dict[tuple[int, int], int] = {}
-    lines = []
-    n = 0
-    for c in range(cols):
-        for r in range(ROWS):
-            if n == uavs:
-                break
-            n += 1
-            ids[(r, c)] = n
-            x, y = -SPACING_M * c, SPACING_M * (centre - r)
-            lines.append(f"[[uavs]]\nid = {n}\nposition_m = [{x}, {y}]\nspeed_mps = 25.0\n"
-                         f"heading_deg = 0.0\n")
-    edges = []
-    for (r, c), i in ids.items():
-        if c > 0:
-            edges.append(f"{{ a = {ids[(r, c - 1)]}, b = {i}, distance_m = {SPACING_M}, angle_deg = 180.0 }}")
-        elif r != centre:
-            inner = r + 1 if r < centre else r - 1
-            angle = -90.0 if r > centre else 90.0
-            edges.append(f"{{ a = {ids[(inner, 0)]}, b = {i}, distance_m = {SPACING_M}, angle_deg = {angle} }}")
-    text = (f'[run]\nname = "block{uavs}"\nseed = 1\nduration_s = {duration_s}\nts_s = 0.5\n\n'
-            + "\n".join(lines) + "\n[formation]\nedges = [\n  " + ",\n  ".join(edges) + ",\n]\n")
-    for section in ("mpc", "pso", "trigger", "world"):
-        text += "\n" + toml_section(section, base[section])
-    vtg = dict(base["vtg"], default_tracker=ids[(centre, 0)],
-               segments=[{"kind": "line", "length_m": 20000.0}])
-    text += "\n" + toml_section("vtg", vtg)
-    return text
-
-
-def toml_value(v: object) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
-    return repr(v)
-
-
-def toml_section(name: str, table: dict) -> str:
-    flat = {k: v for k, v in table.items() if not isinstance(v, dict)}
-    out = f"[{name}]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in flat.items())
-    for k, v in table.items():
-        if isinstance(v, dict):
-            out += f"\n[{name}.{k}]\n" + "".join(f"{kk} = {toml_value(vv)}\n" for kk, vv in v.items())
-    return out
 
 
 def summary(out: Path) -> RunSummary:
@@ -138,10 +78,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         spec = work / f"block{args.uavs}.toml"
-        spec.write_text(block_scenario(args.uavs, args.duration), encoding="utf-8")
+        data = block_data(args.uavs, duration_s=args.duration, name=f"block{args.uavs}")
+        spec.write_text(scenario_toml(data), encoding="utf-8")
         started = time.monotonic()
-        r = subprocess.run([str(CLI), "run", str(spec), "--no-dashboard", "--out",
-                            str(work / "memory")], capture_output=True, text=True)
+        r = subprocess.run([str(CLI), "run", str(spec), "--transport", "memory", "--no-dashboard",
+                            "--out", str(work / "memory")], capture_output=True, text=True)
         if r.returncode != 0:
             raise SystemExit(r.stderr)
         memory_wall = time.monotonic() - started
