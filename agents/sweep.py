@@ -117,6 +117,7 @@ def sweep(
     partition_at_s: float = 30.0,
     faults: list[dict[str, Any]] | None = None,
     publish: str | None = None,
+    scenario_of: Callable[[int], Scenario] | None = None,
 ) -> dict[str, Any]:
     """Run every (safety mode, loss, delay, [partition length,] seed); returns (and writes
     sweep.json / sweep.md) the grid. ``publish`` overrides ``network.publish`` (default:
@@ -124,7 +125,9 @@ def sweep(
     every run is seeded on its own, so the grid does not depend on ``jobs``.
     ``partitions_s``: a grid dimension of partition lengths, s (0: none) of
     ``partition_uavs`` (default: the lowest UAV id) from the rest at ``partition_at_s``;
-    ``faults``: ``[[faults]]`` entries added to every run."""
+    ``faults``: ``[[faults]]`` entries added to every run; ``scenario_of``: each seed flies
+    its own scenario (``swarm-async sweep --random-scenario``: drawn by
+    swarm_async.scenario_gen), ``scenario`` then only names the sweep."""
     if publish is not None:
         scenario = with_overrides(scenario, publish=publish)
     modes: list[str | None] = list(safety_modes) if safety_modes else [None]
@@ -139,7 +142,10 @@ def sweep(
         mode, loss, delay, length = key
         cut = partition_fault(scenario, length, partition_uavs, partition_at_s)
         for seed in seeds:
-            sc = run_scenario(scenario, seed=seed, loss=loss, delay=delay,
+            base = scenario if scenario_of is None else scenario_of(seed)
+            if publish is not None and scenario_of is not None:
+                base = with_overrides(base, publish=publish)
+            sc = run_scenario(base, seed=seed, loss=loss, delay=delay,
                               burst_length=burst_length, safety=mode,
                               random_obstacles=random_obstacles,
                               faults=[*(faults or []), *cut])
@@ -171,6 +177,7 @@ def sweep(
         "separation_m": scenario.mpc.separation_m,
         "obstacles": "scenario" if random_obstacles is None else
                      f"{random_obstacles} random per run (seeded)",
+        "random_scenario": scenario_of is not None,
         "cells": cells,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -249,8 +256,30 @@ def _ints(text: str) -> list[int]:
     return [int(x) for x in text.split(",") if x.strip()]
 
 
+def _n_range(text: str) -> tuple[int, int]:
+    low, _, high = text.partition("-")
+    try:
+        n_min, n_max = int(low), int(high or low)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--n-range takes MIN-MAX (UAVs), e.g. 3-20; got {text!r}") from None
+    return n_min, n_max
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", type=Path)
+    p.add_argument("scenario", type=Path, nargs="?", default=None,
+                   help="scenario TOML file (not with --random-scenario)")
+    p.add_argument("--random-scenario", action="store_true",
+                   help="each seed flies its own scenario drawn by `swarm-async generate --seed S` "
+                        "(swarm_async/scenario_gen.py)")
+    p.add_argument("--n-range", type=_n_range, default=(3, 20), metavar="MIN-MAX",
+                   help="with --random-scenario: UAVs per drawn scenario (default 3-20)")
+    p.add_argument("--formation", default=None,
+                   help="with --random-scenario: only this formation kind (v, arrowhead, "
+                        "line_abreast, column, block, ring, tree)")
+    p.add_argument("--arcs", type=int, default=None,
+                   help="with --random-scenario: arcs per path (default 1-3 drawn)")
+    p.add_argument("--obstacles", type=int, default=None,
+                   help="with --random-scenario: obstacles per scenario (default 0-3 drawn)")
     p.add_argument("--loss", type=_floats, default=[0.0, 0.1, 0.3, 0.5],
                    help="loss rates on every link, comma-separated (default 0,0.1,0.3,0.5)")
     p.add_argument("--delay-ticks", type=_ints, default=[0, 2, 4],
@@ -283,8 +312,41 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_fault_option(p)
 
 
+def _random_scenarios(
+    args: argparse.Namespace, seeds: list[int]
+) -> tuple[Scenario, Callable[[int], Scenario]]:
+    """The first seed's drawn scenario (names the sweep) and the draw of every seed; each
+    draw checked before the first run (a bad option: ScenarioError naming it)."""
+    from swarm_async.scenario_gen import GeneratorError, generate
+
+    n_min, n_max = args.n_range
+    options = dict(n_min=n_min, n_max=n_max, formation=args.formation, arcs=args.arcs,
+                   obstacles=args.obstacles)
+    where = Path("<sweep --random-scenario>")
+    drawn: dict[int, Scenario] = {}
+    try:
+        for seed in seeds:
+            drawn[seed] = with_overrides(generate(seed, **options), duration_s=args.duration)
+    except GeneratorError as exc:
+        raise ScenarioError(where, [str(exc)]) from exc
+    first = drawn[seeds[0]].model_dump(mode="json")
+    first["run"]["name"] = f"random-n{n_min}-{n_max}" + (f"-{args.formation}" if args.formation else "")
+    from swarm_async.scenario import parse_scenario
+
+    return parse_scenario(first, str(where)), drawn.__getitem__
+
+
 def sweep_command(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    scenario_of = None
+    if args.random_scenario:
+        if args.scenario is not None:
+            raise ScenarioError(args.scenario, ["--random-scenario draws the scenarios: give no file"])
+        scenario, scenario_of = _random_scenarios(args, seeds)
+    elif args.scenario is None:
+        raise ScenarioError(Path("<sweep>"), ["a scenario file or --random-scenario is required"])
+    else:
+        scenario = load_scenario(args.scenario)
     scenario = with_overrides(scenario, duration_s=args.duration)
     for loss in args.loss:  # every grid value checked before the first run
         with_overrides(scenario, loss=loss, burst_length=args.burst_length)
@@ -296,20 +358,22 @@ def sweep_command(args: argparse.Namespace) -> int:
     for length in args.partition_s or []:
         with_overrides(scenario, faults=[*faults, *partition_fault(
             scenario, length, args.partition_uavs, args.partition_at_s)])
-    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     if args.random_obstacles is not None:
         try:  # every seed's field checked before the first run
             for seed in seeds:
-                with_random_obstacles(with_overrides(scenario, seed=seed), args.random_obstacles)
+                base = scenario if scenario_of is None else scenario_of(seed)
+                with_random_obstacles(with_overrides(base, seed=seed), args.random_obstacles)
         except ObstacleFieldError as exc:
-            raise ScenarioError(args.scenario, [f"--random-obstacles: {exc}"]) from exc
+            raise ScenarioError(args.scenario or Path("<sweep --random-scenario>"),
+                                [f"--random-obstacles: {exc}"]) from exc
     out_dir = args.out or Path("runs") / f"sweep-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     started = time.monotonic()
     result = sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir, args.scenario,
                    args.burst_length, safety_modes=args.safety,
                    random_obstacles=args.random_obstacles, jobs=max(1, args.jobs),
                    partitions_s=args.partition_s, partition_uavs=args.partition_uavs,
-                   partition_at_s=args.partition_at_s, faults=faults, publish=args.publish)
+                   partition_at_s=args.partition_at_s, faults=faults, publish=args.publish,
+                   scenario_of=scenario_of)
     elapsed = time.monotonic() - started
     print(render_markdown(result))
     n_runs = sum(c["runs"] for c in result["cells"])

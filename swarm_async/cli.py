@@ -1,4 +1,4 @@
-"""Command line: ``swarm-async validate | run | launch | report | export | compare | sweep |
+"""Command line: ``swarm-async validate | generate | run | launch | report | export | compare | sweep |
 router | world | uav``.
 
 Exit codes: 0 success, 2 bad input (scenario file, arguments), 1 run failure, 130 Ctrl-C
@@ -69,6 +69,39 @@ def _add_publish_option(p: argparse.ArgumentParser) -> None:
                         "changed (plus heartbeats)")
 
 
+def add_generate_arguments(p: argparse.ArgumentParser) -> None:
+    """``swarm-async generate --seed S [--n-min A --n-max B] [--formation K] [--arcs A]
+    [--obstacles K] [--out FILE]``."""
+    p.add_argument("--seed", type=int, required=True, help="the draw's seed (also run.seed)")
+    p.add_argument("--n-min", type=int, default=3, help="fewest UAVs (default 3)")
+    p.add_argument("--n-max", type=int, default=50, help="most UAVs (default 50)")
+    p.add_argument("--formation", default=None,
+                   help="only this kind: v, arrowhead, line_abreast, column, block, ring, tree")
+    p.add_argument("--arcs", type=int, default=None, help="arcs on the path (default 1-3 drawn)")
+    p.add_argument("--obstacles", type=int, default=None,
+                   help="obstacles (default 0-3 drawn, as many as the path has room for)")
+    p.add_argument("--out", type=Path, default=None, help="TOML file to write (default: stdout)")
+
+
+def generate_command(args: argparse.Namespace) -> int:
+    """Write the drawn scenario's TOML (``swarm-async run FILE`` replays it exactly)."""
+    from swarm_async.scenario_gen import GeneratorError, generated_toml
+
+    options = {"n_min": args.n_min, "n_max": args.n_max, "formation": args.formation,
+               "arcs": args.arcs, "obstacles": args.obstacles}
+    try:
+        text = generated_toml(args.seed, **{k: v for k, v in options.items() if v is not None})
+    except GeneratorError as exc:
+        print(f"error: generate: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        args.out.write_text(text, encoding="utf-8")
+        print(f"written: {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="swarm-async", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -97,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("run_dir", type=Path)
     ex.add_argument("--mcap", nargs="?", const="", default="", metavar="OUT",
                     help="MCAP file to write (default RUN_DIR/run.mcap)")
+    add_generate_arguments(sub.add_parser(
+        "generate", help="draw a scenario (formation, path, starts, obstacles) from a seed"))
     sw = sub.add_parser("sweep", help="survival over a grid of loss rates and delays")
     from agents.sweep import add_arguments
 
@@ -201,6 +236,8 @@ def main(argv: list[str] | None = None) -> int:
             from agents.compare import compare_command
 
             return compare_command(args)
+        if args.command == "generate":
+            return generate_command(args)
         if args.command == "sweep":
             from agents.sweep import sweep_command
 

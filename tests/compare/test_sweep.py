@@ -109,3 +109,24 @@ def test_sweep_command_rejects_a_bad_grid_before_running(tmp_path):
     assert "network.default.loss.bernoulli.probability" in r.stderr
     assert "Traceback" not in r.stderr
     assert not out.exists()
+
+
+def test_random_scenario_sweep_flies_each_seeds_own_draw(tmp_path):
+    from swarm_async.cli import main
+    from swarm_async.scenario_gen import generate
+
+    out = tmp_path / "random"
+    code = main(["sweep", "--random-scenario", "--n-range", "3-4", "--loss", "0",
+                 "--delay-ticks", "2", "--seeds", "2", "--first-seed", "5", "--duration", "6",
+                 "--jobs", "1", "--out", str(out)])
+    assert code == 0
+    result = json.loads((out / "sweep.json").read_text())
+    assert result["random_scenario"] is True and result["cells"][0]["runs"] == 2
+    for seed in (5, 6):
+        flown = json.loads((out / f"loss0-delay2-seed{seed}" / "scenario.json").read_text())
+        drawn = generate(seed, n_min=3, n_max=4)
+        assert flown["run"]["name"] == drawn.run.name
+        assert len(flown["uavs"]) == len(drawn.uavs)
+        assert flown["network"]["default"]["delay_ticks"] == 2
+    assert main(["sweep", "--random-scenario", str(CASE_A), "--seeds", "1"]) == 2
+    assert main(["sweep", "--random-scenario", "--n-range", "9-3", "--seeds", "1"]) == 2
