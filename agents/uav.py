@@ -28,6 +28,7 @@ from swarm_async.publish import (
     decide_publish,
 )
 from swarm_async.scenario import Scenario
+from swarm_async.stage_clock import count, stage
 from swarm_async.summary import MessageCounts, TrafficCounts
 from transport.base import Delivery, Transport
 from transport.keys import (
@@ -105,6 +106,7 @@ class UavAgent:
         self._seq = 0
         self._last_tick = -1  # newest tick answered
         self._pending_detections: list[int] = []
+        self._detected_now: list[int] = []  # obstacles the world's state message showed
         self._pending_handovers: list[HandoverNote] = []
         self.max_bytes = scenario.network.max_message_bytes
         self.ready = asyncio.Event()  # set once subscribed and alive (a restart waits on it)
@@ -135,6 +137,10 @@ class UavAgent:
         self.rejections.append(f"{exc.reason}: {exc.detail}")
 
     def _on_state(self, delivery: Delivery) -> None:
+        with stage("receive_decode"):
+            self._receive_state(delivery)
+
+    def _receive_state(self, delivery: Delivery) -> None:
         msg: StateMsg | ByeMsg
         try:
             if delivery.key.endswith("/bye"):
@@ -168,6 +174,10 @@ class UavAgent:
     def _on_prediction(self, delivery: Delivery) -> None:
         """Everything a neighbour broadcasts: predictions, and with ``on_event`` also
         heartbeats, requests and lockstep markers (swarm_async/publish.py)."""
+        with stage("receive_decode"):
+            self._receive_broadcast(delivery)
+
+    def _receive_broadcast(self, delivery: Delivery) -> None:
         try:
             msg = decode_broadcast(
                 delivery.payload, key=delivery.key, run_id=self.run_id,
@@ -250,7 +260,17 @@ class UavAgent:
     async def handle_tick(self, msg: StateMsg) -> None:
         tick = msg.tick
         await self._await_neighbours(tick)
-        self.transport.advance_to(tick)
+        with stage("receive_decode"):  # held neighbour messages released now
+            self.transport.advance_to(tick)
+        with stage("tick_observe"):
+            obs = self._observe(tick, msg)
+        loop = asyncio.get_running_loop()
+        decision = await loop.run_in_executor(self.executor, self.controller.decide, obs)
+        with stage("publish"):
+            await self._answer(tick, obs, decision)
+
+    def _observe(self, tick: int, msg: StateMsg) -> Observation:
+        """What this UAV knows at ``tick`` (the tracker role and target decided now)."""
         state = np.asarray(msg.state, dtype=float)
         detected = self.coord.learn_obstacles(msg.obstacles)
         new_obstacles = detected + self._pending_detections
@@ -278,8 +298,13 @@ class UavAgent:
             new_obstacle=bool(new_obstacles),
             tracker_changed=changed,
         )
-        loop = asyncio.get_running_loop()
-        decision = await loop.run_in_executor(self.executor, self.controller.decide, obs)
+        self._detected_now = detected
+        return obs
+
+    async def _answer(self, tick: int, obs: Observation, decision: Decision) -> None:
+        """Publish this tick's prediction (or marker) and the control to the world."""
+        is_tracker, detected = obs.is_tracker, self._detected_now
+        state = obs.state
         if is_tracker:
             self.coord.own_target(decision.next_target)
         # seq never below the tick: a restarted agent (a new incarnation, seq from 0) is not
@@ -323,9 +348,10 @@ class UavAgent:
         )
         self._pending_handovers = []
         self.rejections = []
-        await self.transport.publish(
-            control_key(self.run_id, self.uav), encode(control), sent_tick=tick
-        )
+        payload = encode(control)
+        count("control_messages")
+        count("control_bytes", len(payload))
+        await self.transport.publish(control_key(self.run_id, self.uav), payload, sent_tick=tick)
 
     def _partners(self, tick: int) -> tuple[dict, dict[int, np.ndarray]]:
         """The neighbour predictions used as formation partners, and the lost neighbours
@@ -407,6 +433,8 @@ class UavAgent:
             msg = IdleMsg(run_id=run_id, sender=me, tick=tick)
         payload = encode(msg)
         self._count(msg, "sent", len(payload))
+        count("broadcast_messages")
+        count("broadcast_bytes", len(payload))
         await self.transport.publish(prediction_key(self.run_id, self.uav), payload, sent_tick=tick)
 
     def _network_counters(self, tick: int) -> MessageCounts:

@@ -32,6 +32,7 @@ from swarm_async.build import (
 )
 from swarm_async.scenario import Scenario
 from swarm_async.scene import scene_of
+from swarm_async.stage_clock import count, stage
 from swarm_async.summary import RunSummary
 from transport.base import Delivery, Transport
 from transport.keys import run_prefix, world_key, world_state_key
@@ -324,23 +325,8 @@ class World:
         ts = sc.run.ts_s
         self._controls = {}
         self._answered.clear()
-        sensed = self._sensed_traffic()
-        for i in self.ids:
-            state = self.states[i]
-            seen = [
-                obstacle_info(o)
-                for o in self.obstacles
-                if np.hypot(*(np.asarray(o.center_m) - state[:2])) - o.radius_m <= detection_range(sc, i)
-            ]
-            traffic = [
-                TrafficInfo(uav=j, state=vec4(self.states[j]))
-                for j in sensed[i]
-            ]
-            msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
-                           state=vec4(state), obstacles=seen, traffic=traffic)
-            payload = encode(msg)
-            self._state_payloads[i] = payload
-            await self.transport.publish(world_state_key(self.run_id, i), payload, sent_tick=k)
+        with stage("world_serve"):
+            await self._send_states(k)
         self._serving_tick = k
         loop = asyncio.get_running_loop()
         if sc.clock.mode == "lockstep":
@@ -359,8 +345,34 @@ class World:
             remaining = t0 + (k + 1) * ts / sc.clock.speed - loop.time()
             if remaining > 0:
                 await asyncio.sleep(remaining)
-        self._apply(k)
+        with stage("world_apply"):
+            self._apply(k)
         return True
+
+    async def _send_states(self, k: int) -> None:
+        """Each UAV's state message of tick ``k``: its true state, the obstacles it detects
+        and the UAVs it senses."""
+        sc = self.sc
+        ts = sc.run.ts_s
+        sensed = self._sensed_traffic()
+        for i in self.ids:
+            state = self.states[i]
+            seen = [
+                obstacle_info(o)
+                for o in self.obstacles
+                if np.hypot(*(np.asarray(o.center_m) - state[:2])) - o.radius_m <= detection_range(sc, i)
+            ]
+            traffic = [
+                TrafficInfo(uav=j, state=vec4(self.states[j]))
+                for j in sensed[i]
+            ]
+            msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
+                           state=vec4(state), obstacles=seen, traffic=traffic)
+            payload = encode(msg)
+            self._state_payloads[i] = payload
+            count("state_messages")
+            count("state_bytes", len(payload))
+            await self.transport.publish(world_state_key(self.run_id, i), payload, sent_tick=k)
 
     def _sensed_traffic(self) -> dict[int, list[int]]:
         """``i -> ids j`` (sorted) of the other UAVs within ``mpc.traffic_range_m`` of UAV i,
@@ -406,12 +418,16 @@ class World:
                 trackers.append(i)
                 if rec.last is not None and rec.last.target is not None:
                     tracker_s = rec.last.target.s
-            rows.append(self.telemetry.tick_row(k, i, self.states[i], control, rec.tracker_claim,
-                                                rec.last, msg))
-        self.telemetry.tick_done(k, rows, trackers, tracker_s, self._last_messages())
+            with stage("recorder"):
+                rows.append(self.telemetry.tick_row(k, i, self.states[i], control,
+                                                    rec.tracker_claim, rec.last, msg))
+        with stage("recorder"):
+            self.telemetry.tick_done(k, rows, trackers, tracker_s, self._last_messages())
         for i in self.ids:
             self.states[i] = advance_true_state(sc, self.states[i], applied[i], self.rng)
-        self.snapshot = self.telemetry.snapshot(k, self.states, self._snapshot_uavs(k), self.paused)
+        with stage("snapshot"):
+            self.snapshot = self.telemetry.snapshot(k, self.states, self._snapshot_uavs(k),
+                                                    self.paused)
         if self.snapshot_key is not None:
             payload = json.dumps(self.snapshot).encode()
             asyncio.get_running_loop().create_task(

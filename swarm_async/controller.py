@@ -32,6 +32,7 @@ from swarm_async.safety import (
     prediction_staleness_s,
 )
 from swarm_async.scenario import Obstacle, Scenario
+from swarm_async.stage_clock import stage
 from swarm_async.triggers import TriggerContext, TriggerSet
 from swarm_async.vtg import (
     GuidanceParams,
@@ -162,12 +163,13 @@ class LocalController:
         horizon, ts = self.horizon, self.ts
         ticks = obs.tick + np.arange(1, horizon + 1)
         ids = [j for j in sorted(self.edges) if j in obs.neighbours]
-        if ids:
-            neighbour_positions = np.stack(
-                [obs.neighbours[j].states_at(ticks, ts)[:, :2] for j in ids]
-            )
-        else:
-            neighbour_positions = np.zeros((0, horizon, 2))
+        with stage("neighbour_alignment"):
+            if ids:
+                neighbour_positions = np.stack(
+                    [obs.neighbours[j].states_at(ticks, ts)[:, :2] for j in ids]
+                )
+            else:
+                neighbour_positions = np.zeros((0, horizon, 2))
         guidance = None
         target = obs.target
         if obs.is_tracker:
@@ -267,11 +269,17 @@ class LocalController:
 
     def decide(self, obs: Observation) -> Decision:
         """Evaluate the triggers, solve if one fired, and return the decision."""
-        problem, guidance = self.build_problem(obs)
-        compiled = kernel_problem(problem)
+        with stage("decision"):  # what the inner stages leave: the plan kept and rolled out
+            return self._decide(obs)
+
+    def _decide(self, obs: Observation) -> Decision:
+        with stage("problem_build"):
+            problem, guidance = self.build_problem(obs)
+            compiled = kernel_problem(problem)
         stored = self.stored
-        ctx = self._trigger_context(obs, problem, compiled, stored)
-        fired = self.triggers.evaluate(ctx)
+        with stage("trigger_evaluation"):
+            ctx = self._trigger_context(obs, problem, compiled, stored)
+            fired = self.triggers.evaluate(ctx)
         solved = bool(fired)
         solve_ms = None
         fallback = None
@@ -280,10 +288,11 @@ class LocalController:
             if stored is not None:
                 warm = self._shifted(stored, obs.tick)
             started = time.perf_counter()
-            result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
-            controls = result.best
-            if self.hard and not result.feasible:
-                controls, fallback = self._escape(compiled, controls, stored, obs.tick)
+            with stage("solve"):
+                result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
+                controls = result.best
+                if self.hard and not result.feasible:
+                    controls, fallback = self._escape(compiled, controls, stored, obs.tick)
             solve_ms = (time.perf_counter() - started) * 1e3
             per_step = evaluate_plans(compiled, controls[None])[0][0]
             states = np.vstack([problem.state, rollout(problem.state, controls, self.ts)])
