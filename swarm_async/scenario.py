@@ -21,6 +21,8 @@ from pydantic import (
     model_validator,
 )
 
+from swarm_async.scenario_edits import ScenarioEdits
+
 TRIGGER_NAMES: dict[str, str] = {
     "E1": "every instant (time-triggered baseline)",
     "E2": "predictive state error above eps_x",
@@ -455,8 +457,8 @@ FaultSpec = Annotated[
 ]
 
 
-class Scenario(Strict):
-    """A whole scenario file."""
+class Scenario(Strict, ScenarioEdits):
+    """A whole scenario file (typed overrides: :class:`~swarm_async.scenario_edits.ScenarioEdits`)."""
 
     run: RunConfig
     uavs: list[UavConfig] = Field(min_length=1)

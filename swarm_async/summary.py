@@ -199,6 +199,11 @@ class RunSummary(_Record):
             raise RunSummaryError(f"{path.name} in {path.parent}: {problems}") from None
 
     @property
+    def settle_s(self) -> float | None:
+        """When the formation settled, s (``formation.settle_time_s``; None: never)."""
+        return self.formation.settle_time_s
+
+    @property
     def uav_count(self) -> int:
         return len(self.uavs)
 
