@@ -315,9 +315,38 @@ class LinkOverride(LinkConfig):
     receiver: int = Field(ge=1)
 
 
+class RadioConfig(Strict):
+    """``[network.radio]``: every UAV-UAV message meets a radio link whose loss depends on
+    the two UAVs' positions (swarm_async/radio.py), and each sender's transmit capacity
+    (transport/capacity.py). Defaults: ns-3's LogDistance loss model and WifiPhy power and
+    sensitivity. Absent: no radio (every existing scenario)."""
+
+    path_loss_exponent: PositiveFloat = Field(default=3.0, description="n of L0 + 10 n log10(d/d0)")
+    reference_distance_m: PositiveFloat = Field(default=1.0, description="d0, m")
+    reference_loss_db: float = Field(default=46.6777, description="L0, dB at d0")
+    tx_power_dbm: float = Field(default=16.0206, description="transmit power, dBm")
+    rx_threshold_dbm: float = Field(default=-101.0, description="receiver threshold, dBm")
+    fade_width_db: PositiveFloat = Field(
+        default=2.0, description="w of the loss curve 1 / (1 + exp(margin / w)), dB")
+    shadowing_std_db: NonNegFloat = Field(default=4.0, description="log-normal shadowing std, dB")
+    shadowing_correlation_s: NonNegFloat = Field(
+        default=5.0, description="correlation time of the shadowing, s (0: afresh each tick)")
+    range_m: PositiveFloat | None = Field(
+        default=None, description="hard range: nothing arrives from farther, m (None: none)")
+    obstacle_loss_db: NonNegFloat = Field(
+        default=20.0, description="extra loss when the segment between the UAVs crosses an obstacle, dB")
+    obstacle_blocks: bool = Field(default=False, description="an obstacle in between cuts the link")
+    capacity_bps: PositiveFloat | None = Field(
+        default=None, description="each UAV's transmit capacity, bytes per second (None: unlimited)")
+    queue_messages: int = Field(
+        default=8, ge=1, le=100_000,
+        description="messages a sender's queue holds (waiting or in transmission); more: queue_full")
+
+
 class NetworkConfig(Strict):
     default: LinkConfig = LinkConfig()
     links: list[LinkOverride] = []
+    radio: RadioConfig | None = None
     max_message_bytes: int = Field(default=65536, ge=1024)
     publish: Literal["every_tick", "on_event"] = Field(
         default="every_tick",
@@ -398,10 +427,33 @@ class SafetyConfig(Strict):
     )
 
 
+class WindConfig(Strict):
+    """``[world.wind]``: a steady wind plus Dryden-style turbulence on the world's dynamics
+    (swarm_async/wind.py); the MPC's model does not know it."""
+
+    speed_mps: NonNegFloat = Field(default=0.0, description="steady wind speed, m/s")
+    direction_deg: float = Field(
+        default=0.0, description="where the steady wind blows toward, CCW from east, deg")
+    turbulence_w20_mps: NonNegFloat = Field(
+        default=0.0, description="MIL-F-8785C W20 (wind at 20 ft) setting the gusts, m/s "
+        "(7.7 light, 15.4 moderate, 23.1 severe; 0: none)")
+    altitude_m: PositiveFloat = Field(default=100.0, description="altitude for the scales, m")
+
+
+class SensingConfig(Strict):
+    """``[world.sensing]``: white noise on the state each UAV measures (swarm_async/sensing.py)."""
+
+    position_std_m: NonNegFloat = 0.0
+    speed_std_mps: NonNegFloat = 0.0
+    heading_std_deg: NonNegFloat = 0.0
+
+
 class WorldConfig(Strict):
     integrator: Literal["rk4", "euler"] = "rk4"
     accel_noise_std: NonNegFloat = 0.0
     turn_noise_std: NonNegFloat = 0.0
+    wind: WindConfig | None = None
+    sensing: SensingConfig | None = None
 
 
 class KillFault(Strict):

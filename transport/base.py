@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import asyncio
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
@@ -83,6 +83,10 @@ class LinkCounters:
     arrived: messages that reached the impairment layer; lost: dropped by a loss draw;
     duplicated: extra copies created; delivered: copies handed to callbacks (duplicates
     included); late: copies delivered at once because their release tick had already gone by.
+    With a link-quality input and a sender capacity (:class:`~transport.impairments.ImpairmentPolicy`):
+    radio_lost: lost to the link-quality draw (also in ``lost``); queue_full: dropped because
+    the sender's transmit queue was full (also in ``lost``); queued: messages the sender's
+    queue delayed; max_queue_delay_ticks: the longest such delay.
     """
 
     arrived: int = 0
@@ -90,6 +94,10 @@ class LinkCounters:
     duplicated: int = 0
     delivered: int = 0
     late: int = 0
+    radio_lost: int = 0
+    queue_full: int = 0
+    queued: int = 0
+    max_queue_delay_ticks: int = 0
 
 
 @runtime_checkable
@@ -180,6 +188,12 @@ class Transport(ABC):
         """Messages lost on the way to this receiver among those sent before ``tick``.
         Default: 0 (a plain transport loses nothing)."""
         return 0
+
+    def set_link_loss(self, tick: int, loss: Mapping[int, float]) -> None:
+        """The link-quality input: ``loss[sender]`` is the chance that a message from UAV
+        ``sender`` to this receiver is lost, as known at ``tick`` (the receiver's world told
+        it); it applies to the messages sent after ``tick``. Default: ignored (a plain
+        transport models no radio)."""
 
     def _tell_arrival(self, sender: int, sent_tick: int | None) -> None:
         """Tell every :meth:`watch_arrivals` callback of one arrival."""

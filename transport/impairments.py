@@ -19,6 +19,24 @@ receiver itself), in this order:
 5. a copy whose release tick is ``<=`` the last tick given to ``advance_to`` (its release
    point has already gone by) is delivered at once and counted ``late``; others are held.
 
+Two inputs beyond the fixed per-link parameters, both off by default (then nothing of the
+above changes, draw for draw):
+
+* a sender's transmit capacity (``ImpairmentPolicy.capacity_bytes_per_tick``): every message
+  of a sender first goes through that sender's queue (:class:`~transport.capacity.SenderQueue`,
+  simulated by each receiver from the sender's messages in order, so every receiver computes
+  the same queue): it is dropped when the queue is full (counted ``lost`` and ``queue_full``),
+  else its release is later by the queue's extra delay (``queued``);
+* a link-quality input (``ImpairmentPolicy.link_quality``): the receiver is told, tick by
+  tick (:meth:`ImpairedTransport.set_link_loss`), the chance that a message from each sender
+  is lost; a message sent at tick ``k`` meets the newest chance told at a tick before ``k``
+  (in lockstep the receiver has always been told tick ``k - 1`` by then: it answered that
+  tick), and is lost (``lost`` and ``radio_lost``) when one more uniform, from the link's
+  own radio stream (``spawn_key=(sender, receiver, 1)``), falls below it.
+
+Both are applied after the five draws and before the windows, in this order: queue, then
+the loss draw of step 2, then the link-quality draw (always taken when on).
+
 Everything else (world keys, liveliness, the receiver's own keys) passes straight through.
 
 Time-windowed overrides (:class:`LinkWindow`, in ``ImpairmentPolicy.windows``), applied after
@@ -35,6 +53,7 @@ same seed plus the same arrival order gives identical decisions.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import heapq
 import itertools
@@ -49,6 +68,7 @@ import numpy as np
 
 from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Subscription, Transport
 from transport.base import LinkCounters
+from transport.capacity import SenderQueue
 from transport.keys import sender_of
 
 __all__ = [
@@ -210,12 +230,18 @@ class ImpairmentPolicy:
         default: impairment of links without an override.
         overrides: ``(sender, receiver) -> LinkImpairment``.
         windows: time-windowed cuts and holds (partitions and stalls), see :class:`LinkWindow`.
+        link_quality: apply the receiver's link-loss input (:meth:`ImpairedTransport.set_link_loss`).
+        capacity_bytes_per_tick: each sender's transmit capacity, bytes per tick (None: unlimited).
+        queue_messages: messages a sender's queue holds (waiting or in transmission).
     """
 
     seed: int
     default: LinkImpairment = field(default_factory=LinkImpairment)
     overrides: Mapping[tuple[int, int], LinkImpairment] = field(default_factory=dict)
     windows: tuple[LinkWindow, ...] = ()
+    link_quality: bool = False
+    capacity_bytes_per_tick: float | None = None
+    queue_messages: int = 8
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
@@ -240,6 +266,15 @@ class ImpairmentPolicy:
         if not all(isinstance(w, LinkWindow) for w in windows):
             raise ValueError(f"ImpairmentPolicy.windows must be LinkWindows, got {windows!r}")
         object.__setattr__(self, "windows", windows)
+        if not isinstance(self.link_quality, bool):
+            raise ValueError(f"ImpairmentPolicy.link_quality must be a bool, got {self.link_quality!r}")
+        cap = self.capacity_bytes_per_tick
+        if cap is not None and (isinstance(cap, bool) or not isinstance(cap, (int, float))
+                                or not (math.isfinite(cap) and cap > 0)):
+            raise ValueError(f"ImpairmentPolicy.capacity_bytes_per_tick must be > 0 or None, got {cap!r}")
+        if isinstance(self.queue_messages, bool) or not isinstance(self.queue_messages, int) \
+                or self.queue_messages < 1:
+            raise ValueError(f"ImpairmentPolicy.queue_messages must be an int >= 1, got {self.queue_messages!r}")
 
     def cut(self, sender: int, receiver: int, sent_tick: int) -> bool:
         """A ``cut`` window drops this link's messages sent at ``sent_tick``."""
@@ -266,6 +301,12 @@ class ImpairmentPolicy:
         ss = np.random.SeedSequence(entropy=int(self.seed), spawn_key=(int(sender), int(receiver)))
         return np.random.Generator(np.random.PCG64(ss))
 
+    def radio_rng(self, sender: int, receiver: int) -> np.random.Generator:
+        """The link-quality draws' Generator of link ``sender -> receiver``."""
+        ss = np.random.SeedSequence(entropy=int(self.seed),
+                                    spawn_key=(int(sender), int(receiver), 1))
+        return np.random.Generator(np.random.PCG64(ss))
+
 
 # --------------------------------------------------------------------------- link state
 
@@ -282,7 +323,8 @@ class _Link:
     BLOCK = 64
     """Messages whose uniforms are drawn in one call."""
 
-    __slots__ = ("impairment", "rng", "bad", "counters", "lost_by_sent_tick", "_uniforms", "_next")
+    __slots__ = ("impairment", "rng", "bad", "counters", "lost_by_sent_tick", "_uniforms", "_next",
+                 "radio_rng", "_radio", "_radio_next")
 
     def __init__(self, impairment: LinkImpairment, rng: np.random.Generator) -> None:
         self.impairment = impairment
@@ -292,6 +334,18 @@ class _Link:
         self.lost_by_sent_tick: Counter[int] = Counter()
         self._uniforms: list[float] = []
         self._next = 0
+        self.radio_rng: np.random.Generator | None = None
+        self._radio: list[float] = []
+        self._radio_next = 0
+
+    def radio_uniform(self) -> float:
+        """The next link-quality uniform (from ``radio_rng``, drawn ``BLOCK`` at a time)."""
+        assert self.radio_rng is not None
+        if self._radio_next >= len(self._radio):
+            self._radio = self.radio_rng.random(self.BLOCK).tolist()
+            self._radio_next = 0
+        self._radio_next += 1
+        return self._radio[self._radio_next - 1]
 
     def draw(self) -> tuple[bool, int, bool]:
         """One message's fate: ``(lost, extra_delay_ticks, duplicate)``."""
@@ -377,6 +431,9 @@ class ImpairedTransport(Transport):
         self._subs: dict[int, _ImpairedSubscription] = {}
         self._lost_settled = 0  # losses with a send tick before the last lost_sent_before tick
         self._lost_query_tick = 0
+        self._queues: dict[int, SenderQueue] = {}  # sender -> its simulated transmit queue
+        self._loss_ticks: list[int] = []  # ticks of the link-loss inputs, ascending
+        self._loss_tables: list[dict[int, float]] = []
 
     # -- introspection ----------------------------------------------------------------
 
@@ -426,6 +483,31 @@ class ImpairedTransport(Transport):
                 self._lost_settled += link.lost_by_sent_tick.pop(sent)
         return self._lost_settled
 
+    #: link-loss inputs kept (the newest); older ones are forgotten
+    LOSS_TABLES_KEPT = 256
+
+    def set_link_loss(self, tick: int, loss: Mapping[int, float]) -> None:
+        """The link-quality input of ``tick``: ``loss[sender]`` in [0, 1] (others: 0); it
+        applies to messages sent after ``tick`` (see the module docstring). Ignored unless
+        the policy has ``link_quality``; a tick told twice keeps the newest input."""
+        if not self._policy.link_quality:
+            return
+        table = {int(s): float(p) for s, p in loss.items()}
+        at = bisect.bisect_left(self._loss_ticks, tick)
+        if at < len(self._loss_ticks) and self._loss_ticks[at] == tick:
+            self._loss_tables[at] = table
+        else:
+            self._loss_ticks.insert(at, int(tick))
+            self._loss_tables.insert(at, table)
+        if len(self._loss_ticks) > self.LOSS_TABLES_KEPT:
+            del self._loss_ticks[0], self._loss_tables[0]
+
+    def link_loss(self, sender: int, sent_tick: int) -> float:
+        """The chance that a message from ``sender`` sent at ``sent_tick`` is lost: the
+        newest input told at a tick before ``sent_tick`` (0 if none)."""
+        at = bisect.bisect_left(self._loss_ticks, sent_tick) - 1
+        return 0.0 if at < 0 else self._loss_tables[at].get(sender, 0.0)
+
     # -- impairment -------------------------------------------------------------------
 
     def _link(self, sender: int) -> _Link:
@@ -435,8 +517,36 @@ class ImpairedTransport(Transport):
                 self._policy.link(sender, self._receiver),
                 self._policy.rng(sender, self._receiver),
             )
+            if self._policy.link_quality:
+                link.radio_rng = self._policy.radio_rng(sender, self._receiver)
             self._links[sender] = link
         return link
+
+    def _sender_side(self, sender: int, link: _Link, delivery: Delivery,
+                     lost: bool) -> tuple[bool, int]:
+        """The sender's queue and the link-quality draw: ``(lost, queue delay ticks)``."""
+        policy = self._policy
+        sent = delivery.sent_tick if delivery.sent_tick is not None else (self._now or 0)
+        queue_delay = 0
+        if policy.capacity_bytes_per_tick is not None:
+            queue = self._queues.get(sender)
+            if queue is None:
+                queue = SenderQueue(policy.capacity_bytes_per_tick, policy.queue_messages)
+                self._queues[sender] = queue
+            offered = queue.offer(sent, len(delivery.payload))
+            if offered is None:
+                link.counters.queue_full += 1
+                lost = True
+            elif offered > 0:
+                queue_delay = offered
+                link.counters.queued += 1
+                link.counters.max_queue_delay_ticks = max(link.counters.max_queue_delay_ticks, offered)
+        if policy.link_quality:
+            u = link.radio_uniform()
+            if not lost and u < self.link_loss(sender, sent):
+                link.counters.radio_lost += 1
+                lost = True
+        return lost, queue_delay
 
     def _on_arrival(self, sub: _ImpairedSubscription, delivery: Delivery) -> None:
         """Inner callback (loop thread): pass through, drop, hold or deliver late."""
@@ -449,6 +559,9 @@ class ImpairedTransport(Transport):
         link = self._link(sender)
         link.counters.arrived += 1
         lost, extra, duplicate = link.draw()
+        if self._policy.link_quality or self._policy.capacity_bytes_per_tick is not None:
+            lost, queue_delay = self._sender_side(sender, link, delivery, lost)
+            extra += queue_delay
         if not lost and self._policy.windows:
             sent = delivery.sent_tick if delivery.sent_tick is not None else (self._now or 0)
             lost = self._policy.cut(sender, self._receiver, sent)
