@@ -23,6 +23,7 @@ from swarm_async.scene import Scene, min_clearance, min_separation, shape_errors
 from swarm_async.summary import (
     FormationSummary,
     MessageCounts,
+    NetworkUavSummary,
     RunSummary,
     SafetySummary,
     SolveTimes,
@@ -275,4 +276,22 @@ class RunTelemetry:
                 p95=float(np.percentile(all_ms, 95)) if all_ms else None,
             ),
             world_rejected=self.rejected, join_refused=self.join_refused,
+            network=self._network_summary(last, n * ts) if sc.network.radio is not None else None,
         )
+
+    def _network_summary(self, last: Mapping[int, ControlMsg | None],
+                         seconds: float) -> dict[str, NetworkUavSummary]:
+        """Per UAV: its on-air bytes and its last reported link counts ([network.radio])."""
+        out = {}
+        for i in self.ids:
+            msg = last.get(i)
+            if msg is None:
+                out[str(i)] = NetworkUavSummary()
+                continue
+            t = msg.traffic
+            sent = t.prediction_bytes_sent + t.heartbeat_bytes_sent + t.request_bytes_sent
+            c = msg.link_counts
+            out[str(i)] = NetworkUavSummary(
+                bytes_sent=sent, bytes_per_s=round(sent / seconds, 3) if seconds else 0.0,
+                **({} if c is None else c.model_dump()))
+        return out

@@ -44,6 +44,7 @@ from transport.messages import (
     HandoverNote,
     HeartbeatMsg,
     IdleMsg,
+    LinkCounts,
     MessageRejected,
     PredictionMsg,
     RequestInfo,
@@ -151,6 +152,8 @@ class UavAgent:
                                max_bytes=self.max_bytes)
                 if state.uav != self.uav:
                     raise MessageRejected("sender-mismatch", f"state for UAV {state.uav}")
+                if state.link_loss:  # [network.radio]: the link-quality input of this tick
+                    self.transport.set_link_loss(state.tick, state.link_loss)
                 msg = state
         except MessageRejected as exc:
             self._reject(exc)
@@ -332,6 +335,8 @@ class UavAgent:
             distance_to_target=None if guidance is None else guidance.distance,
             desired_distance=None if guidance is None else guidance.desired_distance,
             counters=counters,
+            link_counts=(None if self.scenario.network.radio is None else
+                         LinkCounts(**self.transport.sender_side_sent_before(tick))),
             traffic=TrafficCounts(
                 **self.traffic, recovery_requests=self.recovery.asked,
                 recovered=self.recovery.answered, reasons=dict(sorted(self.publish_reasons.items())),

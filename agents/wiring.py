@@ -4,7 +4,8 @@
 and the several-hosts commands (:mod:`agents.hosts`) all take from this module:
 
 * :func:`impairment_policy` -- the scenario's network (loss, delay, duplicates, reordering,
-  per-link overrides, partitions and stalls) as the impairment layer's policy;
+  per-link overrides, partitions and stalls, the radio's link-loss input and the senders'
+  capacity) as the impairment layer's policy;
 * :func:`agent_transport` -- one UAV's impaired view of a transport (clock-skewed when the
   fault schedule skews it), and :func:`make_agent` -- its agent;
 * :func:`world_of` -- the world with its recorder (the results folder) and its join desk,
@@ -117,11 +118,18 @@ def impairment_policy(scenario: Scenario) -> ImpairmentPolicy:
     """The scenario's network as the policy every UAV's impairment layer applies
     (seeded by ``run.seed``; partitions and stalls as time windows)."""
     net = scenario.network
+    radio = net.radio
+    capacity = None if radio is None or radio.capacity_bps is None else radio.capacity_bps * scenario.run.ts_s
     return ImpairmentPolicy(
         seed=scenario.run.seed,
         default=link_impairment(net.default),
         overrides={(o.sender, o.receiver): link_impairment(o) for o in net.links},
         windows=fault_windows(FaultSchedule.of(scenario)),  # partitions and stalls
+        # [network.radio]: the link-loss input the world tells each UAV, and the senders'
+        # transmit capacity in bytes per tick
+        link_quality=radio is not None,
+        capacity_bytes_per_tick=capacity,
+        queue_messages=8 if radio is None else radio.queue_messages,
     )
 
 

@@ -30,6 +30,7 @@ from swarm_async.build import (
     nominal_path,
     world_rng,
 )
+from swarm_async.environment import Environment
 from swarm_async.scenario import Scenario
 from swarm_async.scene import scene_of
 from swarm_async.stage_clock import count, stage
@@ -45,6 +46,10 @@ from transport.messages import (
     decode,
     encode,
 )
+
+
+#: simulated seconds between two ``link_quality`` events (with radio or wind)
+LINK_QUALITY_PERIOD_S = 1.0
 
 
 def vec4(state: np.ndarray) -> tuple[float, float, float, float]:
@@ -92,6 +97,7 @@ class World:
         self.records = {i: UavRecord() for i in self.ids}
         self.states = initial_states(scenario)
         self.rng = world_rng(scenario)
+        self.env = Environment(scenario)  # radio links, wind, sensing noise (each maybe off)
         self.obstacles = scenario.obstacles.items
         recorder.write_path(nominal_path(scenario).sample(5.0))
         # the path as flown (detours applied), edges and obstacles
@@ -355,6 +361,8 @@ class World:
         sc = self.sc
         ts = sc.run.ts_s
         sensed = self._sensed_traffic()
+        self.env.link_loss(self.states)
+        measured = self.env.measured(self.states)
         for i in self.ids:
             state = self.states[i]
             seen = [
@@ -367,7 +375,8 @@ class World:
                 for j in sensed[i]
             ]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
-                           state=vec4(state), obstacles=seen, traffic=traffic)
+                           state=vec4(measured[i]), obstacles=seen, traffic=traffic,
+                           link_loss=self.env.loss_into(i, sorted(self.neighbours[i])))
             payload = encode(msg)
             self._state_payloads[i] = payload
             count("state_messages")
@@ -423,16 +432,40 @@ class World:
                                                     rec.tracker_claim, rec.last, msg))
         with stage("recorder"):
             self.telemetry.tick_done(k, rows, trackers, tracker_s, self._last_messages())
+        wind = self.env.wind_now()
+        self._log_environment(k, wind)
         for i in self.ids:
-            self.states[i] = advance_true_state(sc, self.states[i], applied[i], self.rng)
+            self.states[i] = advance_true_state(sc, self.states[i], applied[i], self.rng,
+                                                wind.get(i))
+        self.env.wind_step(self.states)
         with stage("snapshot"):
             self.snapshot = self.telemetry.snapshot(k, self.states, self._snapshot_uavs(k),
                                                     self.paused)
+            if self.env.radio is not None:
+                self.snapshot["link_quality"] = self.env.edge_quality()
+            if wind:
+                self.snapshot["wind_mps"] = {str(i): [float(w[0]), float(w[1])]
+                                             for i, w in wind.items()}
         if self.snapshot_key is not None:
             payload = json.dumps(self.snapshot).encode()
             asyncio.get_running_loop().create_task(
                 self.transport.publish(self.snapshot_key, payload, sent_tick=k)
             )
+
+    def _log_environment(self, k: int, wind: dict[int, np.ndarray]) -> None:
+        """Every :data:`LINK_QUALITY_PERIOD_S` with radio or wind: a ``link_quality`` event
+        (the formation links' mean chance of loss over the last seconds, the wind at each UAV)."""
+        if self.env.radio is None and not wind:
+            return
+        if k % max(1, int(round(LINK_QUALITY_PERIOD_S / self.sc.run.ts_s))):
+            return
+        fields: dict[str, Any] = {}
+        if self.env.radio is not None:
+            fields["loss"] = self.env.edge_quality()
+        if wind:
+            fields["wind_mps"] = {str(i): [round(float(w[0]), 4), round(float(w[1]), 4)]
+                                  for i, w in wind.items()}
+        self.telemetry.event("link_quality", k, **fields)
 
     def _last_messages(self) -> dict[int, ControlMsg | None]:
         return {i: r.last for i, r in self.records.items()}

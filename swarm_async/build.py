@@ -15,6 +15,9 @@ from swarm_async.vtg import GuidanceParams
 # spawn keys separate the independent random streams drawn from the scenario seed
 AGENT_STREAM = 1
 WORLD_STREAM = 2
+RADIO_STREAM = 3  # the world's shadowing ([network.radio])
+WIND_STREAM = 4  # the world's turbulence ([world.wind])
+SENSING_STREAM = 5  # the world's sensing noise ([world.sensing])
 
 
 def nominal_path(scenario: Scenario) -> VirtualPath:
@@ -51,8 +54,9 @@ def agent_rng(scenario: Scenario, uav: int) -> np.random.Generator:
     )
 
 
-def world_rng(scenario: Scenario) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence(scenario.run.seed, spawn_key=(WORLD_STREAM,)))
+def world_rng(scenario: Scenario, stream: int = WORLD_STREAM) -> np.random.Generator:
+    """A seeded generator of the world: its dynamics noise (default) or ``stream``."""
+    return np.random.default_rng(np.random.SeedSequence(scenario.run.seed, spawn_key=(stream,)))
 
 
 def detection_range(scenario: Scenario, uav: int) -> float:
@@ -67,9 +71,12 @@ def advance_true_state(
     state: NDArray[np.float64],
     control: NDArray[np.float64],
     rng: np.random.Generator,
+    wind_mps: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """The world's integration of one tick: clamp the control, add the configured
-    disturbance, integrate (RK4 by default), saturate the speed to [v_min, v_max]."""
+    disturbance, integrate (RK4 by default), drift by the wind ``wind_mps`` (x, y, m/s,
+    constant over the tick: ``+ wind Ts`` to the position), saturate the speed to
+    [v_min, v_max]."""
     lim = scenario.mpc.limits
     wcfg = scenario.world
     u = np.clip(control, [-lim.a_max, -lim.omega_max], [lim.a_max, lim.omega_max]).astype(float)
@@ -77,5 +84,7 @@ def advance_true_state(
         u = u + rng.normal(0.0, [wcfg.accel_noise_std, wcfg.turn_noise_std])
     ts = scenario.run.ts_s
     nxt = integrate_exact(state, u, ts) if wcfg.integrator == "rk4" else euler_step(state, u, ts)
+    if wind_mps is not None:
+        nxt[:2] += ts * np.asarray(wind_mps, dtype=float)
     nxt[2] = np.clip(nxt[2], lim.v_min, lim.v_max)
     return nxt

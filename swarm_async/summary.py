@@ -81,6 +81,21 @@ class UavSummary(_Record):
     missed_ticks: int
 
 
+class NetworkUavSummary(_Record):
+    """One UAV on the radio network ([network.radio] only): the payload bytes it put on the
+    air (predictions, heartbeats, requests: ``bytes_sent``, and per simulated second), and
+    what happened to the neighbour messages sent to it before its last tick: lost to the
+    radio link, dropped because the sender's transmit queue was full, delayed by the
+    sender's queue, and the longest such delay (ticks)."""
+
+    bytes_sent: int = 0
+    bytes_per_s: float = 0.0
+    radio_lost: int = 0
+    queue_full: int = 0
+    queued: int = 0
+    max_queue_delay_ticks: int = 0
+
+
 class FormationSummary(_Record):
     """Formation figures (swarm_async/metrics.py), s and m; None where undefined (never
     settled, or no tick)."""
@@ -155,11 +170,14 @@ class RunSummary(_Record):
     dead_processes: list[str] | None = Field(
         default=None, description="launch only: the child processes that exited before the end"
     )
+    network: dict[str, NetworkUavSummary] | None = Field(
+        default=None, description="[network.radio] only: bytes and radio/queue drops per UAV"
+    )
 
     def as_file_object(self) -> dict[str, Any]:
-        """The JSON object of the file: keys in field order, ``dead_processes`` only when
-        known."""
-        exclude = {"dead_processes"} if self.dead_processes is None else set()
+        """The JSON object of the file: keys in field order, ``dead_processes`` and
+        ``network`` only when known."""
+        exclude = {k for k in ("dead_processes", "network") if getattr(self, k) is None}
         return self.model_dump(mode="json", by_alias=True, exclude=exclude)
 
     def to_json(self) -> str:

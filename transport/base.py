@@ -19,8 +19,11 @@ exact for a transport that delivers every message at once and loses none (memory
   every message on a UAV's key that reached this endpoint, whether it was then lost, held
   or delivered (a lockstep agent waits on it for its neighbours). Default: told right after
   each delivery, since arrival is delivery;
-* the network counters :meth:`Transport.link_counters` (per sending UAV) and
-  :meth:`Transport.lost_sent_before`. Default: no link counted, nothing lost.
+* the network counters :meth:`Transport.link_counters` (per sending UAV),
+  :meth:`Transport.lost_sent_before` and :meth:`Transport.sender_side_sent_before`.
+  Default: no link counted, nothing lost;
+* the link-quality input :meth:`Transport.set_link_loss` -- per tick, the chance that a
+  message from each sender is lost (a radio model's output). Default: ignored.
 
 An agent calls them on whatever transport it holds and never asks which one it is.
 """
@@ -188,6 +191,12 @@ class Transport(ABC):
         """Messages lost on the way to this receiver among those sent before ``tick``.
         Default: 0 (a plain transport loses nothing)."""
         return 0
+
+    def sender_side_sent_before(self, tick: int) -> dict[str, int]:
+        """Of the messages sent before ``tick``: those lost to the link-quality input and
+        to full sender queues, delayed by sender queues, and the longest such delay (see
+        :class:`~transport.impairments.ImpairedTransport`). Default: none."""
+        return {}
 
     def set_link_loss(self, tick: int, loss: Mapping[int, float]) -> None:
         """The link-quality input: ``loss[sender]`` is the chance that a message from UAV

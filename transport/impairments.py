@@ -434,6 +434,11 @@ class ImpairedTransport(Transport):
         self._queues: dict[int, SenderQueue] = {}  # sender -> its simulated transmit queue
         self._loss_ticks: list[int] = []  # ticks of the link-loss inputs, ascending
         self._loss_tables: list[dict[int, float]] = []
+        # sender-side counts by send tick (radio_lost, queue_full, queued, max delay), and
+        # those settled (send tick before the last sender_side_sent_before tick)
+        self._side_by_sent: dict[int, list[int]] = {}
+        self._side_settled = [0, 0, 0, 0]
+        self._side_query_tick = 0
 
     # -- introspection ----------------------------------------------------------------
 
@@ -522,11 +527,29 @@ class ImpairedTransport(Transport):
             self._links[sender] = link
         return link
 
+    def sender_side_sent_before(self, tick: int) -> dict[str, int]:
+        """Of the messages sent before ``tick`` (over every link): ``radio_lost``,
+        ``queue_full``, ``queued`` and ``max_queue_delay_ticks`` -- like
+        :meth:`lost_sent_before`, the same under any transport. Ticks must not go
+        backwards (ValueError)."""
+        if tick < self._side_query_tick:
+            raise ValueError(f"tick went backwards: {tick} < {self._side_query_tick}")
+        self._side_query_tick = tick
+        for sent in [t for t in self._side_by_sent if t < tick]:
+            counts = self._side_by_sent.pop(sent)
+            for k in range(3):
+                self._side_settled[k] += counts[k]
+            self._side_settled[3] = max(self._side_settled[3], counts[3])
+        radio_lost, queue_full, queued, longest = self._side_settled
+        return {"radio_lost": radio_lost, "queue_full": queue_full, "queued": queued,
+                "max_queue_delay_ticks": longest}
+
     def _sender_side(self, sender: int, link: _Link, delivery: Delivery,
                      lost: bool) -> tuple[bool, int]:
         """The sender's queue and the link-quality draw: ``(lost, queue delay ticks)``."""
         policy = self._policy
         sent = delivery.sent_tick if delivery.sent_tick is not None else (self._now or 0)
+        side = self._side_by_sent.setdefault(sent, [0, 0, 0, 0])
         queue_delay = 0
         if policy.capacity_bytes_per_tick is not None:
             queue = self._queues.get(sender)
@@ -536,15 +559,19 @@ class ImpairedTransport(Transport):
             offered = queue.offer(sent, len(delivery.payload))
             if offered is None:
                 link.counters.queue_full += 1
+                side[1] += 1
                 lost = True
             elif offered > 0:
                 queue_delay = offered
                 link.counters.queued += 1
                 link.counters.max_queue_delay_ticks = max(link.counters.max_queue_delay_ticks, offered)
+                side[2] += 1
+                side[3] = max(side[3], offered)
         if policy.link_quality:
             u = link.radio_uniform()
             if not lost and u < self.link_loss(sender, sent):
                 link.counters.radio_lost += 1
+                side[0] += 1
                 lost = True
         return lost, queue_delay
 

@@ -10,7 +10,7 @@ it and drop the message.
 from __future__ import annotations
 
 import json
-from typing import Literal, TypeVar
+from typing import Annotated, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -162,6 +162,9 @@ class StateMsg(Envelope):
     obstacles: list[ObstacleInfo] = []
     traffic: list[TrafficInfo] = []
     final: bool = False
+    # [network.radio]: the chance that a message from each neighbour (sender id) to this UAV
+    # is lost, from the true positions at ``tick``: the receiver's link-quality input
+    link_loss: dict[int, Annotated[float, Field(ge=0.0, le=1.0)]] = {}
 
 
 class HandoverNote(Wire):
@@ -172,6 +175,17 @@ class HandoverNote(Wire):
     obstacle: int | None
     phase: Literal["switch", "return", "resume"]
     messages: int
+
+
+class LinkCounts(Wire):
+    """What this UAV's impairment layer did to the neighbour messages sent before the tick
+    ([network.radio]): lost to the link quality, dropped by a full sender queue, delayed by
+    a sender queue, and the longest such delay (ticks)."""
+
+    radio_lost: int = Field(default=0, ge=0)
+    queue_full: int = Field(default=0, ge=0)
+    queued: int = Field(default=0, ge=0)
+    max_queue_delay_ticks: int = Field(default=0, ge=0)
 
 
 class ControlMsg(FromUavAtTick):
@@ -200,6 +214,7 @@ class ControlMsg(FromUavAtTick):
     violation_m: float = Field(default=0.0, ge=0.0)  # hard-constraint violation of the plan flown, m
     fallback: str | None = Field(default=None, max_length=64)  # escape manoeuvre flown, if any
     incarnation: int = Field(default=0, ge=0, description="the sender's agent incarnation")
+    link_counts: LinkCounts | None = None  # with [network.radio] only
 
 
 class ByeMsg(Envelope):

@@ -14,6 +14,7 @@ Topics (docs/results-format.md, "MCAP export"):
 | ``/formation`` | swarm_async.Formation (JSON) | per tick: distance and shape error per edge, worst ones, separation, clearance, trackers |
 | ``/events/solve`` | swarm_async.Solve (JSON) | a UAV solved its FHOCP: which triggers fired |
 | ``/events/handover`` | swarm_async.Handover (JSON) | tracker handovers |
+| ``/links`` | swarm_async.LinkQuality (JSON) | with radio or wind, every second: each formation link's chance of loss over the last 5 s, the wind at each UAV |
 | ``/events/log`` | swarm_async.Event (JSON) | every other event line |
 | ``/summary`` | swarm_async.Summary (JSON) | once, at the end (export only) |
 
@@ -40,6 +41,7 @@ FORMATION_TOPIC = "/formation"
 SOLVE_TOPIC = "/events/solve"
 HANDOVER_TOPIC = "/events/handover"
 EVENT_TOPIC = "/events/log"
+LINKS_TOPIC = "/links"
 SUMMARY_TOPIC = "/summary"
 
 
@@ -83,6 +85,13 @@ JSON_SCHEMAS: dict[str, dict[str, Any]] = {
     "swarm_async.Handover": _object("a tracker handover", {
         "t": NUM, "tick": INT, "from": INT, "to": INT, "obstacle": {"type": ["integer", "null"]},
         "phase": {"type": "string"}, "messages": NUM,
+    }),
+    "swarm_async.LinkQuality": _object("radio link quality and wind (a link_quality event)", {
+        "t": NUM, "tick": INT, "loss": EDGE_MAP,
+        "edges": {"type": "array", "items": _object("one directed link", {
+            "link": {"type": "string"}, "loss": NUM})},
+        "wind": {"type": "array", "items": _object("the wind at one UAV, m/s", {
+            "uav": INT, "x": NUM, "y": NUM, "speed": NUM})},
     }),
     "swarm_async.Event": _object("an events.jsonl line", {
         "t": NUM, "tick": INT, "type": {"type": "string"},
@@ -148,6 +157,7 @@ class SwarmChannels:
         self.solve = json_channel(SOLVE_TOPIC, "swarm_async.Solve")
         self.handover = json_channel(HANDOVER_TOPIC, "swarm_async.Handover")
         self.events = json_channel(EVENT_TOPIC, "swarm_async.Event")
+        self.links = json_channel(LINKS_TOPIC, "swarm_async.LinkQuality")
         self.summary = json_channel(SUMMARY_TOPIC, "swarm_async.Summary")
 
     # -- message builders ----------------------------------------------------------------
@@ -259,12 +269,29 @@ class SwarmChannels:
 
     def log_event(self, event: Mapping[str, Any]) -> None:
         """One events.jsonl line on its channel (solve, handover, or the log)."""
+        if event.get("type") == "link_quality":
+            self.links.log(_jsonable(link_quality_message(event)),
+                           log_time=ns(float(event.get("t", 0.0))))
+            return
         by_type: dict[str, Any] = {"solve": self.solve, "handover": self.handover}
         channel = by_type.get(str(event.get("type")), self.events)
         channel.log(_jsonable(dict(event)), log_time=ns(float(event.get("t", 0.0))))
 
     def log_summary(self, t: float, summary: Mapping[str, Any]) -> None:
         self.summary.log(_jsonable(dict(summary)), log_time=ns(t))
+
+
+def link_quality_message(event: Mapping[str, Any]) -> dict[str, Any]:
+    """A ``link_quality`` event as the ``/links`` message: its maps, and the same as lists
+    (``edges[k].loss``, ``wind[k].speed``) for Foxglove's plots."""
+    loss = dict(event.get("loss", {}))
+    wind = dict(event.get("wind_mps", {}))
+    return {
+        "t": event.get("t"), "tick": event.get("tick"), "loss": loss,
+        "edges": [{"link": k, "loss": v} for k, v in loss.items()],
+        "wind": [{"uav": int(u), "x": w[0], "y": w[1], "speed": math.hypot(w[0], w[1])}
+                 for u, w in wind.items()],
+    }
 
 
 def _jsonable(value: Any) -> Any:

@@ -84,8 +84,9 @@ def test_a_column_added_to_the_declaration_is_written_and_read(tmp_path: Path,
 def test_every_summary_field_is_written_read_and_documented(clean_short_run: Path) -> None:
     raw = json.loads((clean_short_run / "summary.json").read_text(encoding="utf-8"))
     declared = [info.alias or name for name, info in RunSummary.model_fields.items()]
-    # the writer: every field in declaration order (dead_processes is launch's only)
-    assert list(raw) == [k for k in declared if k != "dead_processes"]
+    # the writer: every field in declaration order (dead_processes is launch's only,
+    # network that of runs with [network.radio])
+    assert list(raw) == [k for k in declared if k not in ("dead_processes", "network")]
     # the reader: the file parses back to the same model
     summary = summary_of(clean_short_run)
     assert summary.as_file_object() == raw and json.loads(summary.to_json()) == raw

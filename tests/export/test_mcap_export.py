@@ -62,11 +62,11 @@ def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_channels_and_schemas_are_the_documented_ones(exported: Path) -> None:
     doc = documented_channels()
-    assert len(doc) == 10
+    assert len(doc) == 11
     channels, encodings, _ = read(exported / "run.mcap")
     seen = {topic_pattern(t) for t in channels}
-    # all but the handover channel (no handover in Example I) and nothing else
-    assert seen == set(doc) - {"/events/handover"}, seen
+    # all but the handover and link channels (no handover, radio or wind in Example I)
+    assert seen == set(doc) - {"/events/handover", "/links"}, seen
     for topic, schema in channels.items():
         name, encoding = doc[topic_pattern(topic)]
         assert schema.name == name, topic
@@ -186,3 +186,30 @@ def test_shipped_layout_is_the_generated_one_and_names_exported_topics(exported:
     channels, _, _ = read(exported / "run.mcap")
     named = set(re.findall(r'"(/[a-z/]+)(?:\.|")', shipped))
     assert named and named <= set(channels) | {"/events/handover"}, named - set(channels)
+
+
+def test_link_quality_and_wind_are_on_the_links_channel(tmp_path: Path) -> None:
+    """radio_stretch (radio) in windy_wedge's wind, 3 s: one /links message per second with
+    every formation link both ways and the wind at each UAV."""
+    from swarm_async.scenario import load_scenario
+    from tests.core._toml import dump
+
+    data = load_scenario(ROOT / "scenarios" / "radio_stretch.toml").model_dump(mode="json")
+    data["world"]["wind"] = load_scenario(ROOT / "scenarios" / "windy_wedge.toml").world.wind.model_dump()
+    scenario = dump(data, tmp_path / "sky.toml")
+    out = tmp_path / "sky"
+    proc = subprocess.run(
+        [str(CLI), "run", str(scenario), "--transport", "memory", "--duration", "3",
+         "--no-dashboard", "--out", str(out), "--mcap"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    _, _, messages = read(out / "run.mcap")
+    links = [json.loads(m.data) for t, _, m in messages if t == "/links"]
+    assert [m["tick"] for m in links] == [0, 2, 4]
+    events = [e for e in events_of(out) if e["type"] == "link_quality"]
+    for msg, event in zip(links, events, strict=True):
+        assert msg["loss"] == event["loss"] and len(msg["edges"]) == 8
+        assert {(e["link"], e["loss"]) for e in msg["edges"]} == set(event["loss"].items())
+        for w in msg["wind"]:
+            x, y = event["wind_mps"][str(w["uav"])]
+            assert (w["x"], w["y"]) == (x, y) and w["speed"] == pytest.approx(math.hypot(x, y))
+    assert all(0.0 <= p <= 1.0 for m in links for p in m["loss"].values())

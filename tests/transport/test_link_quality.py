@@ -121,3 +121,16 @@ async def test_a_sender_within_its_capacity_is_not_delayed() -> None:
 def test_bad_policy_inputs_are_named(kwargs: dict) -> None:
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         ImpairmentPolicy(seed=1, **kwargs)
+
+
+async def test_sender_side_counts_are_tallied_by_send_tick() -> None:
+    policy = ImpairmentPolicy(seed=1, capacity_bytes_per_tick=1000.0, queue_messages=2)
+    log, rx = await fly(policy, 8, size=1500)
+    c = rx.link_counters()[1]
+    assert rx.sender_side_sent_before(4) == {"radio_lost": 0, "queue_full": 0, "queued": 4,
+                                             "max_queue_delay_ticks": 2}
+    assert rx.sender_side_sent_before(100) == {"radio_lost": 0, "queue_full": c.queue_full,
+                                               "queued": c.queued,
+                                               "max_queue_delay_ticks": c.max_queue_delay_ticks}
+    with pytest.raises(ValueError, match="backwards"):
+        rx.sender_side_sent_before(5)
