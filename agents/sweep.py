@@ -12,92 +12,94 @@ from __future__ import annotations
 
 import argparse
 import json
+import contextlib
 import os
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from agents.batch import BatchRun, fly_batch_sync
-from swarm_async.aggregate import Stats, stats
+from agents.batch import BatchRun
+from agents.sweep_backends import BACKENDS, BackendUnavailable, fly_each, require_backend
+from agents.sweep_store import (
+    RowStore,
+    RowStoreError,
+    read_plan,
+    write_plan,
+    write_rows,
+)
 from swarm_async.formatting import number
 from swarm_async.obstacle_fields import ObstacleFieldError, with_random_obstacles
 from swarm_async.scenario import Scenario, ScenarioError, load_scenario, with_overrides
-from swarm_async.summary import RunSummary
+from swarm_async.sweep_grid import (
+    WHOLE,
+    Shard,
+    SweepGrid,
+    active_dimensions,
+    grid_cells,
+    grid_runs,
+    parse_shard,
+    partition_fault,
+    plan_digest,
+    run_scenario,
+)
+from swarm_async.sweep_rows import cell_statistics, row_columns, row_of, rows_by_cell, verdict
+
+#: exit codes of the command (swarm_async/cli.py's)
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+__all__ = ["SweepError", "SweepInterrupted", "merge", "partition_fault", "render_markdown",
+           "sweep", "verdict"]
 
 
-def verdict(summary: RunSummary, scenario: Scenario) -> list[str]:
-    """What went wrong in one run (empty list: it survived)."""
-    problems = []
-    if not summary.complete:
-        problems.append("incomplete")
-    if summary.formation.settle_time_s is None:
-        problems.append("never settled")
-    sep = summary.min_separation_m
-    if sep is not None and sep < scenario.mpc.separation_m:
-        problems.append(f"separation {sep:.1f} m")
-    clearance = summary.min_obstacle_clearance_m
-    if clearance is not None and clearance < 0.0:
-        problems.append(f"obstacle incursion {clearance:.1f} m")
-    if summary.ticks_without_single_tracker:
-        problems.append(f"{summary.ticks_without_single_tracker} ticks without one tracker")
-    return problems
+class SweepError(ValueError):
+    """A sweep that cannot start or be merged as asked (the message says why); exit code 2."""
 
 
-def _cell(
-    summaries: list[RunSummary], verdicts: list[list[str]], separation_m: float
-) -> dict[str, Any]:
-    def of(get: Callable[[RunSummary], float | int | None]) -> Stats:
-        return stats(get(s) for s in summaries)
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C: the runs finished so far are recorded; ``--resume`` finishes the sweep."""
 
-    seps = [v for v in (s.min_separation_m for s in summaries) if v is not None]
-    clear_all = [s.min_obstacle_clearance_m for s in summaries]
-    dropped = sum(u.messages.dropped for s in summaries for u in s.uavs.values())
-    received = sum(u.messages.received for s in summaries for u in s.uavs.values())
-    n_uavs = len(summaries[0].uavs)
-    settle = of(lambda s: s.formation.settle_time_s)
+    def __init__(self, done: int, total: int, out_dir: Path) -> None:
+        super().__init__(f"{done} of {total} runs recorded in {out_dir}")
+        self.done, self.total, self.out_dir = done, total, out_dir
+
+
+def _header(scenario: Scenario, grid: SweepGrid, *, random_scenario: bool) -> dict[str, Any]:
+    """The fields of sweep.json above its cells."""
     return {
-        "runs": len(summaries),
-        "survived": sum(1 for v in verdicts if not v),
-        "problems": [v for v in verdicts if v],
-        "settled": settle.n,
-        "incursions": sum(1 for c in clear_all if c is not None and c < 0.0),
-        "separation_breaches": sum(1 for v in seps if v < separation_m),
-        "settle_time_s": settle.mean_worst(),
-        "steady_max_shape_error_m": of(lambda s: s.formation.max_shape_error_steady_m).mean_worst(),
-        "final_max_shape_error_m": of(lambda s: s.formation.max_shape_error_final_m).mean_worst(),
-        "fallback_ticks": sum(s.safety.fallback_ticks for s in summaries),
-        "steady_max_distance_error_m":
-            of(lambda s: s.formation.max_distance_error_steady_m).mean_worst(),
-        "min_separation_m": stats(seps).min,
-        "min_obstacle_clearance_m": stats(clear_all).min,
-        "ticks_without_single_tracker": sum(s.ticks_without_single_tracker for s in summaries),
-        "solves_per_uav": of(lambda s: s.solves_total / n_uavs).mean,
-        "dropped_share": dropped / (dropped + received) if dropped + received else 0.0,
-        "messages_per_uav_per_s": of(lambda s: s.mean_traffic_per_uav()["messages_per_s"]).mean,
-        "bytes_per_uav_per_s": of(lambda s: s.mean_traffic_per_uav()["bytes_per_s"]).mean,
+        "scenario": scenario.run.name,
+        "trigger": list(scenario.trigger.conditions),
+        "publish": scenario.network.publish,
+        "seeds": list(grid.seeds),
+        "loss_model": "bernoulli" if grid.burst_length is None else
+                      f"gilbert_elliott, mean burst {grid.burst_length:g} messages",
+        "separation_m": scenario.mpc.separation_m,
+        "obstacles": "scenario" if grid.random_obstacles is None else
+                     f"{grid.random_obstacles} random per run (seeded)",
+        "random_scenario": random_scenario,
     }
 
 
-def run_scenario(
-    base: Scenario,
-    *,
-    seed: int,
-    loss: float,
-    delay: int,
-    burst_length: float | None,
-    safety: str | None,
-    random_obstacles: int | None,
-    faults: list[dict[str, Any]] | None = None,
-) -> Scenario:
-    """The scenario of one grid run: memory, lockstep, with the cell's network, mode and
-    faults."""
-    sc = with_overrides(base, seed=seed, loss=loss, delay_ticks=delay, burst_length=burst_length,
-                        transport="memory", clock="lockstep", safety_mode=safety,
-                        faults=faults or None)
-    if random_obstacles is not None:
-        sc = with_random_obstacles(sc, random_obstacles)
-    return sc
+def _columns(grid: SweepGrid) -> list[tuple[str, str]]:
+    return row_columns([(d.key, d.column_type) for d in active_dimensions(grid)])
+
+
+def result_of(header: dict[str, Any], grid: SweepGrid, rows: list[dict[str, Any]]
+              ) -> dict[str, Any]:
+    """sweep.json from the rows (cells in grid order; a cell with no row is left out)."""
+    cells = []
+    for cell, cell_rows in rows_by_cell(rows, grid_cells(grid)).items():
+        if cell_rows:
+            cells.append({**dict(cell), **cell_statistics(cell_rows)})
+    return {**header, "cells": cells}
+
+
+def _write_result(out_dir: Path, result: dict[str, Any]) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "sweep.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
+    (out_dir / "sweep.md").write_text(render_markdown(result), encoding="utf-8")
 
 
 def sweep(
@@ -117,119 +119,236 @@ def sweep(
     partition_at_s: float = 30.0,
     faults: list[dict[str, Any]] | None = None,
     publish: str | None = None,
+    backend: str = "processes",
+    ray_address: str | None = None,
+    shard: Shard = WHOLE,
+    resume: bool = False,
+    rows_format: str | None = None,
+    progress: bool = False,
     scenario_of: Callable[[int], Scenario] | None = None,
 ) -> dict[str, Any]:
-    """Run every (safety mode, loss, delay, [partition length,] seed); returns (and writes
-    sweep.json / sweep.md) the grid. ``publish`` overrides ``network.publish`` (default:
-    the file's). ``jobs`` > 1 flies runs in that many worker processes;
-    every run is seeded on its own, so the grid does not depend on ``jobs``.
-    ``partitions_s``: a grid dimension of partition lengths, s (0: none) of
-    ``partition_uavs`` (default: the lowest UAV id) from the rest at ``partition_at_s``;
-    ``faults``: ``[[faults]]`` entries added to every run; ``scenario_of``: each seed flies
-    its own scenario (``swarm-async sweep --random-scenario``: drawn by
-    swarm_async.scenario_gen), ``scenario`` then only names the sweep."""
+    """Run every (safety mode, loss, delay, [partition length,] seed) of the grid (or of
+    its ``shard``); returns (and writes sweep.json / sweep.md) the grid's cells, made from
+    the rows that every finished run appends to ``out_dir`` (agents/sweep_store.py).
+
+    ``publish`` overrides ``network.publish`` (default: the file's). ``jobs``: worker
+    processes (``backend="processes"``) or the CPUs of a local Ray cluster
+    (``backend="ray"``, or the cluster at ``ray_address``/``RAY_ADDRESS``); every run is
+    seeded on its own, so the grid depends on neither. ``partitions_s``: a grid dimension
+    of partition lengths, s (0: none) of ``partition_uavs`` (default: the lowest UAV id)
+    from the rest at ``partition_at_s``; ``faults``: ``[[faults]]`` entries added to every
+    run; ``scenario_of``: each seed flies its own scenario (``swarm-async sweep
+    --random-scenario``: drawn by swarm_async.scenario_gen), ``scenario`` then only names
+    the sweep. ``resume``: continue the sweep recorded in ``out_dir`` (the same grid and shard),
+    flying only the runs it has no row of; without it, ``out_dir`` must hold no rows.
+    Ctrl-C raises :class:`SweepInterrupted` with every finished run recorded."""
     if publish is not None:
         scenario = with_overrides(scenario, publish=publish)
-    modes: list[str | None] = list(safety_modes) if safety_modes else [None]
-    lengths: list[float | None] = list(partitions_s) if partitions_s else [None]
-    Key = tuple[str | None, float, int, float | None]
-    keys: list[Key] = [
-        (mode, loss, delay, length)
-        for mode in modes for loss in losses for delay in delays for length in lengths
-    ]
-    runs: list[tuple[Key, BatchRun]] = []
-    for key in keys:
-        mode, loss, delay, length = key
-        cut = partition_fault(scenario, length, partition_uavs, partition_at_s)
-        for seed in seeds:
-            base = scenario if scenario_of is None else scenario_of(seed)
-            if publish is not None and scenario_of is not None:
-                base = with_overrides(base, publish=publish)
-            sc = run_scenario(base, seed=seed, loss=loss, delay=delay,
-                              burst_length=burst_length, safety=mode,
-                              random_obstacles=random_obstacles,
-                              faults=[*(faults or []), *cut])
-            name = "" if mode is None else f"{mode}-"
-            name += f"loss{loss:g}-delay{delay}"
-            name += "" if length is None else f"-partition{length:g}"
-            runs.append((key, BatchRun(sc, out_dir / f"{name}-seed{seed}", scenario_file)))
-    summaries = fly_batch_sync([r for _, r in runs], jobs)
-    by_cell: dict[Key, tuple[list[RunSummary], list[list[str]]]] = {k: ([], []) for k in keys}
-    for (key, run), summary in zip(runs, summaries):
-        by_cell[key][0].append(summary)
-        by_cell[key][1].append(verdict(summary, run.scenario))
-    cells = []
-    for key in keys:
-        mode, loss, delay, length = key
-        cell: dict[str, Any] = {"loss": loss, "delay_ticks": delay}
-        if mode is not None:
-            cell["safety"] = mode
-        if length is not None:
-            cell["partition_s"] = length
-        cells.append({**cell, **_cell(*by_cell[key], scenario.mpc.separation_m)})
-    result = {
-        "scenario": scenario.run.name,
-        "trigger": list(scenario.trigger.conditions),
-        "publish": scenario.network.publish,
-        "seeds": seeds,
-        "loss_model": "bernoulli" if burst_length is None else
-                      f"gilbert_elliott, mean burst {burst_length:g} messages",
-        "separation_m": scenario.mpc.separation_m,
-        "obstacles": "scenario" if random_obstacles is None else
-                     f"{random_obstacles} random per run (seeded)",
-        "random_scenario": scenario_of is not None,
-        "cells": cells,
-    }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "sweep.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
-    (out_dir / "sweep.md").write_text(render_markdown(result), encoding="utf-8")
+    if backend not in BACKENDS:
+        raise SweepError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    require_backend(backend)
+    grid = SweepGrid(seeds=list(seeds), losses=list(losses), delays=list(delays),
+                     safety_modes=list(safety_modes) if safety_modes else None,
+                     partitions_s=list(partitions_s) if partitions_s else None,
+                     burst_length=burst_length, random_obstacles=random_obstacles,
+                     partition_uavs=list(partition_uavs) if partition_uavs else None,
+                     partition_at_s=partition_at_s, faults=list(faults or []))
+    runs = grid_runs(grid)
+    names = [r.name for r in runs]
+    if len(set(names)) != len(names):
+        raise SweepError("the grid repeats a value: every loss, delay, mode, partition "
+                         "length and seed must be given once")
+    mine = shard.of(runs)
+    header = _header(scenario, grid, random_scenario=scenario_of is not None)
+
+    def base_of(seed: int) -> Scenario:
+        if scenario_of is None:
+            return scenario
+        drawn = scenario_of(seed)
+        return drawn if publish is None else with_overrides(drawn, publish=publish)
+
+    bases = [scenario] if scenario_of is None else [base_of(seed) for seed in grid.seeds]
+    plan = {"digest": plan_digest(bases, grid), "shard": str(shard), "runs": len(runs),
+            "header": header, "grid": grid.model_dump(mode="json")}
+    columns = _columns(grid)
+    if RowStore.has_rows(out_dir):
+        if not resume:
+            raise SweepError(f"--out {out_dir} already holds a sweep's rows: add --resume to "
+                             "finish it, or choose another folder")
+        old = read_plan(out_dir)
+        if old["digest"] != plan["digest"] or old["shard"] != plan["shard"]:
+            raise SweepError(f"--resume: {out_dir} holds another sweep (its grid, scenario or "
+                             "shard differ from this command's)")
+        rows_format = old.get("rows_format", rows_format)
+    store = RowStore(out_dir, columns, rows_format)
+    write_plan(out_dir, {**plan, "rows_format": store.fmt})
+    todo = [r for r in mine if r.name not in store.done()]
+    batch = [BatchRun(run_scenario(base_of(r.seed), grid, r), out_dir / r.name, scenario_file)
+             for r in todo]
+    done_before = len(mine) - len(todo)
+    bar = _Progress(len(mine), done_before,
+                    sum(1 for r in store.read() if not r["survived"])) if progress else None
+    recorded = done_before
+    flights = fly_each(batch, jobs=jobs, backend=backend, ray_address=ray_address)
+    try:
+        with contextlib.closing(flights):
+            for n, summary in flights:
+                run = todo[n]
+                row = row_of(summary, batch[n].scenario, run=run.name, run_index=run.index,
+                             cell=run.cell_dict, seed=run.seed)
+                if store.append(row):
+                    recorded += 1
+                    if bar is not None:
+                        bar.advance(failed=not row["survived"])
+    except KeyboardInterrupt:
+        raise SweepInterrupted(recorded, len(mine), out_dir) from None
+    finally:
+        if bar is not None:
+            bar.stop()
+    store.compact()
+    result = result_of(header, grid, store.read())
+    if shard != WHOLE:
+        result["shard"] = str(shard)
+    _write_result(out_dir, result)
     return result
 
 
-def partition_fault(scenario: Scenario, length: float | None, uavs: list[int] | None,
-                    at_s: float) -> list[dict[str, Any]]:
-    """The ``[[faults]]`` entry of one partition length (none for None or 0)."""
-    if not length:
-        return []
-    side = uavs or scenario.uav_ids[:1]
-    return [{"kind": "partition", "uavs": list(side), "at_s": at_s, "duration_s": length}]
+class _Progress:
+    """The progress bar of a sweep on a terminal: runs done, failures so far, ETA."""
+
+    def __init__(self, total: int, done: int, failed: int) -> None:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self.failed = failed
+        self.progress = Progress(
+            TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
+            TextColumn("[red]{task.fields[failed]} failed"), TimeElapsedColumn(),
+            TextColumn("ETA"), TimeRemainingColumn(),
+        )
+        self.task = self.progress.add_task("sweep", total=total, completed=done, failed=failed)
+        self.progress.start()
+
+    def advance(self, *, failed: bool) -> None:
+        self.failed += failed
+        self.progress.update(self.task, advance=1, failed=self.failed)
+
+    def stop(self) -> None:
+        self.progress.stop()
+
+
+def merge(folders: list[Path], out_dir: Path) -> dict[str, Any]:
+    """Join the shard folders of one sweep (``--shard I/N`` for every I of one N) into
+    ``out_dir``: the rows of every run once and the sweep.json / sweep.md that the
+    unsharded sweep writes. :class:`SweepError` when the folders are not all the shards of
+    one sweep or a run is missing."""
+    if not folders:
+        raise SweepError("sweep-merge needs at least one sweep folder")
+    plans = []
+    for f in folders:
+        try:
+            plans.append(read_plan(f))
+        except RowStoreError as exc:
+            raise SweepError(f"sweep-merge: {exc}") from None
+    digests = {p["digest"] for p in plans}
+    if len(digests) != 1:
+        raise SweepError("sweep-merge: the folders hold different sweeps (their grids or "
+                         "scenarios differ): " + ", ".join(map(str, folders)))
+    shards = [parse_shard(p["shard"]) for p in plans]
+    counts = {s.count for s in shards}
+    if len(counts) != 1:
+        raise SweepError("sweep-merge: the folders are slices of different shard counts: "
+                         + ", ".join(str(s) for s in shards))
+    count = counts.pop()
+    have = sorted(s.index for s in shards)
+    if have != list(range(1, count + 1)):
+        missing = sorted(set(range(1, count + 1)) - set(have))
+        twice = sorted({i for i in have if have.count(i) > 1})
+        raise SweepError("sweep-merge: " + "; ".join(
+            ([f"shard(s) {', '.join(f'{i}/{count}' for i in missing)} missing"] if missing else [])
+            + ([f"shard(s) {', '.join(f'{i}/{count}' for i in twice)} given twice"] if twice else [])))
+    grid = SweepGrid.model_validate(plans[0]["grid"])
+    header = plans[0]["header"]
+    runs = grid_runs(grid)
+    rows: dict[str, dict[str, Any]] = {}
+    for f in folders:
+        try:
+            for r in RowStore.read_folder(f):
+                rows.setdefault(r["run"], r)
+        except RowStoreError as exc:
+            raise SweepError(f"sweep-merge: {exc}") from None
+    missing_runs = [r.name for r in runs if r.name not in rows]
+    if missing_runs:
+        raise SweepError(f"sweep-merge: {len(missing_runs)} of {len(runs)} runs have no row "
+                         f"(e.g. {missing_runs[0]}): finish the shards with --resume first")
+    merged = [rows[r.name] for r in runs]
+    fmt = "parquet" if all(p.get("rows_format") == "parquet" for p in plans) else "jsonl"
+    store = RowStore(out_dir, _columns(grid), fmt)
+    if RowStore.has_rows(out_dir):
+        raise SweepError(f"sweep-merge: --out {out_dir} already holds rows")
+    write_rows(out_dir, merged, store.columns, fmt)
+    write_plan(out_dir, {**plans[0], "shard": str(WHOLE), "rows_format": fmt})
+    result = result_of(header, grid, merged)
+    _write_result(out_dir, result)
+    return result
+
+
+def _percent(share: float) -> str:
+    """A rate bound as a percentage with two significant digits (``"3.0 %"``, ``"0.30 %"``)."""
+    pct = 100 * share
+    return f"{pct:.2g} %" if pct < 10 else f"{pct:.0f} %"
 
 
 def render_markdown(result: dict[str, Any]) -> str:
-    with_partition = any("partition_s" in c for c in result["cells"])
+    cells = result["cells"]
+    with_partition = any("partition_s" in c for c in cells)
+    shard = f" (shard {result['shard']} of the grid)" if "shard" in result else ""
     lines = [
         f"# {result['scenario']} under network stress: trigger "
         f"{{{', '.join(result['trigger'])}}}, publish {result.get('publish', 'every_tick')}, "
         f"loss {result['loss_model']}",
         "",
-        f"Seeds {_seed_range(result['seeds'])} per cell ({len(result['seeds'])} runs); "
+        f"Seeds {_seed_range(result['seeds'])} per cell ({len(result['seeds'])} runs){shard}; "
         f"obstacles: {result.get('obstacles', 'scenario')}; a run survives when it "
         f"settles, keeps {result['separation_m']:g} m separation, enters no obstacle and has "
-        "one tracker at every tick.",
+        "one tracker at every tick. Failures split into safety (separation breach, obstacle "
+        "incursion) and liveness (incomplete, never settled, ticks without one tracker); "
+        "*95 % bound*: the exact (Clopper-Pearson) one-sided upper bound on the cell's "
+        "failure rate.",
         "",
         "| safety | loss | delay ticks | " + ("partition s | " if with_partition else "")
-        + "survived | messages lost | solves per UAV | messages per UAV per s "
+        + "survived | failures safety / liveness | 95 % bound any / safety "
+        "| messages lost | solves per UAV | messages per UAV per s "
         "| steady max distance error m (mean / worst) | min separation m "
         "| min obstacle clearance m | ticks without one tracker |",
-        "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else ""),
     ]
-    for c in result["cells"]:
+    for c in cells:
         e = c["steady_max_distance_error_m"]
         part = f"{c['partition_s']:g} | " if with_partition else ""
         lines.append(
             f"| {c.get('safety', 'scenario')} | "
             f"{c['loss']:g} | {c['delay_ticks']} | {part}{c['survived']}/{c['runs']} | "
+            f"{c['safety_failures']} / {c['liveness_failures']} | "
+            f"{_percent(c['failure_rate_upper_95'])} / "
+            f"{_percent(c['safety_failure_rate_upper_95'])} | "
             f"{100 * c['dropped_share']:.0f} % | {c['solves_per_uav']:.0f} | "
             f"{c['messages_per_uav_per_s']:.2f} | {number(e['mean'])} / {number(e['worst'])} | {number(c['min_separation_m'])} | "
             f"{number(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
-    failures = [(c.get("safety", "scenario"), c["loss"], c["delay_ticks"], c.get("partition_s"), p)
-                for c in result["cells"] for p in c["problems"]]
+    failures = [(c, f) for c in cells for f in c["failing_runs"]]
     if failures:
-        lines += ["", "Runs that did not survive:", ""]
-        lines += [f"- {mode}, loss {loss:g}, delay {d}"
-                  + ("" if cut is None else f", partition {cut:g} s") + f": {', '.join(p)}"
-                  for mode, loss, d, cut, p in failures]
+        lines += ["", "Runs that did not survive (seed and results folder):", ""]
+        lines += [f"- {c.get('safety', 'scenario')}, loss {c['loss']:g}, delay {c['delay_ticks']}"
+                  + ("" if c.get("partition_s") is None else f", partition {c['partition_s']:g} s")
+                  + f", seed {f['seed']} (`{f['run']}`, {f['kind']}): {', '.join(f['problems'])}"
+                  for c, f in failures]
     lines.append("")
     return "\n".join(lines)
 
@@ -307,9 +426,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the cut-off side of --partition-s (default: the lowest UAV id)")
     p.add_argument("--partition-at-s", type=float, default=30.0,
                    help="when each --partition-s partition starts, s (default 30)")
+    p.add_argument("--backend", choices=BACKENDS, default="processes",
+                   help="where the runs fly: worker processes on this machine (default) or "
+                        "Ray tasks (extra 'ray'; a local cluster of --jobs CPUs, or the one at "
+                        "--ray-address / RAY_ADDRESS)")
+    p.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="--backend ray: the Ray cluster to run on (default: RAY_ADDRESS, "
+                        "else a local one)")
+    p.add_argument("--shard", type=_shard, default=WHOLE, metavar="I/N",
+                   help="fly only the I-th of N deterministic slices of the grid (join the "
+                        "slices' folders with `swarm-async sweep-merge`)")
+    p.add_argument("--resume", action="store_true",
+                   help="finish the sweep recorded in --out: fly only the runs it has no row of")
     from swarm_async.cli import add_fault_option
 
     add_fault_option(p)
+
+
+def _shard(text: str) -> Shard:
+    try:
+        return parse_shard(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _random_scenarios(
@@ -366,18 +504,61 @@ def sweep_command(args: argparse.Namespace) -> int:
         except ObstacleFieldError as exc:
             raise ScenarioError(args.scenario or Path("<sweep --random-scenario>"),
                                 [f"--random-obstacles: {exc}"]) from exc
+    if args.resume and args.out is None:
+        print("error: --resume needs --out DIR (the folder of the sweep to finish)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     out_dir = args.out or Path("runs") / f"sweep-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    jobs = max(1, args.jobs)
     started = time.monotonic()
-    result = sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir, args.scenario,
-                   args.burst_length, safety_modes=args.safety,
-                   random_obstacles=args.random_obstacles, jobs=max(1, args.jobs),
-                   partitions_s=args.partition_s, partition_uavs=args.partition_uavs,
-                   partition_at_s=args.partition_at_s, faults=faults, publish=args.publish,
-                   scenario_of=scenario_of)
+    try:
+        result = sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir, args.scenario,
+                       args.burst_length, safety_modes=args.safety,
+                       random_obstacles=args.random_obstacles, jobs=jobs,
+                       partitions_s=args.partition_s, partition_uavs=args.partition_uavs,
+                       partition_at_s=args.partition_at_s, faults=faults, publish=args.publish,
+                       backend=args.backend, ray_address=args.ray_address, shard=args.shard,
+                       resume=args.resume, progress=sys.stdout.isatty(),
+                       scenario_of=scenario_of)
+    except (SweepError, RowStoreError, BackendUnavailable) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SweepInterrupted as stop:
+        print(f"interrupted: {stop.done} of {stop.total} runs recorded in {stop.out_dir}; "
+              f"finish with the same command and --resume --out {stop.out_dir}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     elapsed = time.monotonic() - started
     print(render_markdown(result))
     n_runs = sum(c["runs"] for c in result["cells"])
-    print(f"{n_runs} runs in {elapsed:.0f} s ({60 * n_runs / max(elapsed, 1e-9):.0f} runs/min, "
-          f"{max(1, args.jobs)} jobs)")
-    print(f"written: {out_dir / 'sweep.json'}, {out_dir / 'sweep.md'}")
+    print(f"{n_runs} runs in {elapsed:.0f} s wall ({args.backend}, {jobs} jobs"
+          + (f", shard {args.shard}" if args.shard != WHOLE else "")
+          + (", resumed" if args.resume else "") + ")")
+    print(f"written: {out_dir / 'sweep.json'}, {out_dir / 'sweep.md'}, rows: "
+          + _rows_note(out_dir))
+    return 0
+
+
+def _rows_note(out_dir: Path) -> str:
+    plan = read_plan(out_dir)
+    if plan.get("rows_format") == "parquet":
+        return f"{out_dir / 'rows'} (Parquet)"
+    return (f"{out_dir / 'rows.jsonl'} (JSON lines: Parquet needs pyarrow, "
+            "pip install 'swarm-async[parquet]')")
+
+
+def add_merge_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("folders", type=Path, nargs="+", metavar="DIR",
+                   help="the folders of every shard of one sweep (--shard I/N for I = 1..N)")
+    p.add_argument("--out", type=Path, required=True, help="the folder of the joined sweep")
+
+
+def merge_command(args: argparse.Namespace) -> int:
+    try:
+        result = merge(args.folders, args.out)
+    except (SweepError, RowStoreError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(render_markdown(result))
+    print(f"written: {args.out / 'sweep.json'}, {args.out / 'sweep.md'}, rows: "
+          + _rows_note(args.out))
     return 0

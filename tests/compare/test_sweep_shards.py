@@ -1,0 +1,102 @@
+"""Sweeps in pieces: ``--shard I/N`` slices merged back equal the whole sweep, and
+``--resume`` after a real Ctrl-C (SIGINT to a real sweep process) finishes it with no run
+lost or flown twice."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from agents.sweep import SweepError, merge, sweep
+from agents.sweep_store import RowStore
+from swarm_async.scenario import load_scenario, with_overrides
+from swarm_async.sweep_grid import Shard
+
+ROOT = Path(__file__).resolve().parents[2]
+CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
+CLI = Path(sys.executable).with_name("swarm-async")
+DURATION_S = 20.0
+LOSSES, DELAYS, SEEDS = [0.0, 0.4], [1], [1, 2, 3, 4, 5, 6]
+
+
+def grid_sweep(out: Path, **kw: Any) -> dict[str, Any]:
+    sc = with_overrides(load_scenario(CASE_A), duration_s=DURATION_S)
+    return sweep(sc, LOSSES, DELAYS, SEEDS, out, CASE_A, **kw)
+
+
+def machine_free(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows without the one column that depends on the machine (the run's wall time)."""
+    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The unsharded sweep of the grid, flown once for the module's tests."""
+    out = tmp_path_factory.mktemp("whole")
+    grid_sweep(out)
+    return out
+
+
+def test_three_shards_merged_equal_the_unsharded_sweep(whole: Path, tmp_path: Path) -> None:
+    parts = []
+    for i in (1, 2, 3):
+        part = grid_sweep(tmp_path / f"shard{i}", shard=Shard(i, 3))
+        assert part["shard"] == f"{i}/3"
+        assert sum(c["runs"] for c in part["cells"]) == 4  # every third of the 12 runs
+        parts.append(tmp_path / f"shard{i}")
+    names = [{r["run"] for r in RowStore.read_folder(p)} for p in parts]
+    assert not (names[0] & names[1]) and not (names[1] & names[2]) and not (names[0] & names[2])
+    merge(parts, tmp_path / "merged")
+    assert (tmp_path / "merged" / "sweep.json").read_text() == (whole / "sweep.json").read_text()
+    assert (tmp_path / "merged" / "sweep.md").read_text() == (whole / "sweep.md").read_text()
+    assert machine_free(RowStore.read_folder(tmp_path / "merged")) == machine_free(
+        RowStore.read_folder(whole))
+    with pytest.raises(SweepError, match="shard\\(s\\) 3/3 missing"):
+        merge(parts[:2], tmp_path / "partial")
+    with pytest.raises(SweepError, match="different shard counts: 1/3, 1/1"):
+        merge([parts[0], whole], tmp_path / "mixed")
+    other = tmp_path / "other"
+    sweep(with_overrides(load_scenario(CASE_A), duration_s=5.0), [0.0], [0], [1], other, CASE_A,
+          shard=Shard(3, 3))
+    with pytest.raises(SweepError, match="different sweeps"):
+        merge([*parts[:2], other], tmp_path / "mixed")
+    assert not (tmp_path / "partial").exists() and not (tmp_path / "mixed").exists()
+
+
+def test_resume_after_sigint_loses_and_repeats_no_run(whole: Path, tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    command = [str(CLI), "sweep", str(CASE_A), "--duration", f"{DURATION_S:g}",
+               "--loss", ",".join(f"{x:g}" for x in LOSSES),
+               "--delay-ticks", ",".join(map(str, DELAYS)), "--seeds", str(len(SEEDS)),
+               "--jobs", "2", "--out", str(out)]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while len(list((out / "rows").glob("run-*.parquet"))) < 2:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "no rows in time"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted:" in err and "--resume" in err and "Traceback" not in err
+    kept = {r["run"]: (out / r["run"] / "summary.json").stat().st_mtime_ns
+            for r in RowStore.read_folder(out)}
+    assert 2 <= len(kept) < len(LOSSES) * len(SEEDS)
+    assert not (out / "sweep.json").exists()
+    time.sleep(0.05)
+    r = subprocess.run([*command, "--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = RowStore.read_folder(out)
+    assert [x["run_index"] for x in rows] == list(range(len(LOSSES) * len(SEEDS)))
+    # the runs recorded before the interrupt were not flown again
+    assert {k: (out / k / "summary.json").stat().st_mtime_ns for k in kept} == kept
+    assert json.loads((out / "sweep.json").read_text()) == json.loads(
+        (whole / "sweep.json").read_text())
+    assert machine_free(rows) == machine_free(RowStore.read_folder(whole))
