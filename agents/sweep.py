@@ -18,7 +18,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from agents.batch import BatchRun
 from agents.sweep_backends import BACKENDS, BackendUnavailable, fly_each, require_backend
@@ -126,6 +126,7 @@ def sweep(
     rows_format: str | None = None,
     progress: bool = False,
     scenario_of: Callable[[int], Scenario] | None = None,
+    transport: Literal["memory", "zenoh"] = "memory",
 ) -> dict[str, Any]:
     """Run every (safety mode, loss, delay, [partition length,] seed) of the grid (or of
     its ``shard``); returns (and writes sweep.json / sweep.md) the grid's cells, made from
@@ -139,7 +140,8 @@ def sweep(
     from the rest at ``partition_at_s``; ``faults``: ``[[faults]]`` entries added to every
     run; ``scenario_of``: each seed flies its own scenario (``swarm-async sweep
     --random-scenario``: drawn by swarm_async.scenario_gen), ``scenario`` then only names
-    the sweep. ``resume``: continue the sweep recorded in ``out_dir`` (the same grid and shard),
+    the sweep. ``transport``: ``"memory"`` (default) or ``"zenoh"`` (real sessions on
+    loopback inside each run's process). ``resume``: continue the sweep recorded in ``out_dir`` (the same grid and shard),
     flying only the runs it has no row of; without it, ``out_dir`` must hold no rows.
     Ctrl-C raises :class:`SweepInterrupted` with every finished run recorded."""
     if publish is not None:
@@ -152,7 +154,8 @@ def sweep(
                      partitions_s=list(partitions_s) if partitions_s else None,
                      burst_length=burst_length, random_obstacles=random_obstacles,
                      partition_uavs=list(partition_uavs) if partition_uavs else None,
-                     partition_at_s=partition_at_s, faults=list(faults or []))
+                     partition_at_s=partition_at_s, faults=list(faults or []),
+                     transport=transport)
     runs = grid_runs(grid)
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
@@ -426,6 +429,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the cut-off side of --partition-s (default: the lowest UAV id)")
     p.add_argument("--partition-at-s", type=float, default=30.0,
                    help="when each --partition-s partition starts, s (default 30)")
+    p.add_argument("--transport", choices=["memory", "zenoh"], default="memory",
+                   help="each run in one process on the in-memory bus (default) or over real "
+                        "Zenoh sessions on loopback (lockstep: the same log)")
     p.add_argument("--backend", choices=BACKENDS, default="processes",
                    help="where the runs fly: worker processes on this machine (default) or "
                         "Ray tasks (extra 'ray'; a local cluster of --jobs CPUs, or the one at "
@@ -519,7 +525,7 @@ def sweep_command(args: argparse.Namespace) -> int:
                        partition_at_s=args.partition_at_s, faults=faults, publish=args.publish,
                        backend=args.backend, ray_address=args.ray_address, shard=args.shard,
                        resume=args.resume, progress=sys.stdout.isatty(),
-                       scenario_of=scenario_of)
+                       scenario_of=scenario_of, transport=args.transport)
     except (SweepError, RowStoreError, BackendUnavailable) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

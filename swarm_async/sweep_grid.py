@@ -14,7 +14,7 @@ import json
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -41,6 +41,9 @@ class SweepGrid(BaseModel):
     partition_uavs: list[int] | None = None
     partition_at_s: float = 30.0
     faults: list[dict[str, Any]] = []
+    #: how each run's agents talk: the in-memory bus, or real Zenoh sessions on loopback in
+    #: the run's one process (lockstep: the same log either way)
+    transport: Literal["memory", "zenoh"] = "memory"
 
 
 #: a cell: the values of the sweep's dimensions, by dimension key, in DIMENSIONS order
@@ -128,8 +131,9 @@ def grid_runs(grid: SweepGrid) -> list[GridRun]:
 
 
 def run_scenario(base: Scenario, grid: SweepGrid, run: GridRun) -> Scenario:
-    """The scenario of one grid run: memory, lockstep, the cell's values, the grid's faults
-    and (with ``random_obstacles``) the run seed's obstacle field."""
+    """The scenario of one grid run: lockstep on the grid's transport (memory by default),
+    the cell's values, the grid's faults and (with ``random_obstacles``) the run seed's
+    obstacle field."""
     by_key = {d.key: d for d in DIMENSIONS}
     kwargs: dict[str, Any] = {}
     faults = list(grid.faults)
@@ -137,7 +141,7 @@ def run_scenario(base: Scenario, grid: SweepGrid, run: GridRun) -> Scenario:
         extra = dict(by_key[key].overrides(value, grid, base))
         faults += extra.pop("faults", [])
         kwargs.update(extra)
-    sc = with_overrides(base, seed=run.seed, transport="memory", clock="lockstep",
+    sc = with_overrides(base, seed=run.seed, transport=grid.transport, clock="lockstep",
                         faults=faults or None, **kwargs)
     if grid.random_obstacles is not None:
         sc = with_random_obstacles(sc, grid.random_obstacles)

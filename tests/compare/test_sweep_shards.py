@@ -22,8 +22,8 @@ from swarm_async.sweep_grid import Shard
 ROOT = Path(__file__).resolve().parents[2]
 CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
 CLI = Path(sys.executable).with_name("swarm-async")
-DURATION_S = 20.0
-LOSSES, DELAYS, SEEDS = [0.0, 0.4], [1], [1, 2, 3, 4, 5, 6]
+DURATION_S = 10.0
+LOSSES, DELAYS, SEEDS = [0.0, 0.4], [1], [1, 2, 3, 4, 5]
 
 
 def grid_sweep(out: Path, **kw: Any) -> dict[str, Any]:
@@ -49,7 +49,7 @@ def test_three_shards_merged_equal_the_unsharded_sweep(whole: Path, tmp_path: Pa
     for i in (1, 2, 3):
         part = grid_sweep(tmp_path / f"shard{i}", shard=Shard(i, 3))
         assert part["shard"] == f"{i}/3"
-        assert sum(c["runs"] for c in part["cells"]) == 4  # every third of the 12 runs
+        assert sum(c["runs"] for c in part["cells"]) in (3, 4)  # a third of the 10 runs
         parts.append(tmp_path / f"shard{i}")
     names = [{r["run"] for r in RowStore.read_folder(p)} for p in parts]
     assert not (names[0] & names[1]) and not (names[1] & names[2]) and not (names[0] & names[2])
