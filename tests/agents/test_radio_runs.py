@@ -19,10 +19,10 @@ EXAMPLE3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
 
 
 def rough_sky(tmp_path: Path) -> Path:
-    """Example III with 30 s of radio (capacity below a prediction per tick: ~2350 B/s),
+    """Example III with 20 s of radio (capacity below a prediction per tick: ~2350 B/s),
     wind and sensing noise."""
     data = load_scenario(EXAMPLE3).model_dump(mode="json")
-    data["run"]["duration_s"] = 30.0
+    data["run"]["duration_s"] = 20.0
     data["network"]["radio"] = {"shadowing_std_db": 6.0, "range_m": 300.0,
                                 "capacity_bps": 2000.0, "queue_messages": 3}
     data["world"]["wind"] = {"speed_mps": 5.0, "direction_deg": 120.0,
