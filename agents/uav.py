@@ -19,7 +19,8 @@ import numpy as np
 from agents.coordination import Coordination
 from agents.join import agent_role
 from swarm_async.build import agent_rng
-from swarm_async.controller import Decision, LocalController, Observation
+from swarm_async.controller import Decision, Observation
+from swarm_async.controllers import make_controller
 from swarm_async.publish import (
     LastPublished,
     PublishConfig,
@@ -93,7 +94,7 @@ class UavAgent:
         self.transport = transport
         self.run_id = run_id
         self.executor = executor
-        self.controller = LocalController(uav, scenario, agent_rng(scenario, uav))
+        self.controller = make_controller(uav, scenario, agent_rng(scenario, uav))
         self.neighbour_ids = scenario.neighbours(uav)
         self.coord = Coordination.of(scenario, uav)
         if join_target is not None:

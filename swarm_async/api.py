@@ -224,8 +224,10 @@ async def simulate_async(
     """:func:`simulate` in the running loop (the world and every agent as tasks of it);
     setting ``stop`` ends the run at the tick it serves (the summary says incomplete)."""
     from agents.runner import run_single_process
+    from swarm_async.controllers import check_controller
 
     flown = _flight_scenario(scenario, transport, clock)
+    check_controller(flown, scenario_file or "<scenario>")
     out_dir = _out_dir(flown, out)
     outcome = await run_single_process(flown, out_dir, scenario_file, stop=stop)
     return Run(outcome.summary, outcome.out_dir, flown, outcome.interrupted)
@@ -360,7 +362,9 @@ def sweep(
     ``options`` go to :func:`agents.sweep.sweep` (e.g. ``partitions_s``, ``faults``).
     Writes ``sweep.json``/``sweep.md`` to ``out`` (default: a new temporary folder)."""
     from agents import sweep as engine
+    from swarm_async.controllers import check_controller
 
+    check_controller(scenario)
     seed_list = list(range(1, seeds + 1)) if isinstance(seeds, int) else list(seeds)
     out_dir = Path(out) if out is not None else Path(
         tempfile.mkdtemp(prefix=f"swarm-async-sweep-{scenario.run.name}-"))

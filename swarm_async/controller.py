@@ -289,10 +289,7 @@ class LocalController:
                 warm = self._shifted(stored, obs.tick)
             started = time.perf_counter()
             with stage("solve"):
-                result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
-                controls = result.best
-                if self.hard and not result.feasible:
-                    controls, fallback = self._escape(compiled, controls, stored, obs.tick)
+                controls, fallback = self.solve(obs, compiled, stored, warm, fired or ("init",))
             solve_ms = (time.perf_counter() - started) * 1e3
             per_step = evaluate_plans(compiled, controls[None])[0][0]
             states = np.vstack([problem.state, rollout(problem.state, controls, self.ts)])
@@ -323,6 +320,25 @@ class LocalController:
             violation_m=violation,
             fallback=fallback,
         )
+
+    def solve(
+        self,
+        obs: Observation,
+        compiled: KernelProblem,
+        stored: StoredPlan | None,
+        warm: Array | None,
+        fired: tuple[str, ...],
+    ) -> tuple[Array, str | None]:
+        """The plan step of a fired tick: the FHOCP by the constrained PSO, warm-started from
+        ``warm``; in hard mode, with no feasible plan, the least-violating escape. Returns the
+        controls (Np, 2) and the escape's name (None: none). A controller plug-in
+        (swarm_async.controllers) replaces this step and keeps the rest of the tick."""
+        result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
+        controls = result.best
+        fallback = None
+        if self.hard and not result.feasible:
+            controls, fallback = self._escape(compiled, controls, stored, obs.tick)
+        return controls, fallback
 
     def _escape(
         self, compiled: KernelProblem, best: Array, stored: StoredPlan | None, tick: int

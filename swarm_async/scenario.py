@@ -165,6 +165,10 @@ class MpcConfig(Strict):
         description="the plan's end state is coasted this long (s) at constant speed and "
         "heading and charged the obstacle penalty too (0: off)",
     )
+    solver: Literal["pso", "sqp"] = Field(
+        default="pso",
+        description="the FHOCP solver: the constrained PSO, or CasADi/IPOPT (the sqp extra)",
+    )
     limits: LimitsConfig = LimitsConfig()
     weights: WeightsConfig = WeightsConfig()
 
@@ -448,6 +452,17 @@ class SensingConfig(Strict):
     heading_std_deg: NonNegFloat = 0.0
 
 
+class ControllerConfig(Strict):
+    """The controller every UAV flies: a registered name (swarm_async.controllers: the
+    Python registry or the ``swarm_async.controllers`` entry points), never a path."""
+
+    kind: str = Field(default="vtg_dmpc", min_length=1, max_length=100,
+                      pattern=r"^[A-Za-z0-9_.-]+$")
+    options: dict[str, float | int | bool | str] = Field(
+        default={}, description="handed to the controller's factory as they are"
+    )
+
+
 class WorldConfig(Strict):
     integrator: Literal["rk4", "euler"] = "rk4"
     accel_noise_std: NonNegFloat = 0.0
@@ -525,6 +540,7 @@ class Scenario(Strict, ScenarioEdits):
     transport: TransportConfig = TransportConfig()
     world: WorldConfig = WorldConfig()
     safety: SafetyConfig = SafetyConfig()
+    controller: ControllerConfig = ControllerConfig()
     faults: list[FaultSpec] = []
 
     @model_validator(mode="after")
