@@ -11,7 +11,10 @@ same problems and in the same run:
   (the readable reference, and the solver before the kernel);
 - ``pyswarms``: ``pyswarms.single.GlobalBestPSO`` over the same numpy cost, same swarm
   size, iterations and c1/c2, inertia 0.65 (the mean of our 0.9 -> 0.4 schedule), what a
-  Python user would pick instead (bench-only extra: ``pip install -e '.[bench]'``).
+  Python user would pick instead (bench-only extra: ``pip install -e '.[bench]'``);
+- ``sqp``: ``swarm_async.sqp.solve_fhocp_sqp``, CasADi's IPOPT on the same problem from the
+  same warm start (``[mpc] solver = "sqp"``; extra ``sqp``: ``pip install casadi``), its
+  final cost by the same kernel evaluation.
 
 Prints median / p95 solve time and the median final cost of each, their ratios, and --
 on one problem -- the numpy ``stage_costs`` against a naive per-particle Python loop and the
@@ -205,6 +208,15 @@ def main() -> None:
         )
     except ImportError:
         t_pyswarms, c_pyswarms = None, None
+    from swarm_async.sqp import casadi_problem
+
+    t_sqp: np.ndarray | None = None
+    c_sqp: list[float] | None = None
+    if casadi_problem() is None:
+        from swarm_async.sqp import solve_fhocp_sqp
+
+        solve_fhocp_sqp(compiled_problems[0], warms[0])  # build the NLP before timing
+        t_sqp, c_sqp = timed(lambda k: solve_fhocp_sqp(compiled_problems[k], warms[k]).cost)
 
     # one problem: numpy vectorised vs naive loop vs compiled evaluation, same particles
     problem = problems[len(problems) // 2]
@@ -239,6 +251,13 @@ def main() -> None:
         "pyswarms_final_cost_median": None if c_pyswarms is None else statistics.median(c_pyswarms),
         "ratio_vs_pyswarms": None if t_pyswarms is None else ms(t_pyswarms, 50) / ms(t_compiled, 50),
         "ratio_vs_numpy_reference": ms(t_numpy, 50) / ms(t_compiled, 50),
+        "sqp_median_ms": None if t_sqp is None else ms(t_sqp, 50),
+        "sqp_p95_ms": None if t_sqp is None else ms(t_sqp, 95),
+        "sqp_final_cost_median": None if c_sqp is None else statistics.median(c_sqp),
+        "sqp_cost_below_pso_share": None if c_sqp is None else
+            float(np.mean(np.array(c_sqp) < np.array(c_compiled))),
+        "sqp_vs_pso_cost_ratio_median": None if c_sqp is None else
+            float(np.median(np.array(c_sqp) / np.array(c_compiled))),
         "compiled_cost_not_worse_share": float(np.mean(np.array(c_compiled) <= np.array(c_numpy) * (1 + 1e-9))),
         "evaluations_per_s": cfg.particles * (cfg.iterations + 1) / float(np.median(t_compiled)),
         "stage_costs_vectorised_us": t_vec * 1e6,
@@ -261,6 +280,8 @@ def main() -> None:
     rows = [("compiled kernel", t_compiled, c_compiled), ("numpy reference", t_numpy, c_numpy)]
     if t_pyswarms is not None:
         rows.append(("pyswarms GlobalBestPSO", t_pyswarms, c_pyswarms))
+    if t_sqp is not None and c_sqp is not None:
+        rows.append(("sqp (CasADi IPOPT)", t_sqp, c_sqp))
     for name, t, c in rows:
         print(f"  {name:24s} median {ms(t, 50):7.2f} ms  p95 {ms(t, 95):7.2f} ms  "
               f"final cost median {statistics.median(c):10.1f}")
@@ -269,6 +290,13 @@ def main() -> None:
               f"{result['ratio_vs_numpy_reference']:.1f}x faster than the numpy reference")
     else:
         print("  pyswarms not installed (pip install -e '.[bench]'): no comparison with it")
+    if c_sqp is not None:
+        print(f"  sqp final cost below the compiled PSO's on "
+              f"{100 * result['sqp_cost_below_pso_share']:.0f} % of the problems; median ratio "
+              f"sqp/PSO {result['sqp_vs_pso_cost_ratio_median']:.3f}; sqp takes "
+              f"{ms(t_sqp, 50) / ms(t_compiled, 50):.1f}x the PSO's median time")
+    else:
+        print("  casadi not installed (pip install casadi): no sqp column")
     print(f"  compiled final cost <= numpy reference's on {100 * result['compiled_cost_not_worse_share']:.0f} % "
           "of the problems (same random stream: equal up to rounding)")
     print(f"  stage_costs on {cfg.particles} particles: vectorised {t_vec * 1e6:.1f} us, "

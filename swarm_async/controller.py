@@ -329,11 +329,16 @@ class LocalController:
         warm: Array | None,
         fired: tuple[str, ...],
     ) -> tuple[Array, str | None]:
-        """The plan step of a fired tick: the FHOCP by the constrained PSO, warm-started from
-        ``warm``; in hard mode, with no feasible plan, the least-violating escape. Returns the
+        """The plan step of a fired tick: the FHOCP by the constrained PSO (or, with
+        ``mpc.solver = "sqp"``, CasADi's IPOPT), warm-started from ``warm``; in hard mode, with no feasible plan, the least-violating escape. Returns the
         controls (Np, 2) and the escape's name (None: none). A controller plug-in
         (swarm_async.controllers) replaces this step and keeps the rest of the tick."""
-        result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
+        if self.scenario.mpc.solver == "sqp":
+            from swarm_async.sqp import solve_fhocp_sqp  # the optional extra, imported on use
+
+            result = solve_fhocp_sqp(compiled, warm)
+        else:
+            result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
         controls = result.best
         fallback = None
         if self.hard and not result.feasible:
