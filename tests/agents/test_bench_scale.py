@@ -27,7 +27,7 @@ def test_bench_scale_json_and_png(tmp_path: Path) -> None:
     assert [(r["n"], r["trigger"]) for r in rows] == [(3, "event"), (4, "event"), (3, "E1"), (4, "E1")]
     for r in rows:
         assert r["complete"] and r["valid"] and r["sim_s"] == 2.0
-        assert r["rtf"] == pytest.approx(r["sim_s"] / r["flight_s"], rel=2e-3)
+        assert r["rtf"] == pytest.approx(r["sim_s"] / r["flight_s"], rel=2e-3, abs=5e-4)  # rtf is rounded to 3 decimals
         assert r["solves"] > 0
         assert 0 < r["loop_cpu_s"] <= r["cpu_s"] and r["loop_cpu_us_per_uav_tick"] > 0
     e1 = {r["n"]: r["solves"] for r in rows if r["trigger"] == "E1"}
