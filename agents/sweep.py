@@ -115,6 +115,8 @@ def sweep(
     random_obstacles: int | None = None,
     jobs: int = 1,
     partitions_s: list[float] | None = None,
+    ranges_m: list[float] | None = None,
+    winds_mps: list[float] | None = None,
     partition_uavs: list[int] | None = None,
     partition_at_s: float = 30.0,
     faults: list[dict[str, Any]] | None = None,
@@ -137,7 +139,8 @@ def sweep(
     (``backend="ray"``, or the cluster at ``ray_address``/``RAY_ADDRESS``); every run is
     seeded on its own, so the grid depends on neither. ``partitions_s``: a grid dimension
     of partition lengths, s (0: none) of ``partition_uavs`` (default: the lowest UAV id)
-    from the rest at ``partition_at_s``; ``faults``: ``[[faults]]`` entries added to every
+    from the rest at ``partition_at_s``; ``ranges_m`` / ``winds_mps``: grid dimensions of
+    the radio's hard range (m) and the steady wind speed (m/s); ``faults``: ``[[faults]]`` entries added to every
     run; ``scenario_of``: each seed flies its own scenario (``swarm-async sweep
     --random-scenario``: drawn by swarm_async.scenario_gen), ``scenario`` then only names
     the sweep. ``transport``: ``"memory"`` (default) or ``"zenoh"`` (real sessions on
@@ -152,6 +155,8 @@ def sweep(
     grid = SweepGrid(seeds=list(seeds), losses=list(losses), delays=list(delays),
                      safety_modes=list(safety_modes) if safety_modes else None,
                      partitions_s=list(partitions_s) if partitions_s else None,
+                     ranges_m=list(ranges_m) if ranges_m else None,
+                     winds_mps=list(winds_mps) if winds_mps else None,
                      burst_length=burst_length, random_obstacles=random_obstacles,
                      partition_uavs=list(partition_uavs) if partition_uavs else None,
                      partition_at_s=partition_at_s, faults=list(faults or []),

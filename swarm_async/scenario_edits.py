@@ -125,6 +125,21 @@ class ScenarioEdits:
             patch["speed"] = speed
         return self.with_patch({"clock": patch})
 
+    def with_radio(self, **fields: Any) -> Scenario:
+        """A copy with a ``[network.radio]`` (its defaults if the scenario has none) and
+        the keys given by name, e.g. ``range_m=300.0, capacity_bps=2500.0``."""
+        return self.with_patch({"network": {"radio": dict(fields)}})
+
+    def with_wind(self, **fields: Any) -> Scenario:
+        """A copy with a ``[world.wind]`` (still air if the scenario has none) and the keys
+        given by name, e.g. ``speed_mps=6.0, direction_deg=90.0``."""
+        return self.with_patch({"world": {"wind": dict(fields)}})
+
+    def with_sensing(self, **fields: Any) -> Scenario:
+        """A copy with a ``[world.sensing]`` and the keys given by name, e.g.
+        ``position_std_m=1.5``."""
+        return self.with_patch({"world": {"sensing": dict(fields)}})
+
     def with_transport(self, kind: str) -> Scenario:
         """A copy with ``transport.kind`` (``memory`` or ``zenoh``)."""
         return self.with_patch({"transport": {"kind": kind}})

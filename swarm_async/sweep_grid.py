@@ -36,6 +36,8 @@ class SweepGrid(BaseModel):
     delays: list[int] = Field(min_length=1)
     safety_modes: list[str] | None = None
     partitions_s: list[float] | None = None
+    ranges_m: list[float] | None = None
+    winds_mps: list[float] | None = None
     burst_length: float | None = None
     random_obstacles: int | None = None
     partition_uavs: list[int] | None = None
@@ -56,7 +58,8 @@ class Dimension:
     its sweep.md column; ``column_type``: its Parquet type; ``values``: its values in a grid
     (None when the sweep does not vary it); ``slug``: its part of a run's folder name;
     ``overrides``: the :func:`with_overrides` keywords of one value (``faults`` are added
-    to the grid's)."""
+    to the grid's; ``radio`` and ``wind`` are patches of ``[network.radio]`` and
+    ``[world.wind]``, applied with ``Scenario.with_radio`` / ``with_wind``)."""
 
     key: str
     header: str
@@ -88,6 +91,13 @@ DIMENSIONS: tuple[Dimension, ...] = (
               lambda v: f"partition{v:g}",
               lambda v, g, base: {"faults": partition_fault(base, v, g.partition_uavs,
                                                             g.partition_at_s)}),
+    # [network.radio] range_m (a radio with its defaults if the scenario has none) and
+    # [world.wind] speed_mps (the file's direction and turbulence, else still air): the
+    # scenario edits of swarm_async/scenario_edits.py, applied by run_scenario
+    Dimension("range_m", "range m", "float64", lambda g: g.ranges_m, lambda v: f"range{v:g}",
+              lambda v, g, base: {"radio": {"range_m": v}}),
+    Dimension("wind_mps", "wind m/s", "float64", lambda g: g.winds_mps, lambda v: f"wind{v:g}",
+              lambda v, g, base: {"wind": {"speed_mps": v}}),
 )
 
 
@@ -137,12 +147,20 @@ def run_scenario(base: Scenario, grid: SweepGrid, run: GridRun) -> Scenario:
     by_key = {d.key: d for d in DIMENSIONS}
     kwargs: dict[str, Any] = {}
     faults = list(grid.faults)
+    radio: dict[str, Any] = {}
+    wind: dict[str, Any] = {}
     for key, value in run.cell:
         extra = dict(by_key[key].overrides(value, grid, base))
         faults += extra.pop("faults", [])
+        radio.update(extra.pop("radio", {}))
+        wind.update(extra.pop("wind", {}))
         kwargs.update(extra)
     sc = with_overrides(base, seed=run.seed, transport=grid.transport, clock="lockstep",
                         faults=faults or None, **kwargs)
+    if radio:
+        sc = sc.with_radio(**radio)
+    if wind:
+        sc = sc.with_wind(**wind)
     if grid.random_obstacles is not None:
         sc = with_random_obstacles(sc, grid.random_obstacles)
     return sc

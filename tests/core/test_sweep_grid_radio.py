@@ -1,0 +1,50 @@
+"""The sweep's radio-range and wind-speed dimensions (swarm_async/sweep_grid.py): run names,
+and each run's scenario carries its cell's [network.radio] range and [world.wind] speed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from swarm_async.scenario import ScenarioError, load_scenario
+from swarm_async.sweep_grid import SweepGrid, grid_runs, run_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+WEDGE = load_scenario(ROOT / "scenarios" / "wedge5.toml")
+WINDY = load_scenario(ROOT / "scenarios" / "windy_wedge.toml")
+
+
+def test_range_and_wind_are_grid_dimensions_outside_the_seeds():
+    grid = SweepGrid(seeds=[1, 2], losses=[0.0], delays=[0], ranges_m=[200.0, 400.0],
+                     winds_mps=[0.0, 6.0])
+    names = [r.name for r in grid_runs(grid)]
+    assert names[:3] == ["loss0-delay0-range200-wind0-seed1", "loss0-delay0-range200-wind0-seed2",
+                         "loss0-delay0-range200-wind6-seed1"]
+    assert len(names) == 8 == len(set(names))
+
+
+def test_a_run_gets_its_cells_radio_range_and_wind_speed():
+    grid = SweepGrid(seeds=[3], losses=[0.1], delays=[0], ranges_m=[250.0], winds_mps=[4.0])
+    (run,) = grid_runs(grid)
+    sc = run_scenario(WEDGE, grid, run)  # no radio, no wind in the file: their defaults
+    assert sc.network.radio is not None and sc.network.radio.range_m == 250.0
+    assert sc.network.radio.tx_power_dbm == 16.0206
+    assert sc.world.wind is not None and sc.world.wind.speed_mps == 4.0
+    assert sc.world.wind.turbulence_w20_mps == 0.0
+    assert sc.run.seed == 3 and sc.network.default.loss.probability == 0.1
+    windy = run_scenario(WINDY, grid, run)  # the file's direction and turbulence are kept
+    assert windy.world.wind.speed_mps == 4.0 and windy.world.wind.direction_deg == 90.0
+    assert windy.world.wind.turbulence_w20_mps == 7.7
+
+
+def test_a_sweep_without_those_dimensions_leaves_the_scenario_alone():
+    grid = SweepGrid(seeds=[1], losses=[0.0], delays=[0])
+    sc = run_scenario(WEDGE, grid, grid_runs(grid)[0])
+    assert sc.network.radio is None and sc.world.wind is None
+
+
+def test_a_bad_range_names_the_field():
+    grid = SweepGrid(seeds=[1], losses=[0.0], delays=[0], ranges_m=[-5.0])
+    with pytest.raises(ScenarioError, match="range_m"):
+        run_scenario(WEDGE, grid, grid_runs(grid)[0])
