@@ -316,6 +316,9 @@ def _percent(share: float) -> str:
 def render_markdown(result: dict[str, Any]) -> str:
     cells = result["cells"]
     with_partition = any("partition_s" in c for c in cells)
+    # the radio-range and wind-speed dimensions: a column each when the sweep varies them
+    extra = [(key, head) for key, head in (("range_m", "range m"), ("wind_mps", "wind m/s"))
+             if any(key in c for c in cells)]
     shard = f" (shard {result['shard']} of the grid)" if "shard" in result else ""
     lines = [
         f"# {result['scenario']} under network stress: trigger "
@@ -331,15 +334,18 @@ def render_markdown(result: dict[str, Any]) -> str:
         "failure rate.",
         "",
         "| safety | loss | delay ticks | " + ("partition s | " if with_partition else "")
+        + "".join(f"{head} | " for _, head in extra)
         + "survived | failures safety / liveness | 95 % bound any / safety "
         "| messages lost | solves per UAV | messages per UAV per s "
         "| steady max distance error m (mean / worst) | min separation m "
         "| min obstacle clearance m | ticks without one tracker |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else "")
+        + "---|" * len(extra),
     ]
     for c in cells:
         e = c["steady_max_distance_error_m"]
         part = f"{c['partition_s']:g} | " if with_partition else ""
+        part += "".join(f"{c[key]:g} | " for key, _ in extra)
         lines.append(
             f"| {c.get('safety', 'scenario')} | "
             f"{c['loss']:g} | {c['delay_ticks']} | {part}{c['survived']}/{c['runs']} | "
@@ -355,6 +361,7 @@ def render_markdown(result: dict[str, Any]) -> str:
         lines += ["", "Runs that did not survive (seed and results folder):", ""]
         lines += [f"- {c.get('safety', 'scenario')}, loss {c['loss']:g}, delay {c['delay_ticks']}"
                   + ("" if c.get("partition_s") is None else f", partition {c['partition_s']:g} s")
+                  + "".join(f", {head} {c[key]:g}" for key, head in extra)
                   + f", seed {f['seed']} (`{f['run']}`, {f['kind']}): {', '.join(f['problems'])}"
                   for c, f in failures]
     lines.append("")

@@ -48,3 +48,24 @@ def test_a_bad_range_names_the_field():
     grid = SweepGrid(seeds=[1], losses=[0.0], delays=[0], ranges_m=[-5.0])
     with pytest.raises(ScenarioError, match="range_m"):
         run_scenario(WEDGE, grid, grid_runs(grid)[0])
+
+
+def test_a_sweep_over_range_and_wind_flies_and_tabulates_its_cells(tmp_path):
+    """Example I for 3 s: a 60 m range cuts every link (its UAVs start ~180 m apart), 1000 m
+    leaves the path loss alone (at ~180 m, 2.7 dB of margin: about a fifth lost); the wind
+    reaches the runs; sweep.md has a column per dimension."""
+    from agents.sweep import sweep
+    from swarm_async.scenario import with_overrides
+
+    sc = with_overrides(load_scenario(ROOT / "scenarios" / "paper_example1.toml"), duration_s=3.0)
+    result = sweep(sc, [0.0], [0], [1], tmp_path, ranges_m=[60.0, 1000.0], winds_mps=[5.0])
+    cells = {(c["range_m"], c["wind_mps"]): c for c in result["cells"]}
+    assert sorted(cells) == [(60.0, 5.0), (1000.0, 5.0)]
+    # all lost but those sent at tick 0, which meet no link-loss table yet (one tick of six)
+    assert cells[(60.0, 5.0)]["dropped_share"] == pytest.approx(5 / 6, abs=0.04)
+    assert 0.05 < cells[(1000.0, 5.0)]["dropped_share"] < 0.5
+    copy = (tmp_path / "loss0-delay0-range60-wind5-seed1" / "scenario.json").read_text()
+    assert '"range_m": 60.0' in copy and '"speed_mps": 5.0' in copy
+    table = (tmp_path / "sweep.md").read_text()
+    assert "| range m | wind m/s |" in table
+    assert sum(1 for line in table.splitlines() if line.startswith("| scenario | 0 | 0 | 60 | 5 |")) == 1
