@@ -9,6 +9,8 @@ import json
 import sys
 from pathlib import Path
 
+from swarm_async.bounds import clopper_pearson_upper
+
 SWEEPS = (
     ("scenario-bernoulli", "Example III obstacles", "Bernoulli"),
     ("scenario-bursty", "Example III obstacles", "bursty (mean burst 5)"),
@@ -21,6 +23,11 @@ def num(value: float | None, digits: int = 1) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
 
+def pct(share: float) -> str:
+    """A 95 % upper bound as a percentage (two significant digits)."""
+    return f"{100 * share:.2g} %" if share < 0.1 else f"{100 * share:.0f} %"
+
+
 def main(root: Path) -> None:
     totals: dict[str, list[int]] = {}
     for folder, obstacles, loss_model in SWEEPS:
@@ -28,32 +35,44 @@ def main(root: Path) -> None:
         if not f.exists():
             continue
         result = json.loads(f.read_text())
-        print(f"\n**{obstacles}, {loss_model} loss** ({len(result['seeds'])} runs per cell)\n")
-        print("| safety | loss | delay ticks | survived | incursions | separation breaches "
-              "| worst clearance m | worst separation m | settle s (mean / worst) "
+        runs = sorted({c["runs"] for c in result["cells"]})
+        print(f"\n**{obstacles}, {loss_model} loss** "
+              f"({'/'.join(map(str, runs))} runs per cell)\n")
+        print("| safety | loss | delay ticks | survived | safety failures (incursions / "
+              "separation breaches) | safety 95 % bound | liveness failures "
+              "| worst clearance m (seed) | worst separation m (seed) | settle s (mean / worst) "
               "| steady max distance error m (mean / worst) | final shape error m (worst) "
               "| solves per UAV | fallback ticks |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for c in result["cells"]:
             mode = c.get("safety", "scenario")
-            t = totals.setdefault(mode, [0, 0, 0, 0])
+            t = totals.setdefault(mode, [0, 0, 0, 0, 0, 0])
             t[0] += c["runs"]
             t[1] += c["survived"]
             t[2] += c["incursions"]
             t[3] += c["separation_breaches"]
+            t[4] += c["safety_failures"]
+            t[5] += c["liveness_failures"]
             st, e, fin = c["settle_time_s"], c["steady_max_distance_error_m"], c["final_max_shape_error_m"]
+            wc, ws = c["worst_clearance"], c["worst_separation"]
             print(
                 f"| {mode} | {c['loss']:g} | {c['delay_ticks']} | {c['survived']}/{c['runs']} "
-                f"| {c['incursions']} | {c['separation_breaches']} "
-                f"| {num(c['min_obstacle_clearance_m'])} | {num(c['min_separation_m'])} "
+                f"| {c['safety_failures']} ({c['incursions']} / {c['separation_breaches']}) "
+                f"| {pct(c['safety_failure_rate_upper_95'])} | {c['liveness_failures']} "
+                f"| {num(wc['value'])} ({wc['seed']}) | {num(ws['value'])} ({ws['seed']}) "
                 f"| {num(st['mean'])} / {num(st['worst'])} | {num(e['mean'])} / {num(e['worst'])} "
                 f"| {num(fin['worst'])} | {c['solves_per_uav']:.0f} | {c['fallback_ticks']} |"
             )
+            for f in c["failing_runs"]:
+                print(f"|   | seed {f['seed']} ({f['kind']}): {', '.join(f['problems'])} "
+                      "| | | | | | | | | | | | |")
     if totals:
-        print("\n| safety | runs | survived | with an incursion | with a separation breach |")
-        print("|---|---|---|---|---|")
-        for mode, (runs, survived, incursions, breaches) in totals.items():
-            print(f"| {mode} | {runs} | {survived} | {incursions} | {breaches} |")
+        print("\n| safety | runs | survived | with an incursion | with a separation breach "
+              "| safety 95 % bound | liveness failures |")
+        print("|---|---|---|---|---|---|---|")
+        for mode, (n, survived, incursions, breaches, safety, liveness) in totals.items():
+            print(f"| {mode} | {n} | {survived} | {incursions} | {breaches} "
+                  f"| {pct(clopper_pearson_upper(safety, n))} | {liveness} |")
 
 
 if __name__ == "__main__":
