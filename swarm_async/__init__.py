@@ -12,9 +12,18 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from swarm_async.api import Run, SweepResult, load, simulate, simulate_async, sweep
+    from swarm_async.api import (
+        Run,
+        SweepResult,
+        load,
+        simulate,
+        simulate_async,
+        sweep,
+        sweep_side_by_side,
+    )
 
-__all__ = ["Run", "SweepResult", "load", "simulate", "simulate_async", "sweep"]
+__all__ = ["Run", "SweepResult", "load", "simulate", "simulate_async", "sweep",
+           "sweep_side_by_side"]
 
 
 def __getattr__(name: str) -> Any:

@@ -41,7 +41,8 @@ if TYPE_CHECKING:
     from swarm_async.export.mcap_export import ExportResult
     from swarm_async.report import ReportResult
 
-__all__ = ["Run", "SweepResult", "load", "simulate", "simulate_async", "sweep"]
+__all__ = ["Run", "SweepResult", "load", "simulate", "simulate_async", "sweep",
+           "sweep_side_by_side"]
 
 TransportName = Literal["memory", "zenoh"]
 ClockName = Literal["lockstep", "realtime"]
@@ -385,3 +386,41 @@ def sweep(
     else:  # the engine runs a loop of its own: not in this thread, whose loop is running
         result = _in_thread(grid)
     return SweepResult(out_dir, list(result["cells"]), result)
+
+
+def sweep_side_by_side(
+    scenario: Scenario,
+    *,
+    solvers: Sequence[str] | None = None,
+    controllers: Sequence[str] | None = None,
+    out: str | Path | None = None,
+    **grid: Any,
+) -> dict[str, SweepResult]:
+    """The same :func:`sweep` (``grid``: its arguments) for each solver (``[mpc] solver``)
+    and/or controller (``[controller] kind``) on the same seeds, each in ``out/<label>``
+    (labels: ``sqp``, ``consensus_pd``, ``consensus_pd-sqp``...); also writes
+    ``out/side_by_side.md``/``.json``. Returns the results by label."""
+    from agents.variants import side_by_side, variants, write_sweeps_markdown
+
+    out_dir = Path(out) if out is not None else Path(
+        tempfile.mkdtemp(prefix=f"swarm-async-sweep-{scenario.run.name}-"))
+    flights = variants(scenario, solvers, controllers)
+    for _, variant in flights:  # every variant checked before the first run
+        check_controller_of(variant)
+    results: dict[str, SweepResult] = {}
+
+    def fly(variant: Scenario, where: Path) -> dict[str, Any]:
+        result = sweep(variant, out=where, **grid)
+        results[str(where.name)] = result
+        return result.raw
+
+    combined = side_by_side(scenario, out_dir, flights, fly)
+    write_sweeps_markdown(combined, out_dir)
+    return results
+
+
+def check_controller_of(scenario: Scenario) -> None:
+    """:func:`swarm_async.controllers.check_controller` (ScenarioError naming the field)."""
+    from swarm_async.controllers import check_controller
+
+    check_controller(scenario)

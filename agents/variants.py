@@ -1,0 +1,94 @@
+"""Side by side: the same sweep or comparison for several solvers or controllers, on the same
+seeds (``swarm-async sweep --solver pso,sqp``, ``--controller vtg_dmpc,consensus_pd``).
+
+Each variant is the scenario with ``[mpc] solver`` and/or ``[controller] kind`` replaced; it
+is flown whole, in a subfolder named for it, by the ordinary engine (agents/sweep.py,
+agents/compare.py), so each variant's result is exactly what a single-variant command gives.
+The side-by-side table (``side_by_side.md``/``.json`` in the parent folder) puts, per grid
+cell, each variant's survival count and figures next to each other.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from swarm_async.formatting import number
+from swarm_async.scenario import Scenario
+
+
+def variants(scenario: Scenario, solvers: Sequence[str] | None = None,
+             controllers: Sequence[str] | None = None) -> list[tuple[str, Scenario]]:
+    """The (label, scenario) of every solver x controller asked for (the label names what
+    was replaced: ``sqp``, ``consensus_pd``, ``consensus_pd-sqp``); the scenario itself,
+    labelled by its solver, when neither is given."""
+    kinds: list[str | None] = list(controllers) if controllers else [None]
+    names: list[str | None] = list(solvers) if solvers else [None]
+    out: list[tuple[str, Scenario]] = []
+    for kind in kinds:
+        for solver in names:
+            patch: dict[str, Any] = {}
+            parts = []
+            if kind is not None:
+                patch["controller"] = {"kind": kind}
+                parts.append(kind)
+            if solver is not None:
+                patch.setdefault("mpc", {})["solver"] = solver
+                parts.append(solver)
+            label = "-".join(parts) or scenario.mpc.solver
+            out.append((label, scenario.with_patch(patch) if patch else scenario))
+    labels = [label for label, _ in out]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"a solver or controller is given twice: {labels}")
+    return out
+
+
+def side_by_side(
+    scenario: Scenario, out_dir: Path, flights: list[tuple[str, Scenario]],
+    fly: Callable[[Scenario, Path], dict[str, Any]],
+) -> dict[str, Any]:
+    """Fly ``fly(variant, out_dir / label)`` for each variant; the results by label, also
+    written to ``out_dir/side_by_side.json``."""
+    results = {label: fly(variant, out_dir / label) for label, variant in flights}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    combined = {"scenario": scenario.run.name, "variants": results}
+    (out_dir / "side_by_side.json").write_text(json.dumps(combined, indent=2), encoding="utf-8")
+    return combined
+
+
+def render_sweeps(combined: dict[str, Any]) -> str:
+    """Per grid cell, each variant's survival and figures (``side_by_side.md``)."""
+    results: dict[str, dict[str, Any]] = combined["variants"]
+    labels = list(results)
+    first = results[labels[0]]
+    lines = [
+        f"# {combined['scenario']}: {' vs '.join(labels)} on the same seeds",
+        "",
+        f"Seeds {', '.join(map(str, first['seeds']))} per cell; loss {first['loss_model']}; a "
+        "run survives when it completes, settles, keeps the separation, enters no obstacle and "
+        "has one tracker at every tick (each variant's own sweep.md has the full table).",
+        "",
+        "| loss | delay ticks | variant | survived | settle time s (mean / worst) "
+        "| steady max distance error m (mean / worst) | min separation m | solves per UAV |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for index, cell in enumerate(first["cells"]):
+        for label in labels:
+            c = results[label]["cells"][index]
+            settle, steady = c["settle_time_s"], c["steady_max_distance_error_m"]
+            lines.append(
+                f"| {cell['loss']:g} | {cell['delay_ticks']} | {label} | "
+                f"{c['survived']}/{c['runs']} | {number(settle['mean'])} / "
+                f"{number(settle['worst'])} | {number(steady['mean'])} / "
+                f"{number(steady['worst'])} | {number(c['min_separation_m'])} | "
+                f"{c['solves_per_uav']:.0f} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_sweeps_markdown(combined: dict[str, Any], out_dir: Path) -> str:
+    text = render_sweeps(combined)
+    (out_dir / "side_by_side.md").write_text(text, encoding="utf-8")
+    return text
