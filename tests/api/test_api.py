@@ -172,3 +172,24 @@ def test_the_documented_example_script_runs(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     assert out.stat().st_size > 10_000
     assert done.stdout.count("min separation") == 2
+
+
+def test_sweep_side_by_side_flies_each_variant_on_the_same_seeds(tmp_path: Path) -> None:
+    results = s.sweep_side_by_side(_short(6.0), controllers=["vtg_dmpc", "consensus_pd"],
+                                   loss=[0.2], delay_ticks=[1], seeds=[3], out=tmp_path)
+    assert list(results) == ["vtg_dmpc", "consensus_pd"]
+    for label, result in results.items():
+        assert result.raw["seeds"] == [3] and result.out_dir == tmp_path / label
+        flown = json.loads((tmp_path / label / "loss0.2-delay1-seed3" / "scenario.json").read_text())
+        assert flown["controller"]["kind"] == label and flown["run"]["seed"] == 3
+    table = (tmp_path / "side_by_side.md").read_text()
+    assert "| 0.2 | 1 | vtg_dmpc |" in table and "| 0.2 | 1 | consensus_pd |" in table
+
+
+def test_variants_are_labelled_by_what_they_replace() -> None:
+    from agents.variants import variants
+
+    labels = [label for label, _ in variants(_short(), ["pso", "sqp"], ["vtg_dmpc", "consensus_pd"])]
+    assert labels == ["vtg_dmpc-pso", "vtg_dmpc-sqp", "consensus_pd-pso", "consensus_pd-sqp"]
+    with pytest.raises(ValueError, match="given twice"):
+        variants(_short(), ["pso", "pso"])
