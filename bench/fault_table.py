@@ -2,7 +2,8 @@
 survive it, how long until it settles again, how close do two UAVs come.
 
     python bench/fault_table.py [--scenarios ex3,wedge5] [--seeds N] [--first-seed S]
-                                [--transport memory|zenoh] [--out DIR] [--json FILE]
+                                [--transport memory|zenoh] [--jobs J] [--backend processes|ray]
+                                [--out DIR] [--json FILE]
 
 Each run is lockstep (``memory`` by default: reproducible; ``zenoh``: real sessions in one
 process). A run *survives* when the sweep's verdict is clean (complete, settled, separation
@@ -10,13 +11,13 @@ process). A run *survives* when the sweep's verdict is clean (complete, settled,
 formation settles again after the last fault (the scenario's settle rule, from the fault's
 end). Prints a markdown table (one row per scenario and fault, over the seeds: survived,
 re-settle time mean / worst, worst separation, worst edge distance error from the fault
-on) and, with ``--json``, the per-run figures.
+on, and the exact one-sided 95 % upper bound on the failure rate) and, with ``--json``, the
+per-run figures. Runs fly on the sweep's backends (``--jobs`` worker processes, or Ray tasks).
 """
 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import tempfile
 from pathlib import Path
@@ -24,9 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from agents.runner import run_single_process
+from agents.batch import BatchRun
 from agents.sweep import verdict
+from agents.sweep_backends import BACKENDS, fly_each
 from swarm_async.aggregate import stats
+from swarm_async.bounds import clopper_pearson_upper
 from swarm_async.faults import fault_outcome
 from swarm_async.formatting import number
 from swarm_async.report.loader import load_run
@@ -57,6 +60,11 @@ SCENARIOS: dict[str, tuple[Path, dict[str, list[dict[str, Any]]]]] = {
 }
 
 
+def percent(share: float) -> str:
+    """A rate bound as a percentage: two significant digits under 10 %."""
+    return f"{100 * share:.2g} %" if share < 0.1 else f"{100 * share:.0f} %"
+
+
 def outcome_of(out: Path, sc: Scenario) -> dict[str, Any]:
     """The fault outcome of a results folder, read with the report's loader."""
     run = load_run(out)
@@ -64,8 +72,8 @@ def outcome_of(out: Path, sc: Scenario) -> dict[str, Any]:
     return fault_outcome(sc, run.t, pos)
 
 
-async def one_run(sc: Scenario, out: Path) -> dict[str, Any]:
-    summary = (await run_single_process(sc, out)).summary
+def judged(sc: Scenario, out: Path, summary: Any) -> dict[str, Any]:
+    """One run's figures: the sweep's verdict plus "not settled again" after the fault."""
     problems = verdict(summary, sc)
     o = outcome_of(out, sc)
     if o["resettle_s"] is None:
@@ -74,12 +82,14 @@ async def one_run(sc: Scenario, out: Path) -> dict[str, Any]:
             "min_obstacle_clearance_m": summary.min_obstacle_clearance_m}
 
 
-async def main() -> None:
+def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenarios", default="ex3,wedge5")
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--transport", choices=["memory", "zenoh"], default="memory")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes / Ray CPUs")
+    p.add_argument("--backend", choices=BACKENDS, default="processes")
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
@@ -87,35 +97,45 @@ async def main() -> None:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     results = []
     print(f"seeds {seeds}, {args.transport}, lockstep")
-    print("| scenario | fault | survived | re-settle s (mean / worst) | worst separation m "
-          "| worst edge distance error m | min obstacle clearance m |")
-    print("|---|---|---|---|---|---|---|")
+    cases: list[tuple[str, str, list[dict[str, Any]], list[BatchRun]]] = []
     for name in args.scenarios.split(","):
-        path, cases = SCENARIOS[name]
+        path, faults_of = SCENARIOS[name]
         base = load_scenario(path)
-        for label, faults in cases.items():
-            runs = []
-            for seed in seeds:
-                sc = with_overrides(base, seed=seed, transport=args.transport, clock="lockstep",
-                                    faults=faults)
-                slug = "".join(c if c.isalnum() else "-" for c in label)
-                runs.append(await one_run(sc, out / f"{name}-{slug}-seed{seed}"))
-            resettle = stats(r["resettle_s"] for r in runs)  # never settled again: worst
-            clear = stats(r["min_obstacle_clearance_m"] for r in runs)
-            print(f"| {name} | {label} | {sum(not r['problems'] for r in runs)}/{len(runs)} | "
-                  f"{number(resettle.mean, none='never')} / "
-                  f"{number(resettle.worst_if_all, none='never')} | "
-                  f"{min(r['worst_separation_m'] for r in runs):.1f} | "
-                  f"{max(r['worst_distance_error_m'] for r in runs):.1f} | "
-                  f"{number(clear.min)} |", flush=True)
-            for r in runs:
-                if r["problems"]:
-                    print(f"|   | seed {r['seed']}: {', '.join(r['problems'])} | | | | | |")
-            results.append({"scenario": name, "fault": label, "faults": faults, "runs": runs})
+        for label, faults in faults_of.items():
+            slug = "".join(c if c.isalnum() else "-" for c in label)
+            batch = [BatchRun(with_overrides(base, seed=seed, transport=args.transport,
+                                             clock="lockstep", faults=faults),
+                              out / f"{name}-{slug}-seed{seed}") for seed in seeds]
+            cases.append((name, label, faults, batch))
+    flat = [run for *_, batch in cases for run in batch]
+    summaries: dict[int, Any] = dict(fly_each(flat, jobs=max(1, args.jobs), backend=args.backend))
+    print("| scenario | fault | survived | failure rate 95 % bound | re-settle s (mean / worst) "
+          "| worst separation m | worst edge distance error m | min obstacle clearance m |")
+    print("|---|---|---|---|---|---|---|---|")
+    position = 0
+    for name, label, faults, batch in cases:
+        runs = []
+        for run in batch:
+            runs.append(judged(run.scenario, run.run_dir, summaries[position]))
+            position += 1
+        resettle = stats(r["resettle_s"] for r in runs)  # never settled again: worst
+        clear = stats(r["min_obstacle_clearance_m"] for r in runs)
+        failed = sum(bool(r["problems"]) for r in runs)
+        print(f"| {name} | {label} | {len(runs) - failed}/{len(runs)} | "
+              f"{percent(clopper_pearson_upper(failed, len(runs)))} | "
+              f"{number(resettle.mean, none='never')} / "
+              f"{number(resettle.worst_if_all, none='never')} | "
+              f"{min(r['worst_separation_m'] for r in runs):.1f} | "
+              f"{max(r['worst_distance_error_m'] for r in runs):.1f} | "
+              f"{number(clear.min)} |", flush=True)
+        for r in runs:
+            if r["problems"]:
+                print(f"|   | seed {r['seed']}: {', '.join(r['problems'])} | | | | | | |")
+        results.append({"scenario": name, "fault": label, "faults": faults, "runs": runs})
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=2), encoding="utf-8")
         print(f"written: {args.json}")
 
 
 if __name__ == "__main__":
-    asyncio.run(main())
+    main()

@@ -98,6 +98,10 @@ METRIC_COLUMNS: tuple[tuple[str, str, Callable[[RunSummary], Any]], ...] = (
     ("min_obstacle_clearance_m", "float64", lambda s: s.min_obstacle_clearance_m),
     ("ticks_without_single_tracker", "int64", lambda s: s.ticks_without_single_tracker),
     ("fallback_ticks", "int64", lambda s: s.safety.fallback_ticks),
+    # ticks at which the world applied some UAV's stored plan because its answer did not come
+    # in time (lockstep: clock.deadline_s of wall time): a run with any is not the
+    # reproducible lockstep run (an overloaded machine), whatever its verdict
+    ("missed_ticks", "int64", lambda s: sum(u.missed_ticks for u in s.uavs.values())),
     ("solves_total", "int64", lambda s: s.solves_total),
     ("solves_per_uav", "float64", lambda s: _per_uav(s, s.solves_total)),
     ("messages_dropped", "int64", lambda s: sum(u.messages.dropped for u in s.uavs.values())),
@@ -171,6 +175,7 @@ def cell_statistics(rows: Sequence[Row]) -> dict[str, Any]:
         "steady_max_shape_error_m": of("steady_max_shape_error_m").mean_worst(),
         "final_max_shape_error_m": of("final_max_shape_error_m").mean_worst(),
         "fallback_ticks": sum(r["fallback_ticks"] for r in rows),
+        "runs_with_missed_ticks": sum(1 for r in rows if r.get("missed_ticks")),
         "steady_max_distance_error_m": of("steady_max_distance_error_m").mean_worst(),
         "min_separation_m": of("min_separation_m").min,
         "min_obstacle_clearance_m": of("min_obstacle_clearance_m").min,
