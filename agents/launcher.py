@@ -22,11 +22,12 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any
 
 from agents.fault_injector import inject_process_faults
+from agents.solver_pool import solver_threads
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id, session_ports
 from agents.wiring import PAUSE_SIGNAL, RESUME_SIGNAL, RunView, ViewOptions, stop_on_signals
 from swarm_async.faults import FaultSchedule
@@ -61,6 +62,24 @@ def uav_groups(ids: Sequence[int], per_process: int) -> list[list[int]]:
     return [list(ids[n:n + per_process]) for n in range(0, len(ids), per_process)]
 
 
+#: fault kinds ``launch`` plays on a UAV's process (signals, a new process)
+PROCESS_FAULT_KINDS = ("kill", "pause", "restart")
+
+
+def default_groups(ids: Sequence[int], processes: int, alone: Collection[int] = ()) -> list[list[int]]:
+    """The default split of ``launch``: ``ids`` in order over ``processes`` UAV processes (as
+    even as can be), except that each UAV of ``alone`` (one a process fault kills, pauses or
+    restarts) gets a process of its own, so a fault on it touches no other UAV."""
+    if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
+        raise ValueError(f"processes must be an int >= 1, got {processes!r}")
+    single = [[i] for i in ids if i in alone]
+    rest = [i for i in ids if i not in alone]
+    if not rest:
+        return single
+    per_process = -(-len(rest) // min(processes, len(rest)))  # ceil
+    return uav_groups(rest, per_process) + single
+
+
 def group_name(ids: Sequence[int]) -> str:
     """Process name of a UAV group: ``uav-3``, ``uav-1,2``."""
     return "uav-" + ",".join(map(str, ids))
@@ -73,14 +92,23 @@ async def launch(
     *,
     stop: asyncio.Event | None = None,
     kill_uav_after_s: dict[int, float] | None = None,
-    ids_per_process: int = 1,
+    ids_per_process: int | None = None,
     view: ViewOptions = ViewOptions(),
 ) -> RunOutcome:
     """Run ``scenario`` as separate processes, shown as ``view`` says (from the world's
     snapshots); ``kill_uav_after_s`` (UAV id -> wall seconds after the world's first tick)
-    kills the process of that UAV, for fault tests."""
+    kills the process of that UAV, for fault tests. ``ids_per_process``: UAV agents per
+    process; by default (None) as many UAV processes as this machine has CPUs for the run
+    (:func:`~agents.solver_pool.solver_threads`), a UAV that a process fault or
+    ``kill_uav_after_s`` names in a process of its own (:func:`default_groups`)."""
     ids = scenario.uav_ids
-    groups = uav_groups(ids, ids_per_process)
+    if ids_per_process is None:
+        alone = set(kill_uav_after_s or {})
+        for f in FaultSchedule.of(scenario).of_kind(*PROCESS_FAULT_KINDS):
+            alone.update(f.uavs)
+        groups = default_groups(ids, solver_threads(), alone)
+    else:
+        groups = uav_groups(ids, ids_per_process)
     # the router on base_port when fixed; taken before anything is written, so a busy
     # fixed port leaves no results folder
     port = session_ports(scenario, 1)[0]
@@ -205,10 +233,11 @@ def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
 
     async def main() -> RunOutcome:
         return await launch(scenario, out_dir, args.scenario, stop=stop_on_signals(),
-                            ids_per_process=getattr(args, "ids_per_process", 1),
+                            ids_per_process=getattr(args, "ids_per_process", None),
                             view=ViewOptions.of_args(args))
 
-    if getattr(args, "ids_per_process", 1) < 1:
+    per_process = getattr(args, "ids_per_process", None)
+    if per_process is not None and per_process < 1:
         print(f"error: --ids-per-process must be >= 1, got {args.ids_per_process}", file=sys.stderr)
         return 2
     try:

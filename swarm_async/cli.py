@@ -138,8 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_arguments(sw)
     from agents import hosts
 
-    la.add_argument("--ids-per-process", type=int, default=1, metavar="M",
-                    help="UAV agents per process (default 1)")
+    la.add_argument("--ids-per-process", type=int, default=None, metavar="M",
+                    help="UAV agents per process (default: one UAV process per CPU, a UAV "
+                         "that a kill/pause/restart fault names in its own)")
     hosts.add_router_arguments(sub.add_parser("router", help="a Zenoh router for runs over several hosts"))
     wo = sub.add_parser("world", help="the world of a run over several hosts")
     _add_run_options(wo)
