@@ -7,10 +7,12 @@ problems. The kernel is compiled with ``nogil=True`` (agents of one process solv
 parallel threads) and ``cache=True`` (compiled once per machine into ``__pycache__``, not
 per process or per run).
 
-Randomness: the kernel draws nothing itself. :func:`solve_fhocp` draws every random number
-of the swarm from the agent's ``numpy.random.Generator`` in the same order as the numpy
-:func:`swarm_async.pso.solve_pso` does (initial positions, warm-start noise, initial
-velocities, then r1 and r2 per iteration), so a seed fixes a run bit for bit.
+Randomness: :func:`solve_fhocp` takes one 64-bit key per solve from the agent's seeded
+``numpy.random.Generator``; the kernel draws every random number of the swarm from that key's
+counter-based stream (:mod:`swarm_async.pso_stream`: initial positions, warm-start noise,
+initial velocities, r1 and r2 per iteration), without the GIL and without an array of draws
+made in Python. The numpy :func:`swarm_async.pso.solve_pso` takes the same numbers for the
+same key, and a seed fixes a run bit for bit.
 
 Ranking is feasibility first (Deb 2000): a candidate with zero constraint violation beats
 any infeasible one, two infeasible ones compare by total violation, two feasible ones by
@@ -28,6 +30,15 @@ from numba import njit
 from numpy.typing import NDArray
 
 from swarm_async.cost import LocalProblem
+from swarm_async.pso_stream import (
+    iteration_offset,
+    noise_offset,
+    normal_at,
+    positions_offset,
+    solve_key,
+    uniform_at,
+    velocities_offset,
+)
 from swarm_async.scenario import PsoConfig
 
 Array = NDArray[np.float64]
@@ -299,21 +310,55 @@ def ranks_before(cost_a: float, viol_a: float, cost_b: float, viol_b: float) -> 
 @njit(cache=True, nogil=True)
 def pso_kernel(
     prob: KernelProblem,
-    positions: Array,  # (n, Np, 2) initial particles, modified in place
-    velocities: Array,  # (n, Np, 2)
-    lower: Array,  # (Np, 2)
-    upper: Array,
-    v_limit: Array,  # (Np, 2) velocity clamp
-    r_draws: Array,  # (iterations, 2, n, Np, 2) uniform [0, 1)
+    key: np.uint64,  # the solve's key (swarm_async.pso_stream)
+    n: int,  # particles
+    iterations: int,
+    warm: Array,  # (Np, 2) the warm start, or (0, 2) for none
+    n_seeded: int,  # particles seeded around the warm start
+    spread: float,  # warm-start noise, fraction of the box width
+    velocity_fraction: float,  # velocity clamp, fraction of the box width
     inertia_start: float,
     inertia_end: float,
     c1: float,
     c2: float,
     history: Array,  # (iterations + 1,) best cost after init and each iteration
 ) -> tuple[Array, float, float]:
-    """Constrained PSO (clamped box, absorbing walls, linear inertia); see pso.py."""
-    n, horizon = positions.shape[0], positions.shape[1]
-    iterations = r_draws.shape[0]
+    """Constrained PSO (clamped box, absorbing walls, linear inertia); see pso.py. Every
+    random number is drawn here from the solve's counter-based stream, in the layout of
+    :mod:`swarm_async.pso_stream` (the numpy reference asks for the same numbers)."""
+    horizon = prob.reference_headings.shape[0]
+    nd = n * horizon * 2
+    lower = np.empty((horizon, 2))
+    upper = np.empty((horizon, 2))
+    for k in range(horizon):
+        lower[k, 0], upper[k, 0] = -prob.a_max, prob.a_max
+        lower[k, 1], upper[k, 1] = -prob.omega_max, prob.omega_max
+    width = upper - lower
+    v_limit = velocity_fraction * width
+    positions = np.empty((n, horizon, 2))
+    velocities = np.empty((n, horizon, 2))
+    for p in range(n):
+        for k in range(horizon):
+            for d in range(2):
+                u = uniform_at(key, positions_offset(nd) + (p * horizon + k) * 2 + d)
+                positions[p, k, d] = lower[k, d] + u * width[k, d]
+    if warm.shape[0] > 0:
+        noise_at = noise_offset(nd)
+        for p in range(n_seeded):
+            for k in range(horizon):
+                for d in range(2):
+                    guess = min(max(warm[k, d], lower[k, d]), upper[k, d])
+                    if p == 0:
+                        positions[p, k, d] = guess
+                        continue
+                    z = normal_at(key, noise_at, (p * horizon + k) * 2 + d)
+                    x = guess + (spread * z) * width[k, d]
+                    positions[p, k, d] = min(max(x, lower[k, d]), upper[k, d])
+    for p in range(n):
+        for k in range(horizon):
+            for d in range(2):
+                u = uniform_at(key, velocities_offset(nd) + (p * horizon + k) * 2 + d)
+                velocities[p, k, d] = (u * 2.0 - 1.0) * v_limit[k, d]
     scratch = np.empty(horizon)
     personal = positions.copy()
     personal_cost = np.empty(n)
@@ -330,14 +375,17 @@ def pso_kernel(
     for it in range(iterations):
         frac = it / max(1, iterations - 1)
         inertia = inertia_start + (inertia_end - inertia_start) * frac
+        r1_at = iteration_offset(nd, it, 0)
+        r2_at = iteration_offset(nd, it, 1)
         for p in range(n):
             for k in range(horizon):
                 for d in range(2):
+                    index = (p * horizon + k) * 2 + d
                     x = positions[p, k, d]
                     vel = (
                         inertia * velocities[p, k, d]
-                        + c1 * r_draws[it, 0, p, k, d] * (personal[p, k, d] - x)
-                        + c2 * r_draws[it, 1, p, k, d] * (best[k, d] - x)
+                        + c1 * uniform_at(key, r1_at + index) * (personal[p, k, d] - x)
+                        + c2 * uniform_at(key, r2_at + index) * (best[k, d] - x)
                     )
                     vel = min(max(vel, -v_limit[k, d]), v_limit[k, d])
                     x = min(max(x + vel, lower[k, d]), upper[k, d])
@@ -441,33 +489,27 @@ class FhocpResult:
         return self.violation == 0.0
 
 
+_NO_WARM = np.zeros((0, 2))
+
+
 def solve_fhocp(
     problem: KernelProblem,
     config: PsoConfig,
     rng: np.random.Generator,
     warm_start: Array | None = None,
 ) -> FhocpResult:
-    """Solve the FHOCP with the compiled PSO; random numbers drawn as ``pso.solve_pso`` does."""
-    horizon = problem.reference_headings.shape[0]
-    high = np.array([problem.a_max, problem.omega_max])
-    lower = np.ascontiguousarray(np.broadcast_to(-high, (horizon, 2)))
-    upper = np.ascontiguousarray(np.broadcast_to(high, (horizon, 2)))
-    width = upper - lower
+    """Solve the FHOCP with the compiled PSO: one key from ``rng`` (the solve's counter-based
+    stream, :mod:`swarm_async.pso_stream`), every other random number drawn in the kernel."""
     n = config.particles
-    shape = (n, horizon, 2)
-    positions = lower + rng.random(shape) * width
+    warm = _NO_WARM
+    n_seeded = 0
     if warm_start is not None:
-        guess = np.clip(warm_start, lower, upper)
+        warm = np.ascontiguousarray(warm_start, dtype=np.float64)
         n_seeded = max(1, int(round(config.warm_start_fraction * n)))
-        noise = rng.normal(0.0, config.warm_start_spread, (n_seeded, horizon, 2)) * width
-        positions[:n_seeded] = np.clip(guess + noise, lower, upper)
-        positions[0] = guess
-    v_limit = config.velocity_fraction * width
-    velocities = (rng.random(shape) * 2.0 - 1.0) * v_limit
-    draws = rng.random((config.iterations, 2) + shape)
     history = np.empty(config.iterations + 1)
     best, cost, violation = pso_kernel(
-        problem, positions, velocities, lower, upper, v_limit, draws,
+        problem, solve_key(rng), n, config.iterations, warm, n_seeded,
+        float(config.warm_start_spread), float(config.velocity_fraction),
         float(config.inertia_start), float(config.inertia_end), float(config.c1),
         float(config.c2), history,
     )

@@ -5,7 +5,9 @@ velocity of a clamped coordinate), velocities are clamped to a fraction of the b
 state constraints are the caller's penalties.
 Inertia decreases linearly over the iterations. Warm start: some particles are seeded
 around a given guess (the previous plan shifted by its age), the guess itself is one of
-them, the rest are uniform in the box. All randomness comes from the caller's Generator.
+them, the rest are uniform in the box. All randomness comes from the caller's Generator:
+one key per solve, then the counter-based stream of :mod:`swarm_async.pso_stream` (the
+numbers the compiled kernel draws for the same key).
 """
 
 from __future__ import annotations
@@ -16,6 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from swarm_async.pso_stream import (
+    iteration_offset,
+    noise_offset,
+    normal_block,
+    solve_key,
+    uniform_block,
+    velocities_offset,
+)
 from swarm_async.scenario import PsoConfig
 
 Array = NDArray[np.float64]
@@ -64,15 +74,18 @@ def solve_pso(
     width = upper - lower
     n = config.particles
     shape = (n,) + lower.shape
-    positions = lower + rng.random(shape) * width
+    nd = n * int(np.prod(lower.shape))
+    key = solve_key(rng)
+    positions = lower + uniform_block(key, 0, shape) * width
     if warm_start is not None:
         guess = np.clip(warm_start, lower, upper)
         n_seeded = max(1, int(round(config.warm_start_fraction * n)))
-        noise = rng.normal(0.0, config.warm_start_spread, (n_seeded,) + lower.shape) * width
+        normals = normal_block(key, noise_offset(nd), (n_seeded,) + lower.shape)
+        noise = (config.warm_start_spread * normals) * width
         positions[:n_seeded] = np.clip(guess + noise, lower, upper)
         positions[0] = guess
     v_max = config.velocity_fraction * width
-    velocities = (rng.random(shape) * 2.0 - 1.0) * v_max
+    velocities = (uniform_block(key, velocities_offset(nd), shape) * 2.0 - 1.0) * v_max
 
     costs = problem.objective(positions)
     evaluations = n
@@ -87,8 +100,8 @@ def solve_pso(
     for it in range(iterations):
         frac = it / max(1, iterations - 1)
         inertia = config.inertia_start + (config.inertia_end - config.inertia_start) * frac
-        r1 = rng.random(shape)
-        r2 = rng.random(shape)
+        r1 = uniform_block(key, iteration_offset(nd, it, 0), shape)
+        r2 = uniform_block(key, iteration_offset(nd, it, 1), shape)
         velocities = (
             inertia * velocities
             + config.c1 * r1 * (personal_best - positions)

@@ -72,8 +72,9 @@ def test_all_terms_together_agree_with_the_numpy_cost():
 
 
 def test_compiled_pso_draws_the_numpy_stream_and_finds_the_same_optimum():
-    """Same Generator state in, same random numbers used: the compiled PSO ends where the
-    numpy PSO over the numpy cost ends (up to rounding), and leaves the stream in the same place."""
+    """Same Generator state in, same solve key, same counter-based numbers used: the compiled
+    PSO ends where the numpy PSO over the numpy cost ends (up to rounding), and leaves the
+    Generator in the same place."""
     rng = np.random.default_rng(11)
     problem = random_problem(rng, distance=1.0, angle=3000.0, speed=2.0, heading=200.0,
                              effort=5.0, tracking=5.0, smoothness=20.0)

@@ -190,18 +190,27 @@ def example3_controller() -> tuple[LocalController, Observation]:
 
 
 def test_no_feasible_plan_flies_the_least_violating_escape_and_says_so():
-    ctrl, obs = example3_controller()
     # an obstacle 60 m ahead whose keep-out disc (R 80 + 5 m) already holds the UAV:
-    # every plan starts inside it; the least-violating way out is a manoeuvre
-    trapped = replace(obs, obstacles=(TRAPPING_OBSTACLE,))
-    decision = ctrl.decide(trapped)
-    assert decision.solved
-    assert decision.violation_m > 0
-    assert decision.fallback in ESCAPE_NAMES
-    problem, _ = ctrl.build_problem(trapped)
-    names, plans = escape_manoeuvres(ctrl.horizon, ctrl.scenario.mpc.limits, None)
-    violations = evaluate_plans(kernel_problem(problem), plans)[2]
-    assert decision.violation_m <= violations.min() + 1e-9
+    # every plan starts inside it; the controller flies the least violating of the PSO's
+    # best and the escape set, and names the escape when it flies one. Over 12 seeds of the
+    # PSO: which of the two wins depends on the swarm's draw, the rule does not
+    flown = []
+    for seed in range(12):
+        ctrl, obs = example3_controller()
+        ctrl.rng = np.random.default_rng(seed)
+        trapped = replace(obs, obstacles=(TRAPPING_OBSTACLE,))
+        decision = ctrl.decide(trapped)
+        assert decision.solved
+        assert decision.violation_m > 0
+        problem, _ = ctrl.build_problem(trapped)
+        names, plans = escape_manoeuvres(ctrl.horizon, ctrl.scenario.mpc.limits, None)
+        violations = evaluate_plans(kernel_problem(problem), plans)[2]
+        assert decision.violation_m <= violations.min() + 1e-9
+        if decision.fallback is not None:
+            assert decision.fallback in ESCAPE_NAMES
+            assert decision.violation_m == pytest.approx(violations[names.index(decision.fallback)])
+            flown.append(decision.fallback)
+    assert flown, "no seed flew an escape: the trap no longer traps"
 
 
 # staleness --------------------------------------------------------------------------------
