@@ -22,6 +22,7 @@ from functools import cached_property
 from typing import Literal, TypeAlias
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
@@ -203,6 +204,70 @@ class ArcSegment:
 
 Segment: TypeAlias = LineSegment | ArcSegment
 
+#: columns of a path's segment table (:attr:`VirtualPath.table`), one row per segment
+_KIND, _START_S, _X0, _Y0, _HEADING, _CX, _CY, _RADIUS, _ANGLE0, _TURN, _OFFSET = range(11)
+_TABLE_COLUMNS = 11
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _segment_of(starts: NDArray[np.float64], s: float) -> int:
+    """Index of the segment holding ``s`` (the later one at a joint; clipped), as
+    ``searchsorted(starts, s, "right") - 1`` does (NaN: the last segment)."""
+    n = starts.shape[0]
+    if s != s:
+        return n - 1
+    lo, hi = 0, n  # first index with starts[index] > s
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if starts[mid] <= s:
+            lo = mid + 1
+        else:
+            hi = mid
+    return min(max(lo - 1, 0), n - 1)
+
+
+@njit(cache=True, nogil=True)
+def _evaluate_path(
+    table: NDArray[np.float64], ends: NDArray[np.float64], s: NDArray[np.float64],
+    positions: NDArray[np.float64], headings: NDArray[np.float64], on_arc: NDArray[np.bool_],
+) -> None:
+    """Positions (n, 2), unwrapped headings (n,) and on-arc flags (n,) at arc lengths ``s``:
+    the arithmetic of the segments' ``point_at`` / ``heading_at``, operation for operation
+    (so the numbers are those of the numpy form), straight beyond the ends.
+
+    ``ends``: length, start x, y, start heading, end x, y, end heading.
+    """
+    starts = table[:, _START_S]
+    length = ends[0]
+    for i in range(s.shape[0]):
+        si = s[i]
+        k = _segment_of(starts, si)
+        u = si - table[k, _START_S]
+        arc = table[k, _KIND] == 1.0
+        if si < 0.0:
+            positions[i, 0] = ends[1] + si * math.cos(ends[3])
+            positions[i, 1] = ends[2] + si * math.sin(ends[3])
+        elif si > length:
+            positions[i, 0] = ends[4] + (si - length) * math.cos(ends[6])
+            positions[i, 1] = ends[5] + (si - length) * math.sin(ends[6])
+        elif arc:
+            angle = table[k, _ANGLE0] + table[k, _TURN] * u / table[k, _RADIUS]
+            positions[i, 0] = table[k, _CX] + table[k, _RADIUS] * math.cos(angle)
+            positions[i, 1] = table[k, _CY] + table[k, _RADIUS] * math.sin(angle)
+        else:
+            positions[i, 0] = table[k, _X0] + u * math.cos(table[k, _HEADING])
+            positions[i, 1] = table[k, _Y0] + u * math.sin(table[k, _HEADING])
+        on_arc[i] = arc and 0.0 <= si <= length
+        # the heading is constant beyond the ends: evaluated at s clipped to [0, length]
+        sc = min(max(si, 0.0), length)
+        kc = _segment_of(starts, sc)
+        uc = sc - table[kc, _START_S]
+        if table[kc, _KIND] == 1.0:
+            headings[i] = (table[kc, _HEADING] + table[kc, _TURN] * uc / table[kc, _RADIUS]
+                           + table[kc, _OFFSET])
+        else:
+            headings[i] = table[kc, _HEADING] + table[kc, _OFFSET]
+
 
 @dataclass(frozen=True)
 class VirtualPath:
@@ -344,40 +409,59 @@ class VirtualPath:
         u = s_arr - self.segment_starts[idx]
         return s_arr, idx, u
 
+    @cached_property
+    def table(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The compiled evaluator's form of the path: one row per segment (kind 0 line /
+        1 arc, start s, line start x y, heading (line; arc: its start heading), arc centre x
+        y, radius, start angle, turn, heading offset) and the ends (length, start x y,
+        start heading, end x y, end heading). Every value is the segment's own Python
+        float, so the compiled arithmetic repeats the numpy form's exactly."""
+        rows = np.zeros((len(self.segments), _TABLE_COLUMNS))
+        for k, seg in enumerate(self.segments):
+            row = rows[k]
+            row[_START_S] = self.segment_starts[k]
+            row[_OFFSET] = self._heading_offsets[k]
+            if isinstance(seg, LineSegment):
+                row[_X0], row[_Y0] = seg.start
+                row[_HEADING] = seg.heading
+            else:
+                row[_KIND] = 1.0
+                row[_HEADING] = seg.start_heading
+                row[_CX], row[_CY] = seg.center
+                row[_RADIUS], row[_ANGLE0], row[_TURN] = seg.radius, seg.start_angle, seg.turn
+        start, end = self.start, self.end
+        ends = np.array([self.length, start[0], start[1], self.start_heading,
+                         end[0], end[1], self.end_heading])
+        rows.flags.writeable = False
+        ends.flags.writeable = False
+        return rows, ends
+
+    def evaluate(
+        self, s: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Position (``s.shape + (2,)``, m), heading (``s.shape``, rad) and on-arc flag
+        (``s.shape``) at arc lengths ``s`` (m), in one compiled pass."""
+        s_arr = np.asarray(s, dtype=float)
+        flat = np.ascontiguousarray(s_arr.reshape(-1))
+        n = flat.shape[0]
+        positions = np.empty((n, 2))
+        headings = np.empty(n)
+        on_arc = np.empty(n, dtype=np.bool_)
+        table, ends = self.table
+        _evaluate_path(table, ends, flat, positions, headings, on_arc)
+        return (positions.reshape(s_arr.shape + (2,)), headings.reshape(s_arr.shape),
+                on_arc.reshape(s_arr.shape))
+
     def position(self, s: ArrayLike) -> NDArray[np.float64]:
         """Position (m) at arc length ``s``; shape ``s.shape + (2,)``.
 
         ``s < 0`` and ``s > length`` extrapolate straight along the first/last tangent.
         """
-        s_arr, idx, u = self._locate(s)
-        out = np.empty(s_arr.shape + (2,))
-        L = self.length
-        inside = (s_arr >= 0.0) & (s_arr <= L)
-        for k, seg in enumerate(self.segments):
-            m = (idx == k) & inside
-            if np.any(m):
-                out[m] = seg.point_at(u[m])
-        before = s_arr < 0.0
-        if np.any(before):
-            h0 = self.start_heading
-            out[before] = np.asarray(self.start) + s_arr[before][:, None] * np.array([math.cos(h0), math.sin(h0)])
-        after = s_arr > L
-        if np.any(after):
-            h1 = self.end_heading
-            out[after] = np.asarray(self.end) + (s_arr[after] - L)[:, None] * np.array([math.cos(h1), math.sin(h1)])
-        return out
+        return self.evaluate(s)[0]
 
     def heading(self, s: ArrayLike) -> NDArray[np.float64]:
         """Tangent angle psi(s) (rad, unwrapped along the path); constant beyond the ends."""
-        s_arr = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
-        _, idx, u = self._locate(s_arr)
-        out = np.empty(s_arr.shape)
-        offsets = self._heading_offsets
-        for k, seg in enumerate(self.segments):
-            m = idx == k
-            if np.any(m):
-                out[m] = seg.heading_at(u[m]) + offsets[k]
-        return out
+        return self.evaluate(s)[1]
 
     def tangent(self, s: ArrayLike) -> NDArray[np.float64]:
         """Unit tangent vector at ``s`` (m); shape ``s.shape + (2,)``."""
@@ -386,8 +470,7 @@ class VirtualPath:
 
     def is_arc(self, s: ArrayLike) -> NDArray[np.bool_]:
         """True where ``s`` (m) lies on an arc segment (False on the straight extrapolations)."""
-        s_arr = np.asarray(s, dtype=float)
-        return self._is_arc_table[self.segment_index(s_arr)] & (s_arr >= 0.0) & (s_arr <= self.length)
+        return self.evaluate(s)[2]
 
     def joint_gaps(self) -> NDArray[np.float64]:
         """Distance (m) between each segment's end and the next one's start, shape (n-1,)."""
