@@ -268,8 +268,15 @@ class UavAgent:
             self.transport.advance_to(tick)
         with stage("tick_observe"):
             obs = self._observe(tick, msg)
-        loop = asyncio.get_running_loop()
-        decision = await loop.run_in_executor(self.executor, self.controller.decide, obs)
+        # the problem and the triggers here; only the solve (the compiled kernel, which
+        # releases the GIL) goes to the solver threads: no hand-over of the GIL for the rest
+        prepared = self.controller.prepare(obs)
+        solution = None
+        if prepared.solve_needed:
+            loop = asyncio.get_running_loop()
+            solution = await loop.run_in_executor(self.executor, self.controller.solve_prepared,
+                                                  prepared)
+        decision = self.controller.finish(prepared, solution)
         with stage("publish"):
             await self._answer(tick, obs, decision)
 

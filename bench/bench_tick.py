@@ -5,11 +5,13 @@ Flies a block of ``--n`` UAVs (:func:`swarm_async.formations.block_data`, event-
 no tick is cut short), with the stage clock (:mod:`swarm_async.stage_clock`) on, and reports
 per UAV-tick (one UAV at one tick):
 
-* ``loop_us_per_uav_tick``: CPU of the event-loop thread (world, bus, impairment layer and
-  every agent's message handling) / UAV-ticks, us;
+* ``loop_us_per_uav_tick``: CPU of the event-loop thread (world, bus, impairment layer,
+  every agent's message handling, and the controller's work outside the solve, which runs
+  there) / UAV-ticks, us;
 * ``controller_us_per_uav_tick``: CPU of the controller outside the solve (neighbour
-  alignment, problem build, trigger evaluation, the decision around the solve; in the solver
-  threads) / UAV-ticks, us;
+  alignment, problem build, trigger evaluation, the decision around the solve; any thread)
+  / UAV-ticks, us; ``outside_solve_us_per_uav_tick``: all CPU but the solves (the loop
+  thread plus the controller's stages on other threads);
 * ``solve_us_per_uav_tick``: CPU of the solves / UAV-ticks, us;
 * ``solve_ms_median_in_run``: median wall time of one ``solve_fhocp`` call during the run;
   ``solve_ms_median_alone``: median of the same problems (up to ``--alone`` of them, the
@@ -21,8 +23,8 @@ per UAV-tick (one UAV at one tick):
   ``world_serve`` (state messages), ``world_apply`` (answers applied, states integrated),
   ``recorder`` (rows built and written), ``snapshot`` (the dashboard's snapshot), and
   ``loop_other`` (what is left of the loop's CPU: asyncio, the bus, the lockstep waits).
-  Solver threads: ``neighbour_alignment``, ``problem_build``, ``trigger_evaluation``,
-  ``solve``, ``decision``;
+  The controller: ``neighbour_alignment``, ``problem_build``, ``trigger_evaluation``,
+  ``decision`` (on the loop thread) and ``solve`` (in the solver threads);
 * ``messages_per_uav_tick`` and ``bytes_per_uav_tick`` by kind (state, control, broadcast =
   what a UAV publishes on its prediction key), and ``bytes_per_prediction``;
 * ``clock_overhead_us_per_uav_tick``: the stage clock's own cost (entries x the cost of one
@@ -61,8 +63,6 @@ from swarm_async.formations import block_data  # noqa: E402
 from swarm_async.kernel import solve_fhocp, warm_up  # noqa: E402
 from swarm_async.scenario import parse_scenario  # noqa: E402
 
-LOOP_STAGES = ("receive_decode", "tick_observe", "publish", "world_serve", "world_apply",
-               "recorder", "snapshot")
 CONTROLLER_STAGES = ("neighbour_alignment", "problem_build", "trigger_evaluation", "decision")
 LOCKSTEP_DEADLINE_S = 120.0
 
@@ -133,6 +133,7 @@ def measure(n: int, trigger: str, duration: float, keep: int) -> dict[str, Any]:
     finally:
         controller.solve_fhocp = original  # type: ignore[assignment]
     totals = stage_clock.totals()
+    on_loop = stage_clock.totals("MainThread")
     counts = stage_clock.counts()
     s = outcome.summary
     uav_ticks = n * s.ticks
@@ -143,9 +144,10 @@ def measure(n: int, trigger: str, duration: float, keep: int) -> dict[str, Any]:
         return round(seconds / uav_ticks * 1e6, 2)
 
     stages = {name: us(t.cpu_s) for name, t in totals.items()}
-    loop_staged = sum(totals[name].cpu_s for name in LOOP_STAGES if name in totals)
+    loop_staged = sum(t.cpu_s for t in on_loop.values())
     stages["loop_other"] = us(max(0.0, loop_cpu - loop_staged))
     controller_cpu = sum(totals[name].cpu_s for name in CONTROLLER_STAGES if name in totals)
+    controller_on_loop = sum(on_loop[name].cpu_s for name in CONTROLLER_STAGES if name in on_loop)
     solve_cpu = totals["solve"].cpu_s if "solve" in totals else 0.0
     alone = sampler.alone_ms()
     in_run_ms = [t * 1e3 for t in sampler.times_s]
@@ -162,7 +164,7 @@ def measure(n: int, trigger: str, duration: float, keep: int) -> dict[str, Any]:
         "cpu_s": round(cpu, 3), "loop_cpu_s": round(loop_cpu, 3),
         "loop_us_per_uav_tick": us(loop_cpu),
         "controller_us_per_uav_tick": us(controller_cpu),
-        "loop_plus_controller_us_per_uav_tick": us(loop_cpu + controller_cpu),
+        "outside_solve_us_per_uav_tick": us(loop_cpu + controller_cpu - controller_on_loop),
         "solve_us_per_uav_tick": us(solve_cpu),
         "solves": len(in_run_ms),
         "solve_ms_median_in_run": None if median_in_run is None else round(median_in_run, 3),
@@ -208,9 +210,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{r['sim_s']:g} s simulated ({r['uav_ticks']} UAV-ticks) in {r['wall_s']} s wall, "
           f"real-time x {r['rtf']}; python {r['python']}, {r['cpus']} CPUs, load average "
           f"{r['load_average_1min']}; missed ticks {r['missed_ticks']}")
-    print(f"per UAV-tick: loop thread {r['loop_us_per_uav_tick']} us, controller outside the "
-          f"solve {r['controller_us_per_uav_tick']} us, solve {r['solve_us_per_uav_tick']} us "
-          f"(stage clock's own cost {r['clock_overhead_us_per_uav_tick']} us, included)")
+    print(f"per UAV-tick: all CPU outside the solve {r['outside_solve_us_per_uav_tick']} us "
+          f"(loop thread {r['loop_us_per_uav_tick']} us; of it and elsewhere, the controller "
+          f"outside the solve {r['controller_us_per_uav_tick']} us), solve "
+          f"{r['solve_us_per_uav_tick']} us (stage clock's own cost "
+          f"{r['clock_overhead_us_per_uav_tick']} us, included)")
     print(f"solve: median {r['solve_ms_median_in_run']} ms in the run, "
           f"{r['solve_ms_median_alone']} ms alone ({r['solves_timed_alone']} of its problems) "
           f"-> {r['solve_in_run_over_alone']}x; {r['solves']} solves")

@@ -8,8 +8,9 @@ prediction to publish.
 
 from __future__ import annotations
 
+import math
 import time
-from typing import Any
+from typing import Any, NamedTuple
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -24,7 +25,7 @@ from swarm_async.kernel import (
     ranks_before,
     solve_fhocp,
 )
-from swarm_async.model import extrapolate, rollout
+from swarm_async.model import extrapolate
 from swarm_async.paths import VirtualPath
 from swarm_async.safety import (
     escape_manoeuvres,
@@ -33,14 +34,13 @@ from swarm_async.safety import (
 )
 from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.stage_clock import stage
+from swarm_async.tick_math import align_neighbours, rollout_from
 from swarm_async.triggers import TriggerContext, TriggerSet
 from swarm_async.vtg import (
     GuidanceParams,
     GuidanceStep,
     VirtualTarget,
     guidance_law,
-    predict_target,
-    tracking_points,
 )
 
 Array = NDArray[np.float64]
@@ -120,6 +120,33 @@ class Decision:
     fallback: str | None = None  # the escape manoeuvre flown when no plan was feasible
 
 
+@dataclass(frozen=True)
+class PreparedTick:
+    """What :meth:`LocalController.prepare` found at a tick: the problem, the triggers that
+    fired and the warm start (``solve_needed``: a trigger fired or there is no plan yet)."""
+
+    obs: Observation
+    problem: LocalProblem
+    compiled: KernelProblem
+    guidance: GuidanceStep | None
+    stored: StoredPlan | None
+    fired: tuple[str, ...]
+    warm: Array | None
+
+    @property
+    def solve_needed(self) -> bool:
+        return bool(self.fired) or self.stored is None
+
+
+class Solution(NamedTuple):
+    """A solve's plan (Np, 2), the escape flown instead of the PSO's best (None: none) and
+    the solve's wall time, ms."""
+
+    controls: Array
+    fallback: str | None
+    solve_ms: float
+
+
 @dataclass
 class LocalController:
     """Event-triggered local MPC of one UAV (stateful: it owns the stored plan)."""
@@ -133,6 +160,7 @@ class LocalController:
     edges: dict[int, tuple[float, float]] = field(init=False)  # neighbour -> (d, bearing)
     guidance_params: GuidanceParams = field(init=False)
     hard: bool = field(init=False)  # safety.mode == "hard"
+    _steps: NDArray[np.int64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -144,6 +172,7 @@ class LocalController:
                 self.edges[e.b] = (e.distance_m, e.angle_rad)
             elif e.b == self.uav:
                 self.edges[e.a] = (e.distance_m, e.angle_rad + np.pi)
+        self._steps = np.arange(1, sc.mpc.horizon + 1)  # horizon steps 1 .. Np
         lim = sc.mpc.limits
         self.guidance_params = GuidanceParams(
             sc.vtg.t_h_line_s, sc.vtg.t_h_arc_s, sc.vtg.k_v, lim.v_min, lim.v_max
@@ -159,17 +188,23 @@ class LocalController:
 
     def build_problem(self, obs: Observation) -> tuple[LocalProblem, GuidanceStep | None]:
         """The FHOCP at ``obs.tick``; for the tracker also its VTG evaluation."""
+        problem, guidance, _ = self._build(obs)
+        return problem, guidance
+
+    def _build(
+        self, obs: Observation
+    ) -> tuple[LocalProblem, GuidanceStep | None, dict[int, Array]]:
+        """:meth:`build_problem`, and each partner's position at ``obs.tick`` (what the
+        triggers' distance errors read: aligned once, with the horizon)."""
         sc = self.scenario
         horizon, ts = self.horizon, self.ts
-        ticks = obs.tick + np.arange(1, horizon + 1)
         ids = [j for j in sorted(self.edges) if j in obs.neighbours]
         with stage("neighbour_alignment"):
-            if ids:
-                neighbour_positions = np.stack(
-                    [obs.neighbours[j].states_at(ticks, ts)[:, :2] for j in ids]
-                )
-            else:
-                neighbour_positions = np.zeros((0, horizon, 2))
+            # ticks tick .. tick + Np of every partner at once: row 0 now, then the horizon
+            aligned = align_neighbours([obs.neighbours[j] for j in ids], obs.tick,
+                                       horizon + 1, ts)
+            neighbour_positions = np.ascontiguousarray(aligned[:, 1:])
+            now = {j: aligned[index, 0] for index, j in enumerate(ids)}
         guidance = None
         target = obs.target
         if obs.is_tracker:
@@ -177,21 +212,21 @@ class LocalController:
                 obs.path, obs.target, obs.state[:2], float(obs.state[2]), self.guidance_params
             )
             target = VirtualTarget(obs.target.s, guidance.target_speed, obs.tick)
-        target_s, target_positions, headings = predict_target(obs.path, target, ts, horizon)
+        target_s = target.s + target.speed * ts * self._steps  # predict_target's, at once
+        target_positions, headings, _ = obs.path.evaluate(target_s)
         tracking = None
         if guidance is not None:
-            tracking = tracking_points(
-                obs.path, target_s, target_positions, guidance.desired_distance
-            )
+            # tracking_points' S* behind the target along the tangent of these headings
+            tangents = np.stack((np.cos(headings), np.sin(headings)), axis=-1)
+            tracking = target_positions - guidance.desired_distance * tangents
         if obs.obstacles:
             # the fields themselves, not the geometry's property names: this runs per solve
             centers = np.array([o.center_m for o in obs.obstacles], dtype=float)
             radii = np.array([o.radius_m + 0.5 * o.safe_distance_m for o in obs.obstacles])
         else:
             centers, radii = np.zeros((0, 2)), np.zeros(0)
-        steps = np.arange(1, horizon + 1)
         sensed = {
-            j: extrapolate(obs.traffic[j], steps, ts)[:, :2] for j in sorted(obs.traffic)
+            j: extrapolate(obs.traffic[j], self._steps, ts)[:, :2] for j in sorted(obs.traffic)
         }
         # the separation penalty acts on sensed non-neighbours (neighbours: their predictions)
         others = [sensed[j] for j in sensed if j not in self.edges]
@@ -218,7 +253,7 @@ class LocalController:
             obstacle_lookahead_steps=int(round(sc.mpc.obstacle_lookahead_s / ts)),
             **hard,  # type: ignore[arg-type]
         )
-        return problem, guidance
+        return problem, guidance, now
 
     def _hard_constraints(
         self,
@@ -258,68 +293,50 @@ class LocalController:
             "terminal_loiter": safety.terminal_loiter,
         }
 
-    def distance_errors(self, obs: Observation) -> Array:
-        """| |p_i - p_j| - d_ij | per known neighbour at this tick, m."""
+    def distance_errors(self, obs: Observation, now: Mapping[int, Array] | None = None) -> Array:
+        """| |p_i - p_j| - d_ij | per known neighbour at this tick, m; ``now``: the
+        neighbours' positions at this tick when already aligned (by the problem build)."""
         errors = []
+        x, y = float(obs.state[0]), float(obs.state[1])
         for j, (d, _) in self.edges.items():
             if j in obs.neighbours:
-                pj = obs.neighbours[j].states_at(np.array([obs.tick]), self.ts)[0, :2]
-                errors.append(abs(float(np.hypot(*(pj - obs.state[:2]))) - d))
+                if now is not None and j in now:
+                    pj = now[j]
+                else:
+                    pj = obs.neighbours[j].states_at(np.array([obs.tick]), self.ts)[0, :2]
+                errors.append(abs(math.hypot(float(pj[0]) - x, float(pj[1]) - y) - d))
         return np.array(errors)
 
     def decide(self, obs: Observation) -> Decision:
-        """Evaluate the triggers, solve if one fired, and return the decision."""
-        with stage("decision"):  # what the inner stages leave: the plan kept and rolled out
-            return self._decide(obs)
+        """Evaluate the triggers, solve if one fired, and return the decision:
+        :meth:`prepare`, :meth:`solve_prepared` when it asks for one, :meth:`finish` (an agent runs
+        the solve alone off its loop thread, the rest on it)."""
+        prepared = self.prepare(obs)
+        solution = self.solve_prepared(prepared) if prepared.solve_needed else None
+        return self.finish(prepared, solution)
 
-    def _decide(self, obs: Observation) -> Decision:
+    def prepare(self, obs: Observation) -> PreparedTick:
+        """The tick's problem and the triggers' verdict (no random number drawn)."""
         with stage("problem_build"):
-            problem, guidance = self.build_problem(obs)
+            problem, guidance, now = self._build(obs)
             compiled = kernel_problem(problem)
         stored = self.stored
         with stage("trigger_evaluation"):
-            ctx = self._trigger_context(obs, problem, compiled, stored)
+            ctx = self._trigger_context(obs, problem, compiled, stored, now)
             fired = self.triggers.evaluate(ctx)
-        solved = bool(fired)
-        solve_ms = None
-        fallback = None
-        if solved or stored is None:
-            warm = None
-            if stored is not None:
-                warm = self._shifted(stored, obs.tick)
-            started = time.perf_counter()
-            with stage("solve"):
-                controls, fallback = self.solve(obs, compiled, stored, warm, fired or ("init",))
-            solve_ms = (time.perf_counter() - started) * 1e3
-            per_step = evaluate_plans(compiled, controls[None])[0][0]
-            states = np.vstack([problem.state, rollout(problem.state, controls, self.ts)])
-            stored = StoredPlan(obs.tick, controls, states, per_step, float(per_step.sum()))
-            self.stored = stored
-            solved = True
-            if not fired:
-                fired = ("init",)
-        controls_now = stored.remaining_controls(obs.tick)
-        violation = 0.0
-        if self.hard:
-            violation = float(evaluate_plans(compiled, controls_now[None])[2][0])
-        self.last_control = controls_now[0].copy()
-        predicted = np.vstack([problem.state, rollout(problem.state, controls_now, self.ts)])
-        speed = guidance.target_speed if guidance is not None else obs.target.speed
-        next_target = VirtualTarget(obs.target.s + speed * self.ts, speed, obs.tick + 1)
-        return Decision(
-            tick=obs.tick,
-            control=controls_now[0].copy(),
-            solved=solved,
-            fired=fired if solved else (),
-            cost=stored.cost if solved else None,
-            solve_ms=solve_ms,
-            plan=stored,
-            predicted_states=predicted,
-            guidance=guidance,
-            next_target=next_target,
-            violation_m=violation,
-            fallback=fallback,
-        )
+        warm = None
+        if fired and stored is not None:
+            warm = self._shifted(stored, obs.tick)
+        return PreparedTick(obs, problem, compiled, guidance, stored, fired, warm)
+
+    def solve_prepared(self, prepared: PreparedTick) -> Solution:
+        """:meth:`solve` for a prepared tick, timed (what an agent runs off its loop thread;
+        draws this solve's key from the agent's generator)."""
+        started = time.perf_counter()
+        with stage("solve"):
+            controls, fallback = self.solve(prepared.obs, prepared.compiled, prepared.stored,
+                                            prepared.warm, prepared.fired or ("init",))
+        return Solution(controls, fallback, (time.perf_counter() - started) * 1e3)
 
     def solve(
         self,
@@ -344,6 +361,51 @@ class LocalController:
         if self.hard and not result.feasible:
             controls, fallback = self._escape(compiled, controls, stored, obs.tick)
         return controls, fallback
+
+    def finish(self, prepared: PreparedTick, solution: Solution | None) -> Decision:
+        """Keep the new plan (if solved), roll out what is flown, and the decision."""
+        with stage("decision"):
+            return self._finish(prepared, solution)
+
+    def _finish(self, prepared: PreparedTick, solution: Solution | None) -> Decision:
+        obs, problem, compiled, guidance = (
+            prepared.obs, prepared.problem, prepared.compiled, prepared.guidance)
+        stored, fired = prepared.stored, prepared.fired
+        solved = bool(fired)
+        solve_ms = None
+        fallback = None
+        if solution is not None:
+            controls, fallback, solve_ms = solution
+            per_step = evaluate_plans(compiled, controls[None])[0][0]
+            states = rollout_from(problem.state, controls, self.ts)
+            stored = StoredPlan(obs.tick, controls, states, per_step, float(per_step.sum()))
+            self.stored = stored
+            solved = True
+            if not fired:
+                fired = ("init",)
+        assert stored is not None, "a tick without a stored plan must be solved"
+        controls_now = stored.remaining_controls(obs.tick)
+        violation = 0.0
+        if self.hard:
+            violation = float(evaluate_plans(compiled, controls_now[None])[2][0])
+        self.last_control = controls_now[0].copy()
+        predicted = rollout_from(problem.state, controls_now, self.ts)
+        speed = guidance.target_speed if guidance is not None else obs.target.speed
+        next_target = VirtualTarget(obs.target.s + speed * self.ts, speed, obs.tick + 1)
+        return Decision(
+            tick=obs.tick,
+            control=controls_now[0].copy(),
+            solved=solved,
+            fired=fired if solved else (),
+            cost=stored.cost if solved else None,
+            solve_ms=solve_ms,
+            plan=stored,
+            predicted_states=predicted,
+            guidance=guidance,
+            next_target=next_target,
+            violation_m=violation,
+            fallback=fallback,
+        )
 
     def _escape(
         self, compiled: KernelProblem, best: Array, stored: StoredPlan | None, tick: int
@@ -382,10 +444,11 @@ class LocalController:
         problem: LocalProblem,
         compiled: KernelProblem,
         stored: StoredPlan | None,
+        now: Mapping[int, Array] | None = None,
     ) -> TriggerContext:
         if stored is None:
             return TriggerContext(
-                obs.tick, problem.state, None, None, self.distance_errors(obs), None, None,
+                obs.tick, problem.state, None, None, self.distance_errors(obs, now), None, None,
                 obs.new_obstacle, obs.tracker_changed,
             )
         age = obs.tick - stored.tick
@@ -398,7 +461,7 @@ class LocalController:
             cost_now = float(stage[0, : horizon - age].sum())
             cost_then = float(stored.stage_costs[age:].sum())
         return TriggerContext(
-            obs.tick, problem.state, age, predicted, self.distance_errors(obs), cost_now,
+            obs.tick, problem.state, age, predicted, self.distance_errors(obs, now), cost_now,
             cost_then, obs.new_obstacle, obs.tracker_changed,
             stored_plan_violation=float(violation[0]) if self.hard else None,
         )

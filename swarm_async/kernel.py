@@ -523,9 +523,23 @@ def solve_fhocp(
     )
 
 
+@njit(cache=True)
+def evaluate_few(prob: KernelProblem, controls: Array) -> tuple[Array, Array, Array]:
+    """:func:`evaluate_batch` holding the GIL: a few plans take microseconds, less than
+    handing the GIL to another thread and waiting to get it back."""
+    return evaluate_batch(prob, controls)
+
+
+#: up to this many plans are evaluated without releasing the GIL
+FEW_PLANS = 16
+
+
 def evaluate_plans(problem: KernelProblem, controls: Array) -> tuple[Array, Array, Array]:
     """Stage costs (P, Np), costs (P,) and violations (P,) of plans (P, Np, 2)."""
-    return evaluate_batch(problem, np.ascontiguousarray(controls, dtype=np.float64))
+    plans = np.ascontiguousarray(controls, dtype=np.float64)
+    if plans.shape[0] <= FEW_PLANS:
+        return evaluate_few(problem, plans)
+    return evaluate_batch(problem, plans)
 
 
 def warm_up() -> None:

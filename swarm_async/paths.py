@@ -213,10 +213,11 @@ _TABLE_COLUMNS = 11
 def _segment_of(starts: NDArray[np.float64], s: float) -> int:
     """Index of the segment holding ``s`` (the later one at a joint; clipped), as
     ``searchsorted(starts, s, "right") - 1`` does (NaN: the last segment)."""
-    n = starts.shape[0]
+    n: int = starts.shape[0]
     if s != s:
         return n - 1
-    lo, hi = 0, n  # first index with starts[index] > s
+    lo: int = 0
+    hi: int = n  # first index with starts[index] > s
     while lo < hi:
         mid = (lo + hi) // 2
         if starts[mid] <= s:
@@ -226,7 +227,7 @@ def _segment_of(starts: NDArray[np.float64], s: float) -> int:
     return min(max(lo - 1, 0), n - 1)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)  # holds the GIL: microseconds, less than giving it away and waiting for it
 def _evaluate_path(
     table: NDArray[np.float64], ends: NDArray[np.float64], s: NDArray[np.float64],
     positions: NDArray[np.float64], headings: NDArray[np.float64], on_arc: NDArray[np.bool_],

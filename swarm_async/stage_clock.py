@@ -41,9 +41,10 @@ class StageTotals:
 class _ThreadBook:
     """One thread's stage totals, counters and the stack of stages it is inside."""
 
-    __slots__ = ("stages", "counters", "stack")
+    __slots__ = ("thread", "stages", "counters", "stack")
 
     def __init__(self) -> None:
+        self.thread = threading.current_thread().name
         self.stages: dict[str, StageTotals] = {}
         self.counters: dict[str, int] = {}
         # [name, cpu at entry, wall at entry, children's cpu, children's wall]
@@ -137,11 +138,14 @@ def disable() -> None:
     _enabled = False
 
 
-def totals() -> dict[str, StageTotals]:
-    """Every stage's totals, summed over the threads."""
+def totals(thread: str | None = None) -> dict[str, StageTotals]:
+    """Every stage's totals, summed over the threads (only those of the thread named
+    ``thread``, e.g. ``"MainThread"``, when given)."""
     out: dict[str, StageTotals] = {}
     with _registry_lock:
         for book in _registry:
+            if thread is not None and book.thread != thread:
+                continue
             for name, entry in list(book.stages.items()):
                 merged = out.setdefault(name, StageTotals())
                 merged.cpu_s += entry.cpu_s

@@ -1,0 +1,102 @@
+"""The controller's per-tick arithmetic in compiled code: neighbour predictions aligned to a
+tick window (extrapolated past their end) for all neighbours at once, and the Euler rollout.
+
+Each function repeats the numpy form's operations in the same order
+(:meth:`swarm_async.controller.NeighbourPrediction.states_at`,
+:func:`swarm_async.model.extrapolate`, :func:`swarm_async.model.rollout`), so the numbers
+are the same bit for bit (tests/core/test_tick_math.py). They hold the GIL: each takes
+microseconds, less than handing the GIL to another thread and waiting to get it back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+__all__ = ["aligned_positions", "align_neighbours", "rollout_from"]
+
+
+class _Prediction(Protocol):
+    @property
+    def tick(self) -> int: ...
+
+    @property
+    def states(self) -> Array: ...
+
+
+@njit(cache=True)
+def aligned_positions(states: Array, first_ticks: NDArray[np.int64], tick: int, count: int,
+                      ts: float) -> Array:
+    """Positions (J, count, 2) of predictions ``states`` (J, M, 4), prediction j starting at
+    tick ``first_ticks[j]``, at ticks ``tick .. tick + count - 1``: the row of that age
+    (clipped to the first), past the last row extrapolated at its constant speed and heading."""
+    n, rows = states.shape[0], states.shape[1]
+    last = rows - 1
+    out = np.empty((n, count, 2))
+    for j in range(n):
+        v, theta = states[j, last, 2], states[j, last, 3]
+        cos_t, sin_t = math.cos(theta), math.sin(theta)
+        for c in range(count):
+            index = tick + c - first_ticks[j]
+            if index > last:
+                steps = float(index - last)
+                out[j, c, 0] = states[j, last, 0] + steps * ts * v * cos_t
+                out[j, c, 1] = states[j, last, 1] + steps * ts * v * sin_t
+            else:
+                row = min(max(index, 0), last)
+                out[j, c, 0] = states[j, row, 0]
+                out[j, c, 1] = states[j, row, 1]
+    return out
+
+
+def align_neighbours(predictions: Sequence[_Prediction], tick: int, count: int,
+                     ts: float) -> Array:
+    """:func:`aligned_positions` of neighbour predictions (objects with ``tick`` and
+    ``states``), in the given order; (0, count, 2) for none."""
+    if not predictions:
+        return np.zeros((0, count, 2))
+    shapes = {p.states.shape for p in predictions}
+    if len(shapes) == 1:
+        stacked = np.ascontiguousarray(np.stack([p.states for p in predictions]), dtype=np.float64)
+        ticks = np.array([p.tick for p in predictions], dtype=np.int64)
+        return aligned_positions(stacked, ticks, int(tick), int(count), float(ts))
+    return np.concatenate([  # predictions of different lengths: one at a time
+        aligned_positions(np.ascontiguousarray(p.states[None], dtype=np.float64),
+                          np.array([p.tick], dtype=np.int64), int(tick), int(count), float(ts))
+        for p in predictions
+    ])
+
+
+@njit(cache=True)
+def rollout_from(state: Array, controls: Array, ts: float) -> Array:
+    """States x_0 .. x_Np (Np + 1, 4): ``state`` then the Euler rollout of ``controls``
+    (Np, 2), as ``numpy.vstack([state, model.rollout(state, controls, ts)])`` computes it
+    (speeds and headings from cumulative sums of the controls, positions from cumulative
+    sums of the previous step's velocity)."""
+    horizon = controls.shape[0]
+    out = np.empty((horizon + 1, 4))
+    out[0, :] = state
+    v0, theta0 = state[2], state[3]
+    sum_a = sum_w = 0.0
+    sum_x = sum_y = 0.0
+    prev_v, prev_theta = v0, theta0
+    for k in range(horizon):
+        sum_a += controls[k, 0]
+        sum_w += controls[k, 1]
+        sum_x += prev_v * math.cos(prev_theta)
+        sum_y += prev_v * math.sin(prev_theta)
+        speed = v0 + ts * sum_a
+        heading = theta0 + ts * sum_w
+        out[k + 1, 0] = state[0] + ts * sum_x
+        out[k + 1, 1] = state[1] + ts * sum_y
+        out[k + 1, 2] = speed
+        out[k + 1, 3] = heading
+        prev_v, prev_theta = speed, heading
+    return out
