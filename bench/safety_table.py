@@ -1,6 +1,7 @@
 """Print the hard-safety tables of docs/results.md from bench/safety_evidence.sh's sweeps.
 
-    python bench/safety_table.py runs/safety
+    python bench/safety_table.py runs/safety          # the four sweeps under it
+    python bench/safety_table.py DIR [DIR ...]        # any sweep folders (sweep.json in each)
 """
 
 from __future__ import annotations
@@ -23,17 +24,34 @@ def num(value: float | None, digits: int = 1) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
 
+def worst(case: dict) -> str:
+    """A worst value with the seed of its run: ``"21.3 (seed 17)"``."""
+    return "–" if case["value"] is None else f"{case['value']:.1f} (seed {case['seed']})"
+
+
 def pct(share: float) -> str:
     """A 95 % upper bound as a percentage (two significant digits)."""
     return f"{100 * share:.2g} %" if share < 0.1 else f"{100 * share:.0f} %"
 
 
-def main(root: Path) -> None:
+def sweeps_of(paths: list[Path]) -> list[tuple[Path, str, str]]:
+    """(sweep.json, obstacles label, loss label) of each folder given, or of
+    bench/safety_evidence.sh's four sweeps under a root folder."""
+    found = []
+    for path in paths:
+        if (path / "sweep.json").exists():
+            result = json.loads((path / "sweep.json").read_text())
+            found.append((path / "sweep.json", f"{path.name}: {result['obstacles']} obstacles",
+                          result["loss_model"]))
+        else:
+            found += [(path / folder / "sweep.json", obstacles, loss)
+                      for folder, obstacles, loss in SWEEPS if (path / folder / "sweep.json").exists()]
+    return found
+
+
+def main(paths: list[Path]) -> None:
     totals: dict[str, list[int]] = {}
-    for folder, obstacles, loss_model in SWEEPS:
-        f = root / folder / "sweep.json"
-        if not f.exists():
-            continue
+    for f, obstacles, loss_model in sweeps_of(paths):
         result = json.loads(f.read_text())
         runs = sorted({c["runs"] for c in result["cells"]})
         print(f"\n**{obstacles}, {loss_model} loss** "
@@ -59,7 +77,7 @@ def main(root: Path) -> None:
                 f"| {mode} | {c['loss']:g} | {c['delay_ticks']} | {c['survived']}/{c['runs']} "
                 f"| {c['safety_failures']} ({c['incursions']} / {c['separation_breaches']}) "
                 f"| {pct(c['safety_failure_rate_upper_95'])} | {c['liveness_failures']} "
-                f"| {num(wc['value'])} ({wc['seed']}) | {num(ws['value'])} ({ws['seed']}) "
+                f"| {worst(wc)} | {worst(ws)} "
                 f"| {num(st['mean'])} / {num(st['worst'])} | {num(e['mean'])} / {num(e['worst'])} "
                 f"| {num(fin['worst'])} | {c['solves_per_uav']:.0f} | {c['fallback_ticks']} |"
             )
@@ -76,4 +94,4 @@ def main(root: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/safety"))
+    main([Path(a) for a in sys.argv[1:]] or [Path("runs/safety")])
