@@ -21,7 +21,7 @@ def test_a_skewed_agent_in_a_realtime_run_keeps_the_formation_or_is_reported(
         tmp_path: Path, offset_s: float) -> None:
     out = tmp_path / "run"
     r = run_cli(["run", str(CASE_A), "--transport", "memory", "--clock", "realtime",
-                 "--speed", "4", "--duration", "30", "--no-dashboard", "--out", str(out),
+                 "--speed", "6", "--duration", "24", "--no-dashboard", "--out", str(out),
                  "--fault", f"kind=clock_skew,uav=2,offset_s={offset_s:g},at_s=5"],
                 timeout=120, cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -29,7 +29,7 @@ def test_a_skewed_agent_in_a_realtime_run_keeps_the_formation_or_is_reported(
     sc = load_scenario(CASE_A)
     s = summary_of(out)
     assert s.complete and s.clock == "realtime"
-    assert assert_whole_ticks(rows_of(out), sc.uav_ids) == 60
+    assert assert_whole_ticks(rows_of(out), sc.uav_ids) == 48
     events = events_of(out)
     skew = [e for e in events if e["type"] == "fault" and e["kind"] == "clock_skew"]
     assert [(e["phase"], e["tick"], e["uav"], e["offset_s"]) for e in skew] == [

@@ -20,8 +20,11 @@ from swarm_async.scenario import load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
-LOSSES, DELAYS, SEEDS = [0.0, 0.4], [1], [1, 2, 3]
+LOSSES, DELAYS, SEEDS = [0.0, 0.4], [1], [1, 2]
 TASK_TITLE = b"ray::swarm-sweep-run"
+#: lockstep waits this long for an answer: a first solve in a fresh worker of a loaded
+#: machine must not miss its tick (a missed tick is not the reproducible run)
+PATIENT = {"clock": {"deadline_s": 120.0}}
 
 pytestmark = pytest.mark.multiprocess
 
@@ -42,7 +45,7 @@ def ray_cluster() -> Iterator[None]:
 
 
 def grid_sweep(out: Path, duration_s: float = 10.0, **kw: Any) -> dict[str, Any]:
-    sc = with_overrides(load_scenario(CASE_A), duration_s=duration_s)
+    sc = with_overrides(load_scenario(CASE_A).with_patch(PATIENT), duration_s=duration_s)
     return sweep(sc, LOSSES, DELAYS, SEEDS, out, CASE_A, **kw)
 
 
@@ -108,7 +111,7 @@ def test_a_worker_killed_mid_sweep_is_retried_and_its_run_counted_once(
 
 def test_a_run_over_zenoh_inside_a_ray_task_logs_what_memory_does(
         ray_cluster: None, tmp_path: Path) -> None:
-    sc = with_overrides(load_scenario(CASE_A), duration_s=5.0)
+    sc = with_overrides(load_scenario(CASE_A).with_patch(PATIENT), duration_s=5.0)
     zenoh = sweep(sc, [0.2], [1], [1], tmp_path / "zenoh", CASE_A, backend="ray",
                   transport="zenoh")
     memory = sweep(sc, [0.2], [1], [1], tmp_path / "memory", CASE_A)

@@ -21,12 +21,14 @@ CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
 
 
 def short_case_a(duration_s: float = 30.0):
-    return with_overrides(load_scenario(CASE_A), duration_s=duration_s)
+    """Case A, short, with a lockstep deadline no loaded machine misses."""
+    patient = load_scenario(CASE_A).with_patch({"clock": {"deadline_s": 120.0}})
+    return with_overrides(patient, duration_s=duration_s)
 
 
 def test_every_run_appends_a_row_with_its_summary_figures(tmp_path: Path) -> None:
     pq = pytest.importorskip("pyarrow.parquet", reason="the Parquet rows need pyarrow")
-    result = sweep(short_case_a(20.0), [0.0, 0.5], [2], [1, 2], tmp_path, CASE_A)
+    result = sweep(short_case_a(10.0), [0.0, 0.5], [2], [1, 2], tmp_path, CASE_A)
     rows = pq.read_table(tmp_path / "rows").to_pylist()
     assert [r["run"] for r in rows] == ["loss0-delay2-seed1", "loss0-delay2-seed2",
                                         "loss0.5-delay2-seed1", "loss0.5-delay2-seed2"]

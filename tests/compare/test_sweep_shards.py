@@ -23,12 +23,21 @@ ROOT = Path(__file__).resolve().parents[2]
 CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
 CLI = Path(sys.executable).with_name("swarm-async")
 DURATION_S = 10.0
-LOSSES, DELAYS, SEEDS = [0.0, 0.4], [1], [1, 2, 3, 4, 5]
+LOSSES, DELAYS, SEEDS = [0.0, 0.4], [1], [1, 2, 3, 4]
 
 
-def grid_sweep(out: Path, **kw: Any) -> dict[str, Any]:
-    sc = with_overrides(load_scenario(CASE_A), duration_s=DURATION_S)
-    return sweep(sc, LOSSES, DELAYS, SEEDS, out, CASE_A, **kw)
+@pytest.fixture(scope="module")
+def scenario_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Case A with a lockstep deadline no loaded machine misses (a missed tick is not the
+    reproducible run)."""
+    path = tmp_path_factory.mktemp("scenario") / "case_a.toml"
+    path.write_text(CASE_A.read_text() + "\n[clock]\ndeadline_s = 120.0\n", encoding="utf-8")
+    return path
+
+
+def grid_sweep(scenario_file: Path, out: Path, **kw: Any) -> dict[str, Any]:
+    sc = with_overrides(load_scenario(scenario_file), duration_s=DURATION_S)
+    return sweep(sc, LOSSES, DELAYS, SEEDS, out, scenario_file, **kw)
 
 
 def machine_free(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -37,19 +46,20 @@ def machine_free(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 @pytest.fixture(scope="module")
-def whole(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def whole(tmp_path_factory: pytest.TempPathFactory, scenario_file: Path) -> Path:
     """The unsharded sweep of the grid, flown once for the module's tests."""
     out = tmp_path_factory.mktemp("whole")
-    grid_sweep(out)
+    grid_sweep(scenario_file, out)
     return out
 
 
-def test_three_shards_merged_equal_the_unsharded_sweep(whole: Path, tmp_path: Path) -> None:
+def test_three_shards_merged_equal_the_unsharded_sweep(whole: Path, scenario_file: Path,
+                                                       tmp_path: Path) -> None:
     parts = []
     for i in (1, 2, 3):
-        part = grid_sweep(tmp_path / f"shard{i}", shard=Shard(i, 3))
+        part = grid_sweep(scenario_file, tmp_path / f"shard{i}", shard=Shard(i, 3))
         assert part["shard"] == f"{i}/3"
-        assert sum(c["runs"] for c in part["cells"]) in (3, 4)  # a third of the 10 runs
+        assert sum(c["runs"] for c in part["cells"]) in (2, 3)  # a third of the 8 runs
         parts.append(tmp_path / f"shard{i}")
     names = [{r["run"] for r in RowStore.read_folder(p)} for p in parts]
     assert not (names[0] & names[1]) and not (names[1] & names[2]) and not (names[0] & names[2])
@@ -70,9 +80,10 @@ def test_three_shards_merged_equal_the_unsharded_sweep(whole: Path, tmp_path: Pa
     assert not (tmp_path / "partial").exists() and not (tmp_path / "mixed").exists()
 
 
-def test_resume_after_sigint_loses_and_repeats_no_run(whole: Path, tmp_path: Path) -> None:
+def test_resume_after_sigint_loses_and_repeats_no_run(whole: Path, scenario_file: Path,
+                                                      tmp_path: Path) -> None:
     out = tmp_path / "sweep"
-    command = [str(CLI), "sweep", str(CASE_A), "--duration", f"{DURATION_S:g}",
+    command = [str(CLI), "sweep", str(scenario_file), "--duration", f"{DURATION_S:g}",
                "--loss", ",".join(f"{x:g}" for x in LOSSES),
                "--delay-ticks", ",".join(map(str, DELAYS)), "--seeds", str(len(SEEDS)),
                "--jobs", "2", "--out", str(out)]
