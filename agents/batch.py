@@ -41,6 +41,11 @@ async def fly_batch(runs: Sequence[BatchRun], jobs: int = 1) -> list[RunSummary]
     holds Zenoh sessions or threads)."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be an int >= 1, got {jobs!r}")
+    from swarm_async.kernel import warm_up
+
+    # compile (or load) the solver kernel before the first run: its lockstep deadline is
+    # wall time, and a first tick that pays for the compile misses it (no tracker at tick 0)
+    warm_up()
     if jobs == 1 or len(runs) <= 1:
         return [(await run_single_process(r.scenario, r.run_dir, r.scenario_file)).summary
                 for r in runs]

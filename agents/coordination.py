@@ -79,6 +79,10 @@ class Coordination:
     neighbour_seq: dict[int, int] = field(default_factory=dict)
     neighbour_incarnation: dict[int, int] = field(default_factory=dict)
     neighbour_tracker: dict[int, bool] = field(default_factory=dict)
+    # the newest prediction of every other UAV that is no formation neighbour (hard safety:
+    # collision coupling is geometry, not the formation graph), by (incarnation, seq)
+    others: dict[int, NeighbourPrediction] = field(default_factory=dict)
+    other_order: dict[int, tuple[int, int]] = field(default_factory=dict)
     obstacles: dict[int, Obstacle] = field(default_factory=dict)
     path: VirtualPath = field(init=False)
     detour_spans: dict[int, tuple[float, float]] = field(default_factory=dict)  # id -> (s_in, s_out)
@@ -158,6 +162,19 @@ class Coordination:
             self._consider_target(msg.target)
         for info in msg.leases:
             self._receive_lease(info, msg.tick)
+        return True
+
+    def receive_other_prediction(self, msg: PredictionMsg) -> bool:
+        """Keep the newest prediction of a UAV that is no neighbour, for separation only
+        (its target, leases and obstacles are not taken: those are the neighbours'
+        business); False if stale."""
+        order = (msg.incarnation, msg.seq)
+        if order <= self.other_order.get(msg.sender, (-1, -1)):
+            return False
+        self.other_order[msg.sender] = order
+        self.others[msg.sender] = NeighbourPrediction(
+            msg.sender, msg.tick, np.asarray(msg.states, dtype=float)
+        )
         return True
 
     def _consider_target(self, info: TargetInfo) -> None:

@@ -96,13 +96,16 @@ class UavAgent:
         self.executor = executor
         self.controller = make_controller(uav, scenario, agent_rng(scenario, uav))
         self.neighbour_ids = scenario.neighbours(uav)
+        # every other UAV's predictions are heard (for separation); neighbours' also shape
+        # the formation
+        self.other_ids = [j for j in scenario.uav_ids if j != uav and j not in self.neighbour_ids]
         self.coord = Coordination.of(scenario, uav)
         if join_target is not None:
             self.coord._consider_target(join_target)
         self.counters = AgentCounters()
         self.rejections: list[str] = []
-        # newest tick whose prediction reached this host from each neighbour (pre-impairment)
-        self.arrived: dict[int, int] = {j: -1 for j in self.neighbour_ids}
+        # newest tick whose prediction reached this host from each UAV (pre-impairment)
+        self.arrived: dict[int, int] = {j: -1 for j in [*self.neighbour_ids, *self.other_ids]}
         self._states: asyncio.Queue[StateMsg | ByeMsg] = asyncio.Queue()
         self._arrival = asyncio.Event()
         self._seq = 0
@@ -191,6 +194,12 @@ class UavAgent:
             self._reject(exc)
             return
         assert isinstance(msg, (PredictionMsg, HeartbeatMsg, RequestMsg, IdleMsg))
+        if msg.sender in self.other_ids:
+            # not a neighbour: its prediction keeps the two apart, nothing else is used
+            self._count(msg, "received", len(delivery.payload))
+            if isinstance(msg, PredictionMsg) and not self.coord.receive_other_prediction(msg):
+                self.counters.stale += 1
+            return
         if msg.sender not in self.neighbour_ids:
             self._reject(MessageRejected("sender-mismatch", f"UAV {msg.sender} is no neighbour"))
             return
@@ -218,7 +227,7 @@ class UavAgent:
         subs = [await t.subscribe(world_state_key(self.run_id, self.uav), self._on_state)]
         subs.append(await t.subscribe(world_key(self.run_id, "bye"), self._on_state))
         t.watch_arrivals(self._on_neighbour_arrival)
-        for j in self.neighbour_ids:
+        for j in [*self.neighbour_ids, *self.other_ids]:
             subs.append(await t.subscribe(prediction_key(self.run_id, j), self._on_prediction))
         role = agent_role(self.uav, self.incarnation)
         token = await t.declare_liveliness(liveliness_key(self.run_id, role))
@@ -304,6 +313,7 @@ class UavAgent:
             target=self.coord.current_target(tick),
             is_tracker=is_tracker,
             obstacles=tuple(self.coord.obstacles.values()),
+            others=dict(self.coord.others),
             traffic={**{t.uav: np.asarray(t.state, dtype=float) for t in msg.traffic},
                      **lost_traffic},
             new_obstacle=bool(new_obstacles),

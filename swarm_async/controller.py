@@ -28,6 +28,8 @@ from swarm_async.kernel import (
 from swarm_async.model import extrapolate
 from swarm_async.paths import VirtualPath
 from swarm_async.safety import (
+    BACKUP_TIE_M,
+    backup_continuation,
     escape_manoeuvres,
     keepout_radius,
     prediction_staleness_s,
@@ -98,6 +100,8 @@ class Observation:
     is_tracker: bool
     obstacles: Sequence[Obstacle] = ()
     traffic: Mapping[int, Array] = field(default_factory=dict)  # sensed UAVs' states (any)
+    # the newest predictions of UAVs that are no neighbours (hard mode keeps apart from them)
+    others: Mapping[int, NeighbourPrediction] = field(default_factory=dict)
     new_obstacle: bool = False
     tracker_changed: bool = False
 
@@ -155,6 +159,9 @@ class LocalController:
     scenario: Scenario
     rng: np.random.Generator
     stored: StoredPlan | None = None
+    #: the last plan found feasible (hard mode): the committed backup flown, continued by a
+    #: loiter turn, when no candidate is feasible (swarm_async.safety)
+    backup: StoredPlan | None = None
     last_control: Array | None = None
     triggers: TriggerSet = field(init=False)
     edges: dict[int, tuple[float, float]] = field(init=False)  # neighbour -> (d, bearing)
@@ -277,6 +284,24 @@ class LocalController:
             keep_radii.append(
                 keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now)
             )
+        # every other UAV that can reach this one within the horizon: its prediction (intent),
+        # inflated by its staleness like a neighbour's
+        reach = 2.0 * limits.v_max * self.horizon * self.ts
+        ticks = obs.tick + np.arange(1, self.horizon + 1)
+        for j in sorted(obs.others):
+            if j in self.edges:
+                continue
+            prediction = obs.others[j]
+            now = prediction.states_at(np.array([obs.tick]), self.ts)[0, :2]
+            gap_now = float(np.hypot(*(now - here)))
+            floor = keepout_radius(sc.mpc.separation_m, safety, limits, 0.0)
+            if gap_now > reach + floor + safety.uncertainty_max_m:
+                continue
+            staleness = prediction_staleness_s(obs.tick - prediction.tick, self.ts)
+            keep_positions.append(prediction.states_at(ticks, self.ts)[:, :2])
+            keep_radii.append(
+                keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now)
+            )
         for j, positions in sensed.items():
             if j not in ids:  # a sensed UAV with no prediction here: its measured state
                 keep_positions.append(positions)
@@ -347,7 +372,8 @@ class LocalController:
         fired: tuple[str, ...],
     ) -> tuple[Array, str | None]:
         """The plan step of a fired tick: the FHOCP by the constrained PSO (or, with
-        ``mpc.solver = "sqp"``, CasADi's IPOPT), warm-started from ``warm``; in hard mode, with no feasible plan, the least-violating escape. Returns the
+        ``mpc.solver = "sqp"``, CasADi's IPOPT), warm-started from ``warm``; in hard mode a feasible plan is committed as the backup, and with none
+        feasible the backup or a safer candidate is flown (:meth:`_escape`). Returns the
         controls (Np, 2) and the escape's name (None: none). A controller plug-in
         (swarm_async.controllers) replaces this step and keeps the rest of the tick."""
         if self.scenario.mpc.solver == "sqp":
@@ -360,6 +386,8 @@ class LocalController:
         fallback = None
         if self.hard and not result.feasible:
             controls, fallback = self._escape(compiled, controls, stored, obs.tick)
+        elif self.hard:  # feasible: committed as the backup
+            self.backup = StoredPlan(obs.tick, controls, np.zeros((0, 4)), np.zeros(0), 0.0)
         return controls, fallback
 
     def finish(self, prepared: PreparedTick, solution: Solution | None) -> Decision:
@@ -409,24 +437,49 @@ class LocalController:
 
     def _escape(
         self, compiled: KernelProblem, best: Array, stored: StoredPlan | None, tick: int
-    ) -> tuple[Array, str | None]:
-        """No feasible plan: the least-violating of the PSO's best and the escape set.
+    ) -> tuple[Array, str]:
+        """No feasible plan: the committed backup unless a candidate is strictly safer.
 
-        Returns the controls and the name of the escape flown (None: the PSO's best was
-        still the least violating).
+        Candidates: the backup (the last plan found feasible) continued by a loiter turn
+        either way, the PSO's best, the rest of the stored plan then a loiter, and the fixed
+        escape manoeuvres. They are ranked by their obstacle violation first (the backup
+        has none for the obstacles it was checked against: its plan kept out and ended on a
+        clear loiter circle), then by their separation violation, the backup winning ties
+        within ``BACKUP_TIE_M``. Returns the controls and the name of what is flown (never
+        None).
         """
+        names: list[str] = []
+        blocks: list[Array] = []
+        backup = self.backup
+        if backup is not None:
+            for side, name in ((1.0, "backup_then_loiter_left"), (-1.0, "backup_then_loiter_right")):
+                names.append(name)
+                blocks.append(backup_continuation(backup, tick, self.scenario.mpc.limits, side)[None])
+        names.append("pso_best")
+        blocks.append(best[None])
         tail = None
         if stored is not None and tick - stored.tick < self.horizon:
             tail = stored.controls[tick - stored.tick :]
-        names, plans = escape_manoeuvres(self.horizon, self.scenario.mpc.limits, tail)
-        candidates = np.concatenate([best[None], plans])
-        _, costs, violations = evaluate_plans(compiled, candidates)
+        fixed_names, plans = escape_manoeuvres(self.horizon, self.scenario.mpc.limits, tail)
+        names += fixed_names
+        blocks.append(plans)
+        candidates = np.concatenate(blocks)
+        _, _, total = evaluate_plans(compiled, candidates)
+        no_traffic = compiled._replace(
+            keepout_positions=np.zeros((0, self.horizon, 2)), keepout_radii=np.zeros(0)
+        )
+        _, _, obstacle = evaluate_plans(no_traffic, candidates)
+        separation = np.maximum(total - obstacle, 0.0)
+        n_backup = 2 if backup is not None else 0
         chosen = 0
         for index in range(1, candidates.shape[0]):
-            if ranks_before(costs[index], violations[index], costs[chosen], violations[chosen]):
+            tie = BACKUP_TIE_M if chosen < n_backup <= index else 0.0
+            if obstacle[index] < obstacle[chosen] - 1e-9 or (
+                obstacle[index] <= obstacle[chosen] + 1e-9
+                and separation[index] < separation[chosen] - tie
+            ):
                 chosen = index
-        name = None if chosen == 0 else names[chosen - 1]
-        return candidates[chosen].copy(), name
+        return candidates[chosen].copy(), names[chosen]
 
     def _shifted(self, stored: StoredPlan, tick: int) -> Array:
         """The stored plan shifted by its age, padded by repeating its last control."""

@@ -31,9 +31,21 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from typing import Protocol
+
 from swarm_async.scenario import LimitsConfig, SafetyConfig
 
 Array = NDArray[np.float64]
+
+
+class StoredPlanLike(Protocol):
+    """A committed plan: controls from tick ``tick`` (shape (Np, 2))."""
+
+    @property
+    def tick(self) -> int: ...
+
+    @property
+    def controls(self) -> Array: ...
 
 
 def staleness_radius(tau_s: float, limits: LimitsConfig, cap_m: float = np.inf) -> float:
@@ -76,6 +88,21 @@ def keepout_radius(
     return max(floor, min(inflated, gap_now_m))
 
 
+#: a fallback candidate must beat the committed backup's separation violation by this, m
+BACKUP_TIE_M = 1.0
+
+
+def backup_continuation(backup: StoredPlanLike, tick: int, limits: LimitsConfig, side: float) -> Array:
+    """The committed backup from ``tick`` on (shape (Np, 2)): the rest of its controls, then
+    a loiter turn (a = 0, omega = ``side`` * omega_max) for the steps past its end."""
+    horizon = backup.controls.shape[0]
+    plan = np.tile(np.array([0.0, side * limits.omega_max]), (horizon, 1))
+    age = tick - backup.tick
+    if age < horizon:
+        plan[: horizon - age] = backup.controls[age:]
+    return plan
+
+
 ESCAPE_NAMES = (
     "stored_plan_then_loiter_left",
     "stored_plan_then_loiter_right",
@@ -87,6 +114,12 @@ ESCAPE_NAMES = (
     "hard_right_fast",
     "straight_slow",
     "straight_fast",
+)
+
+#: every name a ``safety_fallback`` event can carry: the committed backup either way, the
+#: PSO's best (least violating), and the escape manoeuvres
+FALLBACK_NAMES = (
+    "backup_then_loiter_left", "backup_then_loiter_right", "pso_best", *ESCAPE_NAMES,
 )
 
 

@@ -23,6 +23,7 @@ from swarm_async.kernel import (
 from swarm_async.model import rollout
 from swarm_async.safety import (
     ESCAPE_NAMES,
+    FALLBACK_NAMES,
     escape_manoeuvres,
     keepout_radius,
     prediction_staleness_s,
@@ -192,8 +193,8 @@ def example3_controller() -> tuple[LocalController, Observation]:
 def test_no_feasible_plan_flies_the_least_violating_escape_and_says_so():
     # an obstacle 60 m ahead whose keep-out disc (R 80 + 5 m) already holds the UAV:
     # every plan starts inside it; the controller flies the least violating of the PSO's
-    # best and the escape set, and names the escape when it flies one. Over 12 seeds of the
-    # PSO: which of the two wins depends on the swarm's draw, the rule does not
+    # best and the escape set (no backup yet: this is its first tick), and names what it
+    # flies, always. Over 12 seeds of the PSO: which wins depends on the swarm's draw
     flown = []
     for seed in range(12):
         ctrl, obs = example3_controller()
@@ -202,12 +203,12 @@ def test_no_feasible_plan_flies_the_least_violating_escape_and_says_so():
         decision = ctrl.decide(trapped)
         assert decision.solved
         assert decision.violation_m > 0
+        assert decision.fallback in FALLBACK_NAMES
         problem, _ = ctrl.build_problem(trapped)
         names, plans = escape_manoeuvres(ctrl.horizon, ctrl.scenario.mpc.limits, None)
         violations = evaluate_plans(kernel_problem(problem), plans)[2]
         assert decision.violation_m <= violations.min() + 1e-9
-        if decision.fallback is not None:
-            assert decision.fallback in ESCAPE_NAMES
+        if decision.fallback in ESCAPE_NAMES:
             assert decision.violation_m == pytest.approx(violations[names.index(decision.fallback)])
             flown.append(decision.fallback)
     assert flown, "no seed flew an escape: the trap no longer traps"
@@ -270,3 +271,81 @@ def test_soft_mode_has_no_constraints():
     )
     assert problem.keepout_positions is None and problem.obstacle_keepout_radii is None
     assert "E8" not in soft_ctrl.triggers.names and "E8" in ctrl.triggers.names
+
+
+# intent of UAVs that are not neighbours (issue 18) ---------------------------------------
+
+
+def uav1_of_example3() -> tuple[LocalController, Observation]:
+    """UAV 1 of Example III (its only neighbour is UAV 2; UAV 3 is no neighbour)."""
+    scenario = load_scenario(ROOT / "scenarios" / "paper_example3_obstacles.toml")
+    ctrl = LocalController(1, scenario, np.random.default_rng(1))
+    obs = Observation(5, np.array([0.0, 0.0, 25.0, 0.0]), {}, nominal_path(scenario),
+                      VirtualTarget(50.0, 25.0, 5), is_tracker=False)
+    return ctrl, obs
+
+
+def turning_across(tick: int) -> NeighbourPrediction:
+    """A UAV 200 m to the left, flying east, whose plan turns right across our line:
+    extrapolated at constant heading (what sensing alone gives) it never comes near."""
+    controls = np.tile([0.0, -LIMITS.omega_max], (NP, 1))
+    states = np.vstack([[0.0, 0.0, 25.0, 0.0], rollout(np.array([0.0, 0.0, 25.0, 0.0]), controls, TS)])
+    states[:, :2] += [40.0, 160.0]
+    return NeighbourPrediction(3, tick, states)
+
+
+def test_a_non_neighbours_prediction_is_kept_at_the_separation_distance():
+    ctrl, obs = uav1_of_example3()
+    other = turning_across(obs.tick - 1)
+    heard = replace(obs, others={3: other}, traffic={3: other.states[1]})
+    problem, _ = ctrl.build_problem(heard)
+    ticks = obs.tick + np.arange(1, NP + 1)
+    predicted = other.states_at(ticks, TS)[:, :2]
+    rows = [k for k in range(problem.keepout_positions.shape[0])
+            if np.allclose(problem.keepout_positions[k], predicted)]
+    assert rows and problem.keepout_radii[rows[0]] == pytest.approx(65.0)
+    decision = ctrl.decide(heard)
+    flown = rollout(obs.state, decision.plan.controls, TS)[:, :2]
+    assert decision.violation_m == 0.0
+    assert np.hypot(*(flown - predicted).T).min() >= 65.0
+
+
+def test_a_non_neighbour_out_of_reach_within_the_horizon_adds_no_constraint():
+    ctrl, obs = uav1_of_example3()
+    far = turning_across(obs.tick - 1)
+    far = NeighbourPrediction(3, far.tick, far.states + [0.0, 2000.0, 0.0, 0.0])
+    base, _ = ctrl.build_problem(obs)
+    problem, _ = ctrl.build_problem(replace(obs, others={3: far}))
+    assert problem.keepout_positions.shape[0] == base.keepout_positions.shape[0]
+
+
+# the committed backup ---------------------------------------------------------------------
+
+
+def test_with_no_feasible_plan_the_committed_backup_is_flown_not_nothing():
+    """A plan found feasible at tick 0 is the backup; at tick 2 a UAV appears whose keep-out
+    no plan can leave (it sits on us): the UAV flies the backup continued by a loiter, and
+    says so, instead of the least-violating plan of the moment."""
+    ctrl, obs = uav1_of_example3()
+    first = ctrl.decide(obs)
+    assert first.fallback is None and ctrl.backup is not None
+    state = np.vstack([obs.state, rollout(obs.state, first.plan.controls, TS)])[2]
+    here = NeighbourPrediction(3, obs.tick + 1, np.vstack([state] * (NP + 1)))
+    crowded = replace(obs, tick=obs.tick + 2, state=state, others={3: here},
+                      target=VirtualTarget(50.0 + 2 * 25.0 * TS, 25.0, obs.tick + 2))
+    decision = ctrl.decide(crowded)
+    assert decision.fallback in FALLBACK_NAMES
+    assert decision.fallback is not None
+    assert decision.violation_m > 0
+
+
+def test_the_backup_continues_its_plan_then_loiters():
+    from swarm_async.controller import StoredPlan
+    from swarm_async.safety import backup_continuation
+
+    controls = np.full((NP, 2), 0.5)
+    backup = StoredPlan(10, controls, np.zeros((0, 4)), np.zeros(0), 0.0)
+    plan = backup_continuation(backup, 13, LIMITS, -1.0)
+    assert np.all(plan[: NP - 3] == 0.5)
+    assert np.all(plan[NP - 3 :] == [0.0, -LIMITS.omega_max])
+    assert np.all(backup_continuation(backup, 10 + NP + 4, LIMITS, 1.0) == [0.0, LIMITS.omega_max])
