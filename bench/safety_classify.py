@@ -5,12 +5,12 @@ a summary.json) prints its verdict and, for a failing run, the class of each fai
 
 - ``separation-non-neighbours`` / ``separation-neighbours``: the closest pair, its tick and
   whether the two share a formation edge;
-- ``fallback-no-manoeuvre``: ``safety_fallback`` events whose manoeuvre is null;
-- ``staleness``: the closest approach came while one of the two flew on a prediction of
-  the other older than two ticks beyond the link delay (from the control log's ages is not
-  logged; here: any lost message in the 10 ticks before);
-- ``tracker-gap``: ticks without exactly one tracker (with the handover phases around);
+- ``incursion``: a UAV inside an obstacle's radius R;
+- ``tracker-gap``: ticks without exactly one tracker;
 - ``never-settled``.
+
+It also counts each run's fallback events (``safety_fallback``) and those that named no
+manoeuvre (before issue 18's committed backup, ``manoeuvre: null``: the PSO's best).
 """
 
 from __future__ import annotations
