@@ -31,7 +31,8 @@ from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
 from agents.wiring import (
     DEFAULT_STARTUP_TIMEOUT_S,
-    ViewOptions,
+    NO_VIEW,
+    View,
     agent_transport,
     impairment_policy,
     make_agent,
@@ -40,6 +41,7 @@ from agents.wiring import (
     stop_on_signals,
     world_of,
 )
+from swarm_async.deployment import DEFAULT_ROUTER_LISTEN, parse_ids
 from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
@@ -57,32 +59,10 @@ __all__ = [
     "start_uav_incarnation",
 ]
 
-DEFAULT_ROUTER_LISTEN = "tcp/0.0.0.0:7447"
 #: after the world's token vanished, how long (beyond clock.deadline_s) agents may still
 #: take to reach its bye before the process gives up on the world, s
 WORLD_GONE_GRACE_S = 5.0
 EXIT_BAD_INPUT = 2
-
-
-def parse_ids(text: str) -> list[int]:
-    """``"1,2,5-9"`` -> ``[1, 2, 5, 6, 7, 8, 9]`` (sorted, no repeats); ValueError naming
-    the bad part."""
-    ids: set[int] = set()
-    for part in (p.strip() for p in text.split(",")):
-        if not part:
-            continue
-        lo, sep, hi = part.partition("-")
-        try:
-            a = int(lo)
-            b = int(hi) if sep else a
-        except ValueError:
-            raise ValueError(f"--ids: {part!r} is not an id or a range like 5-9") from None
-        if a < 1 or b < a:
-            raise ValueError(f"--ids: {part!r} is not an id >= 1 or a range low-high")
-        ids.update(range(a, b + 1))
-    if not ids:
-        raise ValueError("--ids: no UAV id given")
-    return sorted(ids)
 
 
 class WorldGone(RuntimeError):
@@ -141,7 +121,7 @@ async def serve_world(
     startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
     deployment: str = "multi-host",
     stop: asyncio.Event | None = None,
-    view: ViewOptions = ViewOptions(),
+    view: View = NO_VIEW,
     on_run_id: Callable[[str], None] | None = None,
     transport_name: str = "zenoh",
 ) -> RunSummary:
@@ -276,32 +256,6 @@ async def serve_uavs(
 # --------------------------------------------------------------------------- commands
 
 
-def _ids_arg(text: str) -> list[int]:
-    try:
-        return parse_ids(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def add_router_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
-                   help=f"Zenoh endpoint to listen on, repeatable (default {DEFAULT_ROUTER_LISTEN})")
-
-
-def add_host_arguments(p: argparse.ArgumentParser, *, world: bool) -> None:
-    """The options ``world`` and ``uav`` add to the scenario's run options."""
-    p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
-                   help="the router's Zenoh endpoint, e.g. tcp/10.0.0.1:7447 (repeatable)")
-    p.add_argument("--startup-timeout", type=float, default=DEFAULT_STARTUP_TIMEOUT_S,
-                   metavar="S", help="wait at most S seconds for every UAV (world) or for the "
-                                     "world (uav); default %(default)s")
-    if not world:
-        p.add_argument("--ids", type=_ids_arg, required=True,
-                       help="UAV ids flown by this process, e.g. 1,2,5-9")
-        p.add_argument("--run-id", default=None,
-                       help="the run to join (default: the one run of this scenario found)")
-
-
 def router_command(args: argparse.Namespace) -> int:
     listen = args.listen or [DEFAULT_ROUTER_LISTEN]
     problem = _bad_endpoints("--listen", listen)
@@ -330,7 +284,8 @@ def _bad_endpoints(option: str, endpoints: Sequence[str]) -> str | None:
     return None
 
 
-def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
+def world_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_VIEW) -> int:
+    """``swarm-async world`` (its parsed options ``args``), shown by ``view``."""
     problem = _bad_endpoints("--connect", args.connect)
     if problem:
         print(problem, file=sys.stderr)
@@ -343,7 +298,7 @@ def world_command(scenario: Scenario, args: argparse.Namespace) -> int:
         async with session:
             return await serve_world(
                 scenario, session, out_dir, scenario_file=args.scenario,
-                startup_timeout_s=args.startup_timeout, stop=stop, view=ViewOptions.of_args(args),
+                startup_timeout_s=args.startup_timeout, stop=stop, view=view,
                 on_run_id=lambda r: print(f"run id: {r}", flush=True),
             )
 

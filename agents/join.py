@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field
 
+from agents.roles import agent_role, parse_agent_role
 from swarm_async.scenario import Scenario
 from transport.base import Delivery, Subscription, Transport
 from transport.keys import liveliness_key, run_id_of, run_prefix, uav_key
@@ -57,21 +58,6 @@ __all__ = [
 JOIN_RETRY_S = 0.2
 #: after the first run is found, how long to listen for others before choosing, s
 FIND_GRACE_S = 1.0
-
-
-def agent_role(uav: int, incarnation: int = 0) -> str:
-    """Liveliness role of one agent incarnation: ``uav-3`` (first start), ``uav-3-2``."""
-    return f"uav-{uav}" if incarnation == 0 else f"uav-{uav}-{incarnation}"
-
-
-def parse_agent_role(role: str) -> tuple[int, int] | None:
-    """Inverse of :func:`agent_role`: ``(uav, incarnation)``, or None if not an agent role."""
-    parts = role.split("-")
-    if parts[0] != "uav" or len(parts) not in (2, 3):
-        return None
-    if not all(p.isascii() and p.isdigit() for p in parts[1:]):
-        return None
-    return int(parts[1]), int(parts[2]) if len(parts) == 3 else 0
 
 
 def scenario_hash(scenario: Scenario) -> str:

@@ -29,7 +29,7 @@ from typing import Any
 from agents.fault_injector import inject_process_faults
 from agents.solver_pool import solver_threads
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id, session_ports
-from agents.wiring import PAUSE_SIGNAL, RESUME_SIGNAL, RunView, ViewOptions, stop_on_signals
+from agents.wiring import NO_VIEW, PAUSE_SIGNAL, RESUME_SIGNAL, View, stop_on_signals
 from swarm_async.faults import FaultSchedule
 from swarm_async.kernel import warm_up
 from swarm_async.scenario import Scenario
@@ -93,9 +93,9 @@ async def launch(
     stop: asyncio.Event | None = None,
     kill_uav_after_s: dict[int, float] | None = None,
     ids_per_process: int | None = None,
-    view: ViewOptions = ViewOptions(),
+    view: View = NO_VIEW,
 ) -> RunOutcome:
-    """Run ``scenario`` as separate processes, shown as ``view`` says (from the world's
+    """Run ``scenario`` as separate processes, shown by ``view`` (from the world's
     snapshots); ``kill_uav_after_s`` (UAV id -> wall seconds after the world's first tick)
     kills the process of that UAV, for fault tests. ``ids_per_process``: UAV agents per
     process; by default (None) as many UAV processes as this machine has CPUs for the run
@@ -156,7 +156,7 @@ async def launch(
         if procs["world"].poll() is None:
             procs["world"].send_signal(PAUSE_SIGNAL if paused else RESUME_SIGNAL)
 
-    shown = RunView(lambda: snapshot, scene_of(scenario), view, stop=stop, on_pause=pause)
+    shown = view.show(lambda: snapshot, scene_of(scenario), stop=stop, on_pause=pause)
     first_tick: float | None = None  # when the world's first snapshot (tick 0 done) came
     reported: set[str] = set()
 
@@ -228,13 +228,14 @@ async def launch(
     return RunOutcome(summary, out_dir, interrupted or not summary.complete)
 
 
-def launch_command(scenario: Scenario, args: argparse.Namespace) -> int:
+def launch_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_VIEW) -> int:
+    """``swarm-async launch`` (its parsed options ``args``), shown by ``view``."""
     out_dir = args.out or default_out_dir(scenario)
 
     async def main() -> RunOutcome:
         return await launch(scenario, out_dir, args.scenario, stop=stop_on_signals(),
                             ids_per_process=getattr(args, "ids_per_process", None),
-                            view=ViewOptions.of_args(args))
+                            view=view)
 
     per_process = getattr(args, "ids_per_process", None)
     if per_process is not None and per_process < 1:

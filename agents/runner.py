@@ -21,7 +21,8 @@ from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
 from agents.wiring import (
     AGENT_GRACE_S,
-    ViewOptions,
+    NO_VIEW,
+    View,
     agent_transport,
     impairment_policy,
     link_impairment,
@@ -93,10 +94,10 @@ async def run_single_process(
     run_id: str | None = None,
     stop: asyncio.Event | None = None,
     bus: MemoryBus | None = None,
-    view: ViewOptions = ViewOptions(),
+    view: View = NO_VIEW,
 ) -> RunOutcome:
-    """Run ``scenario`` with the world and all agents in this event loop, shown as ``view``
-    says (by default not at all).
+    """Run ``scenario`` with the world and all agents in this event loop, shown by ``view``
+    (by default not at all).
 
     ``bus``: with the memory transport, use this bus (so a test can attach its own
     :class:`MemoryTransport` to it, e.g. to inject messages); a fresh one by default.
@@ -194,12 +195,13 @@ def print_result(outcome: RunOutcome) -> None:
     )
 
 
-def run_command(scenario: Scenario, args: argparse.Namespace) -> int:
+def run_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_VIEW) -> int:
+    """``swarm-async run`` (its parsed options ``args``), shown by ``view``."""
     out_dir = args.out or default_out_dir(scenario)
 
     async def main() -> RunOutcome:
         return await run_single_process(scenario, out_dir, args.scenario, stop=stop_on_signals(),
-                                        view=ViewOptions.of_args(args))
+                                        view=view)
 
     from transport.zenoh_transport import PortsInUseError
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import contextlib
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -46,7 +45,7 @@ from swarm_async.sweep_grid import (
 )
 from swarm_async.sweep_rows import cell_statistics, row_columns, row_of, rows_by_cell, verdict
 
-#: exit codes of the command (swarm_async/cli.py's)
+#: exit codes of the command (swarm_async/cli's)
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
@@ -374,100 +373,6 @@ def _seed_range(seeds: list[int]) -> str:
     return ", ".join(map(str, seeds))
 
 
-def _modes(text: str) -> list[str]:
-    modes = [m.strip() for m in text.split(",") if m.strip()]
-    bad = [m for m in modes if m not in ("hard", "soft")]
-    if bad or not modes:
-        raise argparse.ArgumentTypeError(f"--safety takes hard, soft or hard,soft; got {text!r}")
-    return modes
-
-
-def _floats(text: str) -> list[float]:
-    return [float(x) for x in text.split(",") if x.strip()]
-
-
-def _ints(text: str) -> list[int]:
-    return [int(x) for x in text.split(",") if x.strip()]
-
-
-def _n_range(text: str) -> tuple[int, int]:
-    low, _, high = text.partition("-")
-    try:
-        n_min, n_max = int(low), int(high or low)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--n-range takes MIN-MAX (UAVs), e.g. 3-20; got {text!r}") from None
-    return n_min, n_max
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", type=Path, nargs="?", default=None,
-                   help="scenario TOML file (not with --random-scenario)")
-    p.add_argument("--random-scenario", action="store_true",
-                   help="each seed flies its own scenario drawn by `swarm-async generate --seed S` "
-                        "(swarm_async/scenario_gen.py)")
-    p.add_argument("--n-range", type=_n_range, default=(3, 20), metavar="MIN-MAX",
-                   help="with --random-scenario: UAVs per drawn scenario (default 3-20)")
-    p.add_argument("--formation", default=None,
-                   help="with --random-scenario: only this formation kind (v, arrowhead, "
-                        "line_abreast, column, block, ring, tree)")
-    p.add_argument("--arcs", type=int, default=None,
-                   help="with --random-scenario: arcs per path (default 1-3 drawn)")
-    p.add_argument("--obstacles", type=int, default=None,
-                   help="with --random-scenario: obstacles per scenario (default 0-3 drawn)")
-    p.add_argument("--loss", type=_floats, default=[0.0, 0.1, 0.3, 0.5],
-                   help="loss rates on every link, comma-separated (default 0,0.1,0.3,0.5)")
-    p.add_argument("--delay-ticks", type=_ints, default=[0, 2, 4],
-                   help="delays on every link in ticks, comma-separated (default 0,2,4)")
-    p.add_argument("--burst-length", type=float, default=None,
-                   help="Gilbert-Elliott bursts of this mean length (messages) instead of "
-                        "independent loss")
-    p.add_argument("--publish", choices=["every_tick", "on_event"], default=None,
-                   help="override network.publish")
-    p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--first-seed", type=int, default=1)
-    p.add_argument("--duration", type=float, default=None, help="override run.duration_s, s")
-    p.add_argument("--out", type=Path, default=None)
-    p.add_argument("--safety", type=_modes, default=None,
-                   help="safety modes to fly side by side, e.g. hard,soft (default: the scenario's)")
-    p.add_argument("--random-obstacles", type=int, default=None, metavar="K",
-                   help="replace the scenario's obstacles, in each run, by K obstacles drawn "
-                        "from that run's seed along the virtual trajectory")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
-                   help="worker processes (default: one per core)")
-    p.add_argument("--partition-s", type=_floats, default=None,
-                   help="a grid dimension: partition lengths, s, comma-separated (0: none), "
-                        "of --partition-uavs from the rest at --partition-at-s")
-    p.add_argument("--partition-uavs", type=_ints, default=None,
-                   help="the cut-off side of --partition-s (default: the lowest UAV id)")
-    p.add_argument("--partition-at-s", type=float, default=30.0,
-                   help="when each --partition-s partition starts, s (default 30)")
-    p.add_argument("--transport", choices=["memory", "zenoh"], default="memory",
-                   help="each run in one process on the in-memory bus (default) or over real "
-                        "Zenoh sessions on loopback (lockstep: the same log)")
-    p.add_argument("--backend", choices=BACKENDS, default="processes",
-                   help="where the runs fly: worker processes on this machine (default) or "
-                        "Ray tasks (extra 'ray'; a local cluster of --jobs CPUs, or the one at "
-                        "--ray-address / RAY_ADDRESS)")
-    p.add_argument("--ray-address", default=None, metavar="ADDR",
-                   help="--backend ray: the Ray cluster to run on (default: RAY_ADDRESS, "
-                        "else a local one)")
-    p.add_argument("--shard", type=_shard, default=WHOLE, metavar="I/N",
-                   help="fly only the I-th of N deterministic slices of the grid (join the "
-                        "slices' folders with `swarm-async sweep-merge`)")
-    p.add_argument("--resume", action="store_true",
-                   help="finish the sweep recorded in --out: fly only the runs it has no row of")
-    from swarm_async.cli import add_fault_option
-
-    add_fault_option(p)
-
-
-def _shard(text: str) -> Shard:
-    try:
-        return parse_shard(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 def _random_scenarios(
     args: argparse.Namespace, seeds: list[int]
 ) -> tuple[Scenario, Callable[[int], Scenario]]:
@@ -492,7 +397,9 @@ def _random_scenarios(
     return parse_scenario(first, str(where)), drawn.__getitem__
 
 
-def sweep_command(args: argparse.Namespace) -> int:
+def sweep_command(args: argparse.Namespace, faults: list[dict[str, Any]]) -> int:
+    """``swarm-async sweep`` with its parsed options (``swarm_async.cli.options``) and its
+    ``--fault`` entries."""
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     scenario_of = None
     if args.random_scenario:
@@ -508,9 +415,6 @@ def sweep_command(args: argparse.Namespace) -> int:
         with_overrides(scenario, loss=loss, burst_length=args.burst_length)
     for delay in args.delay_ticks:
         with_overrides(scenario, delay_ticks=delay)
-    from swarm_async.cli import faults_of
-
-    faults = faults_of(args)
     for length in args.partition_s or []:
         with_overrides(scenario, faults=[*faults, *partition_fault(
             scenario, length, args.partition_uavs, args.partition_at_s)])
@@ -562,12 +466,6 @@ def _rows_note(out_dir: Path) -> str:
         return f"{out_dir / 'rows'} (Parquet)"
     return (f"{out_dir / 'rows.jsonl'} (JSON lines: Parquet needs pyarrow, "
             "pip install 'swarm-async[parquet]')")
-
-
-def add_merge_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("folders", type=Path, nargs="+", metavar="DIR",
-                   help="the folders of every shard of one sweep (--shard I/N for I = 1..N)")
-    p.add_argument("--out", type=Path, required=True, help="the folder of the joined sweep")
 
 
 def merge_command(args: argparse.Namespace) -> int:

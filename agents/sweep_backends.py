@@ -22,10 +22,10 @@ from collections.abc import Generator, Sequence
 
 from agents.batch import BatchRun, fly
 from swarm_async.summary import RunSummary
+from swarm_async.sweep_grid import BACKENDS
 
 __all__ = ["BACKENDS", "BackendUnavailable", "fly_each", "require_backend"]
 
-BACKENDS = ("processes", "ray")
 
 #: how often Ray re-runs a task whose worker process died
 RAY_TASK_RETRIES = 3

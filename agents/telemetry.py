@@ -40,6 +40,17 @@ RESETTLE_SHAPE_ERROR_M = 30.0
 MESSAGE_EVENT_PERIOD_S = 10.0
 
 
+def message_counts(msg: ControlMsg | None) -> MessageCounts:
+    """The results file's record of a UAV's message counters, from the wire's (in its
+    newest control message ``msg``; zeros without one)."""
+    return MessageCounts() if msg is None else MessageCounts(**msg.counters.model_dump())
+
+
+def traffic_counts(msg: ControlMsg | None) -> TrafficCounts:
+    """The results file's record of a UAV's traffic, from the wire's."""
+    return TrafficCounts() if msg is None else TrafficCounts(**msg.traffic.model_dump())
+
+
 @dataclass
 class UavStats:
     """What the run's figures count per UAV."""
@@ -254,8 +265,8 @@ class RunTelemetry:
             uavs[str(i)] = UavSummary(
                 solves=s.solves,
                 fired=dict(sorted(s.fired.items())),
-                messages=msg.counters if msg is not None else MessageCounts(),
-                traffic=msg.traffic if msg is not None else TrafficCounts(),
+                messages=message_counts(msg),
+                traffic=traffic_counts(msg),
                 missed_ticks=s.missed,
             )
         return RunSummary(

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.coordination import Coordination
-from agents.join import agent_role
+from agents.roles import agent_role
 from swarm_async.build import agent_rng
 from swarm_async.controller import Decision, Observation
 from swarm_async.controllers import make_controller
@@ -30,7 +30,6 @@ from swarm_async.publish import (
 )
 from swarm_async.scenario import Scenario
 from swarm_async.stage_clock import count, stage
-from swarm_async.summary import MessageCounts, TrafficCounts
 from transport.base import Delivery, Transport
 from transport.keys import (
     control_key,
@@ -46,18 +45,20 @@ from transport.messages import (
     HeartbeatMsg,
     IdleMsg,
     LinkCounts,
+    MessageCountsWire,
     MessageRejected,
     PredictionMsg,
     RequestInfo,
     RequestMsg,
     StateMsg,
     TargetInfo,
+    TrafficCountsWire,
     decode,
     decode_broadcast,
     encode,
 )
 
-#: TrafficCounts field prefix of each kind of message a UAV broadcasts
+#: TrafficCountsWire field prefix of each kind of message a UAV broadcasts
 _TRAFFIC_NAME: dict[type, str] = {PredictionMsg: "prediction", HeartbeatMsg: "heartbeat", RequestMsg: "request",
                  IdleMsg: "marker"}
 
@@ -130,7 +131,7 @@ class UavAgent:
         self.recovery = Recovery()
         self._requested = False  # a neighbour asked for this UAV's current prediction
         self.traffic: dict[str, int] = dict.fromkeys(
-            (k for k in TrafficCounts.model_fields
+            (k for k in TrafficCountsWire.model_fields
              if k not in ("reasons", "recovery_requests", "recovered")), 0
         )
         self.publish_reasons: dict[str, int] = {}
@@ -355,7 +356,7 @@ class UavAgent:
             counters=counters,
             link_counts=(None if self.scenario.network.radio is None else
                          LinkCounts(**self.transport.sender_side_sent_before(tick))),
-            traffic=TrafficCounts(
+            traffic=TrafficCountsWire(
                 **self.traffic, recovery_requests=self.recovery.asked,
                 recovered=self.recovery.answered, reasons=dict(sorted(self.publish_reasons.items())),
             ),
@@ -460,11 +461,11 @@ class UavAgent:
         count("broadcast_bytes", len(payload))
         await self.transport.publish(prediction_key(self.run_id, self.uav), payload, sent_tick=tick)
 
-    def _network_counters(self, tick: int) -> MessageCounts:
+    def _network_counters(self, tick: int) -> MessageCountsWire:
         """Message counters as of this tick: ``dropped`` counts the lost neighbour messages
         sent before ``tick`` (those sent at ``tick`` may or may not have arrived yet)."""
         late = sum(c.late for c in self.transport.link_counters().values())
-        return MessageCounts(
+        return MessageCountsWire(
             sent=self.counters.sent,
             received=self.counters.received,
             dropped=self.transport.lost_sent_before(tick),

@@ -12,33 +12,29 @@ and the several-hosts commands (:mod:`agents.hosts`) all take from this module:
   and, for agents in other processes, the snapshot key and the world's liveliness token;
 * :func:`~agents.solver_pool.solver_pool_for` -- the one executor policy (re-exported);
 * :func:`stop_on_signals` -- SIGINT/SIGTERM set an :class:`asyncio.Event`;
-* :class:`ViewOptions` and :class:`RunView` -- the terminal dashboard and the live
-  Foxglove stream of a run;
-* :func:`run_world` -- fly the world until it ends or ``stop`` is set, then request its
-  stop, wait for it (bounded) and close the view.
+* :class:`View` -- what shows a run while it flies (given by the caller: the command line
+  passes ``swarm_async.view.ViewOptions``; this layer imports no view), :data:`NO_VIEW`;
+* :func:`run_world` -- fly the world, shown by a view, until it ends or ``stop`` is set,
+  then request its stop, wait for it (bounded) and close the view.
 """
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import concurrent.futures
 import contextlib
 import signal
-import sys
 from collections.abc import AsyncIterator, Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
-from agents.dashboard import Dashboard
 from agents.fault_injector import ScheduledFaultAgent, SkewedTransport, fault_windows
-from agents.foxglove_live import Snapshot, start_live, stop_live
 from agents.join import JoinDesk, world_token_key
 from agents.recorder import Recorder
 from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
 from agents.world import World
+from swarm_async.deployment import DEFAULT_STARTUP_TIMEOUT_S
 from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import LinkConfig, Scenario
 from swarm_async.scene import Scene
@@ -61,8 +57,9 @@ __all__ = [
     "RESUME_SIGNAL",
     "STOP_GRACE_S",
     "ZENOH_SETTLE_S",
-    "RunView",
-    "ViewOptions",
+    "NO_VIEW",
+    "ShownView",
+    "View",
     "agent_transport",
     "impairment_policy",
     "link_impairment",
@@ -74,9 +71,6 @@ __all__ = [
     "world_of",
 ]
 
-#: default bound on the world's wait for every UAV to be alive (and for a restarted one), s;
-#: a ``uav`` process waits as long for a world
-DEFAULT_STARTUP_TIMEOUT_S = 60.0
 #: after every agent is alive, a world on Zenoh waits this long before tick 0 (subscriptions
 #: propagate), s; on the memory bus it starts at once
 ZENOH_SETTLE_S = 0.5
@@ -229,61 +223,52 @@ def pause_on_signals(world: World) -> None:
         loop.add_signal_handler(RESUME_SIGNAL, world.set_paused, False)
 
 
-@dataclass(frozen=True)
-class ViewOptions:
-    """How a run is shown while it flies: the live terminal ``dashboard``, plain
-    ``progress`` lines (or neither), and a live Foxglove stream on ``foxglove_port``
-    (127.0.0.1; 0: any free port; None: none)."""
-
-    dashboard: bool = False
-    progress: bool = False
-    foxglove_port: int | None = None
-
-    @classmethod
-    def of_args(cls, args: argparse.Namespace) -> ViewOptions:
-        """The command line's choice: the dashboard on a terminal unless ``--no-dashboard``,
-        else progress lines; ``--foxglove [PORT]``."""
-        interactive = sys.stdout.isatty() and not args.no_dashboard
-        return cls(dashboard=interactive, progress=not interactive,
-                   foxglove_port=getattr(args, "foxglove", None))
+#: what a view reads: the world's latest snapshot (empty before the first tick)
+Snapshot = dict[str, Any]
 
 
-class RunView:
-    """The terminal view of a run and its live Foxglove stream as ``options`` say; both
-    read ``snapshot()``. Its 'q' sets ``stop``; its 'p' calls ``on_pause``. Start it inside
-    the loop; :meth:`close` it."""
+class ShownView(Protocol):
+    """A view being shown; closed once the run is over."""
 
-    def __init__(
-        self,
-        snapshot: Callable[[], Snapshot],
-        scene: Scene,
-        options: ViewOptions,
-        *,
-        stop: asyncio.Event,
-        on_pause: Callable[[bool], None] | None,
-    ) -> None:
-        self.dashboard = Dashboard(snapshot, live=options.dashboard, progress=options.progress,
-                                   scene=scene, on_quit=stop.set, on_pause=on_pause)
-        self._task = asyncio.create_task(self.dashboard.run(), name="dashboard")
-        self._live = start_live(scene, snapshot, options.foxglove_port)
+    async def close(self) -> None: ...
 
+
+class View(Protocol):
+    """What shows a run while it flies. :meth:`show` is called inside the running loop
+    with the snapshot source, the scene, ``stop`` (set it to end the run, e.g. on 'q') and
+    ``on_pause`` (None when the run cannot be paused)."""
+
+    def show(self, snapshot: Callable[[], Snapshot], scene: Scene, *, stop: asyncio.Event,
+             on_pause: Callable[[bool], None] | None) -> ShownView: ...
+
+
+class _NotShown:
     async def close(self) -> None:
-        self.dashboard.stop()
-        await asyncio.gather(self._task, return_exceptions=True)
-        await stop_live(self._live)
+        return None
+
+
+class _NoView:
+    """Shows nothing (tests, benches, batch runs)."""
+
+    def show(self, snapshot: Callable[[], Snapshot], scene: Scene, *, stop: asyncio.Event,
+             on_pause: Callable[[bool], None] | None) -> ShownView:
+        return _NotShown()
+
+
+#: the view of a run nobody watches
+NO_VIEW: View = _NoView()
 
 
 async def run_world(
-    world: World, stop: asyncio.Event, view: ViewOptions = ViewOptions(), *,
+    world: World, stop: asyncio.Event, view: View = NO_VIEW, *,
     grace_s: float = STOP_GRACE_S,
 ) -> RunSummary:
-    """Fly ``world``, shown as ``view`` says, until it ends or ``stop`` is set; then request its stop
+    """Fly ``world``, shown by ``view``, until it ends or ``stop`` is set; then request its stop
     (it ends the tick it serves and writes its summary), wait for it at most ``grace_s``
     (then cancel it) and close the view. Returns the summary (``complete`` false when
     stopped); an error of the world is raised."""
     task = asyncio.create_task(world.run(), name="world")
-    shown = RunView(lambda: world.snapshot, world.scene, view, stop=stop,
-                    on_pause=world.set_paused)
+    shown = view.show(lambda: world.snapshot, world.scene, stop=stop, on_pause=world.set_paused)
     stopper = asyncio.create_task(stop.wait())
     try:
         await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from agents.coordination import obstacle_info
-from agents.join import parse_agent_role
+from agents.roles import parse_agent_role
 from agents.recorder import Recorder
 from agents.telemetry import RunTelemetry
 from swarm_async.faults import FaultSchedule

@@ -770,7 +770,7 @@ def with_overrides(
 ) -> Scenario:
     """A re-validated copy with command-line overrides applied (loss/delay on every link).
 
-    ``faults`` (from :func:`parse_fault`) are appended to the scenario's ``[[faults]]``.
+    ``faults`` (``[[faults]]`` entries, e.g. the command line's ``--fault``) are appended to the scenario's ``[[faults]]``.
 
     ``burst_length`` (with ``loss``): Gilbert–Elliott loss with that mean burst, in
     messages, and ``loss`` as its stationary loss rate, instead of Bernoulli loss.
@@ -804,55 +804,14 @@ def with_overrides(
     return parse_scenario(data, "<command line>")
 
 
-def _fault_value(text: str) -> Any:
-    """One ``--fault`` value: ``[1 2]``/``1+2`` lists of ints, else an int, a float or text."""
-    text = text.strip()
-    if text.startswith("[") and text.endswith("]"):
-        return [_fault_value(x) for x in text[1:-1].replace(",", " ").split()]
-    if "+" in text.lstrip("+-"):
-        return [_fault_value(x) for x in text.split("+")]
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
-def parse_fault(text: str) -> dict[str, Any]:
-    """``--fault "kind=partition,uavs=1+2,at_s=30,duration_s=10"`` as a ``[[faults]]``
-    entry, checked against the fault models; raises :class:`ScenarioError` naming the
-    option and the problem (a list is written ``1+2`` or ``[1 2]``)."""
-    where = Path("<command line>")
-    shown = text if text.isprintable() else repr(text)
-    parts, depth, current = [], 0, ""
-    for ch in text:
-        depth += {"[": 1, "]": -1}.get(ch, 0)
-        if ch == "," and depth == 0:
-            parts.append(current)
-            current = ""
-        else:
-            current += ch
-    parts.append(current)
-    entry: dict[str, Any] = {}
-    for part in parts:
-        key, eq, value = part.partition("=")
-        key = key.strip()
-        if not eq or not key or not value.strip():
-            raise ScenarioError(where, [f"--fault {shown}: {part.strip()!r} is not key=value"])
-        if key in entry:
-            raise ScenarioError(where, [f"--fault {shown}: {key} given twice"])
-        entry[key] = _fault_value(value)
-        if key == "uavs" and not isinstance(entry[key], list):
-            entry[key] = [entry[key]]  # uavs=1: a side of one
-    if "kind" not in entry:
-        raise ScenarioError(where, [f"--fault {shown}: no kind= (kill, restart, pause, "
-                                    "partition, stall, clock_skew)"])
+def fault_problems(entry: dict[str, Any]) -> list[str]:
+    """What is wrong with one ``[[faults]]`` entry, one problem per line with its field
+    (empty when it is a valid fault)."""
     try:
         _FAULT_ADAPTER.validate_python(entry)
     except ValidationError as exc:
-        raise ScenarioError(where, [f"--fault {shown}: {p}" for p in _format_errors(exc)]) from None
-    return entry
+        return _format_errors(exc)
+    return []
 
 
 _FAULT_ADAPTER: TypeAdapter[Any] = TypeAdapter(FaultSpec)

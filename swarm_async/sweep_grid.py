@@ -21,6 +21,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from swarm_async.obstacle_fields import with_random_obstacles
 from swarm_async.scenario import Scenario, with_overrides
 
+#: where a sweep's runs can fly (agents/sweep_backends.py): worker processes, Ray tasks
+BACKENDS = ("processes", "ray")
+
 __all__ = ["DIMENSIONS", "Dimension", "GridRun", "Shard", "SweepGrid", "grid_runs",
            "parse_shard", "partition_fault", "plan_digest", "run_scenario"]
 

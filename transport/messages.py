@@ -14,7 +14,6 @@ from typing import Annotated, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from swarm_async.summary import MessageCounts, TrafficCounts
 from transport.keys import sender_of
 
 REJECT_REASONS = (
@@ -186,6 +185,46 @@ class LinkCounts(Wire):
     queue_full: int = Field(default=0, ge=0)
     queued: int = Field(default=0, ge=0)
     max_queue_delay_ticks: int = Field(default=0, ge=0)
+class MessageCountsWire(Wire):
+    """The wire's record of one UAV's cumulative message counters (in every control
+    message): predictions sent, received and used, lost by the network among the neighbour
+    messages sent before this tick, late, rejected. The wire's own record (version ``v`` of
+    the envelope); the results file has its own (``swarm_async.summary.MessageCounts``) and
+    the world converts at the boundary."""
+
+    sent: int = 0
+    received: int = 0
+    dropped: int = 0
+    late: int = 0
+    rejected: int = 0
+
+
+class TrafficCountsWire(Wire):
+    """The wire's record of what one UAV put on and took off the UAV-UAV network, by kind
+    of message, as messages and payload bytes; ``recovery_requests``/``recovered``: the
+    neighbour predictions it asked for and got; ``reasons``: why its ``on_event``
+    predictions went out. The wire's own record, converted by the world to the results
+    file's ``swarm_async.summary.TrafficCounts``."""
+
+    predictions_sent: int = 0
+    prediction_bytes_sent: int = 0
+    heartbeats_sent: int = 0
+    heartbeat_bytes_sent: int = 0
+    requests_sent: int = 0
+    request_bytes_sent: int = 0
+    markers_sent: int = 0
+    marker_bytes_sent: int = 0
+    predictions_received: int = 0
+    prediction_bytes_received: int = 0
+    heartbeats_received: int = 0
+    heartbeat_bytes_received: int = 0
+    requests_received: int = 0
+    request_bytes_received: int = 0
+    markers_received: int = 0
+    marker_bytes_received: int = 0
+    recovery_requests: int = 0
+    recovered: int = 0
+    reasons: dict[str, int] = {}
 
 
 class ControlMsg(FromUavAtTick):
@@ -203,10 +242,8 @@ class ControlMsg(FromUavAtTick):
     on_arc: bool = False
     distance_to_target: float | None = None
     desired_distance: float | None = None
-    # the summary's records (swarm_async/summary.py): one declaration for the wire, the
-    # results folder and the report
-    counters: MessageCounts = MessageCounts()
-    traffic: TrafficCounts = TrafficCounts()
+    counters: MessageCountsWire = MessageCountsWire()
+    traffic: TrafficCountsWire = TrafficCountsWire()
     neighbour_age_ticks: dict[str, int] = {}
     handovers: list[HandoverNote] = []
     detected: list[int] = []

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from agents.dashboard import ARROWS, TRACKER_ARROWS, Dashboard, progress_line, render
+from swarm_async.view.dashboard import ARROWS, TRACKER_ARROWS, Dashboard, progress_line, render
 from agents.recorder import Recorder
 from agents.wiring import agent_transport, impairment_policy, make_agent, world_of
 from agents.world import World
@@ -30,9 +30,8 @@ from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario, load_scenario, parse_scenario
 from swarm_async.scene import scene_of
 from tests.agents.conftest import ROOT, example1
-from swarm_async.summary import MessageCounts
 from transport.memory import MemoryBus, MemoryTransport
-from transport.messages import ControlMsg
+from transport.messages import ControlMsg, MessageCountsWire
 
 TICKS = 6
 SIZES = [(80, 24), (200, 50)]
@@ -122,7 +121,7 @@ def world_snapshot(sc: Scenario, out: Path, *, tick: int = 40, dead: tuple[int, 
         rec.last = ControlMsg(
             run_id="dash", tick=tick, sender=i, control=(0.0, 0.0), plan=[(0.0, 0.0)] * sc.mpc.horizon,
             tracker=rec.tracker_claim, solved=True, fired=["E2"],
-            counters=MessageCounts(sent=tick, received=2 * tick, dropped=tick // 5, late=1, rejected=0),
+            counters=MessageCountsWire(sent=tick, received=2 * tick, dropped=tick // 5, late=1, rejected=0),
             neighbour_age_ticks={str(j): (5 if i == 3 else 1) for j in sc.neighbours(i)},
         )
     world.telemetry.history_target_s.append(shift + 150.0)  # ahead of the front row

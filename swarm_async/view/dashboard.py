@@ -48,7 +48,7 @@ class Rates:
     """Real-time factor and solves per wall second over a short window of snapshots."""
 
     window_s: float = 2.0
-    _seen: deque = field(default_factory=deque)  # (wall_s, sim t_s, solves)
+    _seen: deque[tuple[float, float, int]] = field(default_factory=deque)  # (wall_s, sim t_s, solves)
 
     def add(self, snap: Snapshot) -> None:
         if not snap:
@@ -270,8 +270,11 @@ def _arrow(theta: float, tracker: bool = False) -> str:
     return (TRACKER_ARROWS if tracker else ARROWS)[int(round(theta / (math.pi / 4))) % 8]
 
 
-def _uav_cells(view: View, uavs: list[tuple[int, dict[str, Any]]]) -> dict[tuple[int, int], list]:
-    cells: dict[tuple[int, int], list] = {}
+UavEntry = tuple[int, dict[str, Any]]
+
+
+def _uav_cells(view: View, uavs: list[UavEntry]) -> dict[tuple[int, int], list[UavEntry]]:
+    cells: dict[tuple[int, int], list[UavEntry]] = {}
     for uid, u in uavs:
         cells.setdefault(view.cell(u["state"][0], u["state"][1]), []).append((uid, u))
     return cells
@@ -315,7 +318,7 @@ def map_lines(snap: Snapshot, scene: Scene | None, cols: int, rows: int, *,
     return canvas.lines(), view
 
 
-def _inset(canvas: _Canvas, snap: Snapshot, scene: Scene, main: View, busy: set) -> None:
+def _inset(canvas: _Canvas, snap: Snapshot, scene: Scene, main: View, busy: set[tuple[int, int]]) -> None:
     """The whole path in a small box in a corner of the map that holds no UAV."""
     w, h = canvas.cols // 3, canvas.rows // 3
     if w < 16 or h < 6:
@@ -443,7 +446,7 @@ def worth_seeing(snap: Snapshot) -> list[int]:
     neighbour predictions, then by largest edge distance error."""
     errors = uav_errors(snap)
 
-    def rank(item: tuple[int, dict[str, Any]]) -> tuple:
+    def rank(item: tuple[int, dict[str, Any]]) -> tuple[bool, bool, bool, bool, float, int]:
         uid, u = item
         age = _max_age(u)
         return (u["alive"], not u.get("missed", 0), not u["tracker"],
@@ -711,51 +714,3 @@ class Dashboard:
                     return
         else:
             await self._stopped.wait()
-
-
-def frame_of_run(scenario_file: str, at_s: float, width: int, height: int,
-                 overrides: dict[str, Any] | None = None) -> str:
-    """Plain text of the frame after ``at_s`` simulated seconds of a memory / lockstep run
-    of ``scenario_file`` (the README frame)."""
-    import io
-    import tempfile
-    from pathlib import Path
-
-    from agents.runner import run_single_process
-    from swarm_async.scenario import load_scenario, with_overrides
-    from swarm_async.scene import scene_of
-
-    sc = with_overrides(load_scenario(scenario_file), transport="memory", clock="lockstep",
-                        duration_s=at_s, **(overrides or {}))
-    with tempfile.TemporaryDirectory() as tmp:
-        seen: list[Snapshot] = []
-        import agents.wiring as wiring  # where every deployment builds its dashboard
-
-        class Capture(Dashboard):  # keeps the last snapshot of the run
-            async def run(self) -> None:
-                await self._stopped.wait()
-                seen.append(self.snapshot())
-
-        saved = wiring.Dashboard
-        wiring.Dashboard = Capture  # type: ignore[misc]
-        try:
-            asyncio.run(run_single_process(sc, Path(tmp) / "run"))
-        finally:
-            wiring.Dashboard = saved  # type: ignore[misc]
-    console = Console(record=True, width=width, height=height, color_system=None, file=io.StringIO())
-    console.print(render(seen[-1], width=width, height=height, scene=scene_of(sc), keys_help=True))
-    return console.export_text().rstrip("\n")
-
-
-if __name__ == "__main__":
-    import argparse
-
-    p = argparse.ArgumentParser(prog="python -m agents.dashboard",
-                                description="print the dashboard frame of a run at a given time")
-    p.add_argument("scenario")
-    p.add_argument("--at", type=float, default=60.0, help="simulated time, s")
-    p.add_argument("--width", type=int, default=100)
-    p.add_argument("--height", type=int, default=30)
-    p.add_argument("--loss", type=float, default=None)
-    a = p.parse_args()
-    print(frame_of_run(a.scenario, a.at, a.width, a.height, {"loss": a.loss} if a.loss else None))

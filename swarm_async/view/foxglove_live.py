@@ -14,17 +14,20 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from swarm_async.export import require_foxglove
 from swarm_async.scene import Scene
+
+if TYPE_CHECKING:
+    from swarm_async.export.foxglove_channels import TickFrame
 
 Snapshot = dict[str, Any]
 DEFAULT_PORT = 8765
 STATIC_EVERY_S = 2.0  # the path and obstacles again, for viewers that connect late
 
 
-def frame_of(scene: Scene, snap: Snapshot):
+def frame_of(scene: Scene, snap: Snapshot) -> TickFrame:
     """The :class:`TickFrame` of one world snapshot (its tick is the state's tick)."""
     from swarm_async.export.foxglove_channels import TickFrame, UavFrame, formation_figures
 
@@ -150,7 +153,10 @@ class FoxgloveLive:
             self.close()
 
 
-def start_live(scene: Scene, snapshot: Callable[[], Snapshot], port: int | None):
+LiveHandle = tuple["FoxgloveLive", "asyncio.Task[None]"]
+
+
+def start_live(scene: Scene, snapshot: Callable[[], Snapshot], port: int | None) -> LiveHandle | None:
     """The runners' hook: None when ``port`` is None, else a started :class:`FoxgloveLive`
     and its task (announced on stderr)."""
     if port is None:
@@ -164,7 +170,7 @@ def start_live(scene: Scene, snapshot: Callable[[], Snapshot], port: int | None)
     return live, asyncio.create_task(live.run(), name="foxglove-live")
 
 
-async def stop_live(handle) -> None:
+async def stop_live(handle: LiveHandle | None) -> None:
     if handle is None:
         return
     live, task = handle
