@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import csv
-import os
 from collections import defaultdict
 from pathlib import Path
 
@@ -14,9 +13,10 @@ import pytest
 from agents.runner import run_single_process
 from swarm_async.metrics import settle_time
 from swarm_async.scenario import load_scenario, with_overrides
+from tests.slow import slow_seeds
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "paper_example3_obstacles.toml"
-SLOW_SEEDS = int(os.environ.get("SWARM_SLOW_SEEDS", "10"))
+SLOW_SEEDS = slow_seeds()  # short by default; the full form: SWARM_SLOW_SEEDS=10 or more
 
 
 def trackers_per_tick(run_dir: Path) -> dict[int, list[int]]:

@@ -13,11 +13,12 @@ import pytest
 from agents.runner import run_single_process
 from agents.sweep import sweep
 from swarm_async.scenario import load_scenario, with_overrides
+from tests.slow import slow_seeds
 
 ROOT = Path(__file__).resolve().parents[2]
 ON_PATH = ROOT / "scenarios" / "obstacle_on_path.toml"
 EX3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
-SLOW_SEEDS = int(os.environ.get("SWARM_SLOW_SEEDS", "8"))
+SLOW_SEEDS = slow_seeds()  # short by default; the full form: SWARM_SLOW_SEEDS=8 or more
 RESETTLE_SHAPE_M = 30.0
 
 
