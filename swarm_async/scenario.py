@@ -21,7 +21,10 @@ from pydantic import (
     model_validator,
 )
 
+# bursty_loss and ScenarioError are importable from here as before
 from swarm_async.scenario_edits import ScenarioEdits
+from swarm_async.scenario_edits import bursty_loss as bursty_loss
+from swarm_async.scenario_error import ScenarioError as ScenarioError
 
 TRIGGER_NAMES: dict[str, str] = {
     "E1": "every instant (time-triggered baseline)",
@@ -634,6 +637,14 @@ class Scenario(Strict, ScenarioEdits):
     def uav_ids(self) -> list[int]:
         return sorted(u.id for u in self.uavs)
 
+    def _data(self) -> dict[str, Any]:
+        """The JSON form the typed overrides patch (:class:`ScenarioEdits`)."""
+        return self.model_dump(mode="json")
+
+    def _revalidated(self, data: dict[str, Any], source: str) -> Scenario:
+        """``data`` validated as a scenario; a problem is a ScenarioError from ``source``."""
+        return parse_scenario(data, source)
+
     def neighbours(self, uav: int) -> list[int]:
         """Ids of the UAVs joined to ``uav`` by a formation edge, sorted."""
         out = {e.b for e in self.formation.edges if e.a == uav}
@@ -652,20 +663,6 @@ class Scenario(Strict, ScenarioEdits):
             f"{len(self.vtg.segments)} path segments, {len(self.obstacles.items)} obstacles, "
             f"seed {self.run.seed}"
         )
-
-
-class ScenarioError(Exception):
-    """A scenario file that cannot be used; ``problems`` lists every one (path: message)."""
-
-    def __init__(self, file: Path, problems: list[str]) -> None:
-        self.file = file
-        self.problems = problems
-        super().__init__(f"{file}: " + "; ".join(problems))
-
-    def render(self) -> str:
-        lines = [f"{self.file}: {len(self.problems)} problem(s)"]
-        lines += [f"  {self.file}: {p}" for p in self.problems]
-        return "\n".join(lines)
 
 
 def _printable(part: object) -> str:
@@ -729,27 +726,6 @@ def load_scenario(path: str | Path) -> Scenario:
     if len(raw) > MAX_FILE_BYTES:
         raise ScenarioError(file, [f"file larger than {MAX_FILE_BYTES} bytes: not a scenario"])
     return scenario_from_bytes(raw, file)
-
-
-def bursty_loss(loss: float, burst_length: float | None) -> dict[str, Any]:
-    """The loss table for a mean loss rate ``loss``: Bernoulli, or with ``burst_length``
-    (mean burst, messages, >= 1) Gilbert–Elliott with loss 1 in Bad and 0 in Good, whose
-    stationary loss rate is ``loss``. Raises :class:`ScenarioError` naming the option."""
-    if burst_length is None or not 0.0 < loss < 1.0:
-        # 0 and 1 need no bursts; outside [0, 1] the model's own check names the field
-        return {"model": "bernoulli", "probability": loss}
-    if not math.isfinite(burst_length) or burst_length < 1.0:
-        raise ScenarioError(Path("<command line>"), [
-            f"--burst-length: {burst_length} must be a number of messages >= 1"])
-    p_bad_to_good = 1.0 / burst_length
-    p_good_to_bad = loss / (1.0 - loss) * p_bad_to_good
-    if p_good_to_bad > 1.0:
-        most = burst_length / (burst_length + 1.0)
-        raise ScenarioError(Path("<command line>"), [
-            f"--burst-length: bursts of {burst_length:g} messages cannot make a loss rate of "
-            f"{loss:g} (at most {most:.3g})"])
-    return {"model": "gilbert_elliott", "p_good_to_bad": p_good_to_bad,
-            "p_bad_to_good": p_bad_to_good, "loss_in_good": 0.0, "loss_in_bad": 1.0}
 
 
 def with_overrides(

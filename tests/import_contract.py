@@ -10,7 +10,7 @@ Layers (a module belongs to the first that matches):
   no ``transport`` and no front;
 * scheme -- the rest of ``swarm_async``: imports no ``agents``, no ``transport``, no view,
   no front; the one exception is ``swarm_async/__init__.py``'s lazy (PEP 562) re-export of
-  ``swarm_async.api``, allowed inside a function only;
+  ``swarm_async.api``, allowed inside a function or under ``if TYPE_CHECKING:`` only;
 * agents -- ``agents``: imports no view and no front;
 * transport -- ``transport``: imports no ``agents``, no results-file model
   (``swarm_async.summary``, ``swarm_async.telemetry``, ``swarm_async.report``), no view and
@@ -36,7 +36,8 @@ PACKAGES = ("swarm_async", "agents", "transport")
 FRONT = ("swarm_async.cli", "swarm_async.api")
 VIEW = ("swarm_async.view",)
 RESULTS_MODELS = ("swarm_async.summary", "swarm_async.telemetry", "swarm_async.report")
-#: (importer, imported) edges allowed only inside a function (the package's lazy re-exports)
+#: (importer, imported) edges allowed only inside a function or under ``if TYPE_CHECKING:``
+#: (the package's lazy PEP 562 re-exports)
 LAZY_ALLOWED = {("swarm_async", "swarm_async.api")}
 
 
@@ -66,13 +67,13 @@ FORBIDDEN: dict[str, tuple[str, ...]] = {
 @dataclass(frozen=True)
 class Import:
     """One import in ``module`` (file ``path``, ``line``) of ``target`` (resolved to a
-    module of the tree when it names one); ``nested``: inside a function."""
+    module of the tree when it names one)."""
 
     module: str
     path: Path
     line: int
     target: str
-    nested: bool
+    nested: bool  # inside a function or under ``if TYPE_CHECKING:`` (not run at import)
 
 
 def modules_of(root: Path) -> dict[str, Path]:
@@ -87,6 +88,12 @@ def modules_of(root: Path) -> dict[str, Path]:
     return found
 
 
+def _type_checking(test: ast.expr) -> bool:
+    """``TYPE_CHECKING`` or ``typing.TYPE_CHECKING``."""
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
 def _imports(module: str, file: Path) -> Iterator[tuple[int, str, bool]]:
     """(line, dotted name, nested) of every name an import in ``file`` may refer to."""
     tree = ast.parse(file.read_text(encoding="utf-8"), str(file))
@@ -94,7 +101,8 @@ def _imports(module: str, file: Path) -> Iterator[tuple[int, str, bool]]:
 
     def visit(node: ast.AST, nested: bool) -> Iterator[tuple[int, str, bool]]:
         for child in ast.iter_child_nodes(node):
-            inner = nested or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+            inner = nested or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)) \
+                or (isinstance(child, ast.If) and _type_checking(child.test))
             if isinstance(child, ast.Import):
                 for alias in child.names:
                     yield child.lineno, alias.name, nested

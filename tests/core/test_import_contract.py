@@ -79,7 +79,9 @@ def test_only_the_lazy_api_re_export_of_the_package_is_allowed(tree_copy: Path) 
     api = tree_copy / "swarm_async" / "api.py"
     api.write_text("from agents.runner import run_single_process  # noqa: F401\n", encoding="utf-8")
     init = tree_copy / "swarm_async" / "__init__.py"
-    _append(init, "def __getattr__(name: str) -> object:\n"
+    _append(init, "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                  "    from swarm_async.api import run_single_process  # noqa: F401\n"
+                  "def __getattr__(name: str) -> object:\n"
                   "    from swarm_async import api\n    return getattr(api, name)\n")
     assert violations(tree_copy) == [] and cycles(tree_copy) == []
     _append(init, "from swarm_async.api import run_single_process  # noqa: F401,E402\n")
