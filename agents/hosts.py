@@ -29,6 +29,7 @@ from agents.join import JoinError, find_run, request_join, world_token_key
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id
 from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
+from agents.world import AgentsMissing
 from agents.wiring import (
     DEFAULT_STARTUP_TIMEOUT_S,
     NO_VIEW,
@@ -124,17 +125,21 @@ async def serve_world(
     view: View = NO_VIEW,
     on_run_id: Callable[[str], None] | None = None,
     transport_name: str = "zenoh",
+    allow_missing: bool = True,
 ) -> RunSummary:
     """Run the world of ``scenario`` on ``transport`` (a client of the router): answer
     joins, wait (at most ``startup_timeout_s``) for every UAV, fly, write ``out_dir``.
     Returns the summary (``complete`` false when stopped). ``transport_name``: what the
-    summary calls the transport (``memory`` when a test serves the world on a memory bus)."""
+    summary calls the transport (``memory`` when a test serves the world on a memory bus).
+    ``allow_missing`` False: :class:`~agents.world.AgentsMissing` when a UAV has not joined
+    within ``startup_timeout_s``."""
     run_id = run_id or new_run_id(scenario)
     if on_run_id is not None:
         on_run_id(run_id)
     async with world_of(scenario, transport, out_dir, run_id=run_id, scenario_file=scenario_file,
                         transport_name=transport_name, deployment=deployment,
-                        startup_timeout_s=startup_timeout_s, served=True) as world:
+                        startup_timeout_s=startup_timeout_s, served=True,
+                        allow_missing=allow_missing) as world:
         pause_on_signals(world)  # launch's dashboard 'p'
         return await run_world(world, stop or asyncio.Event(), view)
 
@@ -299,12 +304,13 @@ def world_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_
             return await serve_world(
                 scenario, session, out_dir, scenario_file=args.scenario,
                 startup_timeout_s=args.startup_timeout, stop=stop, view=view,
+                allow_missing=args.allow_missing,
                 on_run_id=lambda r: print(f"run id: {r}", flush=True),
             )
 
     try:
         summary = asyncio.run(main())
-    except RouterUnreachable as exc:
+    except (RouterUnreachable, AgentsMissing) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     return finish_command(RunOutcome(summary, out_dir, not summary.complete), args)

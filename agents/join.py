@@ -160,6 +160,7 @@ class JoinDesk:
                       f"the same --seed/--loss/--delay-ticks/--trigger/--clock/--duration options")
         if reason is not None:
             w.telemetry.join_refused += 1
+            w.join_refusals.append(f"UAV {msg.sender}: {reason}")
             w.telemetry.event("join_refused", w.tick, uav=msg.sender,
                               scenario_hash=msg.scenario_hash, reason=reason)
             return WelcomeMsg(run_id=w.run_id, uav=msg.sender, nonce=msg.nonce, accepted=False,

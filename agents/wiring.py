@@ -178,17 +178,21 @@ async def world_of(
     deployment: str,
     startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
     served: bool = False,
+    allow_missing: bool = True,
 ) -> AsyncIterator[World]:
     """The world of ``scenario`` on ``transport``, writing the results folder ``out_dir``,
     with its join desk answering (agents started, or restarted, through
     :func:`agents.hosts.start_uav_incarnation` join there). ``served``: its agents live in
     other processes, so the world also publishes its snapshots (the launcher's dashboard)
     and holds its liveliness token (how ``uav`` processes find the run). On exit the desk
-    stops answering and the token goes."""
+    stops answering and the token goes. ``allow_missing`` False: the world ends with
+    :class:`~agents.world.AgentsMissing` if a UAV has not come when the startup timeout
+    passes."""
     recorder = Recorder(out_dir, scenario, scenario_file)
     settle_s = 0.0 if transport_name == "memory" else ZENOH_SETTLE_S
     world = World(scenario, transport, run_id, recorder, transport_name=transport_name,
-                  deployment=deployment, settle_s=settle_s, startup_timeout_s=startup_timeout_s)
+                  deployment=deployment, settle_s=settle_s, startup_timeout_s=startup_timeout_s,
+                  allow_missing=allow_missing)
     if served:
         world.snapshot_key = world_key(run_id, "snapshot")
     desk = JoinDesk(world)

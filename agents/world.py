@@ -71,6 +71,20 @@ class UavRecord:
     alive_incarnation: int | None = None  # whose liveliness token makes it alive
 
 
+class AgentsMissing(RuntimeError):
+    """The startup timeout passed with UAVs whose agent never came (a world that may not fly
+    without them: ``swarm-async world`` unless ``--allow-missing``)."""
+
+    def __init__(self, missing: list[int], timeout_s: float, refusals: list[str]) -> None:
+        self.missing = missing
+        self.refusals = refusals
+        seen = ("; joins refused: " + "; ".join(refusals)) if refusals else "; no join was refused"
+        super().__init__(
+            f"UAV{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing))} did not join "
+            f"within {timeout_s:g} s (--startup-timeout){seen} (--allow-missing flies without "
+            f"them)")
+
+
 class World:
     """Runs the simulation for one scenario over ``transport`` and writes ``recorder``."""
 
@@ -85,12 +99,17 @@ class World:
         deployment: str,
         startup_timeout_s: float = 30.0,
         settle_s: float = 0.0,
+        allow_missing: bool = True,
     ) -> None:
         self.sc = scenario
         self.transport = transport
         self.run_id = run_id
         self.transport_name = transport_name
         self.startup_timeout_s = startup_timeout_s
+        #: False: the startup timeout passing with agents missing ends the run
+        #: (:class:`AgentsMissing`, before tick 0); True: it flies without them
+        self.allow_missing = allow_missing
+        self.join_refusals: list[str] = []  # "UAV i: reason" of each refused join (JoinDesk)
         self.settle_s = settle_s
         self.ids = scenario.uav_ids
         self.neighbours = {i: set(scenario.neighbours(i)) for i in self.ids}
@@ -304,6 +323,8 @@ class World:
             if remaining <= 0:
                 missing = [i for i, r in self.records.items() if not r.alive]
                 self.telemetry.event("agents_missing", 0, uavs=missing)
+                if not self.allow_missing:
+                    raise AgentsMissing(missing, self.startup_timeout_s, self.join_refusals)
                 break
             self._alive_changed.clear()
             try:
@@ -339,7 +360,10 @@ class World:
             timeout = sc.clock.deadline_s
         else:
             timeout = max(0.0, t0 + (k + 1) * ts / sc.clock.speed - loop.time())
-        if not self._all_answered() or not any(r.alive for r in self.records.values()):
+        # lockstep: a tick waits only for agents that are alive and not down (with none
+        # alive it is served at once); realtime: a tick lasts its wall time either way
+        nobody = sc.clock.mode == "realtime" and not any(r.alive for r in self.records.values())
+        if not self._all_answered() or nobody:
             try:
                 await asyncio.wait_for(self._answered.wait(), timeout)
             except TimeoutError:

@@ -6,6 +6,7 @@ accessors (``*_rad`` properties). UAV ids are 1-based. Every model forbids unkno
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -588,6 +589,7 @@ class Scenario(Strict, ScenarioEdits):
                 )
             elif u.id in in_edges and u.flies_alone:
                 problems.append(f"uavs.{k}.flies_alone: UAV {u.id} is in a formation edge")
+        problems += self._start_problems()
         problems += self._fault_problems(known)
         n_max = self.trigger.n_max
         if n_max is not None and n_max > self.mpc.horizon:
@@ -597,6 +599,19 @@ class Scenario(Strict, ScenarioEdits):
             problems.append(
                 f"transport.base_port: {base} + {len(self.uavs) + 2} sessions runs past port 65535"
             )
+        return problems
+
+    def _start_problems(self) -> list[str]:
+        """No UAV starts inside an obstacle's radius R (it could never leave it safely)."""
+        problems: list[str] = []
+        for k, u in enumerate(self.uavs):
+            for o in self.obstacles.items:
+                d = math.hypot(u.position_m[0] - o.center_m[0], u.position_m[1] - o.center_m[1])
+                if d < o.radius_m:
+                    problems.append(
+                        f"uavs.{k}.position_m: UAV {u.id} starts inside obstacle {o.id} "
+                        f"(obstacles.items, R = {o.radius_m:g} m): {d:.1f} m from its centre "
+                        f"{list(o.center_m)}")
         return problems
 
     def _fault_problems(self, known: set[int]) -> list[str]:
@@ -684,9 +699,17 @@ def _format_errors(error: ValidationError) -> list[str]:
 
 
 def parse_scenario(data: dict[str, Any], file: Path | str = "<scenario>") -> Scenario:
-    """Validate an already-parsed mapping; raises :class:`ScenarioError`."""
+    """Validate an already-parsed mapping; raises :class:`ScenarioError`.
+
+    Strict types, as in JSON: a boolean is not a number, a number is not a string, a string
+    is not a list (an integer is a number; a whole float is not an integer count)."""
     try:
-        return Scenario.model_validate(data)
+        text = json.dumps(data, allow_nan=True)
+    except (TypeError, ValueError) as exc:  # e.g. a TOML date or time: no scenario value
+        raise ScenarioError(Path(file), [f"a value that is not a number, string, boolean, "
+                                         f"list or table: {exc}"]) from None
+    try:
+        return Scenario.model_validate_json(text, strict=True)
     except ValidationError as exc:
         raise ScenarioError(Path(file), _format_errors(exc)) from None
 

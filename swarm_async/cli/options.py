@@ -161,7 +161,11 @@ def add_host_arguments(p: argparse.ArgumentParser, *, world: bool) -> None:
     p.add_argument("--startup-timeout", type=float, default=DEFAULT_STARTUP_TIMEOUT_S,
                    metavar="S", help="wait at most S seconds for every UAV (world) or for the "
                                      "world (uav); default %(default)s")
-    if not world:
+    if world:
+        p.add_argument("--allow-missing", action="store_true",
+                       help="fly on when the startup timeout passes with UAVs missing (default: "
+                            "exit 1 naming them and the joins refused)")
+    else:
         p.add_argument("--ids", type=_ids_arg, required=True,
                        help="UAV ids flown by this process, e.g. 1,2,5-9")
         p.add_argument("--run-id", default=None,
