@@ -92,3 +92,36 @@ def write_sweeps_markdown(combined: dict[str, Any], out_dir: Path) -> str:
     text = render_sweeps(combined)
     (out_dir / "side_by_side.md").write_text(text, encoding="utf-8")
     return text
+
+
+def render_compares(combined: dict[str, Any]) -> str:
+    """Each variant's ``compare`` (event-triggered vs E1) on one row per arm."""
+    from swarm_async.formatting import mean_std
+
+    results: dict[str, dict[str, Any]] = combined["variants"]
+    labels = list(results)
+    first = results[labels[0]]
+    lines = [
+        f"# {combined['scenario']}: {' vs '.join(labels)}, event-triggered "
+        f"{{{', '.join(first['event_trigger'])}}} and time-triggered E1, on the same seeds",
+        "",
+        f"Seeds: {', '.join(map(str, first['seeds']))} (mean ± standard deviation over seeds; "
+        "each variant's own compare.md has the full table).",
+        "",
+        "| variant | scheme | total solves | settle time s | max distance error after settle m "
+        "| steady max distance error m | min separation m | solve ratio event/time |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for label in labels:
+        r = results[label]
+        for arm, name in (("event", "event-triggered"), ("time", "time-triggered (E1)")):
+            row = r[arm]
+            ratio = f"{r['ratio']:.3f} ± {r['ratio_std']:.3f}" if arm == "event" else ""
+            lines.append(
+                f"| {label} | {name} | {mean_std(row['solves_total'], 0)} | "
+                f"{mean_std(row['settle_time_s'])} | "
+                f"{mean_std(row['max_distance_error_after_settle_m'])} | "
+                f"{mean_std(row['max_distance_error_steady_m'])} | "
+                f"{mean_std(row['min_separation_m'])} | {ratio} |")
+    lines.append("")
+    return "\n".join(lines)

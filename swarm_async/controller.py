@@ -372,10 +372,11 @@ class LocalController:
         fired: tuple[str, ...],
     ) -> tuple[Array, str | None]:
         """The plan step of a fired tick: the FHOCP by the constrained PSO (or, with
-        ``mpc.solver = "sqp"``, CasADi's IPOPT), warm-started from ``warm``; in hard mode a feasible plan is committed as the backup, and with none
-        feasible the backup or a safer candidate is flown (:meth:`_escape`). Returns the
-        controls (Np, 2) and the escape's name (None: none). A controller plug-in
-        (swarm_async.controllers) replaces this step and keeps the rest of the tick."""
+        ``mpc.solver = "sqp"``, CasADi's IPOPT), warm-started from ``warm``; in hard mode
+        a feasible plan is committed as the backup, and with none feasible the backup or a
+        safer candidate is flown (:meth:`_escape`). Returns the controls (Np, 2) and the
+        escape's name (None: none). A controller plug-in (swarm_async.controllers) replaces
+        this step and keeps the rest of the tick."""
         if self.scenario.mpc.solver == "sqp":
             from swarm_async.sqp import solve_fhocp_sqp  # the optional extra, imported on use
 

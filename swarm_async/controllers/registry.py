@@ -85,6 +85,10 @@ def controller_problems(scenario: Scenario) -> list[str]:
     if kind not in controller_names():
         problems.append(f"controller.kind: unknown controller {kind!r}; registered: "
                         f"{', '.join(controller_names())}")
+    elif kind == DEFAULT_CONTROLLER and scenario.controller.options:
+        problems.append(f"controller.options: {DEFAULT_CONTROLLER} takes no options (its "
+                        "settings are [mpc], [pso], [trigger]); got "
+                        f"{sorted(scenario.controller.options)}")
     if scenario.mpc.solver == "sqp":
         from swarm_async.sqp import casadi_problem
 

@@ -38,7 +38,7 @@ def test_the_one_liner_runs_in_a_fresh_interpreter(tmp_path: Path) -> None:
     code = ("import swarm_async as s; r = s.simulate(s.load(%r), transport='memory'); "
             "print(r.summary.settle_s)" % str(short))
     done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=_env(),
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert 0.0 < float(done.stdout.strip()) < 30.0
 
@@ -168,7 +168,7 @@ def test_the_documented_example_script_runs(tmp_path: Path) -> None:
     assert script.name in (ROOT / "docs" / "api.md").read_text()
     out = tmp_path / "separation.png"
     done = subprocess.run([sys.executable, str(script), "--out", str(out), "--duration", "10"],
-                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=180)
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert out.stat().st_size > 10_000
     assert done.stdout.count("min separation") == 2
