@@ -33,6 +33,7 @@ from swarm_async.safety import (
     escape_manoeuvres,
     keepout_radius,
     prediction_staleness_s,
+    staleness_radius,
 )
 from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.stage_clock import stage
@@ -282,7 +283,8 @@ class LocalController:
             gap_now = float(np.hypot(*(prediction.states_at(np.array([obs.tick]), self.ts)[0, :2] - here)))
             keep_positions.append(neighbour_positions[index])
             keep_radii.append(
-                keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now)
+                keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now,
+                               yields=j < self.uav, ts=self.ts)
             )
         # every other UAV that can reach this one within the horizon: its prediction (intent),
         # inflated by its staleness like a neighbour's
@@ -294,13 +296,15 @@ class LocalController:
             prediction = obs.others[j]
             now = prediction.states_at(np.array([obs.tick]), self.ts)[0, :2]
             gap_now = float(np.hypot(*(now - here)))
-            floor = keepout_radius(sc.mpc.separation_m, safety, limits, 0.0)
-            if gap_now > reach + floor + safety.uncertainty_max_m:
-                continue
             staleness = prediction_staleness_s(obs.tick - prediction.tick, self.ts)
+            floor = keepout_radius(sc.mpc.separation_m, safety, limits, 0.0)
+            tube = max(safety.uncertainty_max_m, staleness_radius(staleness + self.ts, limits))
+            if gap_now > reach + floor + tube:
+                continue
             keep_positions.append(prediction.states_at(ticks, self.ts)[:, :2])
             keep_radii.append(
-                keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now)
+                keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now,
+                               yields=j < self.uav, ts=self.ts)
             )
         for j, positions in sensed.items():
             if j not in ids:  # a sensed UAV with no prediction here: its measured state

@@ -73,6 +73,9 @@ def keepout_radius(
     limits: LimitsConfig,
     staleness_s: float,
     gap_now_m: float = np.inf,
+    *,
+    yields: bool = False,
+    ts: float = 0.0,
 ) -> float:
     """Distance to keep from another UAV's predicted position, m.
 
@@ -80,10 +83,18 @@ def keepout_radius(
     r(tau) (capped at ``uncertainty_max_m``) on top, but never more than the distance the
     UAV is from that prediction now (``gap_now_m``): staleness forbids closing in on an
     uncertain neighbour, it does not demand an escape from one that is where it should be.
+
+    ``yields`` (the other UAV has the lower id, and ``safety.stale_yield``): for a stale
+    prediction (``staleness_s`` > 0) the full r(tau + ``ts``) — where the other can be by
+    the next tick, whatever it did since — neither capped nor limited to the gap, so of two
+    UAVs on stale plans the one with the higher id keeps them apart (and gets out of the
+    way when it is already inside), the other does not swerve into the same gap.
     """
     floor = separation_m + config.separation_margin_m
     if not config.stale_uncertainty:
         return floor
+    if yields and config.stale_yield and staleness_s > 0.0:
+        return floor + staleness_radius(staleness_s + ts, limits)
     inflated = floor + staleness_radius(staleness_s, limits, config.uncertainty_max_m)
     return max(floor, min(inflated, gap_now_m))
 

@@ -232,14 +232,34 @@ def test_a_stale_neighbour_widens_the_kept_distance_by_the_documented_radius():
     ctrl, obs = example3_controller()
     sc = ctrl.scenario
     states = np.tile([-100.0, 100.0, 25.0, 0.0], (NP + 1, 1))
-    fresh = replace(obs, tick=10, neighbours={1: NeighbourPrediction(1, 9, states)})
-    stale = replace(obs, tick=10, neighbours={1: NeighbourPrediction(1, 5, states)})
+    # UAV 3 has the higher id: UAV 2 does not yield to it (the capped, gap-limited radius)
+    fresh = replace(obs, tick=10, neighbours={3: NeighbourPrediction(3, 9, states)})
+    stale = replace(obs, tick=10, neighbours={3: NeighbourPrediction(3, 5, states)})
     fresh_radius = ctrl.build_problem(fresh)[0].keepout_radii[0]
     stale_radius = ctrl.build_problem(stale)[0].keepout_radii[0]
     base = sc.mpc.separation_m + sc.safety.separation_margin_m
     assert fresh_radius == pytest.approx(base)
     assert stale_radius - fresh_radius == pytest.approx(staleness_radius(2.0, sc.mpc.limits))
     assert keepout_radius(60.0, SafetyConfig(stale_uncertainty=False), LIMITS, 2.0) == 65.0
+
+
+def test_of_two_uavs_on_stale_plans_the_higher_id_yields_the_full_radius():
+    ctrl, obs = example3_controller()  # UAV 2, neighbours 1 and 3
+    sc = ctrl.scenario
+    states = np.tile([-100.0, 100.0, 25.0, 0.0], (NP + 1, 1))  # 141 m away
+    both = {1: NeighbourPrediction(1, 2, states), 3: NeighbourPrediction(3, 2, states)}
+    radii = ctrl.build_problem(replace(obs, tick=10, neighbours=both))[0].keepout_radii
+    base = sc.mpc.separation_m + sc.safety.separation_margin_m
+    tau = prediction_staleness_s(8, TS)  # 3.5 s beyond the usual tick
+    # from UAV 1 (lower id): where it can be by the next tick, uncapped, beyond the gap
+    assert radii[0] == pytest.approx(base + staleness_radius(tau + TS, sc.mpc.limits))
+    assert radii[0] > 141.0
+    # from UAV 3 (higher id): capped at 50 m and never beyond the gap now
+    assert radii[1] == pytest.approx(min(base + 50.0, 141.42), abs=0.01)
+    # a fresh prediction asks nothing of either; stale_yield off restores the capped rule
+    assert keepout_radius(60.0, SafetyConfig(), LIMITS, 0.0, yields=True, ts=TS) == 65.0
+    capped = keepout_radius(60.0, SafetyConfig(stale_yield=False), LIMITS, 3.5, yields=True, ts=TS)
+    assert capped == 115.0
 
 
 def test_staleness_is_capped_and_never_demands_an_escape():
