@@ -208,6 +208,15 @@ def sweep(
                     if bar is not None:
                         bar.advance(failed=not row["survived"])
     except KeyboardInterrupt:
+        if bar is not None:
+            bar.stop()
+            bar = None
+        # the table of the runs recorded so far, marked incomplete (--resume replaces it)
+        partial = result_of(header, grid, store.read())
+        partial["incomplete"] = {"runs_recorded": recorded, "runs_planned": len(mine)}
+        if shard != WHOLE:
+            partial["shard"] = str(shard)
+        _write_result(out_dir, partial)
         raise SweepInterrupted(recorded, len(mine), out_dir) from None
     finally:
         if bar is not None:
@@ -319,11 +328,15 @@ def render_markdown(result: dict[str, Any]) -> str:
     extra = [(key, head) for key, head in (("range_m", "range m"), ("wind_mps", "wind m/s"))
              if any(key in c for c in cells)]
     shard = f" (shard {result['shard']} of the grid)" if "shard" in result else ""
+    incomplete = result.get("incomplete")
     lines = [
         f"# {result['scenario']} under network stress: trigger "
         f"{{{', '.join(result['trigger'])}}}, publish {result.get('publish', 'every_tick')}, "
         f"loss {result['loss_model']}",
         "",
+        *([f"**Incomplete:** {incomplete['runs_recorded']} of {incomplete['runs_planned']} "
+           "runs recorded (interrupted; the same command with --resume finishes it).", ""]
+          if incomplete else []),
         f"Seeds {_seed_range(result['seeds'])} per cell ({len(result['seeds'])} runs){shard}; "
         f"obstacles: {result.get('obstacles', 'scenario')}; a run survives when it "
         f"settles, keeps {result['separation_m']:g} m separation, enters no obstacle and has "

@@ -100,7 +100,11 @@ def test_resume_after_sigint_loses_and_repeats_no_run(whole: Path, scenario_file
     kept = {r["run"]: (out / r["run"] / "summary.json").stat().st_mtime_ns
             for r in RowStore.read_folder(out)}
     assert 2 <= len(kept) < len(LOSSES) * len(SEEDS)
-    assert not (out / "sweep.json").exists()
+    partial = json.loads((out / "sweep.json").read_text())  # the table so far, marked
+    assert partial["incomplete"] == {"runs_recorded": len(kept),
+                                     "runs_planned": len(LOSSES) * len(SEEDS)}
+    assert sum(c["runs"] for c in partial["cells"]) == len(kept)
+    assert "**Incomplete:**" in (out / "sweep.md").read_text()
     time.sleep(0.05)
     r = subprocess.run([*command, "--resume"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
