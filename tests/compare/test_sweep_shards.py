@@ -63,13 +63,17 @@ def test_three_shards_merged_equal_the_unsharded_sweep(whole: Path, scenario_fil
         parts.append(tmp_path / f"shard{i}")
     names = [{r["run"] for r in RowStore.read_folder(p)} for p in parts]
     assert not (names[0] & names[1]) and not (names[1] & names[2]) and not (names[0] & names[2])
-    merge(parts, tmp_path / "merged")
+    r = subprocess.run([str(CLI), "sweep-merge", *map(str, parts), "--out",
+                        str(tmp_path / "merged")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
     assert (tmp_path / "merged" / "sweep.json").read_text() == (whole / "sweep.json").read_text()
     assert (tmp_path / "merged" / "sweep.md").read_text() == (whole / "sweep.md").read_text()
     assert machine_free(RowStore.read_folder(tmp_path / "merged")) == machine_free(
         RowStore.read_folder(whole))
-    with pytest.raises(SweepError, match="shard\\(s\\) 3/3 missing"):
-        merge(parts[:2], tmp_path / "partial")
+    r = subprocess.run([str(CLI), "sweep-merge", *map(str, parts[:2]), "--out",
+                        str(tmp_path / "partial")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "shard(s) 3/3 missing" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
     with pytest.raises(SweepError, match="different shard counts: 1/3, 1/1"):
         merge([parts[0], whole], tmp_path / "mixed")
     other = tmp_path / "other"
