@@ -410,6 +410,18 @@ def _random_scenarios(
     return parse_scenario(first, str(where)), drawn.__getitem__
 
 
+def _check_dimension(option: str, values: list[float] | None,
+                     apply: Callable[[float], Scenario]) -> None:
+    """Every value of a grid dimension checked before the first run: a bad one is a
+    :class:`ScenarioError` naming the option."""
+    for value in values or []:
+        try:
+            apply(value)
+        except ScenarioError as exc:
+            raise ScenarioError(Path("<command line>"),
+                                [f"{option} {value:g}: {p}" for p in exc.problems]) from None
+
+
 def sweep_command(args: argparse.Namespace, faults: list[dict[str, Any]]) -> int:
     """``swarm-async sweep`` with its parsed options (``swarm_async.cli.options``) and its
     ``--fault`` entries."""
@@ -431,6 +443,8 @@ def sweep_command(args: argparse.Namespace, faults: list[dict[str, Any]]) -> int
     for length in args.partition_s or []:
         with_overrides(scenario, faults=[*faults, *partition_fault(
             scenario, length, args.partition_uavs, args.partition_at_s)])
+    _check_dimension("--range-m", args.range_m, lambda v: scenario.with_radio(range_m=v))
+    _check_dimension("--wind-mps", args.wind_mps, lambda v: scenario.with_wind(speed_mps=v))
     if args.random_obstacles is not None:
         try:  # every seed's field checked before the first run
             for seed in seeds:
@@ -451,6 +465,7 @@ def sweep_command(args: argparse.Namespace, faults: list[dict[str, Any]]) -> int
                        args.burst_length, safety_modes=args.safety,
                        random_obstacles=args.random_obstacles, jobs=jobs,
                        partitions_s=args.partition_s, partition_uavs=args.partition_uavs,
+                       ranges_m=args.range_m, winds_mps=args.wind_mps,
                        partition_at_s=args.partition_at_s, faults=faults, publish=args.publish,
                        backend=args.backend, ray_address=args.ray_address, shard=args.shard,
                        resume=args.resume, progress=sys.stdout.isatty(),

@@ -243,6 +243,12 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
                    help="the cut-off side of --partition-s (default: the lowest UAV id)")
     p.add_argument("--partition-at-s", type=float, default=30.0,
                    help="when each --partition-s partition starts, s (default 30)")
+    p.add_argument("--range-m", type=_floats, default=None,
+                   help="a grid dimension: [network.radio] hard ranges, m, comma-separated "
+                        "(a radio with its defaults when the scenario has none)")
+    p.add_argument("--wind-mps", type=_floats, default=None,
+                   help="a grid dimension: [world.wind] steady wind speeds, m/s, "
+                        "comma-separated (the scenario's direction and turbulence, else still air)")
     p.add_argument("--transport", choices=["memory", "zenoh"], default="memory",
                    help="each run in one process on the in-memory bus (default) or over real "
                         "Zenoh sessions on loopback (lockstep: the same log)")

@@ -23,6 +23,7 @@ def rough_sky(tmp_path: Path) -> Path:
     wind and sensing noise."""
     data = load_scenario(EXAMPLE3).model_dump(mode="json")
     data["run"]["duration_s"] = 20.0
+    data["clock"]["deadline_s"] = 120.0  # a lockstep wait no loaded machine runs out of
     data["network"]["radio"] = {"shadowing_std_db": 6.0, "range_m": 300.0,
                                 "capacity_bps": 2000.0, "queue_messages": 3}
     data["world"]["wind"] = {"speed_mps": 5.0, "direction_deg": 120.0,

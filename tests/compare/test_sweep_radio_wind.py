@@ -58,6 +58,7 @@ def test_a_sweep_over_range_and_wind_flies_and_tabulates_its_cells(tmp_path):
     from swarm_async.scenario import with_overrides
 
     sc = with_overrides(load_scenario(ROOT / "scenarios" / "paper_example1.toml"), duration_s=3.0)
+    sc = sc.with_patch({"clock": {"deadline_s": 120.0}})  # no loaded machine misses a tick
     result = sweep(sc, [0.0], [0], [1], tmp_path, ranges_m=[60.0, 1000.0], winds_mps=[5.0])
     cells = {(c["range_m"], c["wind_mps"]): c for c in result["cells"]}
     assert sorted(cells) == [(60.0, 5.0), (1000.0, 5.0)]
@@ -69,3 +70,19 @@ def test_a_sweep_over_range_and_wind_flies_and_tabulates_its_cells(tmp_path):
     table = (tmp_path / "sweep.md").read_text()
     assert "| range m | wind m/s |" in table
     assert sum(1 for line in table.splitlines() if line.startswith("| scenario | 0 | 0 | 60 | 5 |")) == 1
+
+
+def test_sweep_command_names_a_bad_range_or_wind_before_running(tmp_path):
+    import subprocess
+    import sys
+
+    cli = Path(sys.executable).with_name("swarm-async")
+    for option, values, field in (("--range-m", "200,-3", "network.radio.range_m"),
+                                  ("--wind-mps", "5,-1", "world.wind.speed_mps")):
+        out = tmp_path / option.strip("-")
+        r = subprocess.run([str(cli), "sweep", str(ROOT / "scenarios" / "wedge5.toml"), "--loss", "0",
+                            "--delay-ticks", "0", option, values, "--seeds", "1", "--out", str(out)],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2, r.stderr
+        assert f"{option} -" in r.stderr and field in r.stderr
+        assert not out.exists()
