@@ -138,3 +138,15 @@ def test_a_folder_with_rows_is_not_overwritten_or_resumed_with_another_grid(
     with pytest.raises(SweepError, match="holds another sweep"):
         sweep(sc, [0.0], [2], [1], tmp_path, CASE_A, resume=True)
     assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == before
+
+
+def test_every_row_column_is_documented_in_docs_sweeps() -> None:
+    from swarm_async.sweep_grid import DIMENSIONS
+    from swarm_async.sweep_rows import row_columns
+
+    doc = (ROOT / "docs" / "sweeps.md").read_text(encoding="utf-8")
+    table = "\n".join(line.split("|")[1] for line in doc.splitlines()
+                      if line.startswith("| `"))
+    columns = [name for name, _ in row_columns([(d.key, d.column_type) for d in DIMENSIONS])]
+    missing = [c for c in columns if f"`{c}`" not in table]
+    assert not missing, f"row columns not in docs/sweeps.md's table: {missing}"
