@@ -56,6 +56,7 @@ def _processes(runs: Sequence[BatchRun], jobs: int) -> Generator[tuple[int, RunS
             yield n, fly(run)
         return
     context = multiprocessing.get_context("spawn")
+    others = set(multiprocessing.active_children())  # not the pool's: never stopped here
     pool = concurrent.futures.ProcessPoolExecutor(min(jobs, len(runs)), mp_context=context,
                                                   initializer=_ignore_sigint)
     finished = False
@@ -69,9 +70,10 @@ def _processes(runs: Sequence[BatchRun], jobs: int) -> Generator[tuple[int, RunS
             pool.shutdown(wait=True)
         else:  # Ctrl-C, an error, or the caller stopped early: no run left behind
             pool.shutdown(wait=False, cancel_futures=True)
-            for child in multiprocessing.active_children():
+            workers = [c for c in multiprocessing.active_children() if c not in others]
+            for child in workers:
                 child.terminate()
-            for child in multiprocessing.active_children():
+            for child in workers:
                 child.join(timeout=10)
 
 
