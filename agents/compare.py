@@ -166,6 +166,8 @@ def compare_command(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.duration is not None or args.safety is not None:
         scenario = with_overrides(scenario, duration_s=args.duration, safety_mode=args.safety)
+    if getattr(args, "variant_patch", None):  # one variant of --solver/--controller
+        scenario = scenario.with_patch(args.variant_patch)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     out_dir = args.out or Path("runs") / f"compare-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     result = asyncio.run(compare(scenario, seeds, out_dir, args.scenario,

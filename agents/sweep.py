@@ -436,6 +436,8 @@ def sweep_command(args: argparse.Namespace, faults: list[dict[str, Any]]) -> int
     else:
         scenario = load_scenario(args.scenario)
     scenario = with_overrides(scenario, duration_s=args.duration)
+    if getattr(args, "variant_patch", None):  # one variant of --solver/--controller
+        scenario = scenario.with_patch(args.variant_patch)
     for loss in args.loss:  # every grid value checked before the first run
         with_overrides(scenario, loss=loss, burst_length=args.burst_length)
     for delay in args.delay_ticks:

@@ -10,7 +10,10 @@ cell, each variant's survival count and figures next to each other.
 
 from __future__ import annotations
 
+import argparse
+import copy
 import json
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -24,25 +27,8 @@ def variants(scenario: Scenario, solvers: Sequence[str] | None = None,
     """The (label, scenario) of every solver x controller asked for (the label names what
     was replaced: ``sqp``, ``consensus_pd``, ``consensus_pd-sqp``); the scenario itself,
     labelled by its solver, when neither is given."""
-    kinds: list[str | None] = list(controllers) if controllers else [None]
-    names: list[str | None] = list(solvers) if solvers else [None]
-    out: list[tuple[str, Scenario]] = []
-    for kind in kinds:
-        for solver in names:
-            patch: dict[str, Any] = {}
-            parts = []
-            if kind is not None:
-                patch["controller"] = {"kind": kind}
-                parts.append(kind)
-            if solver is not None:
-                patch.setdefault("mpc", {})["solver"] = solver
-                parts.append(solver)
-            label = "-".join(parts) or scenario.mpc.solver
-            out.append((label, scenario.with_patch(patch) if patch else scenario))
-    labels = [label for label, _ in out]
-    if len(set(labels)) != len(labels):
-        raise ValueError(f"a solver or controller is given twice: {labels}")
-    return out
+    return [(label or scenario.mpc.solver, scenario.with_patch(patch) if patch else scenario)
+            for label, patch in variant_patches(solvers, controllers)]
 
 
 def side_by_side(
@@ -125,3 +111,53 @@ def render_compares(combined: dict[str, Any]) -> str:
                 f"{mean_std(row['min_separation_m'])} | {ratio} |")
     lines.append("")
     return "\n".join(lines)
+
+
+def variant_patches(solvers: Sequence[str] | None,
+                    controllers: Sequence[str] | None) -> list[tuple[str, dict[str, Any]]]:
+    """The (label, scenario patch) of each variant, labelled as :func:`variants` does."""
+    kinds: list[str | None] = list(controllers) if controllers else [None]
+    names: list[str | None] = list(solvers) if solvers else [None]
+    out: list[tuple[str, dict[str, Any]]] = []
+    for kind in kinds:
+        for solver in names:
+            patch: dict[str, Any] = {}
+            if kind is not None:
+                patch["controller"] = {"kind": kind}
+            if solver is not None:
+                patch["mpc"] = {"solver": solver}
+            out.append(("-".join(n for n in (kind, solver) if n is not None), patch))
+    labels = [label for label, _ in out]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"a solver or controller is given twice: {labels}")
+    return out
+
+
+def variants_command(args: argparse.Namespace, command: str,
+                     run_one: Callable[[argparse.Namespace], int],
+                     check: Callable[[dict[str, Any]], None]) -> int:
+    """``swarm-async sweep|compare ... --solver A,B --controller C,D``: ``run_one`` once per
+    variant (its scenario patched, its results in ``OUT/<variant>``), then the side-by-side
+    table ``OUT/side_by_side.md``/``.json``. ``check(patch)`` refuses a bad variant before
+    the first run (a ScenarioError naming the field)."""
+    patches = variant_patches(args.solver, args.controller)
+    for _, patch in patches:
+        check(patch)
+    name = Path(args.scenario).stem if getattr(args, "scenario", None) else "random"
+    out_dir = args.out or Path("runs") / f"{command}-side-by-side-{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    results: dict[str, dict[str, Any]] = {}
+    for label, patch in patches:
+        one = copy.copy(args)
+        one.variant_patch, one.out = patch, out_dir / label
+        print(f"== {label}")
+        code = run_one(one)
+        if code != 0:
+            return code
+        results[label] = json.loads((out_dir / label / f"{command}.json").read_text("utf-8"))
+    combined = {"scenario": name, "variants": results}
+    (out_dir / "side_by_side.json").write_text(json.dumps(combined, indent=2), encoding="utf-8")
+    text = render_sweeps(combined) if command == "sweep" else render_compares(combined)
+    (out_dir / "side_by_side.md").write_text(text, encoding="utf-8")
+    print(text)
+    print(f"written: {out_dir / 'side_by_side.md'}, {out_dir / 'side_by_side.json'}")
+    return 0

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from swarm_async.cli.options import faults_of
 from swarm_async.cli.parser import build_parser
@@ -50,8 +52,17 @@ def generate_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _checked(scenario: Scenario, file: Path) -> Scenario:
+    """``scenario`` once its controller and solver are known here (ScenarioError naming
+    ``controller.kind``/``mpc.solver`` and what is registered otherwise)."""
+    from swarm_async.controllers import check_controller
+
+    check_controller(scenario, file)
+    return scenario
+
+
 def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
-    scenario = load_scenario(args.scenario)
+    scenario = _checked(load_scenario(args.scenario), args.scenario)
     return with_overrides(
         scenario,
         seed=args.seed,
@@ -69,13 +80,29 @@ def _load(args: argparse.Namespace, transport: str | None = None) -> Scenario:
     )
 
 
+def _side_by_side(args: argparse.Namespace, command: str,
+                  run_one: Callable[[argparse.Namespace], int]) -> int:
+    """``compare``/``sweep`` with ``--solver``/``--controller``: once per variant, side by side."""
+    from agents.variants import variants_command
+
+    def check(patch: dict[str, Any]) -> None:
+        if args.scenario is not None:
+            _checked(load_scenario(args.scenario).with_patch(patch), args.scenario)
+
+    try:
+        return variants_command(args, command, run_one, check)
+    except ValueError as exc:  # a variant named twice
+        print(f"error: --solver/--controller: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
 def main(argv: list[str] | None = None) -> int:
     """``swarm-async ARGS``: parse, dispatch to the command, return its exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         if args.command == "validate":
-            scenario = load_scenario(args.scenario)
+            scenario = _checked(load_scenario(args.scenario), args.scenario)
             print(f"OK: {args.scenario}: {scenario.summary_line()}")
             return 0
         if getattr(args, "mcap", None) is not None or getattr(args, "foxglove", None) is not None:
@@ -136,13 +163,21 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "compare":
             from agents.compare import compare_command
 
+            if args.solver or args.controller:
+                return _side_by_side(args, "compare", compare_command)
+            _checked(load_scenario(args.scenario), args.scenario)
             return compare_command(args)
         if args.command == "generate":
             return generate_command(args)
         if args.command == "sweep":
             from agents.sweep import sweep_command
 
-            return sweep_command(args, faults_of(args))
+            faults = faults_of(args)
+            if args.solver or args.controller:
+                return _side_by_side(args, "sweep", lambda one: sweep_command(one, faults))
+            if args.scenario is not None:
+                _checked(load_scenario(args.scenario), args.scenario)
+            return sweep_command(args, faults)
         if args.command == "sweep-merge":
             from agents.sweep import merge_command
 

@@ -280,3 +280,21 @@ def add_sweep_merge_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("folders", type=Path, nargs="+", metavar="DIR",
                    help="the folders of every shard of one sweep (--shard I/N for I = 1..N)")
     p.add_argument("--out", type=Path, required=True, help="the folder of the joined sweep")
+
+
+def _names(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    return names
+
+
+def add_variant_options(p: argparse.ArgumentParser) -> None:
+    """``--solver pso,sqp`` and ``--controller vtg_dmpc,consensus_pd``: the command once per
+    variant on the same seeds, side by side (agents/variants.py)."""
+    p.add_argument("--solver", type=_names, default=None, metavar="NAMES",
+                   help="[mpc] solver of each variant, comma-separated (pso, sqp): flown side "
+                        "by side on the same seeds, each in OUT/<variant>")
+    p.add_argument("--controller", type=_names, default=None, metavar="NAMES",
+                   help="[controller] kind of each variant, comma-separated (e.g. "
+                        "vtg_dmpc,consensus_pd): flown side by side on the same seeds")

@@ -14,6 +14,7 @@ from swarm_async.cli.options import (
     add_run_options,
     add_sweep_arguments,
     add_sweep_merge_arguments,
+    add_variant_options,
 )
 
 DESCRIPTION = """Command line: ``swarm-async validate | generate | run | launch | report | export | compare | sweep |
@@ -48,13 +49,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes flying the runs (default 1; the result does not "
                         "depend on it)")
     add_publish_option(c)
+    add_variant_options(c)
     ex = sub.add_parser("export", help="a results folder as one MCAP file (Foxglove)")
     ex.add_argument("run_dir", type=Path)
     ex.add_argument("--mcap", nargs="?", const="", default="", metavar="OUT",
                     help="MCAP file to write (default RUN_DIR/run.mcap)")
     add_generate_arguments(sub.add_parser(
         "generate", help="draw a scenario (formation, path, starts, obstacles) from a seed"))
-    add_sweep_arguments(sub.add_parser("sweep", help="survival over a grid of loss rates and delays"))
+    sw = sub.add_parser("sweep", help="survival over a grid of loss rates and delays")
+    add_sweep_arguments(sw)
+    add_variant_options(sw)
     add_sweep_merge_arguments(sub.add_parser(
         "sweep-merge", help="join the folders of a sweep's shards (--shard I/N) into one"))
     la.add_argument("--ids-per-process", type=int, default=None, metavar="M",
