@@ -35,6 +35,7 @@ from swarm_async.kernel import warm_up
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
 from swarm_async.scene import scene_of
+from swarm_async.snapshot import MAX_SNAPSHOT_BYTES, WorldSnapshot
 from transport.keys import world_key
 from transport.zenoh_transport import ZenohTransport, loopback_endpoint
 
@@ -119,14 +120,11 @@ async def launch(
     spec = out_dir / ".launch-scenario.json"
     spec.write_text(json.dumps(scenario.model_dump(mode="json")), encoding="utf-8")
     session = await ZenohTransport.open(listen=[endpoint], mode="router")
-    snapshot: dict[str, Any] = {}
+    snapshot: WorldSnapshot | None = None
 
-    def on_snapshot(delivery: Any) -> None:
+    def on_snapshot(delivery: Any) -> None:  # validated; a bad one leaves the last good one
         nonlocal snapshot
-        try:
-            snapshot = json.loads(delivery.payload)
-        except ValueError:
-            pass
+        snapshot = WorldSnapshot.decode(delivery.payload, MAX_SNAPSHOT_BYTES) or snapshot
 
     sub = await session.subscribe(world_key(run_id, "snapshot"), on_snapshot)
     log_dir = out_dir / "logs"
@@ -168,7 +166,7 @@ async def launch(
         reported.discard(name)
 
     faults = asyncio.create_task(inject_process_faults(
-        FaultSchedule.of(scenario), lambda: int(snapshot.get("tick", 0)), procs, restart_uav,
+        FaultSchedule.of(scenario), lambda: snapshot.tick if snapshot is not None else 0, procs, restart_uav,
         process_name=process_of.__getitem__))
     interrupted = False
     failure = None

@@ -31,6 +31,7 @@ from swarm_async.summary import (
     TrafficCounts,
     UavSummary,
 )
+from swarm_async.snapshot import UavSnapshot, WorldSnapshot
 from swarm_async.telemetry import EVENT_TYPES, UavTick
 from transport.messages import ControlMsg
 
@@ -38,6 +39,42 @@ from transport.messages import ControlMsg
 RESETTLE_SHAPE_ERROR_M = 30.0
 #: simulated seconds between two ``messages`` events per UAV
 MESSAGE_EVENT_PERIOD_S = 10.0
+
+
+def vec4(state: np.ndarray) -> tuple[float, float, float, float]:
+    """A true state (px, py, v, theta) as four floats."""
+    return (float(state[0]), float(state[1]), float(state[2]), float(state[3]))
+
+
+@dataclass(frozen=True)
+class UavPart:
+    """The world's part of one UAV's snapshot entry at the end of a tick: the tracker
+    claim, its agent alive, down by the fault schedule, its newest control message (frozen)
+    and the neighbours it reports lost."""
+
+    tracker: bool
+    alive: bool
+    down: bool
+    last: ControlMsg | None
+    lost: list[int]
+
+
+@dataclass(frozen=True)
+class SnapshotSource:
+    """What the snapshot after ``tick`` is built from (:meth:`RunTelemetry.snapshot`):
+    the true states after the tick, each UAV's part and counted figures (solves, trigger
+    counts, newest solve time ms, missed ticks), the wall time (s) and the tracker's
+    virtual target (arc length m, heading rad)."""
+
+    tick: int
+    states: dict[int, np.ndarray]
+    uavs: dict[int, UavPart]
+    stats: dict[int, tuple[int, dict[str, int], float | None, int]]
+    wall_s: float
+    target_s: float
+    psi: float
+    link_quality: dict[str, float] = field(default_factory=dict)
+    wind_mps: dict[int, tuple[float, float]] = field(default_factory=dict)
 
 
 def message_counts(msg: ControlMsg | None) -> MessageCounts:
@@ -83,8 +120,9 @@ class RunTelemetry:
         self.rejected = 0  # messages to the world rejected (controls, join requests)
         self.join_refused = 0
         self.started_wall = time.monotonic()
-        self._min_sep: float | None = None  # smallest separation seen in a snapshot, m
+        self._min_sep: float | None = None  # smallest separation seen by a snapshot, m
         self._min_clear: float | None = None  # smallest obstacle clearance seen, m
+        self._minima_upto = 0  # ticks folded into those two
 
     @property
     def ticks_recorded(self) -> int:
@@ -177,43 +215,71 @@ class RunTelemetry:
                     self.event("messages", tick, uav=i, sent=c.sent, received=c.received,
                                dropped=c.dropped, late=c.late, rejected=c.rejected)
 
-    # -- the dashboard's snapshot --------------------------------------------------------
+    # -- the views' snapshot ---------------------------------------------------------------
 
-    def snapshot(self, tick: int, states: Mapping[int, np.ndarray],
-                 uavs: Mapping[int, dict[str, Any]], paused: bool) -> dict[str, Any]:
-        """The snapshot after ``tick``: ``uavs`` the world's per-UAV part (state, role,
-        liveness...), completed here with the counted figures."""
+    def snapshot_source(self, tick: int, states: Mapping[int, np.ndarray],
+                        uavs: Mapping[int, UavPart], *,
+                        link_quality: Mapping[str, float] | None = None,
+                        wind_mps: Mapping[int, tuple[float, float]] | None = None,
+                        ) -> SnapshotSource:
+        """What the snapshot after ``tick`` is made of, kept cheaply at the end of the tick
+        (copies of the states and the counted figures; the control messages are frozen):
+        the snapshot itself is built only when a view asks (:meth:`snapshot`)."""
+        stats = {i: (s.solves, dict(s.fired), s.solve_ms[-1] if s.solve_ms else None, s.missed)
+                 for i, s in self.stats.items()}
+        return SnapshotSource(
+            tick=tick, states={i: np.array(states[i], dtype=float) for i in self.ids},
+            uavs=dict(uavs), stats=stats, wall_s=time.monotonic() - self.started_wall,
+            target_s=self.history_target_s[-1], psi=self.history_psi[-1],
+            link_quality=dict(link_quality or {}), wind_mps=dict(wind_mps or {}))
+
+    def snapshot(self, source: SnapshotSource, paused: bool) -> WorldSnapshot:
+        """The :class:`~swarm_async.snapshot.WorldSnapshot` of ``source``: distance and shape
+        errors, the virtual target, and the smallest separation and clearance of every tick
+        recorded so far and of the snapshot's own states."""
         sc = self.sc
-        for i, entry in uavs.items():
-            stats = self.stats[i]
-            entry["solves"] = stats.solves
-            entry["fired"] = dict(stats.fired)
-            entry["solve_ms"] = stats.solve_ms[-1] if stats.solve_ms else None
-            entry["missed"] = stats.missed
+        states = source.states
+        uavs = {}
+        for i, part in source.uavs.items():
+            solves, fired, solve_ms, missed = source.stats[i]
+            last = part.last
+            uavs[i] = UavSnapshot(
+                state=vec4(states[i]), tracker=part.tracker, alive=part.alive, down=part.down,
+                messages=None if last is None else message_counts(last),
+                traffic=None if last is None else traffic_counts(last),
+                ages=dict(last.neighbour_age_ticks) if last is not None else {},
+                lost=part.lost, solves=solves, fired=fired, solve_ms=solve_ms, missed=missed)
         errors = {}
         for e in sc.formation.edges:
             d = float(np.hypot(*(states[e.b][:2] - states[e.a][:2])))
             errors[f"{e.a}-{e.b}"] = d - e.distance_m
-        xy = np.array([states[i][:2] for i in self.ids])
-        sep, clear = min_separation(xy), min_clearance(xy, self.scene.obstacles)
-        if sep is not None:
-            self._min_sep = sep if self._min_sep is None else min(self._min_sep, sep)
-        if clear is not None:
-            self._min_clear = clear if self._min_clear is None else min(self._min_clear, clear)
-        target_s = self.history_target_s[-1]
-        psi = self.history_psi[-1]
-        return {
-            "tick": tick + 1, "ticks": sc.run.ticks, "t": (tick + 1) * sc.run.ts_s,
-            "scenario": sc.run.name, "uavs": dict(uavs), "distance_errors": errors,
-            "transport": self.transport_name, "clock": sc.clock.mode,
-            "wall_s": time.monotonic() - self.started_wall,
-            # for the map and the header (dashboard, live Foxglove)
-            "vt": [float(x) for x in self.path.position(target_s)], "psi": psi,
-            "shape_errors": shape_errors(
-                self.scene.edges, {i: (float(states[i][0]), float(states[i][1])) for i in self.ids}, psi),
-            "min_separation_m": self._min_sep, "min_clearance_m": self._min_clear,
-            "paused": paused,
-        }
+        self._catch_up_minima(np.array([states[i][:2] for i in self.ids]))
+        vt = self.path.position(source.target_s)
+        return WorldSnapshot(
+            tick=source.tick + 1, ticks=sc.run.ticks, t=(source.tick + 1) * sc.run.ts_s,
+            scenario=sc.run.name, uavs=uavs, distance_errors=errors,
+            transport=self.transport_name, clock=sc.clock.mode, wall_s=source.wall_s,
+            vt=(float(vt[0]), float(vt[1])), psi=source.psi,
+            shape_errors=shape_errors(
+                self.scene.edges, {i: (float(states[i][0]), float(states[i][1])) for i in self.ids},
+                source.psi),
+            min_separation_m=self._min_sep, min_clearance_m=self._min_clear, paused=paused,
+            link_quality=source.link_quality, wind_mps=source.wind_mps,
+        )
+
+    def _catch_up_minima(self, xy_now: np.ndarray) -> None:
+        """Fold the ticks recorded since the last snapshot, and ``xy_now``, into the
+        smallest separation and obstacle clearance seen."""
+        n = min((len(p) for p in self.history_pos.values()), default=0)
+        frames = [np.array([self.history_pos[i][k] for i in self.ids])
+                  for k in range(self._minima_upto, n)]
+        self._minima_upto = n
+        for xy in [*frames, xy_now]:
+            sep, clear = min_separation(xy), min_clearance(xy, self.scene.obstacles)
+            if sep is not None:
+                self._min_sep = sep if self._min_sep is None else min(self._min_sep, sep)
+            if clear is not None:
+                self._min_clear = clear if self._min_clear is None else min(self._min_clear, clear)
 
     # -- summary -----------------------------------------------------------------------
 

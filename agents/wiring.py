@@ -38,6 +38,7 @@ from swarm_async.deployment import DEFAULT_STARTUP_TIMEOUT_S
 from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import LinkConfig, Scenario
 from swarm_async.scene import Scene
+from swarm_async.snapshot import WorldSnapshot
 from swarm_async.summary import RunSummary
 from transport.base import Transport
 from transport.impairments import (
@@ -227,8 +228,8 @@ def pause_on_signals(world: World) -> None:
         loop.add_signal_handler(RESUME_SIGNAL, world.set_paused, False)
 
 
-#: what a view reads: the world's latest snapshot (empty before the first tick)
-Snapshot = dict[str, Any]
+#: what a view reads: the world's latest snapshot (None before the first tick)
+Snapshot = WorldSnapshot | None
 
 
 class ShownView(Protocol):
@@ -272,7 +273,7 @@ async def run_world(
     (then cancel it) and close the view. Returns the summary (``complete`` false when
     stopped); an error of the world is raised."""
     task = asyncio.create_task(world.run(), name="world")
-    shown = view.show(lambda: world.snapshot, world.scene, stop=stop, on_pause=world.set_paused)
+    shown = view.show(world.snapshot, world.scene, stop=stop, on_pause=world.set_paused)
     stopper = asyncio.create_task(stop.wait())
     try:
         await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)

@@ -11,7 +11,6 @@ paces ticks at Ts / speed and applies a late agent's stored plan.
 from __future__ import annotations
 
 import asyncio
-import json
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any
@@ -21,7 +20,7 @@ import numpy as np
 from agents.coordination import obstacle_info
 from agents.roles import parse_agent_role
 from agents.recorder import Recorder
-from agents.telemetry import RunTelemetry
+from agents.telemetry import RunTelemetry, SnapshotSource, UavPart
 from swarm_async.faults import FaultSchedule
 from swarm_async.build import (
     advance_true_state,
@@ -33,6 +32,7 @@ from swarm_async.build import (
 from swarm_async.environment import Environment
 from swarm_async.scenario import Scenario
 from swarm_async.scene import scene_of
+from swarm_async.snapshot import WorldSnapshot
 from swarm_async.stage_clock import count, stage
 from swarm_async.summary import RunSummary
 from transport.base import Delivery, Transport
@@ -129,7 +129,8 @@ class World:
         self.tick = 0
         self.stop_requested = False
         self.ending = False  # set once the run is over and bye goes out
-        self.snapshot: dict[str, Any] = {}
+        self._snapshot_source: SnapshotSource | None = None  # after the last tick served
+        self._snapshot: WorldSnapshot | None = None  # built from it when a view asked
         self.snapshot_key: str | None = None  # launch: also publish the snapshot here
         self.paused = False  # the dashboard's 'p': hold before the next tick
         self._resumed = asyncio.Event()
@@ -298,12 +299,10 @@ class World:
         """Wait until resumed or stopped; returns the wall seconds held."""
         loop = asyncio.get_running_loop()
         start = loop.time()
-        if self.snapshot:
-            self.snapshot = {**self.snapshot, "paused": True}
+        self._snapshot = None  # a snapshot asked for now shows the pause
         while self.paused and not self.stop_requested:
             await self._resumed.wait()
-        if self.snapshot:
-            self.snapshot = {**self.snapshot, "paused": False}
+        self._snapshot = None
         return loop.time() - start
 
     async def _say_bye(self, reason: str) -> None:
@@ -463,18 +462,29 @@ class World:
                                                 wind.get(i))
         self.env.wind_step(self.states)
         with stage("snapshot"):
-            self.snapshot = self.telemetry.snapshot(k, self.states, self._snapshot_uavs(k),
-                                                    self.paused)
-            if self.env.radio is not None:
-                self.snapshot["link_quality"] = self.env.edge_quality()
-            if wind:
-                self.snapshot["wind_mps"] = {str(i): [float(w[0]), float(w[1])]
-                                             for i, w in wind.items()}
-        if self.snapshot_key is not None:
-            payload = json.dumps(self.snapshot).encode()
-            asyncio.get_running_loop().create_task(
-                self.transport.publish(self.snapshot_key, payload, sent_tick=k)
-            )
+            self._snapshot_source = self.telemetry.snapshot_source(
+                k, self.states, self._snapshot_uavs(k),
+                link_quality=self.env.edge_quality() if self.env.radio is not None else {},
+                wind_mps={i: (float(w[0]), float(w[1])) for i, w in wind.items()})
+            self._snapshot = None
+            if self.snapshot_key is not None:  # a view in another process asks every tick
+                payload = self.snapshot_now().encode()
+                asyncio.get_running_loop().create_task(
+                    self.transport.publish(self.snapshot_key, payload, sent_tick=k)
+                )
+
+    def snapshot(self) -> WorldSnapshot | None:
+        """The run as a view sees it after the last tick served (None before the first),
+        built on the first call after each tick."""
+        if self._snapshot is None and self._snapshot_source is not None:
+            self._snapshot = self.telemetry.snapshot(self._snapshot_source, self.paused)
+        return self._snapshot
+
+    def snapshot_now(self) -> WorldSnapshot:
+        """:meth:`snapshot`, after at least one tick."""
+        snap = self.snapshot()
+        assert snap is not None, "no tick served yet"
+        return snap
 
     def _log_environment(self, k: int, wind: dict[int, np.ndarray]) -> None:
         """Every :data:`LINK_QUALITY_PERIOD_S` with radio or wind: a ``link_quality`` event
@@ -494,23 +504,15 @@ class World:
     def _last_messages(self) -> dict[int, ControlMsg | None]:
         return {i: r.last for i, r in self.records.items()}
 
-    def _snapshot_uavs(self, k: int) -> dict[int, dict[str, Any]]:
-        """The world's part of each UAV's snapshot entry (the telemetry adds its counts)."""
-        uavs = {}
-        for i in self.ids:
-            rec = self.records[i]
-            last = rec.last
-            uavs[i] = {
-                "state": [float(x) for x in self.states[i]],
-                "tracker": rec.tracker_claim,
-                "messages": last.counters.model_dump() if last is not None else {},
-                "traffic": last.traffic.model_dump() if last is not None else {},
-                "ages": dict(last.neighbour_age_ticks) if last is not None else {},
-                "alive": rec.alive,
-                "lost": self._lost_neighbours(last),
-                "down": self.faults.down(i, k) if self.faults else False,
-            }
-        return uavs
+    def _snapshot_uavs(self, k: int) -> dict[int, UavPart]:
+        """The world's part of each UAV's snapshot entry after tick ``k`` (the telemetry
+        adds the state and its counts)."""
+        return {
+            i: UavPart(tracker=rec.tracker_claim, alive=rec.alive,
+                       down=self.faults.down(i, k) if self.faults else False,
+                       last=rec.last, lost=self._lost_neighbours(rec.last))
+            for i, rec in self.records.items()
+        }
 
     def _lost_neighbours(self, last: ControlMsg | None) -> list[int]:
         """Neighbours this UAV last reported silent longer than ``mpc.neighbour_lost_age_s``."""

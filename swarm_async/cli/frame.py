@@ -18,7 +18,8 @@ from rich.console import Console
 
 from swarm_async.scenario import load_scenario, with_overrides
 from swarm_async.scene import Scene, scene_of
-from swarm_async.view.dashboard import Snapshot, render
+from swarm_async.view.dashboard import Snapshot
+from swarm_async.view.layout import render
 
 __all__ = ["LastSnapshot", "frame_of_run"]
 
@@ -27,7 +28,7 @@ class LastSnapshot:
     """A view that shows nothing while the run flies and keeps its last snapshot."""
 
     def __init__(self) -> None:
-        self.last: Snapshot = {}
+        self.last: Snapshot = None
 
     def show(self, snapshot: Callable[[], Snapshot], scene: Scene, *, stop: asyncio.Event,
              on_pause: Callable[[bool], None] | None) -> _Keeper:

@@ -18,37 +18,37 @@ from typing import TYPE_CHECKING, Any
 
 from swarm_async.export import require_foxglove
 from swarm_async.scene import Scene
+from swarm_async.snapshot import WorldSnapshot
 
 if TYPE_CHECKING:
     from swarm_async.export.foxglove_channels import TickFrame
 
-Snapshot = dict[str, Any]
+Snapshot = WorldSnapshot | None
 DEFAULT_PORT = 8765
 STATIC_EVERY_S = 2.0  # the path and obstacles again, for viewers that connect late
 
 
-def frame_of(scene: Scene, snap: Snapshot) -> TickFrame:
+def frame_of(scene: Scene, snap: WorldSnapshot) -> TickFrame:
     """The :class:`TickFrame` of one world snapshot (its tick is the state's tick)."""
     from swarm_async.export.foxglove_channels import TickFrame, UavFrame, formation_figures
 
-    tick, t = int(snap["tick"]), float(snap["t"])
+    tick, t = snap.tick, snap.t
     uavs = []
-    for key, u in sorted(snap["uavs"].items(), key=lambda kv: int(kv[0])):
-        uid = int(key)
-        px, py, v, theta = (float(x) for x in u["state"])
-        m = u.get("messages") or {}
+    for uid, u in snap.by_id():
+        px, py, v, theta = u.state
+        m = u.messages
         numbers = {
             "t": t, "tick": tick, "uav": uid, "px": px, "py": py, "v": v, "theta": theta,
-            "tracker": bool(u["tracker"]), "agent_alive": bool(u["alive"]),
-            "solves": u["solves"], "solve_ms": u.get("solve_ms"), "missed": u.get("missed"),
-            **{f"msg_{k}": m[k] for k in ("sent", "received", "dropped", "late", "rejected") if k in m},
+            "tracker": u.tracker, "agent_alive": u.alive,
+            "solves": u.solves, "solve_ms": u.solve_ms, "missed": u.missed,
+            **({f"msg_{k}": getattr(m, k) for k in ("sent", "received", "dropped", "late", "rejected")}
+               if m is not None else {}),
         }
-        uavs.append(UavFrame(uid, px, py, theta, bool(u["tracker"]), bool(u["alive"]), numbers))
-    vt = snap.get("vt")
+        uavs.append(UavFrame(uid, px, py, theta, u.tracker, u.alive, numbers))
     xy = {u.id: (u.x, u.y) for u in uavs}
     trackers = [u.id for u in uavs if u.tracker]
-    return TickFrame(tick=tick, t=t, uavs=uavs, vt=None if vt is None else (float(vt[0]), float(vt[1])),
-                     formation=formation_figures(scene, tick, t, xy, snap.get("psi"), trackers))
+    return TickFrame(tick=tick, t=t, uavs=uavs, vt=snap.vt,
+                     formation=formation_figures(scene, tick, t, xy, snap.psi, trackers))
 
 
 class FoxgloveLive:
@@ -65,7 +65,7 @@ class FoxgloveLive:
         self.server: Any = None
         self._stopped = asyncio.Event()
         self._last_tick = -1
-        self._last: Snapshot = {}
+        self._last: Snapshot = None
         self.frames = 0  # ticks streamed
 
     @property
@@ -98,7 +98,7 @@ class FoxgloveLive:
     def poll(self) -> bool:
         """Log the current snapshot if it is a tick not streamed yet; True if it was."""
         snap = self.snapshot()
-        if not snap or int(snap["tick"]) == self._last_tick:
+        if snap is None or snap.tick == self._last_tick:
             return False
         frame = frame_of(self.scene, snap)
         self.channels.log_frame(frame)
@@ -109,21 +109,21 @@ class FoxgloveLive:
         self.frames += 1
         return True
 
-    def _events(self, snap: Snapshot, t: float) -> list[dict[str, Any]]:
+    def _events(self, snap: WorldSnapshot, t: float) -> list[dict[str, Any]]:
         """Solves and tracker changes since the last streamed snapshot."""
         out: list[dict[str, Any]] = []
-        before = self._last.get("uavs", {}) if self._last else {}
-        tick = int(snap["tick"])
-        for key, u in snap["uavs"].items():
-            prev = before.get(key)
-            n_prev = prev["solves"] if prev else 0
-            if u["solves"] > n_prev:
-                grew = sorted(k for k, n in u["fired"].items()
-                              if n > (prev["fired"].get(k, 0) if prev else 0))
-                out.append({"t": t, "tick": tick, "type": "solve", "uav": int(key), "fired": grew,
-                            "solves": u["solves"] - n_prev, "solve_ms": u.get("solve_ms")})
-        was = sorted(int(k) for k, u in before.items() if u["tracker"])
-        now = sorted(int(k) for k, u in snap["uavs"].items() if u["tracker"])
+        before = self._last.uavs if self._last is not None else {}
+        tick = snap.tick
+        for uid, u in snap.by_id():
+            prev = before.get(uid)
+            n_prev = prev.solves if prev else 0
+            if u.solves > n_prev:
+                grew = sorted(k for k, n in u.fired.items()
+                              if n > (prev.fired.get(k, 0) if prev else 0))
+                out.append({"t": t, "tick": tick, "type": "solve", "uav": uid, "fired": grew,
+                            "solves": u.solves - n_prev, "solve_ms": u.solve_ms})
+        was = sorted(k for k, u in before.items() if u.tracker)
+        now = sorted(k for k, u in snap.uavs.items() if u.tracker)
         if before and was != now and len(was) == 1 and len(now) == 1:
             out.append({"t": t, "tick": tick, "type": "handover", "from": was[0], "to": now[0],
                         "obstacle": None, "phase": "observed", "messages": None})
@@ -140,7 +140,7 @@ class FoxgloveLive:
                 now = time.monotonic()
                 if now - last_static >= STATIC_EVERY_S:
                     snap = self.snapshot()
-                    self.channels.log_static(float(snap["t"]) if snap else 0.0)
+                    self.channels.log_static(snap.t if snap is not None else 0.0)
                     last_static = now
                 self.poll()
                 if stopped:

@@ -22,7 +22,11 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from swarm_async.view.dashboard import ARROWS, TRACKER_ARROWS, Dashboard, progress_line, render
+from swarm_async.snapshot import MAX_SNAPSHOT_BYTES, WorldSnapshot
+from swarm_async.view.dashboard import Dashboard
+from swarm_async.view.header import progress_line
+from swarm_async.view.layout import render
+from swarm_async.view.map import ARROWS, TRACKER_ARROWS
 from agents.recorder import Recorder
 from agents.wiring import agent_transport, impairment_policy, make_agent, world_of
 from agents.world import World
@@ -56,17 +60,17 @@ async def world_and_agents(sc: Scenario, out: Path,
 
 
 @pytest.fixture(scope="module")
-def snapshot(tmp_path_factory: pytest.TempPathFactory) -> dict:
+def snapshot(tmp_path_factory: pytest.TempPathFactory) -> WorldSnapshot:
     """A World's snapshot after a few ticks of Example I (world and agents on a memory bus)."""
     sc = example1(duration_s=TICKS * 0.5)
     out = tmp_path_factory.mktemp("dash")
 
-    async def main() -> dict:
+    async def main() -> WorldSnapshot:
         async with asyncio.timeout(60), world_and_agents(sc, out, "dash") as (world, agents):
             summary = await world.run()
             await asyncio.gather(*agents)
         assert summary.complete and summary.ticks == TICKS
-        return world.snapshot
+        return world.snapshot_now()
 
     return asyncio.run(main())
 
@@ -98,7 +102,7 @@ def block_scenario(n: int) -> Scenario:
 
 
 def world_snapshot(sc: Scenario, out: Path, *, tick: int = 40, dead: tuple[int, ...] = (),
-                   jitter_m: float = 6.0) -> dict:
+                   jitter_m: float = 6.0) -> WorldSnapshot:
     """The snapshot the world publishes after ``tick``, from states placed by hand (the
     block, moved along the path, a seeded jitter) and one control message per UAV."""
     world = World(sc, MemoryTransport(MemoryBus()), "dash", Recorder(out, sc, None),
@@ -126,7 +130,8 @@ def world_snapshot(sc: Scenario, out: Path, *, tick: int = 40, dead: tuple[int, 
         )
     world.telemetry.history_target_s.append(shift + 150.0)  # ahead of the front row
     world.telemetry.history_psi.append(0.0)
-    snapshot = world.telemetry.snapshot(tick, world.states, world._snapshot_uavs(tick), False)
+    source = world.telemetry.snapshot_source(tick, world.states, world._snapshot_uavs(tick))
+    snapshot = world.telemetry.snapshot(source, False)
     world.telemetry.recorder.close()
     return snapshot
 
@@ -137,7 +142,7 @@ def sized(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFacto
     return sc, world_snapshot(sc, tmp_path_factory.mktemp(f"n{request.param}"), dead=(5,))
 
 
-def frame_text(snap: dict, width: int, height: int, **kw) -> list[str]:
+def frame_text(snap: WorldSnapshot, width: int, height: int, **kw) -> list[str]:
     console = Console(record=True, width=width, height=height, color_system=None, file=io.StringIO())
     console.print(render(snap, width=width, height=height, **kw))
     return console.export_text().rstrip("\n").split("\n")
@@ -254,7 +259,7 @@ def text_of(renderable, width: int = 160) -> str:
     return console.export_text()
 
 
-def test_render_real_snapshot(snapshot: dict) -> None:
+def test_render_real_snapshot(snapshot: WorldSnapshot) -> None:
     text = text_of(render(snapshot, scene=scene_of(example1())))
     assert f"tick {TICKS}/{TICKS}" in text and "100.0 %" in text
     assert "paper_example1" in text and "memory/lockstep" in text
@@ -263,26 +268,38 @@ def test_render_real_snapshot(snapshot: dict) -> None:
     assert sorted(table_rows) == [1, 2, 3], text
     assert text.count("TRK") == 1 and "TRK" in table_rows[2]
     assert all("yes" in row for row in table_rows.values())
-    for uid, u in snapshot["uavs"].items():
-        px, py = u["state"][:2]
+    for uid, u in snapshot.uavs.items():
+        px, py = u.state[:2]
         assert f"{px:.1f}" in table_rows[uid] and f"{py:.1f}" in table_rows[uid]
-    worst = max(snapshot["distance_errors"].items(), key=lambda kv: abs(kv[1]))
+    worst = max(snapshot.distance_errors.items(), key=lambda kv: abs(kv[1]))
     assert f"worst edge {worst[0]} {worst[1]:+.1f} m" in text
-    assert snapshot["min_separation_m"] is not None and "min sep " in text
+    assert snapshot.min_separation_m is not None and "min sep " in text
     assert "min clearance no obstacles" in text
 
 
-def test_render_snapshot_as_published_by_launch(snapshot: dict) -> None:
-    """launch's dashboard gets the snapshot as JSON (string UAV ids): same picture."""
-    wire = json.loads(json.dumps(snapshot))
+def test_render_snapshot_as_published_by_launch(snapshot: WorldSnapshot) -> None:
+    """launch's dashboard gets the snapshot as JSON over Zenoh, validated: same picture."""
+    payload = snapshot.encode()
+    assert json.loads(payload)["v"] == 1 and "1" in json.loads(payload)["uavs"]
+    wire = WorldSnapshot.decode(payload, MAX_SNAPSHOT_BYTES)
+    assert wire == snapshot
     assert text_of(render(wire)) == text_of(render(snapshot))
 
 
+def test_a_bad_published_snapshot_is_dropped(snapshot: WorldSnapshot) -> None:
+    data = json.loads(snapshot.encode())
+    for bad in ({**data, "v": 2}, {**data, "tick": "three"}, {**data, "extra": 1},
+                {**data, "uavs": {"1": {"state": [0, 0, 0]}}}):
+        assert WorldSnapshot.decode(json.dumps(bad).encode(), MAX_SNAPSHOT_BYTES) is None
+    assert WorldSnapshot.decode(b"not json", MAX_SNAPSHOT_BYTES) is None
+    assert WorldSnapshot.decode(snapshot.encode(), 100) is None  # oversized
+
+
 def test_render_before_the_first_snapshot() -> None:
-    assert "waiting for agents" in text_of(render({}))
+    assert "waiting for agents" in text_of(render(None))
 
 
-def test_progress_line(snapshot: dict) -> None:
+def test_progress_line(snapshot: WorldSnapshot) -> None:
     line = progress_line(snapshot)
     assert line.startswith(f"t={TICKS * 0.5:.1f}s tick {TICKS}/{TICKS} solves={3 * TICKS} tracker=2 ")
     assert "2-1 " in line and "2-3 " in line
@@ -292,14 +309,14 @@ def test_progress_line_names_only_the_worst_three_edges(sized) -> None:
     sc, snap = sized
     line = progress_line(snap)
     named = re.findall(r"(\d+-\d+) [+-]\d", line)
-    errors = snap["distance_errors"]
+    errors = snap.distance_errors
     assert len(named) == min(3, len(errors))
     worst = sorted(errors, key=lambda e: -abs(errors[e]))[:3]
     assert named == worst
     assert f"({len(errors)})" in line
 
 
-async def test_progress_view_prints_when_not_a_terminal(snapshot: dict, capsys) -> None:
+async def test_progress_view_prints_when_not_a_terminal(snapshot: WorldSnapshot, capsys) -> None:
     async with asyncio.timeout(10):
         view = Dashboard(lambda: snapshot, live=False, progress=True, hz=50)
         task = asyncio.create_task(view.run())
@@ -311,7 +328,7 @@ async def test_progress_view_prints_when_not_a_terminal(snapshot: dict, capsys) 
     assert "\x1b[" not in out
 
 
-async def test_live_view_runs_and_stops(snapshot: dict, capsys) -> None:
+async def test_live_view_runs_and_stops(snapshot: WorldSnapshot, capsys) -> None:
     async with asyncio.timeout(10):
         view = Dashboard(lambda: snapshot, live=True, progress=False, hz=50)
         task = asyncio.create_task(view.run())
@@ -330,7 +347,7 @@ def test_keys_quit_pause_and_modes() -> None:
         view.key(ch)
     assert calls == [("pause", True), ("pause", False), "quit"]
     assert view.mode == "map" and view.whole_path  # both -> map -> table -> both -> map
-    view2 = Dashboard(dict, live=True, progress=False)
+    view2 = Dashboard(lambda: None, live=True, progress=False)
     view2.key("q")
     view2.key("p")  # no run to pause: nothing happens
     assert not view2.paused
@@ -345,21 +362,21 @@ async def test_pause_holds_a_realtime_run(tmp_path: Path) -> None:
     sc = example1(duration_s=4.0, clock="realtime", speed=8.0)
     async with asyncio.timeout(60), world_and_agents(sc, tmp_path, "pause") as (world, tasks):
         world_task = asyncio.create_task(world.run())
-        view = Dashboard(lambda: world.snapshot, live=False, progress=False,
+        view = Dashboard(world.snapshot, live=False, progress=False,
                          on_pause=world.set_paused)
-        while world.snapshot.get("tick", 0) < 2:
+        while (snap := world.snapshot()) is None or snap.tick < 2:
             await asyncio.sleep(0.01)
         view.key("p")
         await asyncio.sleep(0.3)  # let the tick under way finish
-        held = world.snapshot["tick"]
-        assert world.snapshot["paused"] is True
+        held = world.snapshot_now().tick
+        assert world.snapshot_now().paused is True
         await asyncio.sleep(1.0)  # 16 ticks at speed 8
-        assert world.snapshot["tick"] == held
+        assert world.snapshot_now().tick == held
         view.key("p")
         summary = await world_task
         await asyncio.gather(*tasks)
     assert summary.complete and summary.ticks == sc.run.ticks
-    assert world.snapshot["paused"] is False
+    assert world.snapshot_now().paused is False
 
 
 def test_q_in_a_terminal_stops_the_run_like_ctrl_c(tmp_path: Path) -> None:
@@ -413,7 +430,7 @@ def test_q_in_a_terminal_stops_the_run_like_ctrl_c(tmp_path: Path) -> None:
     assert b"INTERRUPTED" in seen
 
 
-def test_paused_shows_in_the_header(snapshot: dict) -> None:
+def test_paused_shows_in_the_header(snapshot: WorldSnapshot) -> None:
     view = Dashboard(lambda: snapshot, live=True, progress=False, on_pause=lambda p: None)
     console = Console(record=True, width=120, height=40, file=io.StringIO())
     assert "PAUSED" not in text_of(view.frame(console), 120)
@@ -421,10 +438,11 @@ def test_paused_shows_in_the_header(snapshot: dict) -> None:
     assert "PAUSED" in text_of(view.frame(console), 120)
 
 
-def test_snapshot_carries_the_traffic_counters(snapshot: dict) -> None:
+def test_snapshot_carries_the_traffic_counters(snapshot: WorldSnapshot) -> None:
     """Messages and bytes by kind per UAV (the dashboard may show them; every_tick here)."""
-    for u in snapshot["uavs"].values():
-        t = u["traffic"]
-        assert t["predictions_sent"] == TICKS and t["prediction_bytes_sent"] > 500 * TICKS
-        assert t["heartbeats_sent"] == t["markers_sent"] == 0
-        assert t["predictions_received"] == u["messages"]["received"]
+    for u in snapshot.uavs.values():
+        t, m = u.traffic, u.messages
+        assert t is not None and m is not None
+        assert t.predictions_sent == TICKS and t.prediction_bytes_sent > 500 * TICKS
+        assert t.heartbeats_sent == t.markers_sent == 0
+        assert t.predictions_received == m.received
