@@ -7,7 +7,8 @@ second, the ratio to the in-memory run measured in the same session, the median 
 the agents reported, and whether the three wrote the same trajectory.csv (they should: the
 run is lockstep and seeded).
 
-Run: ``python bench/bench_deployments.py [SCENARIO ...] [--duration S] [--repeats N]``.
+Run: ``python bench/bench_deployments.py [SCENARIO ...] [--duration S] [--repeats N] [--json]``
+(``--json``: one JSON object instead of the table, for docs/benchmarks.md).
 Asserts nothing; machines here are noisy, so read the ratios, not the absolute times.
 """
 
@@ -16,12 +17,14 @@ from __future__ import annotations
 import argparse
 import asyncio
 import hashlib
+import json
 import os
 import platform
 import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from agents.launcher import launch
 from agents.runner import run_single_process
@@ -43,12 +46,15 @@ async def one(kind: str, scenario_file: Path, duration: float, out: Path) -> tup
     return time.perf_counter() - start, outcome.summary
 
 
-async def bench(files: list[Path], duration: float, repeats: int) -> None:
-    print(f"python {platform.python_version()}, {os.cpu_count()} CPUs, "
-          f"{duration:g} s simulated per run, {repeats} repeats (median)")
-    print("| scenario | UAVs | deployment | wall s | ticks per wall s | wall / memory "
-          "| solve ms median | same trajectory.csv as memory |")
-    print("|---|---|---|---|---|---|---|---|")
+async def bench(files: list[Path], duration: float, repeats: int,
+                as_json: bool = False) -> dict[str, Any]:
+    say = (lambda *x: None) if as_json else print
+    rows: list[dict[str, Any]] = []
+    say(f"python {platform.python_version()}, {os.cpu_count()} CPUs, "
+        f"{duration:g} s simulated per run, {repeats} repeats (median)")
+    say("| scenario | UAVs | deployment | wall s | ticks per wall s | wall / memory "
+        "| solve ms median | same trajectory.csv as memory |")
+    say("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for f in files:
             walls: dict[str, float] = {}
@@ -65,9 +71,16 @@ async def bench(files: list[Path], duration: float, repeats: int) -> None:
                     n_uavs = len(summary.uavs)
                 walls[kind] = statistics.median(times)
                 same = digests[kind] == digests["memory"] and len(digests[kind]) == 1
-                print(f"| {f.stem} | {n_uavs} | {kind} | {walls[kind]:.2f} | "
-                      f"{ticks / walls[kind]:.0f} | {walls[kind] / walls['memory']:.2f} | "
-                      f"{statistics.median(solve_ms):.1f} | {'yes' if same else 'NO'} |")
+                say(f"| {f.stem} | {n_uavs} | {kind} | {walls[kind]:.2f} | "
+                    f"{ticks / walls[kind]:.0f} | {walls[kind] / walls['memory']:.2f} | "
+                    f"{statistics.median(solve_ms):.1f} | {'yes' if same else 'NO'} |")
+                rows.append({"scenario": f.stem, "uavs": n_uavs, "deployment": kind,
+                             "wall_s": round(walls[kind], 3),
+                             "ratio_to_memory": round(walls[kind] / walls["memory"], 3),
+                             "solve_ms_median": round(statistics.median(solve_ms), 3),
+                             "same_as_memory": same})
+    return {"python": platform.python_version(), "cpus": os.cpu_count(), "duration_s": duration,
+            "repeats": repeats, "load_average_1min": round(os.getloadavg()[0], 2), "rows": rows}
 
 
 def main() -> None:
@@ -75,8 +88,11 @@ def main() -> None:
     parser.add_argument("scenarios", type=Path, nargs="*", default=DEFAULT)
     parser.add_argument("--duration", type=float, default=100.0, help="simulated s per run")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
-    asyncio.run(bench(args.scenarios, args.duration, args.repeats))
+    result = asyncio.run(bench(args.scenarios, args.duration, args.repeats, args.json))
+    if args.json:
+        print(json.dumps(result))
 
 
 if __name__ == "__main__":

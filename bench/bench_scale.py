@@ -266,10 +266,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--top", type=int, default=15, help="--profile: functions shown")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.add_argument("--replot", type=Path, default=None, metavar="JSON",
-                   help="only redraw --png from a saved --json output (runs nothing)")
+                   help="only redraw --png from a saved --json output, or docs/bench/scale.json "
+                        "(runs nothing)")
     a = p.parse_args(argv)
     if a.replot is not None:
         saved = json.loads(a.replot.read_text(encoding="utf-8"))
+        saved = saved.get("result", saved)  # docs/bench/scale.json wraps the --json output
         plot(saved["rows"], Path(a.png), saved["duration_s"])
         print(f"curve written to {a.png}")
         return 0
