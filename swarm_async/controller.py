@@ -306,8 +306,11 @@ class LocalController:
                 keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now,
                                yields=j < self.uav, ts=self.ts)
             )
+        stale = {j for j in ids if obs.tick - obs.neighbours[j].tick > 1}
         for j, positions in sensed.items():
-            if j not in ids:  # a sensed UAV with no prediction here: its measured state
+            # a sensed UAV with no prediction here, or whose prediction is stale: its
+            # measured state (exact now, whatever the network lost), extrapolated
+            if j not in ids or j in stale:
                 keep_positions.append(positions)
                 keep_radii.append(keepout_radius(sc.mpc.separation_m, safety, limits, 0.0))
         horizon = self.horizon

@@ -434,7 +434,7 @@ class SafetyConfig(Strict):
         default=50.0, description="cap on the staleness radius r(age), m"
     )
     stale_yield: bool = Field(
-        default=True,
+        default=False,
         description="who yields: from a stale prediction of a UAV with a lower id, keep the "
         "full staleness radius r(age + Ts), neither capped nor limited to the gap now",
     )

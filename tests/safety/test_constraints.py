@@ -245,7 +245,10 @@ def test_a_stale_neighbour_widens_the_kept_distance_by_the_documented_radius():
 
 def test_of_two_uavs_on_stale_plans_the_higher_id_yields_the_full_radius():
     ctrl, obs = example3_controller()  # UAV 2, neighbours 1 and 3
-    sc = ctrl.scenario
+    sc = ctrl.scenario.model_copy(
+        update={"safety": ctrl.scenario.safety.model_copy(update={"stale_yield": True})}
+    )
+    ctrl = LocalController(2, sc, np.random.default_rng(1))
     states = np.tile([-100.0, 100.0, 25.0, 0.0], (NP + 1, 1))  # 141 m away
     both = {1: NeighbourPrediction(1, 2, states), 3: NeighbourPrediction(3, 2, states)}
     radii = ctrl.build_problem(replace(obs, tick=10, neighbours=both))[0].keepout_radii
@@ -256,10 +259,23 @@ def test_of_two_uavs_on_stale_plans_the_higher_id_yields_the_full_radius():
     assert radii[0] > 141.0
     # from UAV 3 (higher id): capped at 50 m and never beyond the gap now
     assert radii[1] == pytest.approx(min(base + 50.0, 141.42), abs=0.01)
-    # a fresh prediction asks nothing of either; stale_yield off restores the capped rule
-    assert keepout_radius(60.0, SafetyConfig(), LIMITS, 0.0, yields=True, ts=TS) == 65.0
+    # a fresh prediction asks nothing of either; stale_yield off (the default) is the capped rule
+    assert keepout_radius(60.0, SafetyConfig(stale_yield=True), LIMITS, 0.0, yields=True, ts=TS) == 65.0
     capped = keepout_radius(60.0, SafetyConfig(stale_yield=False), LIMITS, 3.5, yields=True, ts=TS)
     assert capped == 115.0
+
+
+def test_a_stale_neighbour_is_also_kept_apart_at_its_measured_state():
+    ctrl, obs = example3_controller()  # UAV 2, neighbour 3
+    states = np.tile([-100.0, 100.0, 25.0, 0.0], (NP + 1, 1))
+    measured = np.array([-80.0, 60.0, 25.0, 0.0])
+    for age, rows in ((1, 1), (4, 2)):  # fresh: its prediction only; stale: also measured
+        seen = replace(obs, tick=10, neighbours={3: NeighbourPrediction(3, 10 - age, states)},
+                       traffic={3: measured})
+        problem = ctrl.build_problem(seen)[0]
+        assert problem.keepout_positions.shape[0] == rows
+    assert np.allclose(problem.keepout_positions[1, 0], measured[:2] + [25.0 * TS, 0.0])
+    assert problem.keepout_radii[1] == pytest.approx(65.0)
 
 
 def test_staleness_is_capped_and_never_demands_an_escape():
