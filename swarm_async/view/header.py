@@ -3,6 +3,7 @@ width allows, and the one-line progress report of a run shown without a terminal
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 from rich.text import Text
@@ -75,8 +76,29 @@ def header_lines(snap: WorldSnapshot, width: int, rates: Rates | None = None) ->
         Text("solves/s " + ("-" if sps is None else f"{sps:.0f}")),
         Text(f"msgs lost {100 * lost:.1f} % late {100 * late:.1f} % rej {100 * rej:.1f} %"),
         Text(f"alive {alive}/{len(uavs)}", style="" if alive == len(uavs) else "bold red"),
+        *environment_parts(snap),
     ]
     return _pack(parts, width)
+
+
+def environment_parts(snap: WorldSnapshot) -> list[Text]:
+    """With ``[network.radio]``: the worst link (its mean chance of loss over the last 5 s,
+    ``link_quality``) and the payload bytes each UAV puts on the air per simulated second
+    (mean over the UAVs); with ``[world.wind]``: the mean wind speed at the UAVs
+    (``wind_mps``). Nothing otherwise."""
+    parts: list[Text] = []
+    if snap.link_quality:
+        link, loss = max(snap.link_quality.items(), key=lambda kv: (kv[1], kv[0]))
+        parts.append(Text(f"worst link {link} {100 * loss:.0f} %",
+                          style="bold red" if loss > 0.5 else ""))
+        sent = [t.prediction_bytes_sent + t.heartbeat_bytes_sent + t.request_bytes_sent
+                for t in (u.traffic for u in snap.uavs.values()) if t is not None]
+        if sent and snap.t > 0:
+            parts.append(Text(f"on air {sum(sent) / len(snap.uavs) / snap.t / 1000:.2f} kB/s per UAV"))
+    if snap.wind_mps:
+        mean = sum(math.hypot(x, y) for x, y in snap.wind_mps.values()) / len(snap.wind_mps)
+        parts.append(Text(f"wind {mean:.1f} m/s"))
+    return parts
 
 
 def _pack(parts: Sequence[Text], width: int, sep: str = "  ") -> list[Text]:

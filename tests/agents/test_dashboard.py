@@ -446,3 +446,30 @@ def test_snapshot_carries_the_traffic_counters(snapshot: WorldSnapshot) -> None:
         assert t.predictions_sent == TICKS and t.prediction_bytes_sent > 500 * TICKS
         assert t.heartbeats_sent == t.markers_sent == 0
         assert t.predictions_received == m.received
+
+
+def test_radio_and_wind_show_in_the_snapshot_and_the_header(tmp_path: Path) -> None:
+    """radio_stretch in windy_wedge's wind, 2 s: the snapshot carries each formation link's
+    chance of loss and the wind at each UAV; the header names the worst link, the bytes on
+    the air and the wind."""
+    sc = load_scenario(ROOT / "scenarios" / "radio_stretch.toml").with_patch(
+        {"run": {"duration_s": 2.0}, "transport": {"kind": "memory"},
+         "world": {"wind": load_scenario(ROOT / "scenarios" / "windy_wedge.toml")
+                   .world.wind.model_dump()}})
+
+    async def main() -> WorldSnapshot:
+        async with asyncio.timeout(60), world_and_agents(sc, tmp_path, "sky") as (world, agents):
+            await world.run()
+            await asyncio.gather(*agents)
+        return world.snapshot_now()
+
+    snap = asyncio.run(main())
+    assert set(snap.link_quality) == {f"{a}>{b}" for e in sc.formation.edges
+                                      for a, b in ((e.a, e.b), (e.b, e.a))}
+    assert all(0.0 <= p <= 1.0 for p in snap.link_quality.values())
+    assert set(snap.wind_mps) == set(sc.uav_ids)
+    assert WorldSnapshot.decode(snap.encode(), MAX_SNAPSHOT_BYTES) == snap
+    worst, loss = max(snap.link_quality.items(), key=lambda kv: (kv[1], kv[0]))
+    text = text_of(render(snap, width=200, height=50), 200)
+    assert f"worst link {worst} {100 * loss:.0f} %" in text
+    assert "kB/s per UAV" in text and re.search(r"wind \d+\.\d m/s", text)
