@@ -122,7 +122,9 @@ class Restarter:
 
     async def __call__(self, tick: int) -> None:
         for uav in self.restarts.get(tick, []):
-            agent = self.make_agent(uav, self.world.faults.incarnation(uav, tick))
+            incarnation = self.world.faults.incarnation(uav, tick)
+            self.world.admit(uav, incarnation)
+            agent = self.make_agent(uav, incarnation)
             self.agents[uav] = agent
             self.tasks.append(asyncio.create_task(agent.run(), name=f"uav-{uav}-restart"))
             loop = asyncio.get_running_loop()

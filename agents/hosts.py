@@ -27,6 +27,7 @@ from pathlib import Path
 
 from agents.join import JoinError, find_run, request_join, world_token_key
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id
+from agents.security import SettingError, run_key_of, zenoh_config_of
 from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
 from agents.world import AgentsMissing
@@ -39,6 +40,7 @@ from agents.wiring import (
     make_agent,
     pause_on_signals,
     run_world,
+    secured,
     stop_on_signals,
     world_of,
 )
@@ -46,6 +48,7 @@ from swarm_async.deployment import DEFAULT_ROUTER_LISTEN, parse_ids
 from swarm_async.faults import FaultSchedule
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
+from transport.auth import Signer
 from transport.base import Transport
 from transport.impairments import ImpairedTransport
 from transport.keys import validate_run_id
@@ -74,9 +77,11 @@ class RouterUnreachable(RuntimeError):
     """No router answered on the ``--connect`` endpoints in time."""
 
 
-async def open_client(connect: Sequence[str], timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S) -> Transport:
+async def open_client(connect: Sequence[str], timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
+                      *, zenoh_config: str | None = None) -> Transport:
     """A Zenoh client session connected to ``connect`` (the router's endpoints); waits up to
-    ``timeout_s`` for a router to be there (retrying every 0.1 s), else RouterUnreachable."""
+    ``timeout_s`` for a router to be there (retrying every 0.1 s), else RouterUnreachable.
+    ``zenoh_config``: the Zenoh JSON5 configuration to start from (``--zenoh-config``)."""
     import zenoh
 
     from transport.zenoh_transport import ZenohTransport
@@ -85,6 +90,7 @@ async def open_client(connect: Sequence[str], timeout_s: float = DEFAULT_STARTUP
         return await ZenohTransport.open(
             connect=list(connect), mode="client",
             extra_config={"connect/timeout_ms": max(1, int(timeout_s * 1000))},
+            base_config=zenoh_config,
         )
     except zenoh.ZError as exc:
         raise RouterUnreachable(
@@ -96,11 +102,14 @@ async def open_client(connect: Sequence[str], timeout_s: float = DEFAULT_STARTUP
 # --------------------------------------------------------------------------- router
 
 
-async def serve_router(listen: Sequence[str], stop: asyncio.Event, *, quiet: bool = False) -> None:
-    """A Zenoh router listening on ``listen`` until ``stop`` is set."""
+async def serve_router(listen: Sequence[str], stop: asyncio.Event, *, quiet: bool = False,
+                       zenoh_config: str | None = None) -> None:
+    """A Zenoh router listening on ``listen`` until ``stop`` is set, configured from
+    ``zenoh_config`` (JSON5) when given (its TLS, authentication, access control)."""
     from transport.zenoh_transport import ZenohTransport
 
-    router = await ZenohTransport.open(listen=list(listen), mode="router")
+    router = await ZenohTransport.open(listen=list(listen), mode="router",
+                                       base_config=zenoh_config)
     try:
         if not quiet:
             print(f"router: listening on {', '.join(listen)} (Ctrl-C to stop)", flush=True)
@@ -126,22 +135,30 @@ async def serve_world(
     on_run_id: Callable[[str], None] | None = None,
     transport_name: str = "zenoh",
     allow_missing: bool = True,
+    signer: Signer | None = None,
 ) -> RunSummary:
     """Run the world of ``scenario`` on ``transport`` (a client of the router): answer
     joins, wait (at most ``startup_timeout_s``) for every UAV, fly, write ``out_dir``.
     Returns the summary (``complete`` false when stopped). ``transport_name``: what the
     summary calls the transport (``memory`` when a test serves the world on a memory bus).
     ``allow_missing`` False: :class:`~agents.world.AgentsMissing` when a UAV has not joined
-    within ``startup_timeout_s``."""
+    within ``startup_timeout_s``. ``signer``: authenticate every message with its run key
+    (:mod:`transport.auth`); only agents holding it can join."""
     run_id = run_id or new_run_id(scenario)
     if on_run_id is not None:
         on_run_id(run_id)
-    async with world_of(scenario, transport, out_dir, run_id=run_id, scenario_file=scenario_file,
-                        transport_name=transport_name, deployment=deployment,
-                        startup_timeout_s=startup_timeout_s, served=True,
-                        allow_missing=allow_missing) as world:
-        pause_on_signals(world)  # launch's dashboard 'p'
-        return await run_world(world, stop or asyncio.Event(), view)
+    link = secured(transport, signer, scenario, close_inner=False)
+    try:
+        async with world_of(scenario, link, out_dir, run_id=run_id,
+                            scenario_file=scenario_file, transport_name=transport_name,
+                            deployment=deployment, startup_timeout_s=startup_timeout_s,
+                            served=True, allow_missing=allow_missing,
+                            authenticated=signer is not None) as world:
+            pause_on_signals(world)  # launch's dashboard 'p'
+            return await run_world(world, stop or asyncio.Event(), view)
+    finally:
+        if link is not transport:
+            await link.close()
 
 
 # --------------------------------------------------------------------------- UAVs
@@ -156,7 +173,7 @@ class UavIncarnation:
     incarnation: int
     joined_tick: int
     agent: UavAgent
-    transport: ImpairedTransport
+    transport: ImpairedTransport  # closes its authenticating layer, never the session
     task: asyncio.Task[None]
 
     async def stop(self) -> None:
@@ -173,6 +190,7 @@ async def start_uav_incarnation(
     *,
     executor: concurrent.futures.Executor | None = None,
     startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
+    signer: Signer | None = None,
 ) -> UavIncarnation:
     """Join UAV ``uav`` to the run (the world's :class:`~agents.join.JoinDesk` must be
     listening on ``session``'s network) and start its agent as a task.
@@ -180,10 +198,18 @@ async def start_uav_incarnation(
     The first call for a UAV gets incarnation 0; a call after that UAV's previous
     incarnation was stopped (or killed with its process) gets the next one and rejoins at
     the world's current tick. ``session`` is shared, never closed here (each incarnation
-    has its own impairment layer over it). Raises :class:`~agents.join.JoinError`."""
-    welcome = await request_join(session, scenario, uav, run_id, timeout_s=startup_timeout_s)
-    impaired = agent_transport(session, impairment_policy(scenario), uav,
-                               FaultSchedule.of(scenario), run_id, close_inner=False)
+    has its own impairment layer over it, and its own authenticating layer with ``signer``).
+    Raises :class:`~agents.join.JoinError`."""
+    link = secured(session, signer, scenario, close_inner=False)
+    try:
+        welcome = await request_join(link, scenario, uav, run_id, timeout_s=startup_timeout_s)
+    except BaseException:
+        if link is not session:
+            await link.close()
+        raise
+    impaired = agent_transport(link, impairment_policy(scenario), uav,
+                               FaultSchedule.of(scenario), run_id,
+                               close_inner=link is not session)
     agent = make_agent(scenario, uav, impaired, run_id, executor,
                        incarnation=welcome.incarnation, join_target=welcome.target)
     task = asyncio.create_task(agent.run(), name=f"uav-{uav}-{welcome.incarnation}")
@@ -198,9 +224,11 @@ async def serve_uavs(
     run_id: str | None = None,
     startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
     stop: asyncio.Event | None = None,
+    signer: Signer | None = None,
 ) -> str:
     """Agents for ``ids`` in this process until the world says bye (or ``stop``); returns
     the run id. Without ``run_id`` the one run of this scenario on the network is joined.
+    ``signer``: authenticate every message with its run key (the world's).
     Raises :class:`~agents.join.JoinError` (no run, several, refused, unanswered) or
     :class:`WorldGone` (the world's liveliness token vanished before its bye)."""
     unknown = [i for i in ids if i not in scenario.uav_ids]
@@ -222,7 +250,8 @@ async def serve_uavs(
     gone_task = asyncio.create_task(gone.wait())
     try:
         joins = [start_uav_incarnation(scenario, i, session, run_id, executor=executor,
-                                       startup_timeout_s=startup_timeout_s) for i in ids]
+                                       startup_timeout_s=startup_timeout_s, signer=signer)
+                 for i in ids]
         results = await asyncio.gather(*joins, return_exceptions=True)
         running += [r for r in results if isinstance(r, UavIncarnation)]
         for r in results:
@@ -268,8 +297,14 @@ def router_command(args: argparse.Namespace) -> int:
         print(problem, file=sys.stderr)
         return EXIT_BAD_INPUT
 
+    try:
+        config = zenoh_config_of(args)
+    except SettingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
     async def main() -> None:
-        await serve_router(listen, stop_on_signals())
+        await serve_router(listen, stop_on_signals(), zenoh_config=config)
 
     try:
         asyncio.run(main())
@@ -295,17 +330,24 @@ def world_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_
     if problem:
         print(problem, file=sys.stderr)
         return EXIT_BAD_INPUT
+    try:
+        config = zenoh_config_of(args)
+        key = run_key_of(args, "world")
+    except SettingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     out_dir = args.out or default_out_dir(scenario)
 
     async def main() -> RunSummary:
         stop = stop_on_signals()
-        session = await open_client(args.connect, args.startup_timeout)
+        session = await open_client(args.connect, args.startup_timeout, zenoh_config=config)
         async with session:
             return await serve_world(
                 scenario, session, out_dir, scenario_file=args.scenario,
                 startup_timeout_s=args.startup_timeout, stop=stop, view=view,
                 allow_missing=args.allow_missing,
                 on_run_id=lambda r: print(f"run id: {r}", flush=True),
+                signer=Signer(key) if key is not None else None,
             )
 
     try:
@@ -327,13 +369,20 @@ def uav_command(scenario: Scenario, args: argparse.Namespace) -> int:
         except ValueError as exc:
             print(f"error: --run-id: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
+    try:
+        config = zenoh_config_of(args)
+        key = run_key_of(args, "uav")
+    except SettingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
     async def main() -> str:
         stop = stop_on_signals()
-        session = await open_client(args.connect, args.startup_timeout)
+        session = await open_client(args.connect, args.startup_timeout, zenoh_config=config)
         async with session:
             return await serve_uavs(scenario, args.ids, session, run_id=args.run_id,
-                                    startup_timeout_s=args.startup_timeout, stop=stop)
+                                    startup_timeout_s=args.startup_timeout, stop=stop,
+                                    signer=Signer(key) if key is not None else None)
 
     try:
         run_id = asyncio.run(main())

@@ -172,6 +172,7 @@ class JoinDesk:
         self._joins[msg.sender] = self._joins.get(msg.sender, 0) + 1
         # from now on only this incarnation's controls count (an older one may still run)
         w.incarnation[msg.sender] = incarnation
+        w.admit(msg.sender, incarnation)
         targets = [r.last.target for r in w.records.values()
                    if r.last is not None and r.last.target is not None]
         target = max(targets, key=lambda x: (x.epoch, x.tick)) if targets else None

@@ -10,6 +10,12 @@ message of the run passes the router, so an outside Zenoh client connected to
 launcher's router session also receives the world's snapshots for the dashboard.
 Children are cleaned up on success, failure and Ctrl-C; a UAV process that dies is
 reported and the run goes on, the world applying that UAV's last plan.
+
+Every message is authenticated (:mod:`transport.auth`) unless ``authenticate=False``: the
+launcher makes the run key (or takes the one given) and hands it to its children in their
+environment (:data:`~transport.auth.RUN_KEY_ENV`), never on the bus; an outside client
+connected to the router still receives every message, and whatever it publishes without
+the key is dropped and counted.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.fault_injector import inject_process_faults
+from agents.security import SettingError, run_key_of, zenoh_config_of
 from agents.solver_pool import solver_threads
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id, session_ports
 from agents.wiring import NO_VIEW, PAUSE_SIGNAL, RESUME_SIGNAL, View, stop_on_signals
@@ -36,17 +43,26 @@ from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
 from swarm_async.scene import scene_of
 from swarm_async.snapshot import MAX_SNAPSHOT_BYTES, WorldSnapshot
+from transport.auth import RUN_KEY_ENV, AuthenticatedTransport, RunKey, Signer
 from transport.keys import world_key
-from transport.zenoh_transport import ZenohTransport, loopback_endpoint
+from transport.zenoh_transport import (
+    ZenohTransport,
+    link_protocol,
+    loopback_endpoint,
+    read_zenoh_config,
+)
 
 
 def process_command(role: str, spec: Path, run_id: str, connect: str, *,
                     ids: Sequence[int] = (), out: Path | None = None,
-                    scenario_file: Path | None = None) -> list[str]:
+                    scenario_file: Path | None = None,
+                    zenoh_config_file: Path | None = None) -> list[str]:
     """The command line of one launch child (``python -m agents.process``). Starting a
     ``uav`` child again for UAVs whose process died makes them rejoin (next incarnation)."""
     cmd = [sys.executable, "-m", "agents.process", role, "--scenario", str(spec),
            "--run-id", run_id, "--connect", connect]
+    if zenoh_config_file is not None:
+        cmd += ["--zenoh-config", str(zenoh_config_file)]
     if out is not None:
         cmd += ["--out", str(out)]
     if scenario_file is not None:
@@ -95,13 +111,20 @@ async def launch(
     kill_uav_after_s: dict[int, float] | None = None,
     ids_per_process: int | None = None,
     view: View = NO_VIEW,
+    authenticate: bool = True,
+    run_key: RunKey | None = None,
+    zenoh_config_file: Path | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` as separate processes, shown by ``view`` (from the world's
     snapshots); ``kill_uav_after_s`` (UAV id -> wall seconds after the world's first tick)
     kills the process of that UAV, for fault tests. ``ids_per_process``: UAV agents per
     process; by default (None) as many UAV processes as this machine has CPUs for the run
     (:func:`~agents.solver_pool.solver_threads`), a UAV that a process fault or
-    ``kill_uav_after_s`` names in a process of its own (:func:`default_groups`)."""
+    ``kill_uav_after_s`` names in a process of its own (:func:`default_groups`).
+    ``authenticate``: every message sealed and checked with ``run_key`` (a new one by
+    default); ``zenoh_config_file``: the Zenoh JSON5 configuration of the router and of
+    every child (``--zenoh-config``)."""
+    zenoh_config = read_zenoh_config(zenoh_config_file) if zenoh_config_file else None
     ids = scenario.uav_ids
     if ids_per_process is None:
         alone = set(kill_uav_after_s or {})
@@ -113,13 +136,18 @@ async def launch(
     # the router on base_port when fixed; taken before anything is written, so a busy
     # fixed port leaves no results folder
     port = session_ports(scenario, 1)[0]
-    endpoint = loopback_endpoint(port)
+    endpoint = loopback_endpoint(port, link_protocol(zenoh_config))
     out_dir.mkdir(parents=True, exist_ok=True)
     warm_up()  # compile or load the solver kernel once here, not in every child at once
     run_id = new_run_id(scenario)
     spec = out_dir / ".launch-scenario.json"
     spec.write_text(json.dumps(scenario.model_dump(mode="json")), encoding="utf-8")
-    session = await ZenohTransport.open(listen=[endpoint], mode="router")
+    key = (run_key or RunKey.generate()) if authenticate else None
+    router = await ZenohTransport.open(listen=[endpoint], mode="router",
+                                       base_config=zenoh_config)
+    # snapshots are larger than a wire message: bounded by MAX_SNAPSHOT_BYTES here
+    session = (AuthenticatedTransport(router, Signer(key), max_payload_bytes=MAX_SNAPSHOT_BYTES)
+               if key else router)
     snapshot: WorldSnapshot | None = None
 
     def on_snapshot(delivery: Any) -> None:  # validated; a bad one leaves the last good one
@@ -130,6 +158,9 @@ async def launch(
     log_dir = out_dir / "logs"
     log_dir.mkdir(exist_ok=True)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env.pop(RUN_KEY_ENV, None)
+    if key is not None:
+        env[RUN_KEY_ENV] = key.hex()  # out of band: the children's environment
     procs: dict[str, subprocess.Popen] = {}
     logs = []
 
@@ -139,13 +170,15 @@ async def launch(
         procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                                        start_new_session=True)
 
+    config_arg = zenoh_config_file.resolve() if zenoh_config_file else None
     start("world", process_command("world", spec, run_id, endpoint, out=out_dir,
-                                   scenario_file=scenario_file))
+                                   scenario_file=scenario_file, zenoh_config_file=config_arg))
     process_of: dict[int, str] = {}
     group_of: dict[int, list[int]] = {}
     for group in groups:
         name = group_name(group)
-        start(name, process_command("uav", spec, run_id, endpoint, ids=group))
+        start(name, process_command("uav", spec, run_id, endpoint, ids=group,
+                                    zenoh_config_file=config_arg))
         process_of.update(dict.fromkeys(group, name))
         group_of.update(dict.fromkeys(group, list(group)))
     stop = stop or asyncio.Event()
@@ -162,7 +195,8 @@ async def launch(
         name = process_of[uav]  # with --ids-per-process > 1 the whole group goes and comes
         procs[name].wait()  # killed before (the schedule says so): reap it
         (log_dir / f"{name}.log").replace(log_dir / f"{name}.before-restart.log")
-        start(name, process_command("uav", spec, run_id, endpoint, ids=group_of[uav]))
+        start(name, process_command("uav", spec, run_id, endpoint, ids=group_of[uav],
+                                    zenoh_config_file=config_arg))
         reported.discard(name)
 
     faults = asyncio.create_task(inject_process_faults(
@@ -229,11 +263,18 @@ async def launch(
 def launch_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_VIEW) -> int:
     """``swarm-async launch`` (its parsed options ``args``), shown by ``view``."""
     out_dir = args.out or default_out_dir(scenario)
+    try:
+        zenoh_config_of(args)  # checked here: a bad file is exit code 2, nothing started
+        key = run_key_of(args, "launch")
+    except SettingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
 
     async def main() -> RunOutcome:
         return await launch(scenario, out_dir, args.scenario, stop=stop_on_signals(),
                             ids_per_process=getattr(args, "ids_per_process", None),
-                            view=view)
+                            view=view, authenticate=key is not None,
+                            run_key=key, zenoh_config_file=getattr(args, "zenoh_config", None))
 
     per_process = getattr(args, "ids_per_process", None)
     if per_process is not None and per_process < 1:

@@ -5,7 +5,9 @@
 
 The scenario is the launcher's validated JSON (CLI overrides applied); ``--connect`` is the
 launcher's Zenoh router, to which every child is a client (as ``swarm-async world`` and
-``swarm-async uav`` are on several hosts: the same code, :mod:`agents.hosts`). SIGINT/SIGTERM
+``swarm-async uav`` are on several hosts: the same code, :mod:`agents.hosts`). The run key,
+when the run is authenticated, comes in the environment (:data:`transport.auth.RUN_KEY_ENV`);
+``--zenoh-config`` is the launcher's Zenoh configuration file. SIGINT/SIGTERM
 stop the world cleanly (it keeps every simulated tick); UAV agents just leave. Starting a
 ``uav`` child again for a UAV whose process died rejoins it (next incarnation).
 """
@@ -30,6 +32,8 @@ from agents.hosts import (
 from agents.join import JoinError
 from agents.wiring import stop_on_signals
 from swarm_async.scenario import parse_scenario
+from transport.auth import Signer, load_run_key
+from transport.zenoh_transport import read_zenoh_config
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -43,6 +47,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--connect", action="append", default=[])
     p.add_argument("--startup-timeout", type=float, default=DEFAULT_STARTUP_TIMEOUT_S)
+    p.add_argument("--zenoh-config", type=Path, default=None)
     args = p.parse_args(argv)
     if args.role == "uav" and args.ids is None:
         if args.id is None:
@@ -54,18 +59,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 async def serve(args: argparse.Namespace) -> int:
     scenario = parse_scenario(json.loads(args.scenario.read_text()), args.scenario)
     stop = stop_on_signals()
-    session = await open_client(args.connect, args.startup_timeout)
+    key = load_run_key()  # the launcher's, in the environment; none: not authenticated
+    signer = Signer(key) if key is not None else None
+    config = read_zenoh_config(args.zenoh_config) if args.zenoh_config else None
+    session = await open_client(args.connect, args.startup_timeout, zenoh_config=config)
     async with session:
         if args.role == "world":
             summary = await serve_world(
                 scenario, session, args.out, run_id=args.run_id,
                 scenario_file=args.scenario_file, startup_timeout_s=args.startup_timeout,
-                deployment="multi-process", stop=stop,
+                deployment="multi-process", stop=stop, signer=signer,
             )
             return 0 if summary.complete else 130
         try:
             await serve_uavs(scenario, args.ids, session, run_id=args.run_id,
-                             startup_timeout_s=args.startup_timeout, stop=stop)
+                             startup_timeout_s=args.startup_timeout, stop=stop, signer=signer)
         except JoinError as exc:
             print(f"error: {exc}", file=sys.stderr, flush=True)
             return EXIT_BAD_INPUT

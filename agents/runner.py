@@ -2,7 +2,9 @@
 
 With ``memory`` all share one in-process bus; with ``zenoh`` each participant opens its
 own Zenoh peer session on 127.0.0.1 (a full mesh of explicit endpoints, multicast
-scouting off), exactly as the multi-process ``launch`` does, only in one process.
+scouting off), exactly as the multi-process ``launch`` does, only in one process. Over
+Zenoh every message is authenticated (:mod:`transport.auth`) with a run key made here
+(or given), which never leaves the process.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from agents.wiring import (
     link_impairment,
     make_agent,
     run_world,
+    secured,
     stop_on_signals,
     world_of,
 )
@@ -36,6 +39,7 @@ from swarm_async.faults import FaultSchedule
 from swarm_async.formatting import with_unit
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
+from transport.auth import RunKey, Signer
 from transport.base import Transport
 from transport.memory import MemoryBus, MemoryTransport
 
@@ -95,12 +99,20 @@ async def run_single_process(
     stop: asyncio.Event | None = None,
     bus: MemoryBus | None = None,
     view: View = NO_VIEW,
+    authenticate: bool | None = None,
+    run_key: RunKey | None = None,
+    zenoh_config: str | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` with the world and all agents in this event loop, shown by ``view``
     (by default not at all).
 
     ``bus``: with the memory transport, use this bus (so a test can attach its own
     :class:`MemoryTransport` to it, e.g. to inject messages); a fresh one by default.
+    ``authenticate``: seal and check every message with ``run_key`` (a new one by
+    default); None (the default): over Zenoh only (the memory bus lives inside this
+    process); True also on the memory bus (what its cost is measured with).
+    ``zenoh_config``: the Zenoh JSON5 configuration (``--zenoh-config``) every session
+    starts from (with a TLS listen certificate its endpoints are ``tls/``).
     """
     run_id = run_id or new_run_id(scenario)
     kind = scenario.transport.kind
@@ -111,14 +123,18 @@ async def run_single_process(
     # World on ports[0] (base_port when fixed), then the UAVs in id order.
     ports = session_ports(scenario, len(ids) + 1) if kind == "zenoh" else []
     executor = solver_pool_for(len(ids))  # one pool for every agent of this process
+    signer = None
+    if authenticate or (authenticate is None and kind == "zenoh"):
+        signer = Signer(run_key or RunKey.generate())
     async with AsyncExitStack() as stack:
-        world_t, agent_inner = await _open_sessions(scenario, ports, bus, stack)
+        world_t, agent_inner = await _open_sessions(scenario, ports, bus, stack, signer,
+                                                    zenoh_config)
         transports = {i: agent_transport(agent_inner[i], policy, i, schedule, run_id) for i in ids}
         for t in transports.values():
             stack.push_async_callback(t.close)
         world = await stack.enter_async_context(world_of(
             scenario, world_t, out_dir, run_id=run_id, scenario_file=scenario_file,
-            transport_name=kind, deployment="single-process"))
+            transport_name=kind, deployment="single-process", authenticated=signer is not None))
         agents = [make_agent(scenario, i, transports[i], run_id, executor, plays_faults=schedule)
                   for i in ids]
         agent_tasks = [asyncio.create_task(a.run(), name=f"uav-{a.uav}") for a in agents]
@@ -144,26 +160,31 @@ async def run_single_process(
 
 
 async def _open_sessions(
-    scenario: Scenario, ports: list[int], bus: MemoryBus | None, stack: AsyncExitStack
+    scenario: Scenario, ports: list[int], bus: MemoryBus | None, stack: AsyncExitStack,
+    signer: Signer | None = None, zenoh_config: str | None = None,
 ) -> tuple[Transport, dict[int, Transport]]:
     """The world's transport and each UAV's inner one: on ``bus`` (a new one by default)
     with ``memory``; with ``zenoh`` a router on ``ports[0]`` for the world (an outside
-    client connected there gets every message) and a peer session per UAV, a full mesh."""
+    client connected there gets every message) and a peer session per UAV, a full mesh,
+    each authenticated with ``signer`` when given."""
     ids = scenario.uav_ids
     if scenario.transport.kind == "memory":
         bus = bus if bus is not None else MemoryBus()
-        world_t: Transport = MemoryTransport(bus)
+        world_t: Transport = secured(MemoryTransport(bus), signer, scenario)
         stack.push_async_callback(world_t.close)
-        return world_t, {i: MemoryTransport(bus) for i in ids}
-    from transport.zenoh_transport import ZenohTransport, mesh_endpoints
+        return world_t, {i: secured(MemoryTransport(bus), signer, scenario) for i in ids}
+    from transport.zenoh_transport import ZenohTransport, link_protocol, mesh_endpoints
 
-    listen, connect = mesh_endpoints(ports, 0)
-    world_t = await ZenohTransport.open(listen=listen, connect=connect, mode="router")
+    protocol = link_protocol(zenoh_config)
+    listen, connect = mesh_endpoints(ports, 0, protocol)
+    world_t = secured(await ZenohTransport.open(listen=listen, connect=connect, mode="router",
+                                                base_config=zenoh_config), signer, scenario)
     stack.push_async_callback(world_t.close)
     inner: dict[int, Transport] = {}
     for n, i in enumerate(ids, start=1):
-        listen, connect = mesh_endpoints(ports, n)
-        inner[i] = await ZenohTransport.open(listen=listen, connect=connect)
+        listen, connect = mesh_endpoints(ports, n, protocol)
+        inner[i] = secured(await ZenohTransport.open(listen=listen, connect=connect,
+                                                     base_config=zenoh_config), signer, scenario)
     return world_t, inner
 
 
@@ -198,10 +219,21 @@ def print_result(outcome: RunOutcome) -> None:
 def run_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_VIEW) -> int:
     """``swarm-async run`` (its parsed options ``args``), shown by ``view``."""
     out_dir = args.out or default_out_dir(scenario)
+    zenoh = scenario.transport.kind == "zenoh"
+    from agents.security import SettingError, run_key_of, zenoh_config_of
+
+    try:  # over Zenoh only (the memory bus lives in this process)
+        config = zenoh_config_of(args) if zenoh else None
+        key = run_key_of(args, "run") if zenoh else None
+    except SettingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
 
     async def main() -> RunOutcome:
         return await run_single_process(scenario, out_dir, args.scenario, stop=stop_on_signals(),
-                                        view=view)
+                                        view=view,
+                                        authenticate=key is not None if zenoh else None,
+                                        run_key=key, zenoh_config=config)
 
     from transport.zenoh_transport import PortsInUseError
 

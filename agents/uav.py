@@ -135,6 +135,7 @@ class UavAgent:
              if k not in ("reasons", "recovery_requests", "recovered")), 0
         )
         self.publish_reasons: dict[str, int] = {}
+        self._transport_rejected: dict[str, int] = {}  # the transport's drops, noted so far
 
     # -- receive (loop thread, never blocks) -------------------------------------------
 
@@ -463,12 +464,21 @@ class UavAgent:
 
     def _network_counters(self, tick: int) -> MessageCountsWire:
         """Message counters as of this tick: ``dropped`` counts the lost neighbour messages
-        sent before ``tick`` (those sent at ``tick`` may or may not have arrived yet)."""
+        sent before ``tick`` (those sent at ``tick`` may or may not have arrived yet);
+        ``rejected`` includes what the transport's checks dropped (transport.auth), each
+        reason's new drops also noted in ``rejections``."""
         late = sum(c.late for c in self.transport.link_counters().values())
+        dropped_by_checks = self.transport.rejected_counts()
+        if dropped_by_checks != self._transport_rejected:
+            for reason, total in sorted(dropped_by_checks.items()):
+                new = total - self._transport_rejected.get(reason, 0)
+                if new > 0:
+                    self.rejections.append(f"{reason}: {new} messages dropped by the transport")
+            self._transport_rejected = dict(dropped_by_checks)
         return MessageCountsWire(
             sent=self.counters.sent,
             received=self.counters.received,
             dropped=self.transport.lost_sent_before(tick),
             late=late + self.counters.stale,
-            rejected=self.counters.rejected,
+            rejected=self.counters.rejected + sum(dropped_by_checks.values()),
         )

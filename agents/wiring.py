@@ -6,6 +6,8 @@ and the several-hosts commands (:mod:`agents.hosts`) all take from this module:
 * :func:`impairment_policy` -- the scenario's network (loss, delay, duplicates, reordering,
   per-link overrides, partitions and stalls, the radio's link-loss input and the senders'
   capacity) as the impairment layer's policy;
+* :func:`secured` -- a transport with authenticated messages (:mod:`transport.auth`) when
+  the run has a signer (every Zenoh run by default);
 * :func:`agent_transport` -- one UAV's impaired view of a transport (clock-skewed when the
   fault schedule skews it), and :func:`make_agent` -- its agent;
 * :func:`world_of` -- the world with its recorder (the results folder) and its join desk,
@@ -40,6 +42,7 @@ from swarm_async.scenario import LinkConfig, Scenario
 from swarm_async.scene import Scene
 from swarm_async.snapshot import WorldSnapshot
 from swarm_async.summary import RunSummary
+from transport.auth import AuthenticatedTransport, Signer
 from transport.base import Transport
 from transport.impairments import (
     BernoulliLoss,
@@ -66,6 +69,7 @@ __all__ = [
     "link_impairment",
     "make_agent",
     "pause_on_signals",
+    "secured",
     "run_world",
     "solver_pool_for",
     "stop_on_signals",
@@ -139,6 +143,19 @@ def agent_transport(inner: Transport, policy: ImpairmentPolicy, uav: int,
     return ImpairedTransport(inner, policy, uav, **kwargs)
 
 
+def secured(transport: Transport, signer: Signer | None, scenario: Scenario, *,
+            close_inner: bool = True) -> Transport:
+    """``transport`` with authenticated messages when ``signer`` is given (every payload
+    sealed, every delivery checked before use: :mod:`transport.auth`; payloads above
+    ``network.max_message_bytes`` dropped before their tag is computed), else itself.
+    ``close_inner=False`` over a session shared by several agents."""
+    if signer is None:
+        return transport
+    return AuthenticatedTransport(transport, signer,
+                                  max_payload_bytes=scenario.network.max_message_bytes,
+                                  close_inner=close_inner)
+
+
 # --------------------------------------------------------------------------- agents
 
 
@@ -180,6 +197,7 @@ async def world_of(
     startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
     served: bool = False,
     allow_missing: bool = True,
+    authenticated: bool = False,
 ) -> AsyncIterator[World]:
     """The world of ``scenario`` on ``transport``, writing the results folder ``out_dir``,
     with its join desk answering (agents started, or restarted, through
@@ -188,7 +206,9 @@ async def world_of(
     and holds its liveliness token (how ``uav`` processes find the run). On exit the desk
     stops answering and the token goes. ``allow_missing`` False: the world ends with
     :class:`~agents.world.AgentsMissing` if a UAV has not come when the startup timeout
-    passes."""
+    passes. ``authenticated``: ``transport`` checks every message (:func:`secured`), so the
+    world also counts an agent's liveliness token only once admitted: by a join
+    (``served``) or as one of the run's first agents."""
     recorder = Recorder(out_dir, scenario, scenario_file)
     settle_s = 0.0 if transport_name == "memory" else ZENOH_SETTLE_S
     world = World(scenario, transport, run_id, recorder, transport_name=transport_name,
@@ -196,6 +216,8 @@ async def world_of(
                   allow_missing=allow_missing)
     if served:
         world.snapshot_key = world_key(run_id, "snapshot")
+    if authenticated:
+        world.admitted = set() if served else {(i, 0) for i in world.ids}
     desk = JoinDesk(world)
     await desk.start()
     token = await transport.declare_liveliness(world_token_key(run_id)) if served else None

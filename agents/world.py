@@ -139,6 +139,11 @@ class World:
         self.before_tick: Callable[[int], Awaitable[None]] | None = None
         # agent incarnations: 0 at the first start; agents.join.JoinDesk counts up at rejoins
         self.incarnation: dict[int, int] = dict.fromkeys(self.ids, 0)
+        # with authenticated messages: the (uav, incarnation) whose liveliness tokens count
+        # (a token carries no proof; a join does): the first agents of ``run``, those the
+        # join desk admitted and those a scheduled restart starts. None: every token counts
+        self.admitted: set[tuple[int, int]] | None = None
+        self._transport_rejected: dict[str, int] = {}  # the transport's drops, counted so far
         self._state_payloads: dict[int, bytes] = {}  # this tick's state messages, per UAV
         self._serving_tick: int | None = None  # tick whose answers are awaited
 
@@ -177,6 +182,9 @@ class World:
         if self.ending and not alive:
             return  # agents leave once told bye: that is the end of the run, not a loss
         rec = self.records[uav]
+        if alive and self.admitted is not None and (uav, incarnation) not in self.admitted:
+            self.telemetry.message_rejected(self.tick, "unauthenticated", key)
+            return  # a token nobody admitted (no authenticated join): it changes nothing
         if alive:
             if incarnation < self.incarnation[uav]:
                 return  # a superseded incarnation (e.g. a paused process waking up)
@@ -199,6 +207,26 @@ class World:
             if self._all_answered():
                 self._answered.set()
         self._alive_changed.set()
+
+    def admit(self, uav: int, incarnation: int) -> None:
+        """Let the liveliness token of ``uav``'s ``incarnation`` count (after an
+        authenticated join, or a restart this process starts itself)."""
+        if self.admitted is not None:
+            self.admitted.add((uav, incarnation))
+
+    def count_transport_rejections(self) -> None:
+        """Add what the world's transport dropped since the last call (an authenticating
+        layer's ``unauthenticated``, ``replay``, ``rate``...) to the world's rejected
+        messages: one ``rejected`` event per reason with its ``count``."""
+        counts = self.transport.rejected_counts()
+        if counts == self._transport_rejected:
+            return
+        for reason, total in sorted(counts.items()):
+            new = total - self._transport_rejected.get(reason, 0)
+            if new > 0:
+                self.telemetry.rejected += new
+                self.telemetry.event("rejected", self.tick, uav=0, reason=reason, count=new)
+        self._transport_rejected = dict(counts)
 
     # -- run ---------------------------------------------------------------------------
 
@@ -250,6 +278,7 @@ class World:
                 pass
             for s in subs:
                 s.close()
+            self.count_transport_rejections()
             summary = self.telemetry.summary(complete, self._last_messages())
             self.telemetry.event("run_end", self.tick, complete=complete, reason=reason)
             self.telemetry.recorder.finish(summary)
@@ -349,6 +378,7 @@ class World:
         requested before every live agent answered it."""
         sc = self.sc
         ts = sc.run.ts_s
+        self.count_transport_rejections()
         self._controls = {}
         self._answered.clear()
         with stage("world_serve"):

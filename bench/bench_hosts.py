@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 from swarm_async.formations import block_data, scenario_toml  # noqa: E402
 from swarm_async.summary import RunSummary  # noqa: E402
 from tests.hosts.netns import NamespaceHosts, namespaces_unavailable  # noqa: E402
+from transport.auth import RunKey  # noqa: E402
 
 CLI = Path(sys.executable).with_name("swarm-async")
 
@@ -42,7 +43,8 @@ def run_hosts(spec: Path, uavs: int, agent_hosts: int, work: Path) -> tuple[floa
     out = work / "hosts"
     logs = work / "logs"
     logs.mkdir()
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # the run key the world and the uav processes share (transport/auth.py)
+    env = dict(os.environ, PYTHONUNBUFFERED="1", SWARM_RUN_KEY=RunKey.generate().hex())
     with NamespaceHosts(1 + agent_hosts) as hosts:
         router = f"tcp/{hosts.address(0)}:7447"
         hosts.popen(0, [str(CLI), "router", "--listen", router], log=logs / "router.log", env=env)

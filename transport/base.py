@@ -24,6 +24,8 @@ exact for a transport that delivers every message at once and loses none (memory
   Default: no link counted, nothing lost;
 * the link-quality input :meth:`Transport.set_link_loss` -- per tick, the chance that a
   message from each sender is lost (a radio model's output). Default: ignored.
+* the drops of a checking layer, :meth:`Transport.rejected_counts` (by reason; see
+  :mod:`transport.auth`). Default: none.
 
 An agent calls them on whatever transport it holds and never asks which one it is.
 """
@@ -48,6 +50,7 @@ __all__ = [
     "TransportClosedError",
     "DeliveryCallback",
     "LivelinessCallback",
+    "Screen",
     "loop_dispatcher",
     "validate_sent_tick",
 ]
@@ -74,6 +77,9 @@ DeliveryCallback = Callable[[Delivery], None]
 
 LivelinessCallback = Callable[[str, bool], None]
 """Called with ``(token_key, alive)`` on the subscribing loop's thread."""
+
+Screen = Callable[[str, bytes, "int | None"], bool]
+"""``screen(key, payload, sent_tick)``: keep this delivery? (:meth:`Transport.subscribe_screened`)"""
 
 ArrivalCallback = Callable[[int, int | None], None]
 """Called with ``(sender_uav, sent_tick)`` for every UAV message reaching a receiver."""
@@ -142,6 +148,20 @@ class Transport(ABC):
         The callback always runs on the asyncio loop thread that called ``subscribe``.
         """
 
+    async def subscribe_screened(
+        self, key_expr: str, callback: DeliveryCallback, screen: Screen
+    ) -> Subscription:
+        """:meth:`subscribe`, but only deliveries for which ``screen(key, payload,
+        sent_tick)`` is true reach ``callback``. ``screen`` must be thread-safe and cheap:
+        a transport with receive threads (Zenoh) runs it there, before handing anything to
+        the loop, so what it drops costs the loop nothing. Default: on the loop."""
+
+        def screened(delivery: Delivery) -> None:
+            if screen(delivery.key, delivery.payload, delivery.sent_tick):
+                callback(delivery)
+
+        return await self.subscribe(key_expr, screened)
+
     @abstractmethod
     async def declare_liveliness(self, key: str) -> Subscription:
         """Declare a liveliness token on ``key``; ``close()`` on the result withdraws it."""
@@ -203,6 +223,12 @@ class Transport(ABC):
         ``sender`` to this receiver is lost, as known at ``tick`` (the receiver's world told
         it); it applies to the messages sent after ``tick``. Default: ignored (a plain
         transport models no radio)."""
+
+    def rejected_counts(self) -> dict[str, int]:
+        """Messages dropped on the way to this receiver by a checking layer (an
+        :class:`~transport.auth.AuthenticatedTransport`), by reason, cumulative. Default:
+        none."""
+        return {}
 
     def _tell_arrival(self, sender: int, sent_tick: int | None) -> None:
         """Tell every :meth:`watch_arrivals` callback of one arrival."""

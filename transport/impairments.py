@@ -474,6 +474,10 @@ class ImpairedTransport(Transport):
         """:meth:`link_counters` as a property."""
         return self.link_counters()
 
+    def rejected_counts(self) -> dict[str, int]:
+        """The inner transport's (this layer rejects nothing)."""
+        return self._inner.rejected_counts()
+
     def lost_sent_before(self, tick: int) -> int:
         """Copies lost of the messages sent before ``tick``, over every link. Unlike
         ``counters`` (which count at arrival), this does not depend on how early the

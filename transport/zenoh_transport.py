@@ -1,6 +1,9 @@
 """Zenoh transport: one peer session per process, explicit loopback endpoints, no multicast.
 
-Configuration applied by :meth:`ZenohTransport.open` (nothing is discovered implicitly):
+Configuration applied by :meth:`ZenohTransport.open` (nothing is discovered implicitly),
+on top of a Zenoh JSON5 configuration when one is given (``--zenoh-config FILE``:
+:func:`read_zenoh_config`; its TLS, authentication and access-control sections are kept,
+the settings below replace its own):
 
 * ``mode`` (default ``peer``), ``listen/endpoints`` and ``connect/endpoints`` exactly as given
   (an empty ``listen`` means *no* listener -- Zenoh's default peer listener ``tcp/[::]:0`` on
@@ -49,7 +52,9 @@ last; a peer that sees the token over a direct link has already received the sub
 declarations (declarations travel in order on one link), so its next put is heard.
 
 Threading: Zenoh invokes callbacks on its own threads. The callbacks here only copy bytes out
-(``sample.payload.to_bytes()``), parse the attachment and hand a :class:`Delivery` to the
+(``sample.payload.to_bytes()``), parse the attachment, run the subscription's screen if it
+has one (:meth:`ZenohTransport.subscribe_screened`: the authenticating layer's size and tag
+check, so a flood of forgeries never reaches the loop) and hand a :class:`Delivery` to the
 subscribing loop with ``loop.call_soon_threadsafe``; they never block or call Zenoh.
 """
 
@@ -60,11 +65,13 @@ import json
 import logging
 import socket
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any, Literal
 
 import zenoh
 
-from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Subscription, Transport
+from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Screen, Subscription
+from transport.base import Transport
 from transport.base import validate_sent_tick
 from transport.keys import validate_key, validate_key_expr
 
@@ -73,6 +80,8 @@ __all__ = [
     "free_tcp_port",
     "loopback_endpoint",
     "mesh_endpoints",
+    "read_zenoh_config",
+    "link_protocol",
     "encode_tick",
     "decode_tick",
 ]
@@ -128,14 +137,20 @@ def consecutive_ports(base: int | None, count: int) -> list[int]:
     return ports
 
 
-def loopback_endpoint(port: int) -> str:
-    """``tcp/127.0.0.1:<port>``."""
+Protocol = Literal["tcp", "tls"]
+
+
+def loopback_endpoint(port: int, protocol: Protocol = "tcp") -> str:
+    """``tcp/127.0.0.1:<port>`` (or ``tls/...``)."""
     if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:
         raise ValueError(f"port must be an int in 1..65535, got {port!r}")
-    return f"tcp/127.0.0.1:{port}"
+    if protocol not in ("tcp", "tls"):
+        raise ValueError(f"protocol must be 'tcp' or 'tls', got {protocol!r}")
+    return f"{protocol}/127.0.0.1:{port}"
 
 
-def mesh_endpoints(ports: Sequence[int], index: int) -> tuple[list[str], list[str]]:
+def mesh_endpoints(ports: Sequence[int], index: int,
+                   protocol: Protocol = "tcp") -> tuple[list[str], list[str]]:
     """``(listen, connect)`` for member ``index`` of a full mesh on loopback.
 
     Member ``i`` listens on ``ports[i]`` and connects to every ``ports[j]`` with ``j < i``, so
@@ -143,7 +158,34 @@ def mesh_endpoints(ports: Sequence[int], index: int) -> tuple[list[str], list[st
     """
     if not 0 <= index < len(ports):
         raise ValueError(f"index {index} out of range for {len(ports)} ports")
-    return [loopback_endpoint(ports[index])], [loopback_endpoint(p) for p in ports[:index]]
+    return ([loopback_endpoint(ports[index], protocol)],
+            [loopback_endpoint(p, protocol) for p in ports[:index]])
+
+
+def read_zenoh_config(path: Path) -> str:
+    """The text of the Zenoh JSON5 configuration file ``path``, checked by Zenoh itself
+    (its schema: an unknown or mistyped field is an error). ValueError naming the file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"--zenoh-config {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"--zenoh-config {path}: not UTF-8 text") from None
+    try:
+        zenoh.Config.from_json5(text)
+    except zenoh.ZError as exc:
+        raise ValueError(f"--zenoh-config {path}: {exc}") from None
+    return text
+
+
+def link_protocol(config: str | None) -> Protocol:
+    """The protocol of the loopback endpoints ``run`` and ``launch`` choose: ``tls`` when
+    the Zenoh configuration gives a TLS listen certificate
+    (``transport.link.tls.listen_certificate``), else ``tcp``."""
+    if not config:
+        return "tcp"
+    cert = zenoh.Config.from_json5(config).get_json("transport/link/tls/listen_certificate")
+    return "tls" if json.loads(cert) is not None else "tcp"
 
 
 def encode_tick(tick: int) -> bytes:
@@ -177,17 +219,20 @@ def build_config(
     gossip: bool = False,
     connect_retry_ms: int = 100,
     extra: Mapping[str, Any] | None = None,
+    base: str | None = None,
 ) -> zenoh.Config:
     """The :class:`zenoh.Config` used by :meth:`ZenohTransport.open` (see module docstring).
 
-    ``extra`` maps config paths (``"transport/unicast/lowlatency"``) to JSON-serialisable
-    values, inserted last (escape hatch).
+    ``base``: a Zenoh JSON5 configuration to start from (:func:`read_zenoh_config`); the
+    settings of the module docstring replace its own. ``extra`` maps config paths
+    (``"transport/unicast/lowlatency"``) to JSON-serialisable values, inserted last
+    (escape hatch).
     """
     if mode not in ("peer", "client", "router"):
         raise ValueError(f"mode must be 'peer', 'client' or 'router', got {mode!r}")
     if isinstance(connect_retry_ms, bool) or not isinstance(connect_retry_ms, int) or connect_retry_ms <= 0:
         raise ValueError(f"connect_retry_ms must be a positive int, got {connect_retry_ms!r}")
-    cfg = zenoh.Config()
+    cfg = zenoh.Config.from_json5(base) if base else zenoh.Config()
     cfg.insert_json5("mode", json.dumps(mode))
     cfg.insert_json5("listen/endpoints", json.dumps(_check_endpoints("listen", listen)))
     cfg.insert_json5("connect/endpoints", json.dumps(_check_endpoints("connect", connect)))
@@ -281,8 +326,10 @@ class ZenohTransport(Transport):
         connect_retry_ms: int = 100,
         congestion_control: Congestion = "block",
         extra_config: Mapping[str, Any] | None = None,
+        base_config: str | None = None,
     ) -> ZenohTransport:
-        """Open a session with explicit endpoints (see module docstring); runs in a thread.
+        """Open a session with explicit endpoints (see module docstring), starting from the
+        Zenoh JSON5 configuration ``base_config`` when given; runs in a thread.
 
         Raises ``zenoh.ZError`` if Zenoh refuses (e.g. a listen port already in use).
         """
@@ -293,6 +340,7 @@ class ZenohTransport(Transport):
             gossip=gossip,
             connect_retry_ms=connect_retry_ms,
             extra=extra_config,
+            base=base_config,
         )
         if congestion_control not in ("block", "drop"):
             raise ValueError(
@@ -336,6 +384,12 @@ class ZenohTransport(Transport):
 
     async def subscribe(self, key_expr: str, callback: DeliveryCallback) -> Subscription:
         """Declare a Zenoh subscriber; deliveries are posted to the calling loop."""
+        return await self.subscribe_screened(key_expr, callback, None)
+
+    async def subscribe_screened(self, key_expr: str, callback: DeliveryCallback,
+                                 screen: Screen | None) -> Subscription:
+        """:meth:`subscribe` with ``screen`` run on the Zenoh thread, before anything is
+        posted to the loop: a delivery it refuses never reaches the loop."""
         self._check_open(f"subscribe to {key_expr!r}")
         validate_key_expr(key_expr)
         loop = asyncio.get_running_loop()
@@ -356,6 +410,9 @@ class ZenohTransport(Transport):
                     payload=sample.payload.to_bytes(),
                     sent_tick=decode_tick(att.to_bytes()) if att is not None else None,
                 )
+                if screen is not None and not screen(delivery.key, delivery.payload,
+                                                     delivery.sent_tick):
+                    return
             except Exception:  # never let an exception escape into Zenoh
                 _log.exception("dropping undecodable sample")
                 return

@@ -18,6 +18,7 @@ import pytest
 
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
 from swarm_async.summary import RunSummary
+from transport.auth import RUN_KEY_ENV, RunKey
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE1 = ROOT / "scenarios" / "paper_example1.toml"
@@ -108,8 +109,14 @@ def assert_own_traffic_only(s: dict[str, Any], scenario: Scenario, out: Path) ->
 # -- command line ------------------------------------------------------------------------
 
 
+#: the run key every ``world`` and ``uav`` process of a test shares (transport/auth.py)
+TEST_RUN_KEY = RunKey.generate().hex()
+
+
 def cli_env() -> dict[str, str]:
-    return dict(os.environ, PYTHONUNBUFFERED="1")
+    """The environment of a test's ``swarm-async`` processes: unbuffered, with the run key
+    (``world`` and ``uav`` processes of one run must share one)."""
+    return dict(os.environ, PYTHONUNBUFFERED="1", **{RUN_KEY_ENV: TEST_RUN_KEY})
 
 
 def run_cli(args: list[str], *, timeout: float, cwd: Path) -> subprocess.CompletedProcess[str]:

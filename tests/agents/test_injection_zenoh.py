@@ -3,7 +3,9 @@
 The run listens on fixed loopback ports (``transport.base_port``); an outside session
 connects to every one of them and publishes, at a few ticks, the same volley of malformed,
 oversized, NaN-carrying, wrong-version, foreign-run, wrong-horizon and wrong-sender payloads
-as the memory-bus injection test, on the keys the world and the agents subscribe to.
+as the memory-bus injection test, on the keys the world and the agents subscribe to. The
+run authenticates its messages (the default over Zenoh) and the outside session has no run
+key: each of them is dropped by the authenticating layer before it is decoded.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from swarm_async.scenario import parse_scenario
 from tests.agents.conftest import SHORT_S, assert_whole_ticks, events_of, example1, rows_of
 from tests.agents.test_injection import INJECT_AT, RUN, volley
 from tests.agents.test_zenoh_runs import free_port_range
+from transport.auth import ENVELOPE_BYTES
 from transport.keys import control_key, prediction_key, world_key, world_state_key
 from transport.zenoh_transport import ZenohTransport, loopback_endpoint
 
@@ -38,8 +41,8 @@ async def test_garbage_from_a_foreign_zenoh_session_is_counted_and_dropped(tmp_p
 
     def on_state(delivery) -> None:  # the world's real states tell which tick is served
         try:
-            tick = json.loads(delivery.payload)["tick"]
-        except (ValueError, TypeError, KeyError):
+            tick = json.loads(delivery.payload[ENVELOPE_BYTES:])["tick"]
+        except (ValueError, TypeError, KeyError, RecursionError):
             return  # our own garbage on that key
         if isinstance(tick, int):
             ticks.put_nowait(tick)
@@ -89,5 +92,5 @@ async def test_garbage_from_a_foreign_zenoh_session_is_counted_and_dropped(tmp_p
     controls = [control_key(RUN, i) for i in sc.uav_ids]
     assert s.world_rejected == n * sum(per_key[k] for k in controls)
     reasons = Counter(e["reason"].split(":")[0] for e in events_of(out) if e["type"] == "rejected")
-    assert set(reasons) == {"malformed", "version", "oversized", "foreign-run", "bad-horizon",
-                            "sender-mismatch"}
+    # before any decoding: too large to be checked, or not sealed with the run key
+    assert set(reasons) == {"unauthenticated", "oversized"}

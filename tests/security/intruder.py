@@ -1,0 +1,148 @@
+"""An intruder on a run's Zenoh network: it has the transport (an endpoint to connect to)
+but not the run key.
+
+* :class:`Forger` -- the attack of issue 24: subscribes to ``swarm/*/uav/*/prediction``,
+  and for every prediction of the victim UAV publishes, on the victim's key with the same
+  tick, altered copies (sequence number and incarnation raised, every predicted state
+  moved onto the target UAV's position) three ways -- bare JSON, sealed with a key of its
+  own, and spliced behind the genuine envelope -- plus a verbatim replay of the genuine
+  message;
+* :func:`flood` -- as many messages a second as it can (at least ``rate``) on one key;
+* ``python -m tests.security.intruder flood --connect E --key K --seconds S [--rate R]``
+  runs the flood in a process of its own (so it does not share the run's interpreter):
+  it prints ``ready`` once started, connects as a client as soon as the router listens,
+  floods and prints ``{"sent": n, "seconds": s}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import hashlib
+import json
+import sys
+import time
+from typing import Any
+
+from transport.auth import ENVELOPE_BYTES, AuthenticatedTransport, RunKey, Signer
+from transport.base import Delivery, Transport
+from transport.keys import sender_of
+from transport.memory import MemoryBus, MemoryTransport
+
+
+class Forger:
+    """Forges the victim's predictions (module docstring) on ``transport``."""
+
+    def __init__(self, transport: Transport, *, victim: int = 1, target: int = 2) -> None:
+        self.transport = transport
+        self.victim = victim
+        self.target = target
+        self.target_state: list[float] | None = None
+        self.rounds = 0  # genuine predictions of the victim answered with forgeries
+        self.published = 0  # messages the forger put on the victim's key
+        self._own: set[bytes] = set()  # digests of what it published (it hears itself)
+        self._tasks: set[asyncio.Task[None]] = set()
+        # the forger's own key: a well-formed envelope that fails the check
+        self._sealer = AuthenticatedTransport(MemoryTransport(MemoryBus()), Signer(RunKey.generate()))
+
+    async def start(self) -> None:
+        await self.transport.subscribe("swarm/*/uav/*/prediction", self._on_prediction)
+
+    def _on_prediction(self, d: Delivery) -> None:
+        if hashlib.sha256(d.payload).digest() in self._own:
+            return
+        sender = sender_of(d.key)
+        body = _json_of(d.payload)
+        if body is None or body.get("kind") != "prediction":
+            return
+        if sender == self.target:
+            self.target_state = body["states"][0]
+            return
+        if sender != self.victim or self.target_state is None:
+            return
+        forged = dict(body, seq=body["seq"] + 1000, incarnation=body["incarnation"] + 5,
+                      states=[list(self.target_state)] * len(body["states"]))
+        text = json.dumps(forged).encode()
+        copies = [
+            text,  # bare: no envelope
+            self._sealer.signer.seal(d.key, text, d.sent_tick),  # sealed with another key
+            d.payload[:ENVELOPE_BYTES] + text,  # the genuine envelope, another payload
+            d.payload,  # a replay, verbatim
+        ]
+        self.rounds += 1
+        for payload in copies:
+            self._own.add(hashlib.sha256(payload).digest())
+            task = asyncio.get_running_loop().create_task(
+                self.transport.publish(d.key, payload, sent_tick=d.sent_tick))
+            self._tasks.add(task)
+            task.add_done_callback(self._tasks.discard)
+        self.published += len(copies)
+
+    async def drain(self) -> None:
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+
+
+def _json_of(payload: bytes) -> dict[str, Any] | None:
+    """The JSON object of a payload, sealed (behind an envelope) or bare."""
+    for start in (ENVELOPE_BYTES, 0):
+        try:
+            value = json.loads(payload[start:])
+        except ValueError:
+            continue
+        if isinstance(value, dict):
+            return value
+    return None
+
+
+async def flood(transport: Transport, key: str, seconds: float, *, rate: float,
+                tick: int = 0, size: int = 200) -> int:
+    """Publish ``rate`` messages a second on ``key`` for ``seconds`` (in bursts of 100,
+    paced by the clock); each burst carries a sender tick one more than the last (so a
+    per-tick bound is not enough by itself). Returns the number published."""
+    loop = asyncio.get_running_loop()
+    payload = bytes(size)
+    start = loop.time()
+    end = start + seconds
+    sent = 0
+    while (now := loop.time()) < end:
+        due = (now - start) * rate
+        if sent >= due:
+            await asyncio.sleep(min(0.005, (sent - due) / rate))
+            continue
+        for _ in range(100):
+            await transport.publish(key, payload, sent_tick=tick)
+        sent += 100
+        tick += 1
+    return sent
+
+
+async def _flood_main(args: argparse.Namespace) -> None:
+    from agents.hosts import open_client
+
+    print("ready", flush=True)  # imported; connects as soon as the run's router listens
+    session = await open_client(args.connect, 30.0)  # a client of the run's router
+    try:
+        await asyncio.sleep(args.delay)
+        start = time.monotonic()
+        sent = await flood(session, args.key, args.seconds, rate=args.rate)
+        print(json.dumps({"sent": sent, "seconds": time.monotonic() - start}), flush=True)
+    finally:
+        await session.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m tests.security.intruder")
+    sub = p.add_subparsers(dest="attack", required=True)
+    f = sub.add_parser("flood")
+    f.add_argument("--connect", action="append", required=True)
+    f.add_argument("--key", required=True)
+    f.add_argument("--seconds", type=float, required=True)
+    f.add_argument("--rate", type=float, default=12_000.0, help="messages a second")
+    f.add_argument("--delay", type=float, default=0.0, help="wait before flooding, s")
+    args = p.parse_args(argv)
+    asyncio.run(_flood_main(args))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
