@@ -172,6 +172,21 @@ def add_host_arguments(p: argparse.ArgumentParser, *, world: bool) -> None:
                        help="the run to join (default: the one run of this scenario found)")
 
 
+def add_security_options(p: argparse.ArgumentParser, *, run_key: bool = True) -> None:
+    """``--zenoh-config`` (every command on Zenoh) and, with ``run_key``, the authenticated
+    messages' ``--run-key-file`` and ``--no-auth`` (docs/security.md)."""
+    p.add_argument("--zenoh-config", type=Path, default=None, metavar="FILE",
+                   help="a Zenoh JSON5 configuration (TLS, logins, access control) the "
+                        "project's settings (mode, endpoints, scouting off) are applied on")
+    if run_key:
+        p.add_argument("--run-key-file", type=Path, default=None, metavar="FILE",
+                       help="the run key (64 hex digits, mode 0600; created if missing, "
+                            "except by uav); default: SWARM_RUN_KEY, else run and launch "
+                            "make one")
+        p.add_argument("--no-auth", action="store_true",
+                       help="do not authenticate messages (a trusted network only)")
+
+
 # --------------------------------------------------------------------------- sweep
 
 

@@ -12,6 +12,7 @@ from swarm_async.cli.options import (
     add_publish_option,
     add_router_arguments,
     add_run_options,
+    add_security_options,
     add_sweep_arguments,
     add_sweep_merge_arguments,
     add_variant_options,
@@ -32,9 +33,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("scenario", type=Path)
     r = sub.add_parser("run", help="run a scenario in one process")
     add_run_options(r)
+    add_security_options(r)
     r.add_argument("--transport", choices=["memory", "zenoh"], default=None)
     la = sub.add_parser("launch", help="run with the world and every UAV in its own process")
     add_run_options(la)
+    add_security_options(la)
     rep = sub.add_parser("report", help="figures and report.md from a results folder")
     rep.add_argument("run_dir", type=Path)
     c = sub.add_parser("compare", help="event-triggered vs time-triggered over seeds")
@@ -64,11 +67,15 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--ids-per-process", type=int, default=None, metavar="M",
                     help="UAV agents per process (default: one UAV process per CPU, a UAV "
                          "that a kill/pause/restart fault names in its own)")
-    add_router_arguments(sub.add_parser("router", help="a Zenoh router for runs over several hosts"))
+    ro = sub.add_parser("router", help="a Zenoh router for runs over several hosts")
+    add_router_arguments(ro)
+    add_security_options(ro, run_key=False)
     wo = sub.add_parser("world", help="the world of a run over several hosts")
     add_run_options(wo)
     add_host_arguments(wo, world=True)
+    add_security_options(wo)
     ua = sub.add_parser("uav", help="UAV agents of a run over several hosts")
     add_run_options(ua)
     add_host_arguments(ua, world=False)
+    add_security_options(ua)
     return parser

@@ -1,9 +1,9 @@
 """Attacks from a Zenoh session that has the run's endpoint but not its run key.
 
-Each test flies Paper Example I (lockstep, a few seconds) over real Zenoh sessions on
-loopback twice, clean and under attack, and checks that the attack changed nothing --
-trajectory.csv byte for byte except the ``msg_rejected`` column, which counts the attack --
-and that every message of the attacker was dropped and counted."""
+Each test flies Paper Example I (lockstep, 8 s) over real Zenoh sessions on loopback under
+attack and checks that the attack changed nothing -- trajectory.csv byte for byte that of
+the clean flight (``clean_flight``) except the ``msg_rejected`` column, which counts the
+attack -- and that every message of the attacker was dropped and counted."""
 
 from __future__ import annotations
 
@@ -12,33 +12,30 @@ import json
 import subprocess
 import sys
 from collections import Counter
+from collections.abc import Awaitable, Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from collections.abc import Awaitable, Callable
-from typing import Any
-
 from agents.hosts import open_client
-from agents.join import JoinError, request_join
+from agents.join import JoinError, agent_role, request_join
 from agents.launcher import launch
 from agents.runner import RunOutcome, run_single_process
 from swarm_async.scenario import Scenario
 from tests.agents.conftest import EXAMPLE1, cli_env, events_of, example1, without_columns
 from tests.agents.test_zenoh_runs import free_port_range, with_base_port
+from tests.security.conftest import FLIGHT_S
 from tests.security.intruder import Forger
 from transport.auth import AuthenticatedTransport, RunKey, Signer
 from transport.base import Transport
-from transport.keys import prediction_key
+from transport.keys import liveliness_key, prediction_key
 from transport.zenoh_transport import ZenohTransport, loopback_endpoint
 
 pytestmark = pytest.mark.zenoh
 
-ATTACK_S = 8.0  # simulated seconds (16 ticks of Example I)
-
-
 def scenario_on(base: int) -> Scenario:
-    return with_base_port(example1(transport="zenoh", duration_s=ATTACK_S), base)
+    return with_base_port(example1(transport="zenoh", duration_s=FLIGHT_S), base)
 
 
 def assert_same_flight(clean: Path, attacked: Path) -> None:
@@ -86,7 +83,8 @@ async def attacked_run(sc: Scenario, out: Path, attack: Callable[[Transport], Aw
         await intruder.close()
 
 
-async def test_forging_client_against_a_zenoh_run_changes_nothing(tmp_path: Path) -> None:
+async def test_forging_client_against_a_zenoh_run_changes_nothing(
+        tmp_path: Path, clean_flight: Path) -> None:
     sc = scenario_on(free_port_range(len(example1().uav_ids) + 1))
     victim, target = 1, 2
     forger: Forger | None = None
@@ -97,19 +95,18 @@ async def test_forging_client_against_a_zenoh_run_changes_nothing(tmp_path: Path
         await forger.start()
 
     async with asyncio.timeout(120):
-        clean = await run_single_process(sc, tmp_path / "clean", EXAMPLE1)
         attacked = await attacked_run(sc, tmp_path / "attacked", forge)
     assert forger is not None
-    assert not clean.interrupted and not attacked.interrupted
+    assert not attacked.interrupted
     assert forger.rounds >= sc.run.ticks - 3, "the forger heard too little to test anything"
-    assert_same_flight(tmp_path / "clean", tmp_path / "attacked")
-    assert set(rejected_by_uav(tmp_path / "clean").values()) == {0}
+    assert_same_flight(clean_flight, tmp_path / "attacked")
+    assert set(rejected_by_uav(clean_flight).values()) == {0}
     rejected = rejected_by_uav(tmp_path / "attacked")
-    for uav in sc.uav_ids:
-        if victim in sc.neighbours(uav):
-            # every forged copy heard before its last answer: 4 a round, the last round
-            # (after the final tick) maybe not
-            assert 4 * (forger.rounds - 1) <= rejected[uav] <= forger.published, (uav, rejected)
+    for uav in sc.uav_ids:  # every UAV hears every other's predictions
+        if uav != victim:
+            # every forged copy heard before its last answer: 4 a round, the last two
+            # rounds (answered after the final ticks) maybe not
+            assert 4 * (forger.rounds - 2) <= rejected[uav] <= forger.published, (uav, rejected)
         else:
             assert rejected[uav] == 0, (uav, rejected)
     reasons = transport_reasons(tmp_path / "attacked")
@@ -117,27 +114,29 @@ async def test_forging_client_against_a_zenoh_run_changes_nothing(tmp_path: Path
     assert reasons["unauthenticated"] == 3 * reasons["replay"]
 
 
-async def test_a_join_without_the_key_is_refused_and_changes_nothing(tmp_path: Path) -> None:
-    """An intruder asks to join as UAV 1 (a new incarnation would supersede the real
-    agent): never answered; its liveliness token as a new incarnation is not admitted."""
-    from agents.join import agent_role
-    from transport.keys import liveliness_key
-
+async def test_forging_client_and_an_impostor_against_launch_change_nothing(
+        tmp_path: Path, clean_flight: Path) -> None:
+    """Against ``launch`` at once: the forging client, and an impostor that asks to join as
+    UAV 1 (a new incarnation would supersede the real agent) with a key of its own, then
+    declares UAV 1's incarnation 3 liveliness token. Nothing answers the join, the token is
+    not admitted, nothing forged is used."""
     sc = scenario_on(free_port_range(2))
-    key = RunKey.generate()
-    async with asyncio.timeout(120):
+    async with asyncio.timeout(150):
         intruder = await ZenohTransport.open(connect=[loopback_endpoint(sc.transport.base_port)])
+        forger = Forger(intruder)
+        await forger.start()
         world_ids: list[str] = []
+        refused: list[str] = []
 
         async def impostor() -> None:
             while not world_ids:
                 await asyncio.sleep(0.05)
             run_id = world_ids[0]
-            # the intruder seals its join with a key of its own: the world drops it
             foreign = AuthenticatedTransport(intruder, Signer(RunKey.generate()), close_inner=False)
-            with pytest.raises(JoinError, match="no world"):
+            try:
                 await request_join(foreign, sc, 1, run_id, timeout_s=1.0)
-            # and claims to be UAV 1's next incarnation
+            except JoinError as exc:
+                refused.append(str(exc))
             await intruder.declare_liveliness(liveliness_key(run_id, agent_role(1, 3)))
 
         def on_world(k: str, alive: bool) -> None:
@@ -147,52 +146,36 @@ async def test_a_join_without_the_key_is_refused_and_changes_nothing(tmp_path: P
         try:
             await intruder.subscribe_liveliness("swarm/*/alive/world", on_world)
             task = asyncio.create_task(impostor())
-            outcome = await launch(sc, tmp_path / "attacked", EXAMPLE1, run_key=key)
-            await task
-        finally:
-            await intruder.close()
-        clean = await launch(with_base_port(sc, free_port_range(2)), tmp_path / "clean",
-                             EXAMPLE1)
-    assert not outcome.interrupted and not clean.interrupted
-    assert_same_flight(tmp_path / "clean", tmp_path / "attacked")
-    events = events_of(tmp_path / "attacked")
-    assert not [e for e in events if e["type"] in ("agent_rejoined", "agent_lost", "join_refused")]
-    world_drops = [e for e in events if e["type"] == "rejected" and e["uav"] == 0]
-    assert {e["reason"] for e in world_drops} == {"unauthenticated"}
-    # 5 join requests in the second it tried (every 0.2 s), and the token
-    assert outcome.summary.world_rejected >= 5 + 1
-
-
-async def test_forging_client_against_launch_changes_nothing(tmp_path: Path) -> None:
-    sc = scenario_on(free_port_range(2))
-    async with asyncio.timeout(150):
-        await launch(with_base_port(sc, free_port_range(2)), tmp_path / "clean", EXAMPLE1)
-        intruder = await ZenohTransport.open(connect=[loopback_endpoint(sc.transport.base_port)])
-        try:
-            forger = Forger(intruder)
-            await forger.start()
             outcome = await launch(sc, tmp_path / "attacked", EXAMPLE1)
+            await task
             await forger.drain()
         finally:
             await intruder.close()
     assert not outcome.interrupted
     assert forger.rounds >= sc.run.ticks - 3
-    assert_same_flight(tmp_path / "clean", tmp_path / "attacked")
+    assert_same_flight(clean_flight, tmp_path / "attacked")
+    assert refused and "no world" in refused[0]  # never answered
+    events = events_of(tmp_path / "attacked")
+    assert not [e for e in events if e["type"] in ("agent_rejoined", "agent_lost", "join_refused")]
+    world_drops = [e for e in events if e["type"] == "rejected" and e["uav"] == 0]
+    assert {e["reason"] for e in world_drops} == {"unauthenticated"}
+    # its join requests in the second it tried (one every 0.2 s), and the token
+    assert outcome.summary.world_rejected >= 5 + 1
     rejected = rejected_by_uav(tmp_path / "attacked")
     for uav in sc.uav_ids:
-        if 1 in sc.neighbours(uav):
-            assert 4 * (forger.rounds - 1) <= rejected[uav] <= forger.published, (uav, rejected)
+        if uav != 1:
+            assert 4 * (forger.rounds - 2) <= rejected[uav] <= forger.published, (uav, rejected)
     assert set(transport_reasons(tmp_path / "attacked")) == {"unauthenticated", "replay"}
 
 
-async def test_a_flood_on_a_uav_key_is_dropped_and_changes_nothing(tmp_path: Path) -> None:
+async def test_a_flood_on_a_uav_key_is_dropped_and_changes_nothing(
+        tmp_path: Path, clean_flight: Path) -> None:
     """20,000 messages a second, from a process of its own, on UAV 1's prediction key
     through the whole flight: each neighbour of UAV 1 drops more than 10,000 a second of
     the run's wall time before decoding anything, and flies as it does without them."""
     sc = scenario_on(free_port_range(len(example1().uav_ids) + 1))
     run_id = "flood-run"
     async with asyncio.timeout(120):
-        await run_single_process(sc, tmp_path / "clean", EXAMPLE1, run_id=run_id)
         flooder = subprocess.Popen(
             [sys.executable, "-m", "tests.security.intruder", "flood",
              "--connect", loopback_endpoint(sc.transport.base_port),
@@ -207,11 +190,11 @@ async def test_a_flood_on_a_uav_key_is_dropped_and_changes_nothing(tmp_path: Pat
             flooder.kill()
             flooder.wait()
     assert not outcome.interrupted
-    assert_same_flight(tmp_path / "clean", tmp_path / "attacked")
+    assert_same_flight(clean_flight, tmp_path / "attacked")
     rejected = rejected_by_uav(tmp_path / "attacked")
     wall_s = outcome.summary.wall_time_s
-    for uav in sc.uav_ids:
-        if 1 in sc.neighbours(uav):
+    for uav in sc.uav_ids:  # every UAV hears every other's predictions
+        if uav != 1:
             assert rejected[uav] / wall_s >= 10_000, (uav, rejected[uav], wall_s)
         else:
             assert rejected[uav] == 0

@@ -14,7 +14,8 @@ import pytest
 
 from agents.hosts import RouterUnreachable, open_client, serve_uavs, serve_world
 from agents.runner import run_single_process
-from tests.agents.conftest import ROOT, EXAMPLE1, example1, without_columns
+from tests.agents.conftest import EXAMPLE1, ROOT, example1
+from tests.security.conftest import FLIGHT_S
 from tests.agents.test_zenoh_runs import free_port_range, with_base_port
 from transport.auth import RunKey, Signer
 from transport.base import Delivery
@@ -24,7 +25,6 @@ from transport.zenoh_transport import ZenohTransport, free_tcp_port, read_zenoh_
 pytestmark = pytest.mark.zenoh
 
 RECIPES = ROOT / "docs" / "zenoh"
-FLIGHT_S = 8.0
 
 
 def recipe(name: str, folder: Path, **replace: str) -> str:
@@ -82,20 +82,30 @@ async def test_mutual_tls_recipe_refuses_a_session_without_the_run_certificate(
             await router.close()
 
 
-async def test_a_zenoh_run_over_mutual_tls_flies_as_over_tcp(tmp_path: Path) -> None:
+async def test_a_zenoh_run_over_mutual_tls_flies_as_in_memory(
+        tmp_path: Path, clean_flight: Path) -> None:
     make_certs(tmp_path / "certs", "node")
     tls = recipe("tls.json5", tmp_path)
     sc = with_base_port(example1(transport="zenoh", duration_s=FLIGHT_S),
                         free_port_range(len(example1().uav_ids) + 1))
+    listening: list[bool] = []
+
+    async def probe() -> None:  # while it flies, its router takes no plain TCP client
+        await asyncio.sleep(0.3)
+        try:
+            await open_client([f"tcp/127.0.0.1:{sc.transport.base_port}"], 0.3)
+        except RouterUnreachable:
+            listening.append(False)
+        else:
+            listening.append(True)
+
     async with asyncio.timeout(120):
-        plain = await run_single_process(sc, tmp_path / "tcp", EXAMPLE1)
+        prober = asyncio.create_task(probe())
         over_tls = await run_single_process(sc, tmp_path / "tls", EXAMPLE1, zenoh_config=tls)
-        # its router listens on TLS only: a plain TCP client gets nowhere
-        with pytest.raises(RouterUnreachable):
-            await open_client([f"tcp/127.0.0.1:{sc.transport.base_port}"], 0.5)
-    assert not plain.interrupted and not over_tls.interrupted
+        await prober
+    assert not over_tls.interrupted and listening == [False]
     assert (tmp_path / "tls" / "trajectory.csv").read_bytes() == (
-        tmp_path / "tcp" / "trajectory.csv").read_bytes()
+        clean_flight / "trajectory.csv").read_bytes()
 
 
 def logins(folder: Path) -> dict[str, str]:
@@ -109,7 +119,7 @@ def logins(folder: Path) -> dict[str, str]:
 
 
 async def test_access_control_recipe_lets_each_login_publish_only_its_own_keys(
-        tmp_path: Path) -> None:
+        tmp_path: Path, clean_flight: Path) -> None:
     """Router, world and three UAVs (one client session each, in this process) with the
     login recipes; an intruder logged in as UAV 2 (it has the transport and a login, not
     the run key) publishes on UAV 1's key: the router drops it, so no agent even sees it.
@@ -145,11 +155,10 @@ async def test_access_control_recipe_lets_each_login_publish_only_its_own_keys(
         finally:
             for s in (*sessions.values(), intruder, router):
                 await s.close()
-        reference = await run_single_process(sc, tmp_path / "reference", EXAMPLE1)
-    assert summary.complete and not reference.interrupted
-    # the flight of a run in one process, and not one forged message reached an agent
-    assert without_columns(tmp_path / "acl" / "trajectory.csv") == without_columns(
-        tmp_path / "reference" / "trajectory.csv")
+    assert summary.complete
+    # the clean flight, and not one forged message reached an agent
+    assert (tmp_path / "acl" / "trajectory.csv").read_bytes() == (
+        clean_flight / "trajectory.csv").read_bytes()
     assert {u.messages.rejected for u in summary.uavs.values()} == {0}
 
 
