@@ -82,7 +82,8 @@ async def test_garbage_from_a_foreign_zenoh_session_is_counted_and_dropped(tmp_p
     n = len(INJECT_AT)
     per_key = Counter(key for key, _, _ in items)
     for uid in sc.uav_ids:
-        mine = [prediction_key(RUN, j) for j in sc.neighbours(uid)]
+        # every UAV hears every other UAV's predictions (neighbour or not)
+        mine = [prediction_key(RUN, j) for j in sc.uav_ids if j != uid]
         mine += [world_state_key(RUN, uid), world_key(RUN, "bye")]
         m = s.uavs[str(uid)].messages
         assert m.rejected == n * sum(per_key[k] for k in mine), (uid, m)
