@@ -111,7 +111,10 @@ async def test_forging_client_against_a_zenoh_run_changes_nothing(
             assert rejected[uav] == 0, (uav, rejected)
     reasons = transport_reasons(tmp_path / "attacked")
     assert set(reasons) == {"unauthenticated", "replay"}
-    assert reasons["unauthenticated"] == 3 * reasons["replay"]
+    # 3 forged copies and a replay per round, in that order: a receiver's count may stop
+    # between them at its last answer
+    others = len(sc.uav_ids) - 1
+    assert 3 * reasons["replay"] <= reasons["unauthenticated"] <= 3 * reasons["replay"] + 3 * others
 
 
 async def test_forging_client_and_an_impostor_against_launch_change_nothing(
