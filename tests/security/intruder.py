@@ -8,6 +8,8 @@ but not the run key.
   own, and spliced behind the genuine envelope -- plus a verbatim replay of the genuine
   message;
 * :func:`flood` -- as many messages a second as it can (at least ``rate``) on one key;
+* ``python -m tests.security.intruder forge --connect E`` runs the :class:`Forger` as a
+  client of the router at ``E`` until SIGTERM (prints ``subscribed``, then its counts);
 * ``python -m tests.security.intruder flood --connect E --key K --seconds S [--rate R]``
   runs the flood in a process of its own (so it does not share the run's interpreter):
   it prints ``ready`` once started, connects as a client as soon as the router listens,
@@ -130,9 +132,30 @@ async def _flood_main(args: argparse.Namespace) -> None:
         await session.close()
 
 
+async def _forge_main(args: argparse.Namespace) -> None:
+    from agents.hosts import open_client
+    from agents.wiring import stop_on_signals
+
+    stop = stop_on_signals()
+    session = await open_client(args.connect, 30.0)
+    try:
+        forger = Forger(session, victim=args.victim, target=args.target)
+        await forger.start()
+        print("subscribed", flush=True)
+        await stop.wait()
+        await forger.drain()
+        print(json.dumps({"rounds": forger.rounds, "published": forger.published}), flush=True)
+    finally:
+        await session.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m tests.security.intruder")
     sub = p.add_subparsers(dest="attack", required=True)
+    g = sub.add_parser("forge", help="the Forger until SIGTERM; prints its counts")
+    g.add_argument("--connect", action="append", required=True)
+    g.add_argument("--victim", type=int, default=1)
+    g.add_argument("--target", type=int, default=2)
     f = sub.add_parser("flood")
     f.add_argument("--connect", action="append", required=True)
     f.add_argument("--key", required=True)
@@ -140,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--rate", type=float, default=12_000.0, help="messages a second")
     f.add_argument("--delay", type=float, default=0.0, help="wait before flooding, s")
     args = p.parse_args(argv)
-    asyncio.run(_flood_main(args))
+    asyncio.run(_forge_main(args) if args.attack == "forge" else _flood_main(args))
     return 0
 
 

@@ -1,0 +1,61 @@
+"""The forging client on a lab network: three network-namespace hosts (router and world on
+one, UAV agents on two), the intruder a process on an agent host, a Zenoh client of the
+router on its real interface without the run key. Lockstep: the run writes the clean
+flight's trajectory.csv but for the column counting the forgeries, and each UAV other than
+the victim counts them."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.agents.conftest import CLI, EXAMPLE1, cli_env, summary_of, without_columns
+from tests.hosts.conftest import wait_for
+from tests.hosts.test_namespaces import PORT, finish, hosts, log  # noqa: F401 (fixture)
+from tests.hosts.netns import NamespaceHosts
+from tests.security.conftest import FLIGHT_S
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.multiprocess]
+
+
+def test_a_forging_client_on_a_three_host_network_changes_nothing(
+        tmp_path: Path, hosts: NamespaceHosts, clean_flight: Path) -> None:
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    router = f"tcp/{hosts.address(0)}:{PORT}"
+    opts = ["--duration", str(FLIGHT_S)]
+
+    def start(k: int, name: str, cmd: list[str]):
+        return hosts.popen(k, cmd, log=logs / f"{name}.log", env=cli_env(), cwd=logs)
+
+    start(0, "router", [str(CLI), "router", "--listen", router])
+    intruder = start(2, "intruder", [sys.executable, "-m", "tests.security.intruder", "forge",
+                                     "--connect", router])
+    wait_for("the intruder", lambda: "subscribed" in log(logs, "intruder"), 60)
+    out = tmp_path / "hosts"
+    world = start(0, "world", [str(CLI), "world", str(EXAMPLE1), "--connect", router, "--out",
+                               str(out), "--no-dashboard", *opts])
+    uavs = [start(1, "uav-a", [str(CLI), "uav", str(EXAMPLE1), "--connect", router,
+                               "--ids", "1,2", *opts]),
+            start(2, "uav-b", [str(CLI), "uav", str(EXAMPLE1), "--connect", router,
+                               "--ids", "3", *opts])]
+    assert finish(world, 120, logs, "world") == 0, log(logs, "world")
+    for proc, name in zip(uavs, ("uav-a", "uav-b")):
+        assert finish(proc, 30, logs, name) == 0, log(logs, name)
+    intruder.send_signal(signal.SIGTERM)
+    assert finish(intruder, 30, logs, "intruder") == 0, log(logs, "intruder")
+    counts = json.loads(log(logs, "intruder").strip().splitlines()[-1])
+    s = summary_of(out)
+    assert counts["rounds"] >= s.ticks - 3, counts
+    assert without_columns(out / "trajectory.csv", "msg_rejected") == without_columns(
+        clean_flight / "trajectory.csv", "msg_rejected")
+    for uav, u in s.uavs.items():
+        if uav != "1":
+            assert 4 * (counts["rounds"] - 2) <= u.messages.rejected <= counts["published"], (
+                uav, u.messages, counts)
+        else:
+            assert u.messages.rejected == 0
