@@ -106,15 +106,18 @@ def _events_array(path: Path) -> NDArray[Any]:
             if not isinstance(event, dict):
                 continue
             rest = {k: v for k, v in event.items() if k not in ("tick", "t", "type", "uav")}
-            uav = event.get("uav")
+            tick, t, uav = event.get("tick"), event.get("t"), event.get("uav")
             records.append((
-                int(event.get("tick", -1)), float(event.get("t", np.nan)),
-                str(event.get("type", "")), int(uav) if isinstance(uav, int) else -1,
+                tick if isinstance(tick, int) and not isinstance(tick, bool) else -1,
+                float(t) if isinstance(t, (int, float)) and not isinstance(t, bool) else np.nan,
+                str(event.get("type", "")),
+                uav if isinstance(uav, int) and not isinstance(uav, bool) else -1,
                 json.dumps(rest, separators=(",", ":")),
             ))
     width = max([len(r[4]) for r in records] + [1])
-    dtype = [("tick", np.int64), ("t", np.float64), ("type", "U24"), ("uav", np.int64),
-             ("data", f"U{width}")]
+    kind_width = max([len(r[2]) for r in records] + [1])
+    dtype = [("tick", np.int64), ("t", np.float64), ("type", f"U{kind_width}"),
+             ("uav", np.int64), ("data", f"U{width}")]
     return np.array(records, dtype=dtype)
 
 

@@ -193,3 +193,19 @@ def test_variants_are_labelled_by_what_they_replace() -> None:
     assert labels == ["vtg_dmpc-pso", "vtg_dmpc-sqp", "consensus_pd-pso", "consensus_pd-sqp"]
     with pytest.raises(ValueError, match="given twice"):
         variants(_short(), ["pso", "pso"])
+
+
+def test_events_of_any_shape_and_a_cut_last_line_are_read(tmp_path: Path) -> None:
+    from swarm_async.api import _events_array
+
+    path = tmp_path / "events.jsonl"
+    path.write_text(
+        '{"type":"run_start","tick":0,"t":0.0,"uavs":[1,2]}\n'
+        '{"type":"a_rather_long_event_type_name","uav":true,"tick":null}\n'
+        '[1, 2]\n'
+        '{"type":"solve","tick":3,"t":1.5,"uav":2,"cost":4.0}\n'
+        '{"type":"run_e')
+    events = _events_array(path)
+    assert list(events["type"]) == ["run_start", "a_rather_long_event_type_name", "solve"]
+    assert list(events["tick"]) == [0, -1, 3] and list(events["uav"]) == [-1, -1, 2]
+    assert json.loads(events["data"][2]) == {"cost": 4.0}
