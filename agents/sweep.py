@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import contextlib
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -462,6 +463,10 @@ def sweep_command(args: argparse.Namespace, faults: list[dict[str, Any]]) -> int
     out_dir = args.out or Path("runs") / f"sweep-{scenario.run.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     jobs = max(1, args.jobs)
     started = time.monotonic()
+    # SIGTERM (a scheduler's stop, kill PID) stops the sweep as Ctrl-C does: every finished
+    # run recorded. (A sweep started in the background by a non-interactive shell inherits
+    # an ignored SIGINT; SIGTERM still reaches it.)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         result = sweep(scenario, args.loss, args.delay_ticks, seeds, out_dir, args.scenario,
                        args.burst_length, safety_modes=args.safety,
@@ -479,6 +484,8 @@ def sweep_command(args: argparse.Namespace, faults: list[dict[str, Any]]) -> int
         print(f"interrupted: {stop.done} of {stop.total} runs recorded in {stop.out_dir}; "
               f"finish with the same command and --resume --out {stop.out_dir}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     elapsed = time.monotonic() - started
     print(render_markdown(result))
     n_runs = sum(c["runs"] for c in result["cells"])
@@ -488,6 +495,10 @@ def sweep_command(args: argparse.Namespace, faults: list[dict[str, Any]]) -> int
     print(f"written: {out_dir / 'sweep.json'}, {out_dir / 'sweep.md'}, rows: "
           + _rows_note(out_dir))
     return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _rows_note(out_dir: Path) -> str:
