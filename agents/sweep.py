@@ -369,6 +369,11 @@ def render_markdown(result: dict[str, Any]) -> str:
             f"{c['messages_per_uav_per_s']:.2f} | {number(e['mean'])} / {number(e['worst'])} | {number(c['min_separation_m'])} | "
             f"{number(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
+    disturbed = sum(c.get("runs_with_missed_ticks", 0) for c in cells)
+    if disturbed:
+        lines += ["", f"**{disturbed} run(s) missed a lockstep deadline** (`missed_ticks` in "
+                  "their rows: an overloaded machine applied stored plans): they are not the "
+                  "reproducible runs of their seeds."]
     failures = [(c, f) for c in cells for f in c["failing_runs"]]
     if failures:
         lines += ["", "Runs that did not survive (seed and results folder):", ""]

@@ -84,7 +84,7 @@ def _row(seed: int, **kw: object) -> dict[str, object]:
         "solves_per_uav": 80.0, "messages_dropped": 1, "messages_received": 9,
         "messages_per_uav_per_s": 2.0, "bytes_per_uav_per_s": 100.0, "survived": True,
         "safety_failure": False, "liveness_failure": False, "separation_breach": False,
-        "incursion": False, "problems": []}
+        "incursion": False, "problems": [], "missed_ticks": 0}
     row.update(kw)
     return row
 
@@ -95,6 +95,7 @@ def test_cell_counts_safety_and_liveness_apart_with_bounds_worst_case_and_seeds(
                     separation_breach=True, problems=["separation 41.0 m"])
     rows[41] = _row(42, settle_time_s=None, survived=False, liveness_failure=True,
                     problems=["never settled"])
+    rows[50] = _row(51, missed_ticks=3)  # an overloaded machine: not the reproducible run
     cell = cell_statistics(rows)
     assert (cell["runs"], cell["survived"], cell["failures"]) == (100, 98, 2)
     assert (cell["safety_failures"], cell["liveness_failures"]) == (1, 1)
@@ -105,6 +106,7 @@ def test_cell_counts_safety_and_liveness_apart_with_bounds_worst_case_and_seeds(
     assert [(f["seed"], f["kind"]) for f in cell["failing_runs"]] == [(17, "safety"),
                                                                      (42, "liveness")]
     assert cell["settled"] == 99
+    assert cell["runs_with_missed_ticks"] == 1
     assert cell["dropped_share"] == pytest.approx(0.1)
 
 
