@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -20,9 +19,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from swarm_async.obstacle_fields import with_random_obstacles
 from swarm_async.scenario import Scenario, with_overrides
-
-#: where a sweep's runs can fly (agents/sweep_backends.py): worker processes, Ray tasks
-BACKENDS = ("processes", "ray")
+from swarm_async.shards import BACKENDS as BACKENDS
+from swarm_async.shards import WHOLE as WHOLE
+from swarm_async.shards import Shard as Shard
+from swarm_async.shards import parse_shard as parse_shard
 
 __all__ = ["DIMENSIONS", "Dimension", "GridRun", "Shard", "SweepGrid", "grid_runs",
            "parse_shard", "partition_fault", "plan_digest", "run_scenario"]
@@ -167,35 +167,6 @@ def run_scenario(base: Scenario, grid: SweepGrid, run: GridRun) -> Scenario:
     if grid.random_obstacles is not None:
         sc = with_random_obstacles(sc, grid.random_obstacles)
     return sc
-
-
-@dataclass(frozen=True)
-class Shard:
-    """The ``index``-th (1-based) of ``count`` slices of a grid: every run whose canonical
-    position is ``index - 1`` modulo ``count`` (so each slice has some of every cell)."""
-
-    index: int
-    count: int
-
-    def __str__(self) -> str:
-        return f"{self.index}/{self.count}"
-
-    def holds(self, run: GridRun) -> bool:
-        return run.index % self.count == self.index - 1
-
-    def of(self, runs: Sequence[GridRun]) -> list[GridRun]:
-        return [r for r in runs if self.holds(r)]
-
-
-WHOLE = Shard(1, 1)
-
-
-def parse_shard(text: str) -> Shard:
-    """``"I/N"`` with 1 <= I <= N; ValueError naming ``--shard`` otherwise."""
-    m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", text)
-    if not m or not 1 <= int(m.group(1)) <= int(m.group(2)):
-        raise ValueError(f"--shard takes I/N with 1 <= I <= N (e.g. 2/3), got {text!r}")
-    return Shard(int(m.group(1)), int(m.group(2)))
 
 
 def plan_digest(bases: Sequence[Scenario], grid: SweepGrid) -> str:

@@ -12,7 +12,7 @@ from typing import Any
 
 from swarm_async.deployment import DEFAULT_ROUTER_LISTEN, DEFAULT_STARTUP_TIMEOUT_S, parse_ids
 from swarm_async.scenario import ScenarioError, fault_problems
-from swarm_async.sweep_grid import BACKENDS, WHOLE, Shard, parse_shard
+from swarm_async.shards import BACKENDS, WHOLE, Shard, parse_shard
 
 __all__ = [
     "add_fault_option",

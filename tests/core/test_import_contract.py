@@ -87,3 +87,18 @@ def test_only_the_lazy_api_re_export_of_the_package_is_allowed(tree_copy: Path) 
     _append(init, "from swarm_async.api import run_single_process  # noqa: F401,E402\n")
     assert [v.split(": ", 1)[1] for v in violations(tree_copy)] == [
         "swarm_async (scheme) imports swarm_async.api (front)"]
+
+
+def test_validate_loads_no_agent_transport_or_view() -> None:
+    """The command line imports the layers below it inside the commands that need them:
+    ``validate`` runs on the scheme alone (no agents, transport, Zenoh or view; the
+    controller registry it checks ``[controller] kind`` against loads the kernel)."""
+    code = ("import sys; from swarm_async.cli import main; "
+            "code = main(['validate', 'scenarios/paper_example1.toml']); "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & "
+            "{'agents', 'transport', 'zenoh', 'rich'} | "
+            "{m for m in sys.modules if m.startswith('swarm_async.view')})); sys.exit(code)")
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "[]", result.stdout
