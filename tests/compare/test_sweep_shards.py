@@ -91,7 +91,10 @@ def test_resume_after_sigint_loses_and_repeats_no_run(whole: Path, scenario_file
                "--loss", ",".join(f"{x:g}" for x in LOSSES),
                "--delay-ticks", ",".join(map(str, DELAYS)), "--seeds", str(len(SEEDS)),
                "--jobs", "2", "--out", str(out)]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Ctrl-C's default handling in the sweep even where this test runs in the background
+    # (a shell's background job inherits an ignored SIGINT)
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while len(list((out / "rows").glob("run-*.parquet"))) < 2:
         assert proc.poll() is None, proc.communicate()

@@ -9,6 +9,7 @@ from __future__ import annotations
 import re
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -21,6 +22,7 @@ pytestmark = [pytest.mark.zenoh, pytest.mark.multiprocess]
 
 EXAMPLE1 = ROOT / "scenarios" / "paper_example1.toml"
 PORT = 7448
+PAUSE_S = 7.0
 
 
 @pytest.fixture
@@ -46,7 +48,7 @@ def test_a_paused_then_killed_uav_process_on_its_host_rejoins_as_under_launch(
                            cwd=logs)
 
     router = f"tcp/{hosts.address(0)}:{PORT}"
-    opts = ["--duration", "60"]
+    opts = ["--duration", "120"]  # time left for the restarted process to join (it races the world)
     start(0, "router", ["router", "--listen", router])
     out = tmp_path / "run"
     world = start(0, "world", ["world", str(EXAMPLE1), "--connect", router, "--out", str(out),
@@ -55,18 +57,20 @@ def test_a_paused_then_killed_uav_process_on_its_host_rejoins_as_under_launch(
     common = ["--connect", router, "--run-id", run_id, *opts]
     start(1, "uav-a", ["uav", str(EXAMPLE1), "--ids", "1,2", *common])
     victim = start(2, "uav-b", ["uav", str(EXAMPLE1), "--ids", "3", *common])
-    wait_for("tick 20", lambda: any(e["tick"] >= 20 for e in live_events(out)), 90)
+    wait_for("tick 10", lambda: any(e["tick"] >= 10 for e in live_events(out)), 90)
 
     def missed_by_3() -> list[int]:
         return [e["tick"] for e in live_events(out)
                 if e["type"] == "agent_missed" and e["uav"] == 3]
 
-    victim.send_signal(signal.SIGSTOP)  # paused: answers no tick (the world waits, then moves on)
+    # paused for longer than the lockstep deadline (5 s: the world moves on without its
+    # answer) and shorter than the Zenoh session lease (10 s: it is not taken for gone)
+    victim.send_signal(signal.SIGSTOP)
     try:
-        wait_for("a tick missed by the paused UAV 3", missed_by_3, 30, poll=0.02)
+        time.sleep(PAUSE_S)
     finally:
         victim.send_signal(signal.SIGCONT)
-    paused_at = missed_by_3()[0]
+    paused_at = wait_for("a tick missed by the paused UAV 3", missed_by_3, 30)[0]
     wait_for("UAV 3 answering again", lambda: any(
         e["tick"] >= paused_at + 10 for e in live_events(out)), 60)
     victim.kill()
