@@ -429,12 +429,17 @@ class World:
             ]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=vec4(measured[i]), obstacles=seen, traffic=traffic,
-                           link_loss=self.env.loss_into(i, sorted(self.neighbours[i])))
+                           link_loss=self.env.loss_into(i, self._heard_by(i)))
             payload = encode(msg)
             self._state_payloads[i] = payload
             count("state_messages")
             count("state_bytes", len(payload))
             await self.transport.publish(world_state_key(self.run_id, i), payload, sent_tick=k)
+
+    def _heard_by(self, i: int) -> list[int]:
+        """The UAVs whose predictions UAV ``i`` hears (every other one: its neighbours
+        shape its formation, all keep it apart): the senders of its link-loss input."""
+        return [j for j in self.ids if j != i]
 
     def _sensed_traffic(self) -> dict[int, list[int]]:
         """``i -> ids j`` (sorted) of the other UAVs within ``mpc.traffic_range_m`` of UAV i,

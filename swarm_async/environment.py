@@ -89,7 +89,8 @@ class Environment:
         return self.loss
 
     def loss_into(self, receiver: int, senders: list[int]) -> dict[int, float]:
-        """``sender -> chance of loss`` of the links into ``receiver`` now (empty without radio)."""
+        """``sender -> chance of loss`` of the links from ``senders`` into ``receiver`` now
+        (empty without radio)."""
         if self.loss is None:
             return {}
         r = self.row[receiver]

@@ -161,7 +161,7 @@ class StateMsg(Envelope):
     obstacles: list[ObstacleInfo] = []
     traffic: list[TrafficInfo] = []
     final: bool = False
-    # [network.radio]: the chance that a message from each neighbour (sender id) to this UAV
+    # [network.radio]: the chance that a message from each other UAV (sender id) to this UAV
     # is lost, from the true positions at ``tick``: the receiver's link-quality input
     link_loss: dict[int, Annotated[float, Field(ge=0.0, le=1.0)]] = {}
 
