@@ -28,7 +28,7 @@ from swarm_async.faults import FaultSchedule
 from transport.base import Transport
 from transport.impairments import ImpairedTransport, ImpairmentPolicy, LinkWindow
 from transport.keys import prediction_key
-from transport.messages import PredictionMsg, StateMsg, encode
+from transport.messages import PredictionMsg, StateMsg, decode_frame, encode
 
 # -- network faults -------------------------------------------------------------------------
 
@@ -57,7 +57,7 @@ class SkewedTransport(ImpairedTransport):
         if key == self._own_prediction and sent_tick is not None:
             offset = self._offset_ticks(sent_tick)
             if offset:
-                msg = PredictionMsg.model_validate_json(payload)
+                msg = decode_frame(payload, key)  # its own prediction, a frame
                 payload = encode(msg.model_copy(update={"tick": max(0, msg.tick + offset)}))
         await super().publish(key, payload, sent_tick=sent_tick)
 

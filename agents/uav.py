@@ -51,6 +51,7 @@ from transport.messages import (
     RequestInfo,
     RequestMsg,
     StateMsg,
+    StateRows,
     TargetInfo,
     TrafficCountsWire,
     decode,
@@ -432,7 +433,7 @@ class UavAgent:
         if choice.kind == "prediction":
             msg = PredictionMsg(
                 run_id=run_id, sender=me, tick=tick, seq=self._seq,
-                states=[tuple(row) for row in decision.predicted_states.tolist()],
+                states=StateRows(decision.predicted_states),
                 tracker=is_tracker, target=target, obstacles=self.coord.obstacle_infos(),
                 leases=leases, requests=requests, incarnation=self.incarnation,
             )

@@ -1,18 +1,31 @@
-"""Versioned wire messages (JSON), strictly validated; bad ones are rejected with a reason.
+"""Versioned wire messages, strictly validated; bad ones are rejected with a reason.
 
 Every message carries ``v`` (schema version), ``kind``, ``run_id`` and the sender. Decoding
 checks, in order: size cap, JSON/schema (no extra fields, no NaN/inf, right types), run id,
 sender id against the key, and for predictions the horizon length. A failure raises
 :class:`MessageRejected` whose ``reason`` is one of :data:`REJECT_REASONS`; receivers count
 it and drop the message.
+
+Predictions travel in the compact **frame** (:func:`encode` of a :class:`PredictionMsg`,
+docs/results-format.md): a 12-byte head (:data:`FRAME_MAGIC`, the frame version
+:data:`FRAME_VERSION`, the number of state rows, the header's length), the header as JSON
+(every field but the states, validated by pydantic like any message) and the states as
+little-endian float64, decoded straight into a read-only array (:class:`StateRows`). Every
+other message, and a prediction in its JSON form (:func:`encode_json`; still accepted), is
+JSON.
 """
 
 from __future__ import annotations
 
 import json
-from typing import Annotated, Literal, TypeVar
+import struct
+from collections.abc import Iterator
+from typing import Annotated, Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler, ValidationError
+from pydantic_core import core_schema
 
 from transport.keys import sender_of
 
@@ -27,6 +40,85 @@ REJECT_REASONS = (
 
 Vec2 = tuple[float, float]
 Vec4 = tuple[float, float, float, float]
+
+#: the first bytes of a prediction frame (no JSON text starts with them)
+FRAME_MAGIC = b"\xa7SWP"
+#: the frame layout's version (a frame of another version is rejected as "version")
+FRAME_VERSION = 2
+#: magic (4 bytes), frame version (u8), pad (u8), state rows (u16), header length (u32), LE
+_FRAME_HEAD = struct.Struct("<4sBxHI")
+#: at most this many state rows in a prediction (the horizon check is separate)
+MAX_STATE_ROWS = 4096
+
+
+class StateRows:
+    """Predicted states, shape (rows, 4) float64, read-only and finite; a sequence of rows
+    (``len``, indexing and iteration give 4-tuples), an array to numpy (``np.asarray``
+    costs no copy), equal by value. Validated from rows of four numbers or an array."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, values: Any) -> None:
+        if isinstance(values, StateRows):
+            array = values.array
+        elif isinstance(values, np.ndarray):
+            array = np.array(values, dtype=np.float64, copy=True)
+        else:
+            if not isinstance(values, (list, tuple)):
+                raise ValueError("states must be a list of [px, py, v, theta] rows")
+            for row in values:
+                if (not isinstance(row, (list, tuple)) or len(row) != 4 or not all(
+                        isinstance(x, (int, float)) and not isinstance(x, bool) for x in row)):
+                    raise ValueError("every state row must be 4 numbers [px, py, v, theta]")
+            try:
+                array = np.array(values, dtype=np.float64).reshape(len(values), 4)
+            except (OverflowError, ValueError, TypeError):
+                raise ValueError("state values must be finite float64 numbers") from None
+        if array.ndim != 2 or array.shape[1] != 4:
+            raise ValueError(f"states must have shape (rows, 4), got {array.shape}")
+        if array.shape[0] > MAX_STATE_ROWS:
+            raise ValueError(f"at most {MAX_STATE_ROWS} state rows, got {array.shape[0]}")
+        if not np.all(np.isfinite(array)):
+            raise ValueError("states must be finite (no NaN or infinity)")
+        array.flags.writeable = False
+        self.array: NDArray[np.float64] = array
+
+    def __len__(self) -> int:
+        return int(self.array.shape[0])
+
+    def __getitem__(self, index: int) -> tuple[float, ...]:
+        return tuple(self.array[index].tolist())
+
+    def __iter__(self) -> Iterator[tuple[float, ...]]:
+        return (tuple(row) for row in self.array.tolist())
+
+    def __array__(self, dtype: Any = None, copy: bool | None = None) -> NDArray[Any]:
+        if dtype is None or np.dtype(dtype) == self.array.dtype:
+            return self.array.copy() if copy else self.array
+        return self.array.astype(dtype)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, StateRows):
+            return bool(np.array_equal(self.array, other.array))
+        if isinstance(other, (list, tuple)):
+            return [tuple(r) for r in other] == list(self)
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(self.array.tobytes())
+
+    def __repr__(self) -> str:
+        return f"StateRows({self.array.tolist()!r})"
+
+    @classmethod
+    def __get_pydantic_core_schema__(
+        cls, source: Any, handler: GetCoreSchemaHandler
+    ) -> core_schema.CoreSchema:
+        return core_schema.no_info_plain_validator_function(
+            cls,
+            serialization=core_schema.plain_serializer_function_ser_schema(
+                lambda rows: rows.array.tolist()),
+        )
 
 
 class Wire(BaseModel):
@@ -95,13 +187,12 @@ class RequestInfo(Wire):
     seq: int = Field(ge=0)
 
 
-class PredictionMsg(FromUav):
-    """UAV -> neighbours: predicted states for ticks tick..tick+Np, plus coordination."""
+class PredictionHeader(FromUav):
+    """A prediction without its states: what a prediction frame carries as JSON."""
 
     kind: Literal["prediction"] = "prediction"
     seq: int = Field(ge=0)
     tick: int = Field(ge=0)
-    states: list[Vec4]
     tracker: bool
     target: TargetInfo | None = None
     obstacles: list[ObstacleInfo] = []
@@ -109,6 +200,13 @@ class PredictionMsg(FromUav):
     incarnation: int = Field(default=0, ge=0, description="the sender's agent incarnation "
                              "(0 = first start; a restart counts up); (incarnation, seq) orders")
     requests: list[RequestInfo] = []
+
+
+class PredictionMsg(PredictionHeader):
+    """UAV -> neighbours: predicted states for ticks tick..tick+Np (rows px, py, v, theta),
+    plus coordination. On the wire as a frame (:func:`encode`)."""
+
+    states: StateRows
 
 
 class HeartbeatMsg(FromUavAtTick):
@@ -276,7 +374,70 @@ class MessageRejected(Exception):
 
 
 def encode(message: Wire) -> bytes:
+    """The wire bytes of ``message``: a frame for a prediction, JSON for the rest."""
+    if isinstance(message, PredictionMsg):
+        return encode_frame(message)
     return message.model_dump_json().encode("utf-8")
+
+
+def encode_json(message: Wire) -> bytes:
+    """The JSON form of any message (a prediction's states as rows of four numbers)."""
+    return message.model_dump_json().encode("utf-8")
+
+
+def encode_frame(message: PredictionMsg) -> bytes:
+    """A prediction frame: head, header JSON, states as little-endian float64."""
+    header = message.model_dump_json(exclude={"states"}).encode("utf-8")
+    states = message.states.array
+    return b"".join((
+        _FRAME_HEAD.pack(FRAME_MAGIC, FRAME_VERSION, states.shape[0], len(header)),
+        header, states.astype("<f8", copy=False).tobytes(),
+    ))
+
+
+def is_frame(payload: bytes) -> bool:
+    return payload[:4] == FRAME_MAGIC
+
+
+def wire_text(payload: bytes) -> str:
+    """Any payload as text: a valid prediction frame as the prediction's JSON form, anything
+    else decoded as UTF-8 (invalid bytes replaced), for a watcher's log."""
+    if is_frame(payload):
+        try:
+            return encode_json(decode_frame(payload, "?")).decode("utf-8")
+        except MessageRejected as exc:
+            return f"<rejected prediction frame: {exc}>"
+    return payload.decode("utf-8", "replace")
+
+
+def decode_frame(payload: bytes, key: str) -> PredictionMsg:
+    """A prediction frame's message (its run, sender and horizon not yet checked); raises
+    MessageRejected ("version", "malformed")."""
+    if len(payload) < _FRAME_HEAD.size:
+        raise MessageRejected("malformed", f"a {len(payload)}-byte prediction frame on {key}")
+    _, version, rows, header_len = _FRAME_HEAD.unpack_from(payload)
+    if version != FRAME_VERSION:
+        raise MessageRejected("version", f"prediction frame version {version} on {key}")
+    body = _FRAME_HEAD.size + header_len
+    if rows < 1 or rows > MAX_STATE_ROWS or len(payload) != body + rows * 32:
+        raise MessageRejected("malformed", f"frame of {len(payload)} bytes does not hold "
+                                           f"{rows} state rows on {key}")
+    try:
+        header = PredictionHeader.model_validate_json(payload[_FRAME_HEAD.size:body])
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        if where == "v":
+            raise MessageRejected("version", f"unsupported version on {key}") from None
+        raise MessageRejected("malformed", f"{where}: {first['msg']} on {key}") from None
+    try:  # straight from the bytes into the (copied, read-only) array, checked finite
+        states = StateRows(np.frombuffer(payload, dtype="<f8", count=rows * 4,
+                                         offset=body).reshape(rows, 4))
+    except ValueError as exc:
+        raise MessageRejected("malformed", f"states: {exc} on {key}") from None
+    fields = {name: getattr(header, name) for name in PredictionHeader.model_fields}
+    return PredictionMsg.model_construct(  # every field validated above
+        _fields_set=header.model_fields_set | {"states"}, **fields, states=states)
 
 
 WireT = TypeVar("WireT", bound=Wire)
@@ -294,6 +455,11 @@ def decode(
     """Validate ``payload`` as ``model`` received on ``key``; raise MessageRejected."""
     if len(payload) > max_bytes:
         raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
+    if is_frame(payload):
+        if model is not PredictionMsg:
+            raise MessageRejected("malformed", f"a prediction frame where a {model.__name__} "
+                                               f"was expected on {key}")
+        return _checked(decode_frame(payload, key), key, run_id, horizon)  # type: ignore[return-value]
     try:
         message = model.model_validate_json(payload)
     except ValidationError as exc:
@@ -302,6 +468,11 @@ def decode(
         if where == "v":
             raise MessageRejected("version", f"unsupported version on {key}") from None
         raise MessageRejected("malformed", f"{where}: {first['msg']} on {key}") from None
+    return _checked(message, key, run_id, horizon)
+
+
+def _checked(message: WireT, key: str, run_id: str, horizon: int | None) -> WireT:
+    """``message`` after the run, sender and horizon checks of :func:`decode`."""
     message_run_id = getattr(message, "run_id", None)  # every top-level message has one
     if message_run_id != run_id:
         raise MessageRejected("foreign-run", f"run {message_run_id!r} on {key}")
@@ -328,6 +499,8 @@ def decode_broadcast(
     if len(payload) > max_bytes:
         raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
     model: type[Wire] = PredictionMsg
+    if is_frame(payload):
+        return decode(model, payload, key=key, run_id=run_id, max_bytes=max_bytes, horizon=horizon)
     try:
         head = json.loads(payload)
     except (ValueError, RecursionError):  # not JSON: the prediction decode says why

@@ -18,6 +18,7 @@ from transport.messages import (
     RequestMsg,
     decode_broadcast,
     encode,
+    encode_json,
 )
 
 KEY = "swarm/run-a/uav/2/prediction"
@@ -58,7 +59,7 @@ def test_heartbeat_and_marker_are_small() -> None:
 
 @pytest.mark.parametrize("msg", SAMPLES[1:], ids=lambda m: m.kind)
 def test_extra_fields_wrong_types_version_run_and_sender_are_rejected(msg) -> None:
-    body = json.loads(encode(msg))
+    body = json.loads(encode_json(msg))
     assert rejected(json.dumps({**body, "extra": 1}).encode()) == "malformed"
     assert rejected(json.dumps({**body, "tick": -1}).encode()) == "malformed"
     assert rejected(json.dumps({**body, "tick": "soon"}).encode()) == "malformed"
@@ -70,20 +71,20 @@ def test_extra_fields_wrong_types_version_run_and_sender_are_rejected(msg) -> No
 
 
 def test_a_request_names_at_least_one_prediction() -> None:
-    body = json.loads(encode(SAMPLES[3]))
+    body = json.loads(encode_json(SAMPLES[3]))
     assert rejected(json.dumps({**body, "requests": []}).encode()) == "malformed"
     assert rejected(json.dumps({**body, "requests": [{"uav": 0, "seq": 1}]}).encode()) == "malformed"
 
 
 def test_a_heartbeat_with_prediction_fields_is_rejected_not_taken_for_a_prediction() -> None:
-    body = json.loads(encode(SAMPLES[0]))
+    body = json.loads(encode_json(SAMPLES[0]))
     assert rejected(json.dumps({**body, "kind": "heartbeat"}).encode()) == "malformed"
 
 
 def test_unknown_or_missing_kind_fails_as_a_prediction_always_did() -> None:
-    body = json.loads(encode(SAMPLES[1]))
+    body = json.loads(encode_json(SAMPLES[1]))
     assert rejected(json.dumps({**body, "kind": "gossip"}).encode()) == "malformed"
-    pred = json.loads(encode(SAMPLES[0]))
+    pred = json.loads(encode_json(SAMPLES[0]))
     del pred["kind"]  # kind defaults to prediction
     assert isinstance(decode(json.dumps(pred).encode()), PredictionMsg)
     assert rejected(b"[" * 4000) == "malformed"  # deeper than json.loads goes
@@ -107,7 +108,7 @@ def test_every_reject_reason_is_raised_and_documented() -> None:
 
     from transport.messages import REJECT_REASONS
 
-    good = json.loads(encode(SAMPLES[0]))
+    good = json.loads(encode_json(SAMPLES[0]))
     seen = {
         rejected(b"x" * 5000),
         rejected(b"not json"),

@@ -16,6 +16,7 @@ from transport.messages import (
     StateMsg,
     decode,
     encode,
+    encode_json,
 )
 
 KEY = "swarm/run-a/uav/2/prediction"
@@ -32,7 +33,7 @@ json_values = st.recursive(
 def valid_prediction(**changes) -> dict:
     msg = PredictionMsg(run_id="run-a", sender=2, seq=3, tick=7,
                         states=[(1.0, 2.0, 25.0, 0.1)] * (HORIZON + 1), tracker=False)
-    return {**json.loads(encode(msg)), **changes}
+    return {**json.loads(encode_json(msg)), **changes}
 
 
 @pytest.mark.parametrize("model", [PredictionMsg, StateMsg, ControlMsg])
