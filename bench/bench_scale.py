@@ -8,9 +8,9 @@ apex on wedge5's path, a tree of edges) in lockstep for ``--duration`` simulated
 
 * ``memory``: world and agents in this process on the in-memory bus (``run_single_process``,
   what ``swarm-async run FILE --transport memory --clock lockstep --no-dashboard`` does);
-* ``launch``: the world and each UAV in its own OS process over Zenoh (``swarm-async launch``),
-  only up to ``--launch-max`` UAVs (default 50: one Python process per UAV; above that the
-  start-up alone takes minutes on a 2-core machine). Skipped sizes are printed and listed.
+* ``launch``: the world in its own OS process and the UAVs in as many processes as CPUs
+  (``swarm-async launch``'s default), over Zenoh, up to ``--launch-max`` UAVs (default 1000).
+  Skipped sizes are printed and listed.
 
 Columns: ``wall_s`` the whole run as the caller sees it (start-up included), ``flight_s`` the
 world's own wall time (summary ``wall_time_s``: from the world's start, so under ``launch`` it
@@ -20,7 +20,10 @@ faster than real time). For memory runs also ``cpu_s`` (CPU seconds of the proce
 threads included) and ``loop_cpu_us_per_uav_tick`` (CPU of the event-loop thread, which runs
 the world, the bus and every agent's message handling, per UAV per tick): CPU times barely
 move with the machine's load, wall times do. The growth exponent per series is the least-squares slope of
-log(wall_per_sim_s) against log(N) (1 = linear in N).
+log(wall_per_sim_s) against log(N) (1 = linear in N). ``bench_solve_ms``: this machine's
+compiled-solve median (``bench/bench_solve.py``'s measurement, 100 problems) taken just
+before each run, so that every figure stands beside the machine's speed at that moment
+(``rtf_x_solve_ms`` = rtf x bench_solve_ms: the real-time factor scaled to a 1 ms solve).
 
 ``--profile N`` also profiles one memory run of N UAVs (event-triggered) with cProfile, the
 loop thread and every solver thread, and prints the top functions by own time.
@@ -49,6 +52,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
 from agents import runner  # noqa: E402
 from agents.launcher import launch  # noqa: E402
@@ -56,6 +60,7 @@ from agents.runner import run_single_process  # noqa: E402
 from agents.solver_pool import solver_threads  # noqa: E402
 from swarm_async.formations import block_data  # noqa: E402
 from swarm_async.scenario import parse_scenario  # noqa: E402
+from bench_solve import solve_median_ms  # noqa: E402
 
 TRIGGERS = ("event", "E1")
 LOCKSTEP_DEADLINE_S = 120.0
@@ -258,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=60.0, help="simulated s per run")
     p.add_argument("--triggers", type=_choices(TRIGGERS), default=list(TRIGGERS))
     p.add_argument("--deployments", type=_choices(DEPLOYMENTS), default=list(DEPLOYMENTS))
-    p.add_argument("--launch-max", type=int, default=50, help="largest N run under launch")
+    p.add_argument("--launch-max", type=int, default=1000, help="largest N run under launch")
     p.add_argument("--png", default=str(ROOT / "docs" / "figures" / "scale.png"),
                    help="curve of wall per simulated s against N ('' for none)")
     p.add_argument("--profile", type=int, default=None, metavar="N",
@@ -283,8 +288,9 @@ def main(argv: list[str] | None = None) -> int:
         f"{solver_threads()}, load average {os.getloadavg()[0]:.2f}, {a.duration:g} s simulated "
         f"per run, lockstep")
     say("| N | trigger | deployment | sim s | wall s | flight s | wall per sim s | real-time x "
-        "| start-up s | solves | solve ms median | missed ticks | CPU s | loop CPU us per UAV-tick |")
-    say("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        "| start-up s | solves | solve ms median | missed ticks | CPU s | loop CPU us per UAV-tick "
+        "| bench_solve ms | real-time x at 1 ms solve |")
+    say("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     rows: list[dict[str, Any]] = []
     skipped: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -294,17 +300,20 @@ def main(argv: list[str] | None = None) -> int:
                     if dep == "launch" and n > a.launch_max:
                         skipped.append({"n": n, "trigger": trig, "deployment": dep,
                                         "reason": f"launch only up to --launch-max {a.launch_max}"})
-                        say(f"| {n} | {'{E2,E4,E5}' if trig == 'event' else 'E1'} | launch | skipped: above --launch-max {a.launch_max} "
-                            "(one process per UAV) |")
+                        say(f"| {n} | {'{E2,E4,E5}' if trig == 'event' else 'E1'} | launch | skipped: above --launch-max {a.launch_max} |")
                         continue
                     out = Path(tmp) / f"{dep}-{trig}-{n}"
+                    bench_ms = solve_median_ms()
                     r = asyncio.run(fly(n, trig, dep, a.duration, out))
+                    r["bench_solve_ms"] = round(bench_ms, 3)
+                    r["rtf_x_solve_ms"] = round(r["rtf"] * bench_ms, 3) if r["rtf"] else None
                     rows.append(r)
                     say(f"| {n} | {'{E2,E4,E5}' if trig == 'event' else 'E1'} | {dep} | "
                         f"{r['sim_s']:g} | {r['wall_s']:.2f} | {r['flight_s']:.2f} | "
                         f"{r['wall_per_sim_s']:.3f} | {r['rtf']:.2f} | {r['startup_s']:.2f} | "
                         f"{r['solves']} | {r['solve_ms_median'] or 0:.1f} | {r['missed_ticks']} | "
-                        f"{_opt(r['cpu_s'], '.2f')} | {_opt(r['loop_cpu_us_per_uav_tick'], '.0f')} |",
+                        f"{_opt(r['cpu_s'], '.2f')} | {_opt(r['loop_cpu_us_per_uav_tick'], '.0f')} | "
+                        f"{r['bench_solve_ms']:.2f} | {_opt(r['rtf_x_solve_ms'], '.2f')} |",
                         flush=True)
                     if not r["valid"]:
                         say(f"  ^ INVALID: {r['missed_ticks']} missed UAV-ticks (an agent failed or "

@@ -74,6 +74,28 @@ def build_problem(seed: int, s_tracker: float = 1600.0) -> tuple[LocalController
     return ctrl, problem
 
 
+def solve_median_ms(problems: int = 100, seed: int = 1) -> float:
+    """This machine's compiled-solve median right now, ms: the first measurement of
+    :func:`main` (Example I's tracker, warm-started, one solve at a time) on ``problems``
+    problems, for benches that print their figures beside it."""
+    ctrl, _ = build_problem(seed)
+    cfg = ctrl.scenario.pso
+    path = nominal_path(ctrl.scenario)
+    stations = np.linspace(300.0, path.length - 300.0, problems)
+    compiled = [kernel_problem(build_problem(seed + k, float(s))[1]) for k, s in enumerate(stations)]
+    rng = np.random.default_rng(seed)
+    warms = []
+    for kp in compiled:
+        first = solve_fhocp(kp, cfg, rng).best
+        warms.append(np.vstack([first[1:], first[-1:]]))
+    times = []
+    for kp, warm in zip(compiled, warms):
+        started = time.perf_counter()
+        solve_fhocp(kp, cfg, rng, warm)
+        times.append(time.perf_counter() - started)
+    return float(np.median(times) * 1e3)
+
+
 def naive_stage_costs(problem: LocalProblem, controls: np.ndarray) -> np.ndarray:
     """The same running cost as ``cost.stage_costs``, one particle and one step at a time."""
     w, lim = problem.weights, problem.limits
