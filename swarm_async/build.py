@@ -7,7 +7,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm_async.model import integrate_exact, euler_step
+from swarm_async.model import euler_step
+from swarm_async.tick_math import rk4_step
 from swarm_async.paths import VirtualPath
 from swarm_async.scenario import Scenario
 from swarm_async.vtg import GuidanceParams
@@ -83,7 +84,10 @@ def advance_true_state(
     if wcfg.accel_noise_std > 0 or wcfg.turn_noise_std > 0:
         u = u + rng.normal(0.0, [wcfg.accel_noise_std, wcfg.turn_noise_std])
     ts = scenario.run.ts_s
-    nxt = integrate_exact(state, u, ts) if wcfg.integrator == "rk4" else euler_step(state, u, ts)
+    if wcfg.integrator == "rk4":  # model.integrate_exact's RK4, compiled
+        nxt = rk4_step(np.asarray(state, dtype=np.float64), np.asarray(u, dtype=np.float64), ts, 4)
+    else:
+        nxt = euler_step(state, u, ts)
     if wind_mps is not None:
         nxt[:2] += ts * np.asarray(wind_mps, dtype=float)
     nxt[2] = np.clip(nxt[2], lim.v_min, lim.v_max)

@@ -37,7 +37,7 @@ from swarm_async.safety import (
 )
 from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.stage_clock import stage
-from swarm_async.tick_math import align_neighbours, rollout_from
+from swarm_async.tick_math import align_neighbours, extrapolated_positions, rollout_from
 from swarm_async.triggers import TriggerContext, TriggerSet
 from swarm_async.vtg import (
     GuidanceParams,
@@ -169,6 +169,7 @@ class LocalController:
     guidance_params: GuidanceParams = field(init=False)
     hard: bool = field(init=False)  # safety.mode == "hard"
     _steps: NDArray[np.int64] = field(init=False, repr=False)
+    _float_steps: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -181,6 +182,7 @@ class LocalController:
             elif e.b == self.uav:
                 self.edges[e.a] = (e.distance_m, e.angle_rad + np.pi)
         self._steps = np.arange(1, sc.mpc.horizon + 1)  # horizon steps 1 .. Np
+        self._float_steps = self._steps.astype(np.float64)
         lim = sc.mpc.limits
         self.guidance_params = GuidanceParams(
             sc.vtg.t_h_line_s, sc.vtg.t_h_arc_s, sc.vtg.k_v, lim.v_min, lim.v_max
@@ -233,15 +235,19 @@ class LocalController:
             radii = np.array([o.radius_m + 0.5 * o.safe_distance_m for o in obs.obstacles])
         else:
             centers, radii = np.zeros((0, 2)), np.zeros(0)
-        sensed = {
-            j: extrapolate(obs.traffic[j], self._steps, ts)[:, :2] for j in sorted(obs.traffic)
-        }
+        traffic_ids = sorted(obs.traffic)
+        sensed: dict[int, Array] = {}
+        if traffic_ids:  # every sensed UAV coasted over the horizon at once (model.extrapolate's)
+            coasted = extrapolated_positions(
+                np.array([obs.traffic[j] for j in traffic_ids], dtype=np.float64),
+                self._float_steps, ts)
+            sensed = {j: coasted[index] for index, j in enumerate(traffic_ids)}
         # the separation penalty acts on sensed non-neighbours (neighbours: their predictions)
         others = [sensed[j] for j in sensed if j not in self.edges]
         traffic = np.stack(others) if others else None
         hard: dict[str, object] = {}
         if self.hard:
-            hard = self._hard_constraints(obs, ids, neighbour_positions, sensed, centers)
+            hard = self._hard_constraints(obs, ids, neighbour_positions, sensed, centers, now)
         problem = LocalProblem(
             state=np.asarray(obs.state, dtype=float),
             ts=ts,
@@ -270,8 +276,10 @@ class LocalController:
         neighbour_positions: Array,
         sensed: Mapping[int, Array],
         centers: Array,
+        partners_now: Mapping[int, Array] | None = None,
     ) -> dict[str, object]:
-        """The hard constraints of ``safety.mode = "hard"`` (see swarm_async.safety)."""
+        """The hard constraints of ``safety.mode = "hard"`` (see swarm_async.safety);
+        ``partners_now``: the partners' positions at this tick, when already aligned."""
         sc = self.scenario
         safety, limits = sc.safety, sc.mpc.limits
         keep_positions: list[Array] = []
@@ -280,7 +288,9 @@ class LocalController:
         for index, j in enumerate(ids):
             prediction = obs.neighbours[j]
             staleness = prediction_staleness_s(obs.tick - prediction.tick, self.ts)
-            gap_now = float(np.hypot(*(prediction.states_at(np.array([obs.tick]), self.ts)[0, :2] - here)))
+            at_tick = (partners_now[j] if partners_now is not None and j in partners_now
+                       else prediction.states_at(np.array([obs.tick]), self.ts)[0, :2])
+            gap_now = float(np.hypot(*(at_tick - here)))
             keep_positions.append(neighbour_positions[index])
             keep_radii.append(
                 keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now,

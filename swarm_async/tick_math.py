@@ -20,7 +20,8 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-__all__ = ["aligned_positions", "align_neighbours", "rollout_from"]
+__all__ = ["aligned_positions", "align_neighbours", "extrapolated_positions", "rollout_from",
+           "rk4_step"]
 
 
 class _Prediction(Protocol):
@@ -100,3 +101,49 @@ def rollout_from(state: Array, controls: Array, ts: float) -> Array:
         out[k + 1, 3] = heading
         prev_v, prev_theta = speed, heading
     return out
+
+
+@njit(cache=True)
+def extrapolated_positions(states: Array, steps: Array, ts: float) -> Array:
+    """Positions (K, S, 2) of states (K, 4) coasted ``steps`` (S,) samples at constant speed
+    and heading, as :func:`swarm_async.model.extrapolate` computes them."""
+    out = np.empty((states.shape[0], steps.shape[0], 2))
+    for j in range(states.shape[0]):
+        v, theta = states[j, 2], states[j, 3]
+        cos_t, sin_t = math.cos(theta), math.sin(theta)
+        for c in range(steps.shape[0]):
+            out[j, c, 0] = states[j, 0] + steps[c] * ts * v * cos_t
+            out[j, c, 1] = states[j, 1] + steps[c] * ts * v * sin_t
+    return out
+
+
+@njit(cache=True, inline="always")
+def _derivative(x: Array, u: Array, out: Array) -> None:
+    out[0] = x[2] * np.cos(x[3])
+    out[1] = x[2] * np.sin(x[3])
+    out[2] = u[0]
+    out[3] = u[1]
+
+
+@njit(cache=True)
+def rk4_step(state: Array, control: Array, ts: float, substeps: int) -> Array:
+    """:func:`swarm_async.model.integrate_exact`: the continuous dynamics over ``ts`` by RK4
+    in ``substeps`` sub-steps, operation for operation."""
+    x = state.copy()
+    h = ts / substeps
+    k1, k2, k3, k4 = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    tmp = np.empty(4)
+    for _ in range(substeps):
+        _derivative(x, control, k1)
+        for i in range(4):
+            tmp[i] = x[i] + 0.5 * h * k1[i]
+        _derivative(tmp, control, k2)
+        for i in range(4):
+            tmp[i] = x[i] + 0.5 * h * k2[i]
+        _derivative(tmp, control, k3)
+        for i in range(4):
+            tmp[i] = x[i] + h * k3[i]
+        _derivative(tmp, control, k4)
+        for i in range(4):
+            x[i] = x[i] + (h / 6.0) * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
+    return x

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from swarm_async.controller import NeighbourPrediction
-from swarm_async.model import rollout
-from swarm_async.tick_math import align_neighbours, rollout_from
+from swarm_async.model import extrapolate, integrate_exact, rollout
+from swarm_async.tick_math import align_neighbours, extrapolated_positions, rk4_step, rollout_from
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -41,3 +41,22 @@ def test_compiled_rollout_equals_the_numpy_rollout(seed: int) -> None:
     controls = rng.normal(0.0, 1.0, (10, 2))
     want = np.vstack([state, rollout(state, controls, 0.5)])
     assert rollout_from(state, controls, 0.5).tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_coasting_of_sensed_uavs_equals_extrapolate(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    states = np.column_stack([rng.normal(0, 900, 6), rng.normal(0, 900, 6), rng.uniform(10, 35, 6),
+                              rng.normal(0, 3, 6)])
+    steps = np.arange(1, 11)
+    got = extrapolated_positions(states, steps.astype(np.float64), 0.5)
+    want = np.stack([extrapolate(s, steps, 0.5)[:, :2] for s in states])
+    assert got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_rk4_equals_integrate_exact(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    state = np.array([rng.normal(0, 500), rng.normal(0, 500), rng.uniform(10, 30), rng.normal()])
+    control = rng.normal(0.0, 1.0, 2)
+    assert rk4_step(state, control, 0.5, 4).tobytes() == integrate_exact(state, control, 0.5).tobytes()
