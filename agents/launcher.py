@@ -68,7 +68,7 @@ def process_command(role: str, spec: Path, run_id: str, connect: str, *,
     if scenario_file is not None:
         cmd += ["--scenario-file", str(scenario_file)]
     if ids:
-        cmd += ["--ids", ",".join(map(str, ids))]
+        cmd += ["--ids", ids_text(ids)]
     return cmd
 
 
@@ -97,9 +97,26 @@ def default_groups(ids: Sequence[int], processes: int, alone: Collection[int] = 
     return uav_groups(rest, per_process) + single
 
 
+def ids_text(ids: Sequence[int]) -> str:
+    """``ids`` in ``--ids`` syntax, runs of three or more consecutive ids as ranges:
+    ``3``, ``1,2``, ``1-25``, ``1-4,7`` (short for a thousand UAVs: a file name, a command)."""
+    parts: list[str] = []
+    start = 0
+    while start < len(ids):
+        end = start
+        while end + 1 < len(ids) and ids[end + 1] == ids[end] + 1:
+            end += 1
+        if end - start >= 2:
+            parts.append(f"{ids[start]}-{ids[end]}")
+        else:
+            parts.extend(str(i) for i in ids[start:end + 1])
+        start = end + 1
+    return ",".join(parts)
+
+
 def group_name(ids: Sequence[int]) -> str:
-    """Process name of a UAV group: ``uav-3``, ``uav-1,2``."""
-    return "uav-" + ",".join(map(str, ids))
+    """Process name of a UAV group: ``uav-3``, ``uav-1,2``, ``uav-1-25``."""
+    return "uav-" + ids_text(ids)
 
 
 async def launch(

@@ -39,3 +39,14 @@ def test_a_bad_process_count_is_refused(bad: object) -> None:
 
 def test_an_explicit_ids_per_process_is_kept() -> None:
     assert uav_groups([1, 2, 3, 4, 5], 2) == [[1, 2], [3, 4], [5]]
+
+
+def test_group_names_stay_short_for_a_thousand_uavs() -> None:
+    from agents.hosts import parse_ids
+    from agents.launcher import group_name, ids_text
+
+    assert group_name([3]) == "uav-3" and group_name([1, 2]) == "uav-1,2"
+    assert group_name(list(range(1, 501))) == "uav-1-500"
+    assert ids_text([1, 2, 3, 4, 7, 9, 10]) == "1-4,7,9,10"
+    for ids in ([5], [1, 2], list(range(1, 1001)), [1, 3, 4, 5, 8]):
+        assert parse_ids(ids_text(ids)) == ids  # the child's --ids reads it back
