@@ -32,6 +32,9 @@ fly() {  # fly CODE_TREE OUT_DIR
      "from swarm_async.kernel import warm_up; warm_up()" 2>/dev/null) || true
   run() { (cd "$code" && PYTHONPATH="$code" python -m swarm_async.cli run "$@" \
              --transport memory --clock lockstep --no-dashboard >/dev/null); }
+  # and a 2-second throwaway run: every compiled helper of the tick path compiled (or loaded)
+  # before the compared runs, whatever the revision's warm_up covers
+  run scenarios/paper_example1.toml --duration 2 --out "$out/warm" || true
   run scenarios/paper_example1.toml --duration 60 --out "$out/ex1"
   run scenarios/paper_example3_obstacles.toml --loss 0.2 --delay-ticks 1 --out "$out/ex3"
   run scenarios/obstacle_on_path.toml --publish on_event --out "$out/oop"

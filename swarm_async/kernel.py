@@ -562,4 +562,28 @@ def warm_up() -> None:
         keepout_positions=zeros((0, horizon, 2)), keepout_radii=zeros(0), terminal_loiter=True,
     )
     solve_fhocp(problem, PsoConfig(particles=2, iterations=1), np.random.default_rng(0))
+    solve_fhocp(problem, PsoConfig(particles=2, iterations=1), np.random.default_rng(0),
+                zeros((horizon, 2)))
     evaluate_plans(problem, zeros((1, horizon, 2)))
+    evaluate_plans(problem, zeros((FEW_PLANS + 1, horizon, 2)))
+    _warm_up_tick_path()
+
+
+def _warm_up_tick_path() -> None:
+    """The tick path's other compiled helpers (tick_math, the path evaluation), so that no
+    first call compiles inside a run's tick (a lockstep deadline could run out on it)."""
+    from swarm_async.paths import VirtualPath
+    from swarm_async.tick_math import (
+        aligned_positions,
+        extrapolated_positions,
+        rk4_step,
+        rollout_from,
+    )
+
+    state = np.array([0.0, 0.0, 20.0, 0.0])
+    aligned_positions(np.zeros((1, 3, 4)), np.zeros(1, dtype=np.int64), 0, 2, 0.5)
+    extrapolated_positions(np.zeros((1, 4)), np.ones(2), 0.5)
+    rollout_from(state, np.zeros((2, 2)), 0.5)
+    rk4_step(state, np.zeros(2), 0.5, 4)
+    VirtualPath.from_pieces((0.0, 0.0), 0.0, [("line", 10.0), ("arc", 5.0, 1.0)]).evaluate(
+        np.array([-1.0, 3.0, 12.0, 30.0]))

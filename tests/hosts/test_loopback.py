@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from agents.wiring import PAUSE_SIGNAL, RESUME_SIGNAL
 from tests.agents.conftest import EXAMPLE1, events_of, example1, rows_of, run_in_memory, summary_of
 from tests.hosts.conftest import Procs, live_events, wait_for
 from transport.zenoh_transport import free_tcp_port, loopback_endpoint
@@ -151,7 +152,13 @@ def test_a_killed_uav_process_started_again_rejoins(tmp_path: Path, procs: Procs
     procs.wait("uav-3", 10)
     lost = wait_for("agent_lost", lambda: [e for e in live_events(out)
                                            if e["type"] == "agent_lost"], 30)
+    # hold the world (the dashboard's pause signal) while the new process starts: a run
+    # that flies its remaining ticks faster than an interpreter starts would end first
+    procs.procs["world"].send_signal(PAUSE_SIGNAL)
     procs.start("uav-3-again", uav_args(endpoint, "3", *common))
+    wait_for("agent_rejoined", lambda: [e for e in live_events(out)
+                                        if e["type"] == "agent_rejoined"], 60)
+    procs.procs["world"].send_signal(RESUME_SIGNAL)
     assert procs.wait("world", 150) == 0, procs.log("world")
     assert procs.wait("uav-3-again", 30) == 0, procs.log("uav-3-again")
     events = events_of(out)
