@@ -125,7 +125,7 @@ def tick_section(entry: dict[str, Any]) -> list[str]:
         "",
         f"A block of {r.get('n', '-')} UAVs ({r.get('trigger', '-')}), {_f(r.get('sim_s'), 'g')} s "
         f"simulated in memory, lockstep: {_f(r.get('rtf'))}x real time, "
-        f"{_f(r.get('loop_plus_controller_us_per_uav_tick'), '.0f')} us of CPU per UAV-tick outside "
+        f"{_f(r.get('outside_solve_us_per_uav_tick', r.get('loop_plus_controller_us_per_uav_tick')), '.0f')} us of CPU per UAV-tick outside "
         f"the solves (loop {_f(r.get('loop_us_per_uav_tick'), '.0f')} us, controller "
         f"{_f(r.get('controller_us_per_uav_tick'), '.0f')} us), solves "
         f"{_f(r.get('solve_us_per_uav_tick'), '.0f')} us per UAV-tick; median solve "
