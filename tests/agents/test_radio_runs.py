@@ -19,13 +19,13 @@ EXAMPLE3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
 
 
 def rough_sky(tmp_path: Path) -> Path:
-    """Example III with 20 s of radio (capacity below a prediction per tick: ~2350 B/s),
-    wind and sensing noise."""
+    """Example III with 20 s of radio (capacity below a prediction per tick: ~1250 B/s in
+    the compact wire format), wind and sensing noise."""
     data = load_scenario(EXAMPLE3).model_dump(mode="json")
     data["run"]["duration_s"] = 20.0
     data["clock"]["deadline_s"] = 120.0  # a lockstep wait no loaded machine runs out of
     data["network"]["radio"] = {"shadowing_std_db": 6.0, "range_m": 300.0,
-                                "capacity_bps": 2000.0, "queue_messages": 3}
+                                "capacity_bps": 1100.0, "queue_messages": 3}
     data["world"]["wind"] = {"speed_mps": 5.0, "direction_deg": 120.0,
                              "turbulence_w20_mps": 15.4}
     data["world"]["sensing"] = {"position_std_m": 1.0, "speed_std_mps": 0.2,
