@@ -53,6 +53,28 @@ from transport.zenoh_transport import (
 )
 
 
+class SnapshotFeed:
+    """The launcher's copy of the world's newest snapshot (what its dashboard and its fault
+    injector read): every published one is validated (:meth:`WorldSnapshot.decode`); a bad
+    one is counted in ``rejected`` and dropped, the last good one kept."""
+
+    def __init__(self, max_bytes: int = MAX_SNAPSHOT_BYTES) -> None:
+        self.max_bytes = max_bytes
+        self.last: WorldSnapshot | None = None
+        self.rejected = 0
+
+    def on_delivery(self, delivery: Any) -> None:
+        snap = WorldSnapshot.decode(delivery.payload, self.max_bytes)
+        if snap is None:
+            self.rejected += 1
+        else:
+            self.last = snap
+
+    def tick(self) -> int:
+        """The tick the newest snapshot shows (0 before the first)."""
+        return self.last.tick if self.last is not None else 0
+
+
 def process_command(role: str, spec: Path, run_id: str, connect: str, *,
                     ids: Sequence[int] = (), out: Path | None = None,
                     scenario_file: Path | None = None,
@@ -165,13 +187,8 @@ async def launch(
     # snapshots are larger than a wire message: bounded by MAX_SNAPSHOT_BYTES here
     session = (AuthenticatedTransport(router, Signer(key), max_payload_bytes=MAX_SNAPSHOT_BYTES)
                if key else router)
-    snapshot: WorldSnapshot | None = None
-
-    def on_snapshot(delivery: Any) -> None:  # validated; a bad one leaves the last good one
-        nonlocal snapshot
-        snapshot = WorldSnapshot.decode(delivery.payload, MAX_SNAPSHOT_BYTES) or snapshot
-
-    sub = await session.subscribe(world_key(run_id, "snapshot"), on_snapshot)
+    feed = SnapshotFeed()
+    sub = await session.subscribe(world_key(run_id, "snapshot"), feed.on_delivery)
     log_dir = out_dir / "logs"
     log_dir.mkdir(exist_ok=True)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -204,7 +221,7 @@ async def launch(
         if procs["world"].poll() is None:
             procs["world"].send_signal(PAUSE_SIGNAL if paused else RESUME_SIGNAL)
 
-    shown = view.show(lambda: snapshot, scene_of(scenario), stop=stop, on_pause=pause)
+    shown = view.show(lambda: feed.last, scene_of(scenario), stop=stop, on_pause=pause)
     first_tick: float | None = None  # when the world's first snapshot (tick 0 done) came
     reported: set[str] = set()
 
@@ -217,7 +234,7 @@ async def launch(
         reported.discard(name)
 
     faults = asyncio.create_task(inject_process_faults(
-        FaultSchedule.of(scenario), lambda: snapshot.tick if snapshot is not None else 0, procs, restart_uav,
+        FaultSchedule.of(scenario), feed.tick, procs, restart_uav,
         process_name=process_of.__getitem__))
     interrupted = False
     failure = None
@@ -233,7 +250,7 @@ async def launch(
                     reported.add(name)
                     print(f"warning: {name} process exited with code {proc.returncode}; "
                           f"the world applies its last plan", file=sys.stderr, flush=True)
-            if snapshot and first_tick is None:
+            if feed.last is not None and first_tick is None:
                 first_tick = time.monotonic()
             for uav, after in (kill_uav_after_s or {}).items():
                 p = procs[process_of[uav]]
@@ -268,6 +285,9 @@ async def launch(
         sub.close()
         await session.close()
         spec.unlink(missing_ok=True)
+    if feed.rejected:
+        print(f"warning: {feed.rejected} published snapshot(s) dropped (oversized, malformed or "
+              f"of another version)", file=sys.stderr, flush=True)
     if failure is not None:
         raise RuntimeError(failure)
     # the world process wrote the summary; only the launcher knows which children died

@@ -295,6 +295,19 @@ def test_a_bad_published_snapshot_is_dropped(snapshot: WorldSnapshot) -> None:
     assert WorldSnapshot.decode(snapshot.encode(), 100) is None  # oversized
 
 
+def test_the_launcher_counts_and_drops_bad_snapshots(snapshot: WorldSnapshot) -> None:
+    from types import SimpleNamespace
+
+    from agents.launcher import SnapshotFeed
+
+    feed = SnapshotFeed()
+    assert feed.last is None and feed.tick() == 0
+    feed.on_delivery(SimpleNamespace(payload=snapshot.encode()))
+    for bad in (b"{}", b"\xff", json.dumps({**json.loads(snapshot.encode()), "v": 9}).encode()):
+        feed.on_delivery(SimpleNamespace(payload=bad))
+    assert feed.last == snapshot and feed.tick() == snapshot.tick and feed.rejected == 3
+
+
 def test_render_before_the_first_snapshot() -> None:
     assert "waiting for agents" in text_of(render(None))
 
