@@ -4,9 +4,10 @@ but not the run key.
 * :class:`Forger` -- the attack of issue 24: subscribes to ``swarm/*/uav/*/prediction``,
   and for every prediction of the victim UAV publishes, on the victim's key with the same
   tick, altered copies (sequence number and incarnation raised, every predicted state
-  moved onto the target UAV's position) three ways -- bare JSON, sealed with a key of its
-  own, and spliced behind the genuine envelope -- plus a verbatim replay of the genuine
-  message;
+  moved onto the target UAV's position), re-encoded with the project's own wire encoder
+  (a prediction frame, as the agents send it), three ways -- bare, sealed with a key of
+  its own, and spliced behind the genuine envelope -- plus a verbatim replay of the
+  genuine message;
 * :func:`flood` -- as many messages a second as it can (at least ``rate``) on one key;
 * ``python -m tests.security.intruder forge --connect E`` runs the :class:`Forger` as a
   client of the router at ``E`` until SIGTERM (prints ``subscribed``, then its counts);
@@ -24,12 +25,15 @@ import hashlib
 import json
 import sys
 import time
-from typing import Any
+
+import numpy as np
 
 from transport.auth import ENVELOPE_BYTES, AuthenticatedTransport, RunKey, Signer
 from transport.base import Delivery, Transport
 from transport.keys import sender_of
 from transport.memory import MemoryBus, MemoryTransport
+from transport.messages import (MessageRejected, PredictionMsg, StateRows, decode_frame,
+                                encode, is_frame)
 
 
 class Forger:
@@ -39,7 +43,7 @@ class Forger:
         self.transport = transport
         self.victim = victim
         self.target = target
-        self.target_state: list[float] | None = None
+        self.target_state: tuple[float, ...] | None = None
         self.rounds = 0  # genuine predictions of the victim answered with forgeries
         self.published = 0  # messages the forger put on the victim's key
         self._own: set[bytes] = set()  # digests of what it published (it hears itself)
@@ -54,17 +58,19 @@ class Forger:
         if hashlib.sha256(d.payload).digest() in self._own:
             return
         sender = sender_of(d.key)
-        body = _json_of(d.payload)
-        if body is None or body.get("kind") != "prediction":
+        message = _prediction_of(d.payload, d.key)
+        if message is None:
             return
         if sender == self.target:
-            self.target_state = body["states"][0]
+            self.target_state = message.states[0]
             return
         if sender != self.victim or self.target_state is None:
             return
-        forged = dict(body, seq=body["seq"] + 1000, incarnation=body["incarnation"] + 5,
-                      states=[list(self.target_state)] * len(body["states"]))
-        text = json.dumps(forged).encode()
+        rows = len(message.states)
+        forged = message.model_copy(update={
+            "seq": message.seq + 1000, "incarnation": message.incarnation + 5,
+            "states": StateRows(np.tile(np.asarray(self.target_state), (rows, 1)))})
+        text = encode(forged)
         copies = [
             text,  # bare: no envelope
             self._sealer.signer.seal(d.key, text, d.sent_tick),  # sealed with another key
@@ -84,15 +90,19 @@ class Forger:
         await asyncio.gather(*self._tasks, return_exceptions=True)
 
 
-def _json_of(payload: bytes) -> dict[str, Any] | None:
-    """The JSON object of a payload, sealed (behind an envelope) or bare."""
+def _prediction_of(payload: bytes, key: str) -> PredictionMsg | None:
+    """The prediction a payload carries, sealed (behind an envelope) or bare, decoded with
+    the project's own decoder (a frame, or the JSON form); None if it carries none."""
     for start in (ENVELOPE_BYTES, 0):
+        body = payload[start:]
         try:
-            value = json.loads(payload[start:])
-        except ValueError:
+            if is_frame(body):
+                return decode_frame(body, key)
+            value = json.loads(body)
+            if isinstance(value, dict) and value.get("kind") == "prediction":
+                return PredictionMsg.model_validate(value)
+        except (MessageRejected, ValueError):
             continue
-        if isinstance(value, dict):
-            return value
     return None
 
 

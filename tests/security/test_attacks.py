@@ -8,6 +8,7 @@ attack -- and that every message of the attacker was dropped and counted."""
 from __future__ import annotations
 
 import asyncio
+import csv
 import json
 import subprocess
 import sys
@@ -115,6 +116,36 @@ async def test_forging_client_against_a_zenoh_run_changes_nothing(
     # between them at its last answer
     others = len(sc.uav_ids) - 1
     assert 3 * reasons["replay"] <= reasons["unauthenticated"] <= 3 * reasons["replay"] + 3 * others
+
+
+async def test_the_forger_changes_a_zenoh_run_without_authentication(
+        tmp_path: Path, clean_flight: Path) -> None:
+    """The control of the test above: the same forger against the same run with
+    authentication off is a real attack (the victim's forged predictions are taken), so
+    the flight differs from the clean one."""
+    sc = scenario_on(free_port_range(len(example1().uav_ids) + 1))
+    forger: Forger | None = None
+
+    async def forge(intruder: Transport) -> None:
+        nonlocal forger
+        forger = Forger(intruder, victim=1, target=2)
+        await forger.start()
+
+    async with asyncio.timeout(120):
+        attacked = await attacked_run(sc, tmp_path / "attacked", forge, authenticate=False)
+    assert forger is not None
+    assert not attacked.interrupted
+    assert forger.rounds >= sc.run.ticks - 3, "the forger heard too little to test anything"
+    with pytest.raises(AssertionError):
+        assert_same_flight(clean_flight, tmp_path / "attacked")
+    # not only the message counts: the UAVs flew elsewhere
+    assert positions_of(tmp_path / "attacked") != positions_of(clean_flight)
+
+
+def positions_of(out: Path) -> list[tuple[str, str, str, str]]:
+    """(tick, uav, px, py) of every row of a run's trajectory.csv."""
+    with (out / "trajectory.csv").open(newline="") as f:
+        return [(r["tick"], r["uav"], r["px"], r["py"]) for r in csv.DictReader(f)]
 
 
 async def test_forging_client_and_an_impostor_against_launch_change_nothing(
