@@ -11,6 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from agents.launcher import default_groups, group_name
+from agents.solver_pool import solver_threads
+from swarm_async.deployment import parse_ids
 from tests.agents.conftest import (
     EXAMPLE1,
     assert_acceptance,
@@ -73,6 +76,13 @@ def test_launch_full_scenario(tmp_path: Path) -> None:
     check_progress(r.stdout, 410)
     assert "warning" not in r.stderr
     assert not (out / ".launch-scenario.json").exists()
-    assert sorted(p.name for p in (out / "logs").iterdir()) == [
-        "uav-1.log", "uav-2.log", "uav-3.log", "world.log"
-    ]
+    # the default split (docs/commands.md): one UAV process per CPU, each log named for
+    # its UAVs (``uav-3``, ``uav-1,2``, ``uav-1-25``); every UAV in exactly one of them
+    logs = sorted(p.name for p in (out / "logs").iterdir())
+    assert "world.log" in logs
+    uav_logs = [name for name in logs if name != "world.log"]
+    assert all(re.fullmatch(r"uav-[0-9,-]+\.log", name) for name in uav_logs), logs
+    covered = [i for name in uav_logs for i in parse_ids(name[len("uav-"):-len(".log")])]
+    assert sorted(covered) == sorted(sc.uav_ids), logs
+    expected = [group_name(g) + ".log" for g in default_groups(sc.uav_ids, solver_threads())]
+    assert sorted(uav_logs) == sorted(expected), (logs, solver_threads())
