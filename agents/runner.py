@@ -37,6 +37,7 @@ from agents.wiring import (
 from swarm_async.export.mcap_export import export_after_run
 from swarm_async.faults import FaultSchedule
 from swarm_async.formatting import with_unit
+from swarm_async.kernel import warm_up
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
 from transport.auth import RunKey, Signer
@@ -114,6 +115,10 @@ async def run_single_process(
     ``zenoh_config``: the Zenoh JSON5 configuration (``--zenoh-config``) every session
     starts from (with a TLS listen certificate its endpoints are ``tls/``).
     """
+    # compile (or load from the on-disk cache) the whole tick path before the first tick:
+    # the lockstep deadline is wall time, and a tick that pays for a compile misses it
+    # (its UAVs are then not heard in time: a tick without a single tracker)
+    warm_up()
     run_id = run_id or new_run_id(scenario)
     kind = scenario.transport.kind
     ids = scenario.uav_ids
