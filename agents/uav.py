@@ -200,8 +200,13 @@ class UavAgent:
         if msg.sender in self.other_ids:
             # not a neighbour: its prediction keeps the two apart, nothing else is used
             self._count(msg, "received", len(delivery.payload))
-            if isinstance(msg, PredictionMsg) and not self.coord.receive_other_prediction(msg):
-                self.counters.stale += 1
+            if isinstance(msg, PredictionMsg):
+                # received and used (for separation), like a neighbour's: ``received`` and
+                # ``dropped`` both count every UAV heard
+                if self.coord.receive_other_prediction(msg):
+                    self.counters.received += 1
+                else:
+                    self.counters.stale += 1
             return
         if msg.sender not in self.neighbour_ids:
             self._reject(MessageRejected("sender-mismatch", f"UAV {msg.sender} is no neighbour"))
@@ -464,7 +469,8 @@ class UavAgent:
         await self.transport.publish(prediction_key(self.run_id, self.uav), payload, sent_tick=tick)
 
     def _network_counters(self, tick: int) -> MessageCountsWire:
-        """Message counters as of this tick: ``dropped`` counts the lost neighbour messages
+        """Message counters as of this tick, over every UAV heard (every other UAV, since
+        0a6b1a7): ``received`` the predictions received and used, ``dropped`` the lost messages
         sent before ``tick`` (those sent at ``tick`` may or may not have arrived yet);
         ``rejected`` includes what the transport's checks dropped (transport.auth), each
         reason's new drops also noted in ``rejections``."""

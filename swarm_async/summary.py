@@ -29,8 +29,8 @@ class _Record(BaseModel):
 
 class MessageCounts(_Record):
     """Cumulative message counters of one UAV (the wire carries them in every control
-    message): predictions sent, received and used, lost by the network among the neighbour
-    messages sent before this tick, late, rejected."""
+    message): predictions sent, received and used, lost by the network among the
+    messages sent before this tick (received and lost over every UAV heard: every other UAV), late, rejected."""
 
     sent: int = 0
     received: int = 0

@@ -285,8 +285,8 @@ class LinkCounts(Wire):
     max_queue_delay_ticks: int = Field(default=0, ge=0)
 class MessageCountsWire(Wire):
     """The wire's record of one UAV's cumulative message counters (in every control
-    message): predictions sent, received and used, lost by the network among the neighbour
-    messages sent before this tick, late, rejected. The wire's own record (version ``v`` of
+    message): predictions sent, received and used, lost by the network among the
+    messages sent before this tick (received and lost over every UAV heard: every other UAV), late, rejected. The wire's own record (version ``v`` of
     the envelope); the results file has its own (``swarm_async.summary.MessageCounts``) and
     the world converts at the boundary."""
 

@@ -101,8 +101,9 @@ def assert_own_traffic_only(s: dict[str, Any], scenario: Scenario, out: Path) ->
         assert m.sent == ticks, (uid, m)
         assert m.rejected == 0, (uid, m)
         assert m.dropped == 0, (uid, m)
-        # each neighbour's prediction of ticks 0..T-2 is used (T-1's is due after the end)
-        assert m.received == (ticks - 1) * len(scenario.neighbours(uid)), (uid, m)
+        # each other UAV's prediction of ticks 0..T-2 is used (T-1's is due after the end;
+        # every UAV hears every other UAV, not only its neighbours: 0a6b1a7)
+        assert m.received == (ticks - 1) * (len(scenario.uav_ids) - 1), (uid, m)
     assert not [e for e in events_of(out) if e["type"] == "rejected"]
 
 

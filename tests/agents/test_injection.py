@@ -174,12 +174,12 @@ async def test_injected_garbage_is_counted_dropped_and_harmless(
     s = summary_of(out)
     assert s.complete is True and s.ticks == sc.run.ticks
 
-    # what each receiver subscribes to: predictions of its neighbours, its own state, bye;
-    # the world: every UAV's control
+    # what each receiver subscribes to: predictions of every other UAV (each hears every
+    # other's, 0a6b1a7), its own state, bye; the world: every UAV's control
     n = len(INJECT_AT)
     per_key = Counter(key for key, _, _ in items)
     for uid in sc.uav_ids:
-        mine = [prediction_key(RUN, j) for j in sc.neighbours(uid)]
+        mine = [prediction_key(RUN, j) for j in sc.uav_ids if j != uid]
         mine += [world_state_key(RUN, uid), world_key(RUN, "bye")]
         expected = n * sum(per_key[k] for k in mine)
         m = s.uavs[str(uid)].messages

@@ -87,8 +87,8 @@ async def test_garbage_from_a_foreign_zenoh_session_is_counted_and_dropped(tmp_p
         mine += [world_state_key(RUN, uid), world_key(RUN, "bye")]
         m = s.uavs[str(uid)].messages
         assert m.rejected == n * sum(per_key[k] for k in mine), (uid, m)
-        # and the real traffic was untouched: every tick's prediction of each neighbour used
-        assert m.received == (sc.run.ticks - 1) * len(sc.neighbours(uid)), (uid, m)
+        # and the real traffic was untouched: every tick's prediction of each other UAV used
+        assert m.received == (sc.run.ticks - 1) * (len(sc.uav_ids) - 1), (uid, m)
         assert s.uavs[str(uid)].solves == sc.run.ticks
     controls = [control_key(RUN, i) for i in sc.uav_ids]
     assert s.world_rejected == n * sum(per_key[k] for k in controls)

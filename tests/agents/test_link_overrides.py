@@ -69,6 +69,7 @@ async def test_a_dead_directed_link_silences_only_that_direction(tmp_path):
     # UAV 2 hears only UAV 3 (one tick of delay: ticks - 1 messages), all of UAV 1's are lost
     assert uavs["2"].messages.received == ticks - 1
     assert uavs["2"].messages.dropped >= ticks - 2
-    # the reverse direction 2 -> 1 is intact
-    assert uavs["1"].messages.received == ticks - 1
+    # the reverse direction 2 -> 1 is intact: UAV 1 hears UAV 2 and UAV 3 (every UAV hears
+    # every other UAV, not only its neighbours: 0a6b1a7)
+    assert uavs["1"].messages.received == 2 * (ticks - 1)
     assert uavs["1"].messages.dropped == 0

@@ -83,8 +83,8 @@ async def test_twenty_percent_loss_still_settles(tmp_path: Path) -> None:
     rows = rows_of(out)
     for uid in sc.uav_ids:
         m = s.uavs[str(uid)].messages
-        n = len(sc.neighbours(uid))
-        arrived = ticks * n  # every neighbour prediction reached this UAV's impairment layer
+        n = len(sc.uav_ids) - 1  # every UAV hears every other UAV's predictions (0a6b1a7)
+        arrived = ticks * n  # every other UAV's prediction reached this UAV's impairment layer
         assert m.dropped > 0
         assert 0.1 < m.dropped / arrived < 0.3, (uid, m)
         # what was not lost was used, except the predictions due after the end
@@ -106,7 +106,8 @@ async def test_two_tick_delay_still_settles(tmp_path: Path) -> None:
     for uid in sc.uav_ids:
         m = s.uavs[str(uid)].messages
         # a prediction sent at tick k is usable at k + 3: the last three are never used
-        assert m.received == (ticks - 3) * len(sc.neighbours(uid)), (uid, m)
+        # every UAV hears every other UAV's predictions (0a6b1a7)
+        assert m.received == (ticks - 3) * (len(sc.uav_ids) - 1), (uid, m)
         assert m.dropped == 0 and m.late == 0 and m.rejected == 0, (uid, m)
     assert all(r["agent_alive"] == "1" for r in rows_of(out))
 
@@ -126,9 +127,9 @@ async def test_total_loss_completes_on_own_plans(tmp_path: Path) -> None:
         u = s.uavs[str(uid)]
         m = u.messages
         assert m.received == 0, (uid, m)
-        # the counters are those of the agent's last report, sent before the neighbours'
-        # last predictions reached it
-        n = len(sc.neighbours(uid))
+        # the counters are those of the agent's last report, sent before the other UAVs'
+        # last predictions reached it (every UAV hears every other one's, 0a6b1a7)
+        n = len(sc.uav_ids) - 1
         assert (ticks - 1) * n <= m.dropped <= ticks * n, (uid, m)
         assert m.sent == ticks
         assert u.solves == ticks and u.missed_ticks == 0

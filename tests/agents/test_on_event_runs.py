@@ -76,22 +76,23 @@ def test_on_event_saves_most_of_the_bytes_of_every_tick(case_a_runs) -> None:
             t_on.prediction_bytes_sent / t_on.predictions_sent)
 
 
-def test_received_counts_match_what_the_neighbours_sent(case_a_runs) -> None:
-    """No loss: each neighbour's messages of ticks 0..T-2 are received (T-1's are due after
-    the end), by kind."""
+def test_received_counts_match_what_the_other_uavs_sent(case_a_runs) -> None:
+    """No loss: each other UAV's messages of ticks 0..T-2 are received (T-1's are due after
+    the end), by kind (every UAV hears every other UAV, not only its neighbours: 0a6b1a7)."""
     s = summary_of(case_a_runs["on_event"])
     sc = case_a(publish="on_event")
     for uid in sc.uav_ids:
+        heard = [j for j in sc.uav_ids if j != uid]
         got = s.uavs[str(uid)].traffic
         for kind in ("prediction", "heartbeat", "marker"):
-            sent = sum(s.uavs[str(j)].traffic.model_dump()[f"{kind}s_sent"] for j in sc.neighbours(uid))
+            sent = sum(s.uavs[str(j)].traffic.model_dump()[f"{kind}s_sent"] for j in heard)
             received = got.model_dump()[f"{kind}s_received"]
-            assert sent - len(sc.neighbours(uid)) <= received <= sent, (uid, kind)
+            assert sent - len(heard) <= received <= sent, (uid, kind)
         total_sent = sum(
-            s.uavs[str(j)].traffic.model_dump()[f"{k}s_sent"] for j in sc.neighbours(uid)
+            s.uavs[str(j)].traffic.model_dump()[f"{k}s_sent"] for j in heard
             for k in ("prediction", "heartbeat", "request", "marker"))
         total_received = sum(got.model_dump()[f"{k}s_received"] for k in ("prediction", "heartbeat", "request", "marker"))
-        assert total_received == total_sent - len(sc.neighbours(uid))
+        assert total_received == total_sent - len(heard)
 
 
 def test_lost_event_messages_are_recovered_by_request(case_a_runs) -> None:
