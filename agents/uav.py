@@ -70,6 +70,7 @@ class AgentCounters:
     received: int = 0
     rejected: int = 0
     stale: int = 0
+    aged: int = 0  # predictions older than this agent's tick by more than the horizon
 
 
 class UavAgent:
@@ -197,6 +198,8 @@ class UavAgent:
             self._reject(exc)
             return
         assert isinstance(msg, (PredictionMsg, HeartbeatMsg, RequestMsg, IdleMsg))
+        if isinstance(msg, PredictionMsg):
+            self._note_aged(msg)
         if msg.sender in self.other_ids:
             # not a neighbour: its prediction keeps the two apart, nothing else is used
             self._count(msg, "received", len(delivery.payload))
@@ -226,6 +229,13 @@ class UavAgent:
             self._pending_detections += new
         else:
             self.counters.stale += 1
+
+    def _note_aged(self, msg: PredictionMsg) -> None:
+        """Count (as ``late``) a prediction stamped more than the horizon before the newest
+        tick this agent answered: every state in it lies in the past (a sender's clock far
+        behind, or a message held that long), so it is only extrapolated. Still used."""
+        if self._last_tick - msg.tick > self.scenario.mpc.horizon:
+            self.counters.aged += 1
 
     # -- main loop ---------------------------------------------------------------------
 
@@ -486,6 +496,6 @@ class UavAgent:
             sent=self.counters.sent,
             received=self.counters.received,
             dropped=self.transport.lost_sent_before(tick),
-            late=late + self.counters.stale,
+            late=late + self.counters.stale + self.counters.aged,
             rejected=self.counters.rejected + sum(dropped_by_checks.values()),
         )
