@@ -46,6 +46,7 @@ from agents.wiring import (
 )
 from swarm_async.deployment import DEFAULT_ROUTER_LISTEN, parse_ids
 from swarm_async.faults import FaultSchedule
+from swarm_async.kernel import warm_up
 from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
 from transport.auth import Signer
@@ -337,6 +338,7 @@ def world_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     out_dir = args.out or default_out_dir(scenario)
+    warm_up()  # compiled before the first tick, so no lockstep deadline runs out on a compile
 
     async def main() -> RunSummary:
         stop = stop_on_signals()
@@ -375,6 +377,7 @@ def uav_command(scenario: Scenario, args: argparse.Namespace) -> int:
     except SettingError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    warm_up()  # compiled before joining, so the first ticks do not miss their deadline on it
 
     async def main() -> str:
         stop = stop_on_signals()
