@@ -7,6 +7,7 @@ the victim counts them."""
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -19,6 +20,8 @@ from tests.hosts.test_namespaces import PORT, finish, hosts, log  # noqa: F401 (
 from tests.hosts.netns import NamespaceHosts
 from tests.security.conftest import FLIGHT_S
 
+ROOT = Path(__file__).resolve().parents[2]
+
 pytestmark = [pytest.mark.zenoh, pytest.mark.multiprocess]
 
 
@@ -29,8 +32,13 @@ def test_a_forging_client_on_a_three_host_network_changes_nothing(
     router = f"tcp/{hosts.address(0)}:{PORT}"
     opts = ["--duration", str(FLIGHT_S)]
 
+    # the intruder is this repository's tests.security.intruder: importable from the logs
+    # folder only with the repository on its path (a fresh clone has no PYTHONPATH set)
+    env = dict(cli_env(), PYTHONPATH=os.pathsep.join(
+        p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p))
+
     def start(k: int, name: str, cmd: list[str]):
-        return hosts.popen(k, cmd, log=logs / f"{name}.log", env=cli_env(), cwd=logs)
+        return hosts.popen(k, cmd, log=logs / f"{name}.log", env=env, cwd=logs)
 
     start(0, "router", [str(CLI), "router", "--listen", router])
     intruder = start(2, "intruder", [sys.executable, "-m", "tests.security.intruder", "forge",
