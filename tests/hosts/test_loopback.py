@@ -172,7 +172,9 @@ def test_a_killed_uav_process_started_again_rejoins(tmp_path: Path, procs: Procs
     mine = [r for r in rows if r["uav"] == "3"]
     alive = [r["agent_alive"] == "1" for r in mine]
     died = alive.index(False)
-    assert died >= 20 and back > died
+    # the world is paused right after the loss is logged, so the rejoin may be stamped with
+    # the very tick whose row first shows UAV 3 down (never an earlier one)
+    assert died >= 20 and lost[0]["tick"] <= back and died <= back
     # from the tick after it rejoined, UAV 3 answers every tick again
     assert all(alive[back + 1:]), [k for k, a in enumerate(alive) if not a]
     # its neighbour UAV 2 takes up the new incarnation's predictions (sequence numbers

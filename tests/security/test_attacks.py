@@ -20,7 +20,7 @@ from typing import Any
 import pytest
 
 from agents.hosts import open_client
-from agents.join import JoinError, agent_role, request_join
+from agents.join import JoinError, agent_role, join_key, request_join
 from agents.launcher import launch
 from agents.runner import RunOutcome, run_single_process
 from swarm_async.scenario import Scenario
@@ -34,6 +34,19 @@ from transport.keys import liveliness_key, prediction_key
 from transport.zenoh_transport import ZenohTransport, loopback_endpoint
 
 pytestmark = pytest.mark.zenoh
+
+class CountingPublisher(AuthenticatedTransport):
+    """An attacker's authenticated transport (its own key) that counts what it publishes,
+    by key, so a test compares the victim's rejections with what was really sent."""
+
+    def __init__(self, inner: Transport, signer: Signer) -> None:
+        super().__init__(inner, signer, close_inner=False)
+        self.published: Counter[str] = Counter()
+
+    async def publish(self, key: str, payload: bytes, *, sent_tick: int | None = None) -> None:
+        self.published[key] += 1
+        await super().publish(key, payload, sent_tick=sent_tick)
+
 
 def scenario_on(base: int) -> Scenario:
     return with_base_port(example1(transport="zenoh", duration_s=FLIGHT_S), base)
@@ -161,12 +174,14 @@ async def test_forging_client_and_an_impostor_against_launch_change_nothing(
         await forger.start()
         world_ids: list[str] = []
         refused: list[str] = []
+        joins: list[CountingPublisher] = []
 
         async def impostor() -> None:
             while not world_ids:
                 await asyncio.sleep(0.05)
             run_id = world_ids[0]
-            foreign = AuthenticatedTransport(intruder, Signer(RunKey.generate()), close_inner=False)
+            foreign = CountingPublisher(intruder, Signer(RunKey.generate()))
+            joins.append(foreign)
             try:
                 await request_join(foreign, sc, 1, run_id, timeout_s=1.0)
             except JoinError as exc:
@@ -193,8 +208,10 @@ async def test_forging_client_and_an_impostor_against_launch_change_nothing(
     assert not [e for e in events if e["type"] in ("agent_rejoined", "agent_lost", "join_refused")]
     world_drops = [e for e in events if e["type"] == "rejected" and e["uav"] == 0]
     assert {e["reason"] for e in world_drops} == {"unauthenticated"}
-    # its join requests in the second it tried (one every 0.2 s), and the token
-    assert outcome.summary.world_rejected >= 5 + 1
+    # every join request it sent (one every 0.2 s for the second it tried), and the token
+    sent_joins = sum(joins[0].published.values())
+    assert sent_joins >= 2 and set(joins[0].published) == {join_key(world_ids[0], 1)}
+    assert outcome.summary.world_rejected >= sent_joins + 1
     rejected = rejected_by_uav(tmp_path / "attacked")
     for uav in sc.uav_ids:
         if uav != 1:
