@@ -7,8 +7,11 @@ of deliveries. Nothing is copied except that payloads are frozen to ``bytes``.
 Routing does not scan unrelated subscriptions: the bus keeps, per concrete key, the tuple of
 subscriptions that match it (computed on the first publish to that key, kept until the next
 subscribe or close), and every key expression is validated and split once, when it is
-subscribed. A publish on a known key costs one dictionary lookup plus one ``call_soon`` per
-matching subscriber, whatever the number of other subscriptions on the bus.
+subscribed. Subscriptions without a wildcard are indexed by their key, so computing a route
+looks at that key's subscriptions and the wildcard ones only (N UAVs: N^2 subscriptions,
+O(N) per route). A publish on a known key costs one dictionary lookup plus one ``call_soon``
+for all its subscribers on the publishing loop (run one after the other, in subscription
+order: the order of one ``call_soon`` each), one per subscriber on another loop.
 
 Liveliness tokens are reference-counted per key: subscribers see ``(key, True)`` when the
 first token on a key appears and ``(key, False)`` when the last one is withdrawn. (Zenoh
@@ -19,6 +22,7 @@ either token goes. Use one token key per role.)
 from __future__ import annotations
 
 import asyncio
+import itertools
 import threading
 from collections.abc import Callable
 from typing import Self
@@ -60,15 +64,18 @@ class _MemMatcher(_MemHandle):
     """A subscription on the bus (``chunks``: its key expression, validated and split;
     ``schedule``: runs a call on the subscriber's loop)."""
 
-    __slots__ = ("key_expr", "chunks", "schedule")
+    __slots__ = ("key_expr", "chunks", "schedule", "loop", "order")
 
     def __init__(
-        self, key_expr: str, schedule: Callable[..., None], on_close: Callable[[Self], None]
+        self, key_expr: str, schedule: Callable[..., None], on_close: Callable[[Self], None],
+        loop: asyncio.AbstractEventLoop | None = None,
     ) -> None:
         super().__init__(on_close)
         self.key_expr = key_expr
         self.chunks = parse_key_expr(key_expr)
         self.schedule = schedule
+        self.loop = loop  # the subscriber's loop (None: unknown, always ``schedule``)
+        self.order = 0  # creation order on the bus (set when added)
 
 
 class _MemSubscription(_MemMatcher):
@@ -77,8 +84,9 @@ class _MemSubscription(_MemMatcher):
     __slots__ = ("callback", "delivered")
 
     def __init__(self, key_expr: str, callback: DeliveryCallback, delivered: DeliveryCallback,
-                 schedule: Callable[..., None], on_close: Callable[[Self], None]) -> None:
-        super().__init__(key_expr, schedule, on_close)
+                 schedule: Callable[..., None], on_close: Callable[[Self], None],
+                 loop: asyncio.AbstractEventLoop | None = None) -> None:
+        super().__init__(key_expr, schedule, on_close, loop)
         self.callback = callback
         self.delivered = delivered
 
@@ -104,6 +112,39 @@ class _MemLivelinessSubscription(_MemMatcher):
             self.callback(key, alive)
 
 
+def _deliver_all(targets: tuple[_MemSubscription, ...], delivery: Delivery) -> None:
+    """Every subscription of ``targets`` (all on the running loop) gets ``delivery``, in
+    order; one that raises is reported to the loop's exception handler, as a ``call_soon``
+    callback's would be, and the rest still get it."""
+    for sub in targets:
+        try:
+            sub.deliver(delivery)
+        except (SystemExit, KeyboardInterrupt):
+            raise
+        except BaseException as exc:
+            asyncio.get_running_loop().call_exception_handler({
+                "message": f"Exception in a delivery callback on {delivery.key!r}",
+                "exception": exc,
+            })
+
+
+def _schedule_deliveries(targets: tuple[_MemSubscription, ...], delivery: Delivery) -> None:
+    """Schedule ``delivery`` to every subscription of ``targets``: one ``call_soon`` for all
+    when they are all on the calling thread's running loop (the same order as one each),
+    else one scheduling per subscription."""
+    if not targets:
+        return
+    try:
+        running: asyncio.AbstractEventLoop | None = asyncio.get_running_loop()
+    except RuntimeError:
+        running = None
+    if running is not None and all(sub.loop is running for sub in targets):
+        running.call_soon(_deliver_all, targets, delivery)
+        return
+    for sub in targets:
+        sub.schedule(sub.deliver, delivery)
+
+
 class MemoryBus:
     """The shared medium of one process: subscriptions and liveliness tokens of all transports.
 
@@ -116,6 +157,9 @@ class MemoryBus:
     def __init__(self) -> None:
         self._lock = threading.RLock()
         self._subs: dict[int, _MemSubscription] = {}  # creation order = delivery order
+        self._exact: dict[str, dict[int, _MemSubscription]] = {}  # no wildcard: by key
+        self._wild: dict[int, _MemSubscription] = {}  # with a wildcard, creation order
+        self._order = itertools.count()
         self._routes: dict[str, tuple[_MemSubscription, ...]] = {}  # key -> matching subs
         self._live_subs: dict[int, _MemLivelinessSubscription] = {}
         self._tokens: dict[str, int] = {}  # key -> number of live tokens, insertion-ordered
@@ -129,24 +173,45 @@ class MemoryBus:
             targets = self._routes.get(key)
             if targets is None:
                 chunks = parse_key(key)
-                targets = tuple(s for s in self._subs.values() if chunks_intersect(s.chunks, chunks))
+                exact = tuple(self._exact.get(key, {}).values())
+                wild = [s for s in self._wild.values() if chunks_intersect(s.chunks, chunks)]
+                targets = (tuple(sorted((*exact, *wild), key=lambda s: s.order)) if wild
+                           else exact)
                 if len(self._routes) >= self.ROUTE_CACHE_MAX:
                     self._routes.clear()
                 self._routes[key] = targets
             return targets
 
     def _publish(self, delivery: Delivery) -> None:
-        for sub in self._route(delivery.key):
-            sub.schedule(sub.deliver, delivery)
+        _schedule_deliveries(self._route(delivery.key), delivery)
+
+    @staticmethod
+    def _exact_key(sub: _MemSubscription) -> str | None:
+        """The key a subscription without a wildcard matches (None: it has one)."""
+        return None if "*" in sub.chunks or "**" in sub.chunks else sub.key_expr
 
     def _add_sub(self, sub: _MemSubscription) -> None:
         with self._lock:
+            sub.order = next(self._order)
             self._subs[id(sub)] = sub
+            key = self._exact_key(sub)
+            if key is None:
+                self._wild[id(sub)] = sub
+            else:
+                self._exact.setdefault(key, {})[id(sub)] = sub
             self._routes.clear()
 
     def _remove_sub(self, sub: _MemSubscription) -> None:
         with self._lock:
             if self._subs.pop(id(sub), None) is not None:
+                key = self._exact_key(sub)
+                if key is None:
+                    self._wild.pop(id(sub), None)
+                else:
+                    same = self._exact.get(key, {})
+                    same.pop(id(sub), None)
+                    if not same:
+                        self._exact.pop(key, None)
                 self._routes.clear()
 
     # -- liveliness -------------------------------------------------------------------
@@ -214,21 +279,20 @@ class MemoryTransport(Transport):
         validate_sent_tick(sent_tick)
         targets = self._bus._route(key)  # validates the key (once per key)
         data = payload if type(payload) is bytes else bytes(payload)
-        delivery = Delivery(key=key, payload=data, sent_tick=sent_tick)
-        for sub in targets:
-            sub.schedule(sub.deliver, delivery)
+        _schedule_deliveries(targets, Delivery(key=key, payload=data, sent_tick=sent_tick))
 
     async def subscribe(self, key_expr: str, callback: DeliveryCallback) -> Subscription:
         """Subscribe; callbacks run on the calling loop."""
         self._check_open(f"subscribe to {key_expr!r}")
-        schedule = loop_dispatcher(asyncio.get_running_loop())
+        loop = asyncio.get_running_loop()
+        schedule = loop_dispatcher(loop)
 
         def on_close(s: _MemSubscription) -> None:
             self._bus._remove_sub(s)
             self._forget(s)
 
         # validates key_expr (ValueError) before anything is registered
-        sub = _MemSubscription(key_expr, callback, self._delivered, schedule, on_close)
+        sub = _MemSubscription(key_expr, callback, self._delivered, schedule, on_close, loop)
         self._owned[id(sub)] = sub
         self._bus._add_sub(sub)
         return sub

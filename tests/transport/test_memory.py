@@ -313,13 +313,38 @@ async def _matcher_calls_while_publishing(
 
 
 async def test_routing_does_not_scan_unrelated_subscriptions(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Counted, not timed: after the first publish to a key, a publish calls the matcher
-    zero times, whether 10 or 1000 unrelated subscriptions share the bus."""
+    """Counted, not timed: a publish calls the matcher zero times, whether 10 or 1000
+    unrelated subscriptions share the bus: subscriptions without a wildcard are found by
+    their key, even when the route is first filled."""
     async with asyncio.timeout(10):
         for unrelated in (10, 1000):
             first, rest, delivered = await _matcher_calls_while_publishing(
                 monkeypatch, unrelated, publishes=200
             )
-            assert first == unrelated + 1  # the one scan that fills the route
+            assert first == 0
             assert rest == 0
             assert delivered == 200
+
+
+async def test_exact_and_wildcard_subscriptions_are_delivered_in_subscription_order() -> None:
+    """The route merges the key's own subscriptions with the matching wildcard ones in the
+    order they were made (the delivery order of one call_soon each), also after one closes."""
+    async with asyncio.timeout(5):
+        bus = MemoryBus()
+        order: list[str] = []
+        key = prediction_key(RUN, 7)
+        async with MemoryTransport(bus) as pub, MemoryTransport(bus) as sub:
+            await sub.subscribe(key, lambda d: order.append("a"))
+            wild = await sub.subscribe(f"swarm/{RUN}/**", lambda d: order.append("b"))
+            await sub.subscribe(key, lambda d: order.append("c"))
+            await sub.subscribe(f"swarm/{RUN}/*/7/prediction", lambda d: order.append("d"))
+            await sub.subscribe(key, lambda d: order.append("e"))
+            await sub.subscribe(prediction_key(RUN, 8), lambda d: order.append("x"))
+            await pub.publish(key, b"1")
+            await drain()
+            assert order == ["a", "b", "c", "d", "e"]
+            wild.close()
+            order.clear()
+            await pub.publish(key, b"2")
+            await drain()
+            assert order == ["a", "c", "d", "e"]
