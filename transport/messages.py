@@ -17,6 +17,7 @@ JSON.
 
 from __future__ import annotations
 
+import functools
 import json
 import struct
 from collections.abc import Iterator
@@ -440,6 +441,19 @@ def decode_frame(payload: bytes, key: str) -> PredictionMsg:
         _fields_set=header.model_fields_set | {"states"}, **fields, states=states)
 
 
+#: decoded prediction frames kept (:func:`decoded_frame`): a few ticks of a 1,000-UAV swarm
+FRAME_CACHE_SIZE = 4096
+
+
+@functools.lru_cache(maxsize=FRAME_CACHE_SIZE)
+def decoded_frame(payload: bytes, key: str) -> PredictionMsg:
+    """:func:`decode_frame`, once per distinct ``(payload, key)``: every UAV of a process
+    hears every other UAV's prediction, so the same bytes arrive at each receiver; they are
+    decoded once and the (frozen, read-only) message is shared. A rejected frame is not
+    kept: it raises again at every receiver, and each counts it."""
+    return decode_frame(payload, key)
+
+
 WireT = TypeVar("WireT", bound=Wire)
 
 
@@ -459,7 +473,9 @@ def decode(
         if model is not PredictionMsg:
             raise MessageRejected("malformed", f"a prediction frame where a {model.__name__} "
                                                f"was expected on {key}")
-        return _checked(decode_frame(payload, key), key, run_id, horizon)  # type: ignore[return-value]
+        frame = (decoded_frame(payload, key) if type(payload) is bytes
+                 else decode_frame(payload, key))
+        return _checked(frame, key, run_id, horizon)  # type: ignore[return-value]
     try:
         message = model.model_validate_json(payload)
     except ValidationError as exc:

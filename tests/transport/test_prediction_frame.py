@@ -154,3 +154,22 @@ async def test_a_skewed_clock_restamps_its_own_prediction_frame() -> None:
         await listener.close()
     assert got[0].tick == MSG.tick + 3
     assert got[0].model_copy(update={"tick": MSG.tick}) == MSG
+
+
+def test_the_same_frame_is_decoded_once_and_checked_at_every_receiver() -> None:
+    """Every UAV hears every other UAV's prediction, so the same bytes reach each receiver
+    of a process: the frame is decoded once and the message shared, but the receiver's
+    own checks (run, sender against the key, horizon, size) still apply to each, and a
+    rejected frame is rejected again at every receiver (each counts it)."""
+    frame = encode(MSG.model_copy(update={"seq": 11}))
+    first = receive(frame)
+    assert receive(bytes(bytearray(frame))) is first  # equal bytes: the same message
+    assert reason(frame, run_id="run-b") == "foreign-run"
+    assert reason(frame, key="swarm/run-a/uav/5/prediction") == "sender-mismatch"
+    assert reason(frame, max_bytes=len(frame) - 1) == "oversized"
+    with pytest.raises(MessageRejected) as info:
+        decode_broadcast(frame, key=KEY, run_id="run-a", max_bytes=65536, horizon=HORIZON + 1)
+    assert info.value.reason == "bad-horizon"
+    broken = frame[:-8] + struct.pack("<d", math.nan)
+    assert reason(broken) == "malformed"
+    assert reason(broken) == "malformed"
