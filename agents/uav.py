@@ -102,6 +102,8 @@ class UavAgent:
         # every other UAV's predictions are heard (for separation); neighbours' also shape
         # the formation
         self.other_ids = [j for j in scenario.uav_ids if j != uav and j not in self.neighbour_ids]
+        self._other_set = frozenset(self.other_ids)
+        self._neighbour_set = frozenset(self.neighbour_ids)
         self.coord = Coordination.of(scenario, uav)
         if join_target is not None:
             self.coord._consider_target(join_target)
@@ -200,7 +202,7 @@ class UavAgent:
         assert isinstance(msg, (PredictionMsg, HeartbeatMsg, RequestMsg, IdleMsg))
         if isinstance(msg, PredictionMsg):
             self._note_aged(msg)
-        if msg.sender in self.other_ids:
+        if msg.sender in self._other_set:
             # not a neighbour: its prediction keeps the two apart, nothing else is used
             self._count(msg, "received", len(delivery.payload))
             if isinstance(msg, PredictionMsg):
@@ -211,7 +213,7 @@ class UavAgent:
                 else:
                     self.counters.stale += 1
             return
-        if msg.sender not in self.neighbour_ids:
+        if msg.sender not in self._neighbour_set:
             self._reject(MessageRejected("sender-mismatch", f"UAV {msg.sender} is no neighbour"))
             return
         self._count(msg, "received", len(delivery.payload))
@@ -484,7 +486,7 @@ class UavAgent:
         sent before ``tick`` (those sent at ``tick`` may or may not have arrived yet);
         ``rejected`` includes what the transport's checks dropped (transport.auth), each
         reason's new drops also noted in ``rejections``."""
-        late = sum(c.late for c in self.transport.link_counters().values())
+        late = self.transport.late_count()
         dropped_by_checks = self.transport.rejected_counts()
         if dropped_by_checks != self._transport_rejected:
             for reason, total in sorted(dropped_by_checks.items()):

@@ -207,6 +207,11 @@ class Transport(ABC):
         none (a plain transport counts nothing per link)."""
         return {}
 
+    def late_count(self) -> int:
+        """Copies delivered late over every link (the sum of :meth:`link_counters`' ``late``),
+        without a snapshot of each link."""
+        return sum(c.late for c in self.link_counters().values())
+
     def lost_sent_before(self, tick: int) -> int:
         """Messages lost on the way to this receiver among those sent before ``tick``.
         Default: 0 (a plain transport loses nothing)."""

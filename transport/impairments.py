@@ -9,7 +9,9 @@ receiver itself), in this order:
 
 1. the link's random draws are taken (always five uniforms per message, so streams stay
    aligned whatever the parameters): loss, Gilbert-Elliott transition, jitter, reorder,
-   duplicate;
+   duplicate. A link without any impairment (no loss model, jitter, reorder or duplicates)
+   draws none: every fate would be "delivered, no extra delay", and each link has its own
+   stream;
 2. a loss draw drops it (counted ``lost``);
 3. ``release = base + 1 + delay_ticks + jitter`` (+ ``reorder_extra_ticks`` when the reorder
    draw hits), with ``base = sent_tick`` if the sender gave one, else the receiver's current
@@ -188,6 +190,14 @@ class LinkImpairment:
             )
 
     @property
+    def draws_matter(self) -> bool:
+        """False for a link without any impairment (no loss model, no jitter, no reorder,
+        no duplicates): every draw's fate is then "delivered, no extra delay", so its
+        uniforms need not be drawn (the link's stream is its own: no other link's moves)."""
+        return not (self.loss is None and self.jitter_ticks == 0
+                    and self.reorder_probability == 0.0 and self.duplicate_probability == 0.0)
+
+    @property
     def max_release_delay(self) -> int:
         """Largest possible ``release - base`` in ticks (including the natural 1 and duplicates)."""
         reorder = self.reorder_extra_ticks if self.reorder_probability > 0 else 0
@@ -326,7 +336,9 @@ class _Link:
     __slots__ = ("impairment", "rng", "bad", "counters", "lost_by_sent_tick", "_uniforms", "_next",
                  "radio_rng", "_radio", "_radio_next")
 
-    def __init__(self, impairment: LinkImpairment, rng: np.random.Generator) -> None:
+    def __init__(self, impairment: LinkImpairment, rng: np.random.Generator | None) -> None:
+        """``rng`` None: a link whose draws do not matter (:attr:`LinkImpairment.draws_matter`
+        False), which draws nothing."""
         self.impairment = impairment
         self.rng = rng
         self.bad = False  # Gilbert-Elliott state; starts in Good
@@ -349,6 +361,8 @@ class _Link:
 
     def draw(self) -> tuple[bool, int, bool]:
         """One message's fate: ``(lost, extra_delay_ticks, duplicate)``."""
+        if self.rng is None:  # no impairment: the fate of every draw
+            return False, 0, False
         imp = self.impairment
         k = self._next
         if k + 5 > len(self._uniforms):
@@ -439,6 +453,7 @@ class ImpairedTransport(Transport):
         self._side_by_sent: dict[int, list[int]] = {}
         self._side_settled = [0, 0, 0, 0]
         self._side_query_tick = 0
+        self._late = 0  # copies delivered late, over every link
 
     # -- introspection ----------------------------------------------------------------
 
@@ -468,6 +483,10 @@ class ImpairedTransport(Transport):
     def link_counters(self) -> dict[int, LinkCounters]:
         """Snapshot ``sender -> LinkCounters`` of every link that has seen traffic."""
         return {s: dataclasses.replace(link.counters) for s, link in sorted(self._links.items())}
+
+    def late_count(self) -> int:
+        """Copies delivered late over every link, kept as they happen (no snapshot)."""
+        return self._late
 
     @property
     def counters(self) -> dict[int, LinkCounters]:
@@ -522,9 +541,10 @@ class ImpairedTransport(Transport):
     def _link(self, sender: int) -> _Link:
         link = self._links.get(sender)
         if link is None:
-            link = _Link(
-                self._policy.link(sender, self._receiver),
-                self._policy.rng(sender, self._receiver),
+            impairment = self._policy.link(sender, self._receiver)
+            link = _Link(  # an unimpaired link's draws do not matter: none drawn
+                impairment,
+                self._policy.rng(sender, self._receiver) if impairment.draws_matter else None,
             )
             if self._policy.link_quality:
                 link.radio_rng = self._policy.radio_rng(sender, self._receiver)
@@ -622,6 +642,7 @@ class ImpairedTransport(Transport):
     ) -> None:
         if self._now is not None and release <= self._now:
             link.counters.late += 1
+            self._late += 1
             link.counters.delivered += 1
             sub.callback(delivery)
         else:
