@@ -299,23 +299,33 @@ class LocalController:
         # every other UAV that can reach this one within the horizon: its prediction (intent),
         # inflated by its staleness like a neighbour's
         reach = 2.0 * limits.v_max * self.horizon * self.ts
-        ticks = obs.tick + np.arange(1, self.horizon + 1)
-        for j in sorted(obs.others):
-            if j in self.edges:
-                continue
-            prediction = obs.others[j]
-            now = prediction.states_at(np.array([obs.tick]), self.ts)[0, :2]
-            gap_now = float(np.hypot(*(now - here)))
-            staleness = prediction_staleness_s(obs.tick - prediction.tick, self.ts)
+        other_ids = [j for j in sorted(obs.others) if j not in self.edges]
+        if other_ids:
+            # every other UAV at this tick and over the horizon, aligned at once (states_at's
+            # numbers); its gap now, and the reach test per age (staleness) of prediction
+            predictions = [obs.others[j] for j in other_ids]
+            others_aligned = align_neighbours(predictions, obs.tick, self.horizon + 1, self.ts)
+            offsets = others_aligned[:, 0] - here
+            gaps = np.hypot(offsets[:, 0], offsets[:, 1])
             floor = keepout_radius(sc.mpc.separation_m, safety, limits, 0.0)
-            tube = max(safety.uncertainty_max_m, staleness_radius(staleness + self.ts, limits))
-            if gap_now > reach + floor + tube:
-                continue
-            keep_positions.append(prediction.states_at(ticks, self.ts)[:, :2])
-            keep_radii.append(
-                keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now,
-                               yields=j < self.uav, ts=self.ts)
-            )
+            limit_by_age: dict[int, float] = {}
+            for index, j in enumerate(other_ids):
+                age = obs.tick - predictions[index].tick
+                limit = limit_by_age.get(age)
+                if limit is None:
+                    staleness = prediction_staleness_s(age, self.ts)
+                    tube = max(safety.uncertainty_max_m,
+                               staleness_radius(staleness + self.ts, limits))
+                    limit = limit_by_age[age] = reach + floor + tube
+                gap_now = float(gaps[index])
+                if gap_now > limit:
+                    continue
+                keep_positions.append(others_aligned[index, 1:])
+                keep_radii.append(
+                    keepout_radius(sc.mpc.separation_m, safety, limits,
+                                   prediction_staleness_s(age, self.ts), gap_now,
+                                   yields=j < self.uav, ts=self.ts)
+                )
         stale = {j for j in ids if obs.tick - obs.neighbours[j].tick > 1}
         for j, positions in sensed.items():
             # a sensed UAV with no prediction here, or whose prediction is stale: its
