@@ -103,8 +103,15 @@ _OFF = _Off()
 
 def stage(name: str) -> _Stage | _Off:
     """``with stage("problem_build"): ...`` charges the block's exclusive time to ``name``
-    (nothing at all while the clock is off)."""
-    return _Stage(name) if _enabled else _OFF
+    (nothing at all while the clock is off). Inside a stage of the same name (a delivery
+    made within ``receive_decode``'s release of held messages) it is no new entry: the time
+    is that stage's already, and the clock's own cost is not paid once per message."""
+    if not _enabled:
+        return _OFF
+    stack = _book().stack
+    if stack and stack[-1][0] == name:
+        return _OFF
+    return _Stage(name)
 
 
 def count(name: str, amount: int = 1) -> None:
