@@ -47,21 +47,27 @@ from transport.messages import (
     LinkCounts,
     MessageCountsWire,
     MessageRejected,
+    PredictionHeader,
     PredictionMsg,
     RequestInfo,
     RequestMsg,
     StateMsg,
-    StateRows,
     TargetInfo,
     TrafficCountsWire,
     decode,
     decode_broadcast,
     encode,
+    encode_prediction,
 )
 
 #: TrafficCountsWire field prefix of each kind of message a UAV broadcasts
 _TRAFFIC_NAME: dict[type, str] = {PredictionMsg: "prediction", HeartbeatMsg: "heartbeat", RequestMsg: "request",
                  IdleMsg: "marker"}
+#: (kind of message, "sent" / "received") -> its two TrafficCountsWire fields (messages, bytes)
+_TRAFFIC_KEYS: dict[tuple[type, str], tuple[str, str]] = {
+    (kind, direction): (f"{name}s_{direction}", f"{name}_bytes_{direction}")
+    for kind, name in _TRAFFIC_NAME.items() for direction in ("sent", "received")
+}
 
 
 @dataclass
@@ -173,16 +179,21 @@ class UavAgent:
     def _on_neighbour_arrival(self, sender: int, sent_tick: int | None) -> None:
         """Notes every neighbour prediction that reached this host (lost, held or delivered
         by the impairment layer), for the lockstep wait."""
-        if sender in self.arrived and sent_tick is not None:
-            self.arrived[sender] = max(self.arrived[sender], sent_tick)
+        newest = self.arrived.get(sender)
+        if newest is not None and sent_tick is not None:
+            if sent_tick > newest:
+                self.arrived[sender] = sent_tick
             self._arrival.set()
 
     def _count(
         self, msg: PredictionMsg | HeartbeatMsg | RequestMsg | IdleMsg, direction: str, size: int
     ) -> None:
-        name = _TRAFFIC_NAME[type(msg)]
-        self.traffic[f"{name}s_{direction}"] += 1
-        self.traffic[f"{name}_bytes_{direction}"] += size
+        self._count_kind(type(msg), direction, size)
+
+    def _count_kind(self, kind: type, direction: str, size: int) -> None:
+        messages, payload_bytes = _TRAFFIC_KEYS[kind, direction]
+        self.traffic[messages] += 1
+        self.traffic[payload_bytes] += size
 
     def _on_prediction(self, delivery: Delivery) -> None:
         """Everything a neighbour broadcasts: predictions, and with ``on_event`` also
@@ -447,13 +458,16 @@ class UavAgent:
             requests = [RequestInfo(uav=j, seq=q) for j, q in self.recovery.take_requests().items()]
         run_id, me = self.run_id, self.uav
         msg: PredictionMsg | HeartbeatMsg | RequestMsg | IdleMsg
+        payload: bytes | None = None
         if choice.kind == "prediction":
-            msg = PredictionMsg(
+            # the frame straight from the states array behind the validated header (the
+            # bytes of encode(PredictionMsg(...)))
+            payload = encode_prediction(PredictionHeader(
                 run_id=run_id, sender=me, tick=tick, seq=self._seq,
-                states=StateRows(decision.predicted_states),
                 tracker=is_tracker, target=target, obstacles=self.coord.obstacle_infos(),
                 leases=leases, requests=requests, incarnation=self.incarnation,
-            )
+            ), decision.predicted_states)
+            kind: type = PredictionMsg
             self.last_published = LastPublished(
                 seq=self._seq, tick=tick, states=decision.predicted_states, tracker=is_tracker,
                 obstacles=obstacles, lease_state=lease_state, target_s=target.s,
@@ -474,8 +488,10 @@ class UavAgent:
             msg = RequestMsg(run_id=run_id, sender=me, tick=tick, requests=requests)
         else:
             msg = IdleMsg(run_id=run_id, sender=me, tick=tick)
-        payload = encode(msg)
-        self._count(msg, "sent", len(payload))
+        if payload is None:
+            payload = encode(msg)
+            kind = type(msg)
+        self._count_kind(kind, "sent", len(payload))
         count("broadcast_messages")
         count("broadcast_bytes", len(payload))
         await self.transport.publish(prediction_key(self.run_id, self.uav), payload, sent_tick=tick)

@@ -396,6 +396,25 @@ def encode_frame(message: PredictionMsg) -> bytes:
     ))
 
 
+def encode_prediction(header: PredictionHeader, states: NDArray[np.float64]) -> bytes:
+    """The frame of the prediction ``header`` with ``states`` (rows, 4): the bytes
+    :func:`encode` gives for the same :class:`PredictionMsg`, built straight from the array
+    (no :class:`StateRows` copy, no second model); the states are checked as StateRows
+    checks them (ValueError naming what is wrong)."""
+    array = np.asarray(states, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 4:
+        raise ValueError(f"states must have shape (rows, 4), got {array.shape}")
+    if not 1 <= array.shape[0] <= MAX_STATE_ROWS:
+        raise ValueError(f"1 to {MAX_STATE_ROWS} state rows, got {array.shape[0]}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError("states must be finite (no NaN or infinity)")
+    text = header.model_dump_json().encode("utf-8")
+    return b"".join((
+        _FRAME_HEAD.pack(FRAME_MAGIC, FRAME_VERSION, array.shape[0], len(text)),
+        text, array.astype("<f8", copy=False).tobytes(),
+    ))
+
+
 def is_frame(payload: bytes) -> bool:
     return payload[:4] == FRAME_MAGIC
 
@@ -454,6 +473,29 @@ def decoded_frame(payload: bytes, key: str) -> PredictionMsg:
     return decode_frame(payload, key)
 
 
+@functools.lru_cache(maxsize=FRAME_CACHE_SIZE)
+def _frame_facts(payload: bytes, key: str) -> tuple[PredictionMsg, bool, int]:
+    """:func:`decoded_frame`, whether its sender is the UAV the key names (or the key names
+    none), and its number of state rows: what :func:`_checked` reads that depends on the
+    bytes and the key only."""
+    message = decoded_frame(payload, key)
+    key_sender = sender_of(key)
+    return message, key_sender is None or key_sender == message.sender, len(message.states)
+
+
+def _checked_frame(payload: bytes, key: str, run_id: str, horizon: int | None) -> PredictionMsg:
+    """A prediction frame decoded (once per process) and checked as :func:`_checked` does,
+    in the same order: run, sender, horizon."""
+    message, sender_ok, rows = _frame_facts(payload, key)
+    if message.run_id != run_id:
+        raise MessageRejected("foreign-run", f"run {message.run_id!r} on {key}")
+    if not sender_ok:
+        raise MessageRejected("sender-mismatch", f"sender {message.sender} on {key}")
+    if horizon is not None and rows != horizon + 1:
+        raise MessageRejected("bad-horizon", f"{rows} states, expected {horizon + 1} on {key}")
+    return message
+
+
 WireT = TypeVar("WireT", bound=Wire)
 
 
@@ -473,9 +515,9 @@ def decode(
         if model is not PredictionMsg:
             raise MessageRejected("malformed", f"a prediction frame where a {model.__name__} "
                                                f"was expected on {key}")
-        frame = (decoded_frame(payload, key) if type(payload) is bytes
-                 else decode_frame(payload, key))
-        return _checked(frame, key, run_id, horizon)  # type: ignore[return-value]
+        if type(payload) is bytes:
+            return _checked_frame(payload, key, run_id, horizon)  # type: ignore[return-value]
+        return _checked(decode_frame(payload, key), key, run_id, horizon)  # type: ignore[return-value]
     try:
         message = model.model_validate_json(payload)
     except ValidationError as exc:
@@ -515,7 +557,9 @@ def decode_broadcast(
     if len(payload) > max_bytes:
         raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
     model: type[Wire] = PredictionMsg
-    if is_frame(payload):
+    if payload[:4] == FRAME_MAGIC:
+        if type(payload) is bytes:
+            return _checked_frame(payload, key, run_id, horizon)
         return decode(model, payload, key=key, run_id=run_id, max_bytes=max_bytes, horizon=horizon)
     try:
         head = json.loads(payload)

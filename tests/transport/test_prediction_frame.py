@@ -16,6 +16,7 @@ from transport.messages import (
     REJECT_REASONS,
     LeaseInfo,
     MessageRejected,
+    PredictionHeader,
     PredictionMsg,
     StateMsg,
     StateRows,
@@ -24,6 +25,7 @@ from transport.messages import (
     decode_broadcast,
     encode,
     encode_json,
+    encode_prediction,
 )
 
 KEY = "swarm/run-a/uav/2/prediction"
@@ -173,3 +175,13 @@ def test_the_same_frame_is_decoded_once_and_checked_at_every_receiver() -> None:
     broken = frame[:-8] + struct.pack("<d", math.nan)
     assert reason(broken) == "malformed"
     assert reason(broken) == "malformed"
+
+
+def test_a_frame_built_from_the_header_and_the_array_is_the_messages_frame() -> None:
+    """encode_prediction (what an agent publishes) gives encode(PredictionMsg)'s bytes, and
+    refuses states StateRows refuses."""
+    header = PredictionHeader(**{k: getattr(MSG, k) for k in PredictionHeader.model_fields})
+    assert encode_prediction(header, STATES) == encode(MSG)
+    for bad in (STATES[:, :3], np.zeros((0, 4)), np.where(np.eye(HORIZON + 1, 4) > 0, np.nan, 1.0)):
+        with pytest.raises(ValueError):
+            encode_prediction(header, bad)
