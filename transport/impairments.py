@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
+import functools
 import heapq
 import itertools
 import math
@@ -333,7 +334,7 @@ class _Link:
     BLOCK = 64
     """Messages whose uniforms are drawn in one call."""
 
-    __slots__ = ("impairment", "rng", "bad", "counters", "lost_by_sent_tick", "_uniforms", "_next",
+    __slots__ = ("impairment", "rng", "bad", "counters", "_uniforms", "_next",
                  "radio_rng", "_radio", "_radio_next")
 
     def __init__(self, impairment: LinkImpairment, rng: np.random.Generator | None) -> None:
@@ -343,7 +344,6 @@ class _Link:
         self.rng = rng
         self.bad = False  # Gilbert-Elliott state; starts in Good
         self.counters = LinkCounters()
-        self.lost_by_sent_tick: Counter[int] = Counter()
         self._uniforms: list[float] = []
         self._next = 0
         self.radio_rng: np.random.Generator | None = None
@@ -444,6 +444,7 @@ class ImpairedTransport(Transport):
         self._links: dict[int, _Link] = {}
         self._subs: dict[int, _ImpairedSubscription] = {}
         self._lost_settled = 0  # losses with a send tick before the last lost_sent_before tick
+        self._lost_by_sent_tick: Counter[int] = Counter()  # the others, over every link
         self._lost_query_tick = 0
         self._queues: dict[int, SenderQueue] = {}  # sender -> its simulated transmit queue
         self._loss_ticks: list[int] = []  # ticks of the link-loss inputs, ascending
@@ -506,9 +507,8 @@ class ImpairedTransport(Transport):
         if tick < self._lost_query_tick:
             raise ValueError(f"tick went backwards: {tick} < {self._lost_query_tick}")
         self._lost_query_tick = tick
-        for link in self._links.values():
-            for sent in [t for t in link.lost_by_sent_tick if t < tick]:
-                self._lost_settled += link.lost_by_sent_tick.pop(sent)
+        for sent in [t for t in self._lost_by_sent_tick if t < tick]:
+            self._lost_settled += self._lost_by_sent_tick.pop(sent)
         return self._lost_settled
 
     #: link-loss inputs kept (the newest); older ones are forgotten
@@ -607,9 +607,12 @@ class ImpairedTransport(Transport):
         if sender is None or sender == self._receiver:
             sub.callback(delivery)
             return
-        link = self._link(sender)
+        link = self._links.get(sender) or self._link(sender)
         link.counters.arrived += 1
-        lost, extra, duplicate = link.draw()
+        if link.rng is None:  # an unimpaired link (draws nothing)
+            lost, extra, duplicate = False, 0, False
+        else:
+            lost, extra, duplicate = link.draw()
         if self._policy.link_quality or self._policy.capacity_bytes_per_tick is not None:
             lost, queue_delay = self._sender_side(sender, link, delivery, lost)
             extra += queue_delay
@@ -619,7 +622,7 @@ class ImpairedTransport(Transport):
         if lost:
             link.counters.lost += 1
             sent = delivery.sent_tick if delivery.sent_tick is not None else (self._now or 0)
-            link.lost_by_sent_tick[sent] += 1
+            self._lost_by_sent_tick[sent] += 1
             self._tell_arrival(sender, delivery.sent_tick)
             return
         if delivery.sent_tick is not None:
@@ -685,7 +688,7 @@ class ImpairedTransport(Transport):
         """Subscribe on the inner transport with impairment applied to UAV-sent keys."""
         self._check_open(f"subscribe to {key_expr!r}")
         sub = _ImpairedSubscription(callback, self._subs)
-        sub.inner = await self._inner.subscribe(key_expr, lambda d: self._on_arrival(sub, d))
+        sub.inner = await self._inner.subscribe(key_expr, functools.partial(self._on_arrival, sub))
         self._subs[id(sub)] = sub
         return sub
 
