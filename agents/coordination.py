@@ -4,19 +4,35 @@ No I/O and no asyncio: the agent feeds it the messages it received and asks it, 
 whether this UAV is the tracker, which virtual target and path to use, and which lease
 messages to piggyback on its next prediction.
 
-Handover by lease (DESIGN.md section 2, issue "obstacle avoidance"): only the default
-tracker hands the role away, and only for an obstacle detour. It offers UAV B a lease
-[start, end) with start a margin ahead; B acknowledges; the owner confirms only if the ack
-arrived at least ``margin`` ticks before start (then it is committed and stops tracking at
-start); B takes the role at start only if it received a confirm before start. At end the
-role returns to the owner with no message at all. An offer that is not acknowledged in time
-is abandoned and the owner keeps the role, so with every message lost there is still
-exactly one tracker. The only way to get zero trackers is a committed lease whose
-``margin`` repeated confirms were all lost (a loss burst can do that). The owner then sees
-it: a prediction of the holder for a tick inside the lease that says "not tracker" (the
-holder decides once, at start, so it will never take the role under this lease) revokes
-the lease, and the owner tracks again from the next tick; the zero-tracker gap lasts until
-that evidence arrives, not to the lease's end. The world logs every tick's tracker count.
+Handover by lease (DESIGN.md section 2, issue "obstacle avoidance"; docs/architecture.md):
+only the default tracker hands the role away, and only for an obstacle detour. It offers UAV
+B a lease [start, end) with start a margin ahead; B acknowledges every tick until start. The
+owner commits only if an ack sent at least ``margin`` ticks before start (tick + 1 <= start
+- margin) reached it before it decides, at start - margin + 1: committed, it stops tracking
+at start and sends confirms until start; otherwise it abandons the offer, keeps the role and
+sends aborts until start. The holder takes the role at start unless the lease is aborted:
+it does if it received a confirm, or sent an ack the owner could still commit on (sent by
+start - margin - 1 and, delayed as much as the least delayed lease message of the owner,
+there before the owner decides), and heard no abort (presumed commit). At end the role
+returns to the owner with no message at all.
+
+Why the holder presumes the commit (issue 18): no finite exchange over a lossy link makes
+both sides sure of the decision (the two generals), so one side must act without knowing,
+and the only choice is which loss it survives. Before, the holder took the role only with a
+confirm, so a committed lease whose every confirm was lost in one burst left ticks with no
+tracker (generated seeds 2 and 11, bursty 0.3). Now a lost burst of confirms changes
+nothing; the holder is wrong only if the owner abandoned although the holder had acked in
+time (every such ack lost) and every one of the ``margin - 1`` aborts was lost too: two
+bursts on the two directions of the link. That leaves two trackers, never none, and only
+until the holder hears an abort or a prediction of the owner that says "tracker" for a tick
+inside the lease: the holder then stands down (the owner's decision stands). A holder that
+never acked in time knows the owner cannot have committed and does not take the role.
+
+The zero-tracker case left is a holder that lost the lease (a restart): the owner sees it,
+since a prediction of the holder for a tick inside the lease that says "not tracker" (the
+holder decides once, at start, so it will never take the role under this lease) revokes the
+lease, and the owner tracks again from the next tick. The world logs every tick's tracker
+count.
 """
 
 from __future__ import annotations
@@ -57,8 +73,12 @@ class Lease:
     acked: bool = False  # owner: ack received in time / holder: ack sent
     confirmed: bool = False  # owner: committed / holder: confirm received before start
     messages: int = 0  # lease messages sent or received for it
-    abandoned: bool = False
+    abandoned: bool = False  # owner: no ack in time, aborts go out until start
     revoked: bool = False  # owner: the holder was seen not tracking inside the lease
+    acked_in_time: bool = False  # holder: sent an ack the owner could still commit on
+    owner_delay: int | None = None  # holder: fewest ticks an owner's lease message was late
+    aborted: bool = False  # holder: an abort heard, or the owner seen tracking inside the lease
+    taken: bool | None = None  # holder: the decision at start (None before start)
 
 
 @dataclass
@@ -158,6 +178,12 @@ class Coordination:
                 if (lease.confirmed and not lease.revoked and lease.info.holder == msg.sender
                         and lease.info.start <= msg.tick < lease.info.end):
                     lease.revoked = True
+        else:
+            # the owner tracks inside a lease this UAV holds: it did not commit (its aborts
+            # were lost) or took the role back; its decision stands, the holder stands down
+            for lease in self.held_leases.values():
+                if lease.info.owner == msg.sender and lease.info.start <= msg.tick < lease.info.end:
+                    lease.aborted = True
         if msg.target is not None:
             self._consider_target(msg.target)
         for info in msg.leases:
@@ -192,9 +218,15 @@ class Coordination:
                 if not lease.acked and tick + 1 <= lease.info.start - self.margin:
                     lease.acked = True
                     lease.confirmed = True  # committed: confirms go out until start
-        elif info.holder == self.uav and info.phase in ("offer", "confirm"):
+        elif info.holder == self.uav and info.phase in ("offer", "confirm", "abort"):
             lease = self.held_leases.setdefault(info.lease_id, Lease(info))
             lease.messages += 1
+            # sent at ``tick``, usable at last_tick + 1: ``late`` ticks beyond the one it takes
+            late = max(0, self.last_tick - tick)
+            lease.owner_delay = late if lease.owner_delay is None else min(lease.owner_delay, late)
+            if info.phase == "abort":
+                lease.aborted = True  # before start: not taken; after: the holder stands down
+                return
             # a confirm counts only if it is here before start (for use at a tick <= start):
             # the holder decides once, at start, and a late confirm must not make it take
             # the role after the owner's revocation may already have given it back
@@ -208,7 +240,7 @@ class Coordination:
     def is_tracker(self, tick: int) -> bool:
         """The role at ``tick`` from the leases this UAV knows (see module docstring)."""
         for lease in self.held_leases.values():
-            if lease.confirmed and lease.info.start <= tick < lease.info.end:
+            if lease.taken and not lease.aborted and lease.info.start <= tick < lease.info.end:
                 return True
         if self.uav != self.default_tracker:
             return False
@@ -220,11 +252,13 @@ class Coordination:
     def begin_tick(self, tick: int, own_state: np.ndarray) -> tuple[bool, bool, list[dict]]:
         """Role at ``tick``; returns (is_tracker, role changed, handover notes to log)."""
         self.last_tick = tick
+        self._decide_leases(tick)
         tracker = self.is_tracker(tick)
         notes: list[dict] = []
         changed = self.was_tracker is not None and tracker != self.was_tracker
         if changed and tracker:
-            held = [l for l in self.held_leases.values() if l.confirmed and l.info.start == tick]
+            held = [l for l in self.held_leases.values()
+                    if l.taken and l.info.start <= tick < l.info.end]
             if held:
                 lease = held[0]
                 notes.append(
@@ -261,11 +295,18 @@ class Coordination:
             self._plan_leases(tick, own_state)
         return tracker, changed, notes
 
-    def _plan_leases(self, tick: int, own_state: np.ndarray) -> None:
-        """The owner offers a lease for each detour ahead it has not offered yet."""
+    def _decide_leases(self, tick: int) -> None:
+        """The decisions due at ``tick``: the owner abandons each offer not acknowledged in
+        time (whatever its role now), the holder takes or leaves each lease starting now."""
         for lease in self.owned_leases.values():
             if not lease.confirmed and not lease.abandoned and tick > lease.info.start - self.margin:
                 lease.abandoned = True
+        for lease in self.held_leases.values():
+            if lease.taken is None and tick >= lease.info.start:
+                lease.taken = (lease.confirmed or lease.acked_in_time) and not lease.aborted
+
+    def _plan_leases(self, tick: int, own_state: np.ndarray) -> None:
+        """The owner offers a lease for each detour ahead it has not offered yet."""
         busy = {l.info.obstacle for l in self.owned_leases.values() if not l.abandoned}
         speed = max(self.target.speed, 1.0)
         now_s = self.current_target(tick).s
@@ -307,15 +348,24 @@ class Coordination:
         out = []
         target = self.target_info()
         for lease in self.owned_leases.values():
-            if lease.abandoned or tick >= lease.info.start:
+            if tick >= lease.info.start:
                 continue
-            phase = "confirm" if lease.confirmed else "offer"
-            out.append(lease.info.model_copy(update={"phase": phase, "target": target}))
+            if lease.abandoned:
+                out.append(lease.info.model_copy(update={"phase": "abort", "target": None}))
+            else:
+                phase = "confirm" if lease.confirmed else "offer"
+                out.append(lease.info.model_copy(update={"phase": phase, "target": target}))
             lease.messages += 1
         for lease in self.held_leases.values():
-            if tick < lease.info.start:
+            if tick < lease.info.start and not lease.aborted:
                 out.append(lease.info.model_copy(update={"phase": "ack", "target": None}))
                 lease.acked = True
+                # the owner's rule for a commit: sent by start - margin - 1 and there before
+                # it decides (usable at start - margin + 1), if the ack is as fast as the
+                # fastest owner's lease message
+                delay = lease.owner_delay or 0
+                if tick + max(delay, 1) <= lease.info.start - self.margin:
+                    lease.acked_in_time = True
                 lease.messages += 1
         return out
 

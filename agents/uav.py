@@ -428,7 +428,7 @@ class UavAgent:
             for l in self.coord.owned_leases.values()
         )
         held = sorted(
-            (l.info.lease_id, l.acked, l.confirmed, l.info.start <= tick < l.info.end)
+            (l.info.lease_id, l.acked, l.confirmed, l.aborted, l.info.start <= tick < l.info.end)
             for l in self.coord.held_leases.values()
         )
         return (tuple(own), tuple(held))

@@ -50,7 +50,7 @@ PUBLISH_REASONS: dict[str, str] = {
     "drift": "measured state farther than publish_drift_m from the last published prediction",
     "role": "tracker role changed",
     "lease": "lease messages to piggyback, or a lease of this UAV started, ended, was "
-             "acknowledged, confirmed, abandoned or revoked",
+             "acknowledged, confirmed, abandoned, aborted or revoked",
     "obstacles": "obstacle knowledge changed",
     "target": "tracker: its virtual target left the last published one (propagated) by "
               "more than publish_drift_m",
@@ -98,7 +98,7 @@ class PublishInputs:
     tracker: bool
     obstacles: frozenset[int]
     lease_state: tuple[object, ...]
-    lease_messages: bool  # offers / acks / confirms to piggyback this tick
+    lease_messages: bool  # offers / acks / confirms / aborts to piggyback this tick
     target_s: float  # m, the target this UAV would publish now, valid at target_tick
     target_tick: int
     requested: bool = False  # a neighbour asked for the current prediction

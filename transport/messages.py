@@ -167,7 +167,8 @@ class ObstacleInfo(Wire):
 class LeaseInfo(Wire):
     """A tracker lease: ``holder`` tracks from tick ``start`` to ``end`` (exclusive).
 
-    ``phase``: "offer" (owner -> holder), "ack" (holder -> owner), "confirm" (owner -> holder).
+    ``phase``: "offer" (owner -> holder), "ack" (holder -> owner), "confirm" (owner -> holder:
+    committed), "abort" (owner -> holder: abandoned, the owner keeps the role).
     """
 
     lease_id: int = Field(ge=0)
@@ -176,7 +177,7 @@ class LeaseInfo(Wire):
     start: int = Field(ge=0)
     end: int = Field(ge=0)
     obstacle: int | None = None
-    phase: Literal["offer", "ack", "confirm"]
+    phase: Literal["offer", "ack", "confirm", "abort"]
     target: TargetInfo | None = None
 
 

@@ -29,9 +29,11 @@ def state(uav: int, tick: int) -> np.ndarray:
     return np.array([x - 106.0, 106.0, 25.0, 0.0]) if uav == HOLDER else np.array([x, 0.0, 25.0, 0.0])
 
 
-def fly(drop: Drop, delay: int = 0) -> tuple[list[tuple[bool, bool]], list[dict]]:
+def fly(drop: Drop, delay: int = 0, holder_restarts_at: int | None = None
+        ) -> tuple[list[tuple[bool, bool]], list[dict]]:
     """Per tick (owner tracks, holder tracks); and every handover note. A message sent at
-    tick k is usable at k + 1 + ``delay``."""
+    tick k is usable at k + 1 + ``delay``. ``holder_restarts_at``: the holder's coordination
+    starts afresh at that tick (a restarted agent: every lease it held forgotten)."""
     agents = {OWNER: coordination(OWNER), HOLDER: coordination(HOLDER)}
     obstacle = SCENARIO.obstacles.items[0]
     agents[OWNER].learn_obstacles([ObstacleInfo(
@@ -40,6 +42,8 @@ def fly(drop: Drop, delay: int = 0) -> tuple[list[tuple[bool, bool]], list[dict]
     roles, notes = [], []
     in_flight: list[tuple[int, PredictionMsg]] = []
     for tick in range(TICKS):
+        if tick == holder_restarts_at:
+            agents[HOLDER] = coordination(HOLDER)
         for due, msg in [m for m in in_flight if m[0] == tick]:
             agents[HOLDER if msg.sender == OWNER else OWNER].receive_prediction(msg)
         in_flight = [m for m in in_flight if m[0] > tick]
@@ -82,30 +86,111 @@ def test_with_every_lease_message_of_the_owner_lost_the_offer_is_abandoned():
     assert all(roles_k == (True, False) for roles_k in roles)
 
 
-def test_lost_confirms_leave_no_tracker_for_one_tick_only():
-    """Ack delivered, every confirm lost: the owner has committed and the holder never takes
-    the role. The owner sees the holder's "not tracker" prediction of the lease's first tick
-    and tracks again at the next one (before this, the gap lasted the whole lease)."""
-    def drop(msg: PredictionMsg) -> bool:
-        return msg.sender == OWNER and any(lease.phase == "confirm" for lease in msg.leases)
-
-    roles, notes = fly(drop)
-    gap = [k for k, (owner, holder) in enumerate(roles) if not owner and not holder]
-    assert len(gap) == 1, gap
-    assert not any(holder for _, holder in roles)
-    assert [n["phase"] for n in notes] == ["resume"]
-    assert notes[0]["from_uav"] == HOLDER and notes[0]["to_uav"] == OWNER
+def lease_messages(phase: str) -> Drop:
+    """Drop every prediction that carries a lease message of ``phase``."""
+    return lambda msg: any(lease.phase == phase for lease in msg.leases)
 
 
-def test_a_confirm_that_arrives_after_start_does_not_hand_the_role_over_late():
+def test_lost_confirms_change_nothing():
+    """Ack delivered, every confirm lost (generated seeds 2 and 11 at bursty 0.3 lost 12 in a
+    row): the owner committed, and the holder, which acked in time and heard no abort, takes
+    the role at the lease's start all the same: one tracker at every tick. Before issue 18's
+    presumed commit the holder waited for a confirm and the formation had no tracker until
+    the owner saw the holder's "not tracker" prediction."""
+    roles, notes = fly(lease_messages("confirm"))
+    assert all(owner != holder for owner, holder in roles), "zero or two trackers at some tick"
+    assert any(holder for _, holder in roles)
+    assert [n["phase"] for n in notes] == ["switch", "return"]
+
+
+def test_a_confirm_that_arrives_after_start_changes_nothing():
     """Only the last confirm survives and, 3 ticks late, arrives after the lease's start:
-    the holder decided at start (no confirm: not the tracker) and must not take the role
-    afterwards, while the owner has already resumed it (that made two trackers, then none)."""
+    the holder decided at start (it acked in time: take the role) and a late confirm neither
+    hands the role over twice nor takes it away."""
     def drop(msg: PredictionMsg) -> bool:
         confirms = [lease for lease in msg.leases if lease.phase == "confirm"]
         return msg.sender == OWNER and any(msg.tick < lease.start - 1 for lease in confirms)
 
     roles, notes = fly(drop, delay=3)
-    assert not any(holder for _, holder in roles)
-    assert all(not (owner and holder) for owner, holder in roles)
-    assert [n["phase"] for n in notes] == ["resume"]
+    assert all(owner != holder for owner, holder in roles)
+    assert [n["phase"] for n in notes] == ["switch", "return"]
+
+
+def test_lost_acks_with_aborts_delivered_leave_the_role_with_the_owner():
+    """No ack reaches the owner: it abandons the offer and aborts it; the holder, which
+    acked in time, hears the abort before start and does not take the role."""
+    roles, notes = fly(lease_messages("ack"))
+    assert all(roles_k == (True, False) for roles_k in roles)
+    assert notes == []
+
+
+def test_lost_acks_and_lost_aborts_make_two_trackers_only_until_the_owner_is_heard():
+    """The two-generals case left: every ack and every abort of the first lease lost. The
+    holder presumes the commit and takes the role; the owner never gave it away. Two
+    trackers (never none) until the owner's prediction of the lease's first tick, "tracker",
+    reaches the holder: 1 tick plus the delay; the holder then stands down, and the owner's
+    next offer (delivered) hands the role over once."""
+    delay = 2
+
+    def drop(msg: PredictionMsg) -> bool:
+        return any(lease.lease_id == 0 and lease.phase in ("ack", "abort") for lease in msg.leases)
+
+    roles, notes = fly(drop, delay=delay)
+    assert all(owner or holder for owner, holder in roles)  # never no tracker
+    both = [k for k, (owner, holder) in enumerate(roles) if owner and holder]
+    assert len(both) == 1 + delay, both
+    assert both == list(range(both[0], both[0] + len(both)))
+    assert [n["phase"] for n in notes] == ["switch", "switch", "return"]
+
+
+def test_an_offer_heard_too_late_to_ack_in_time_is_never_taken():
+    """Every offer sent while an ack could still commit the lease is lost, and so is every
+    abort: the holder hears of the lease only after the owner's deadline, so it knows the
+    owner cannot have committed and keeps out of the role without any abort."""
+    margin = SCENARIO.obstacles.handover_margin_ticks
+
+    def drop(msg: PredictionMsg) -> bool:
+        # an offer sent at k is acked at k + 1, in time if k + 2 <= start - margin
+        return msg.sender == OWNER and any(
+            lease.phase == "abort" or (lease.phase == "offer" and msg.tick + 2 <= lease.start - margin)
+            for lease in msg.leases)
+
+    roles, notes = fly(drop)
+    assert all(roles_k == (True, False) for roles_k in roles)
+    assert notes == []
+
+
+def test_a_holder_that_restarts_and_forgets_its_lease_leaves_one_tick_without_a_tracker():
+    """The zero-tracker case left: the holder takes the role, then restarts and forgets the
+    lease. The owner sees the restarted holder's "not tracker" prediction of a tick inside
+    the lease and tracks again at the next one (a ``resume``)."""
+    roles, _ = fly(lambda msg: False)
+    start = next(k for k, (_, holder) in enumerate(roles) if holder)
+    roles, notes = fly(lambda msg: False, holder_restarts_at=start + 1)
+    gap = [k for k, (owner, holder) in enumerate(roles) if not owner and not holder]
+    assert gap == [start + 1], gap
+    assert [k for k, (_, holder) in enumerate(roles) if holder] == [start]
+    assert [n["phase"] for n in notes] == ["switch", "resume"]
+    assert notes[1]["from_uav"] == HOLDER and notes[1]["to_uav"] == OWNER
+
+
+def test_an_ack_too_slow_for_the_owner_is_not_presumed_to_commit():
+    """A 4-tick delay each way, and the offers that reach the holder are the last three
+    before the owner's deadline: the holder's first ack goes out before start - margin but
+    reaches the owner after it decided, so the owner abandons; every abort is lost. With the
+    delay it measured on the owner's offers the holder knows its ack could not have arrived
+    in time, and does not presume the commit (the random-obstacle stress sweep, bursty 0.3 /
+    4 ticks, seed 1, had two trackers for 2 ticks when the holder judged by the sending tick
+    alone)."""
+    delay, margin = 4, SCENARIO.obstacles.handover_margin_ticks
+
+    def drop(msg: PredictionMsg) -> bool:
+        # offers sent at k are acked at k + 1 + delay: by the sending tick in time up to
+        # k = start - margin - 6, usable by the owner in time only up to start - margin - 9
+        return msg.sender == OWNER and any(
+            lease.phase == "abort" or (lease.phase == "offer" and msg.tick < lease.start - margin - 8)
+            for lease in msg.leases)
+
+    roles, notes = fly(drop, delay=delay)
+    assert all(roles_k == (True, False) for roles_k in roles)
+    assert notes == []

@@ -33,3 +33,22 @@ async def test_a_generated_arrowhead_hears_every_uav_and_keeps_apart(tmp_path: P
         # a prediction from each of the 3 others every tick (neighbours or not), less the
         # first ticks the delay holds back
         assert uav.traffic.predictions_received >= others * (summary.ticks - DELAY_TICKS - 2), uid
+
+
+async def test_a_burst_that_loses_every_confirm_leaves_no_tick_without_a_tracker(
+        tmp_path: Path) -> None:
+    """The smallest generated scenario that lost its tracker (issue 18's sweep, bursty 0.3,
+    2-tick delay: seed 2, `gen2-v5`, five UAVs in a V): the apex offers the lease of the
+    first obstacle's detour to UAV 3 at tick 101 for [119, 141); UAV 3's ack commits it at
+    tick 107 and all 12 confirms (ticks 107-118) are lost in one burst. Before the presumed
+    commit (agents/coordination.py) UAV 3 never took the role and ticks 119-121 had no
+    tracker; now it takes it at 119 and every tick has exactly one."""
+    drawn = generate(2, n_min=3, n_max=10)
+    assert drawn.run.name == "gen2-v5"
+    scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=0.3,
+                              burst_length=5.0, delay_ticks=DELAY_TICKS, duration_s=62.0)
+    async with asyncio.timeout(120):
+        summary = (await run_single_process(scenario, tmp_path / "run")).summary
+    assert summary.complete
+    assert summary.ticks_without_single_tracker == 0
+    assert [(s.from_uav, s.to_uav) for s in summary.tracker_switches] == [(1, 3)]
