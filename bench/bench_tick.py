@@ -28,9 +28,19 @@ per UAV-tick (one UAV at one tick):
 * ``messages_per_uav_tick`` and ``bytes_per_uav_tick`` by kind (state, control, broadcast =
   what a UAV publishes on its prediction key), and ``bytes_per_prediction``;
 * ``clock_overhead_us_per_uav_tick``: the stage clock's own cost (entries x the cost of one
-  empty stage measured here), included in the figures above.
+  empty stage measured here), included in the figures above;
+* authentication (:mod:`transport.auth`; on by default here, as over Zenoh, where every run
+  reachable from outside its process seals and checks; ``--no-auth`` flies without):
+  stage ``auth`` (every seal and every check, timed where they run: inside ``publish``,
+  ``world_serve`` and ``receive_decode``, which no longer count it), and its summary
+  ``auth_us_per_uav_tick``, ``auth_share_of_cpu`` (of the process CPU per UAV-tick,
+  ``cpu_us_per_uav_tick``), ``auth_seals_per_uav_tick`` and ``auth_checks_per_uav_tick``;
+  with ``--paired`` the same flight is flown again without authentication right after, and
+  ``auth_paired`` gives the process CPU per UAV-tick of both and their difference (an
+  independent figure, with the noise of two flights).
 
-Run: ``python bench/bench_tick.py [--json] [--n 100] [--duration 20] [--trigger event]``.
+Run: ``python bench/bench_tick.py [--json] [--n 100] [--duration 20] [--trigger event]
+[--no-auth | --paired]``.
 Asserts nothing; the machine's load moves wall times (CPU times much less): compare ratios
 measured in one run, e.g. ``solve_in_run_over_alone``.
 """
@@ -48,6 +58,8 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +73,8 @@ from agents.solver_pool import solver_threads  # noqa: E402
 from swarm_async import controller, stage_clock  # noqa: E402
 from swarm_async.formations import block_data  # noqa: E402
 from swarm_async.kernel import solve_fhocp, warm_up  # noqa: E402
-from swarm_async.scenario import parse_scenario  # noqa: E402
+from swarm_async.scenario import Scenario, parse_scenario  # noqa: E402
+from transport.auth import AuthenticatedTransport, Signer  # noqa: E402
 
 CONTROLLER_STAGES = ("neighbour_alignment", "problem_build", "trigger_evaluation", "decision")
 LOCKSTEP_DEADLINE_S = 120.0
@@ -111,7 +124,44 @@ def clock_cost_s(repeats: int = 20000) -> float:
     return cost
 
 
-def measure(n: int, trigger: str, duration: float, keep: int) -> dict[str, Any]:
+@contextmanager
+def auth_stage() -> Iterator[None]:
+    """Time every seal (:meth:`Signer.seal`) and every check
+    (:meth:`AuthenticatedTransport.check`: on the memory bus all five checks run there, on
+    the loop) as stage ``auth``, for the duration of the block."""
+    seal, check = Signer.seal, AuthenticatedTransport.check
+
+    def timed_seal(self: Signer, *args: Any) -> bytes:
+        stage_clock.count("auth_seals")
+        with stage_clock.stage("auth"):
+            return seal(self, *args)
+
+    def timed_check(self: AuthenticatedTransport, *args: Any) -> bytes | None:
+        stage_clock.count("auth_checks")
+        with stage_clock.stage("auth"):
+            return check(self, *args)
+
+    Signer.seal = timed_seal  # type: ignore[method-assign, assignment]
+    AuthenticatedTransport.check = timed_check  # type: ignore[method-assign, assignment]
+    try:
+        yield
+    finally:
+        Signer.seal = seal  # type: ignore[method-assign]
+        AuthenticatedTransport.check = check  # type: ignore[method-assign]
+
+
+def fly(sc: Scenario, authenticate: bool) -> tuple[Any, float, float, float]:
+    """One flight: (outcome, wall s, loop-thread CPU s, process CPU s)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        wall0, loop0, cpu0 = time.perf_counter(), time.thread_time(), time.process_time()
+        outcome = asyncio.run(run_single_process(sc, Path(tmp) / "run",
+                                                 authenticate=authenticate))
+        return (outcome, time.perf_counter() - wall0, time.thread_time() - loop0,
+                time.process_time() - cpu0)
+
+
+def measure(n: int, trigger: str, duration: float, keep: int,
+            authenticate: bool = True, paired: bool = False) -> dict[str, Any]:
     data = block_data(n, trigger=trigger, duration_s=duration)  # type: ignore[arg-type]
     data["clock"] = {"mode": "lockstep", "deadline_s": LOCKSTEP_DEADLINE_S}
     data["transport"] = {"kind": "memory"}
@@ -122,13 +172,9 @@ def measure(n: int, trigger: str, duration: float, keep: int) -> dict[str, Any]:
     original = controller.solve_fhocp
     controller.solve_fhocp = sampler  # type: ignore[assignment]
     try:
-        with tempfile.TemporaryDirectory() as tmp:
+        with auth_stage():
             stage_clock.enable()
-            wall0, loop0, cpu0 = time.perf_counter(), time.thread_time(), time.process_time()
-            outcome = asyncio.run(run_single_process(sc, Path(tmp) / "run"))
-            wall = time.perf_counter() - wall0
-            loop_cpu = time.thread_time() - loop0
-            cpu = time.process_time() - cpu0
+            outcome, wall, loop_cpu, cpu = fly(sc, authenticate)
             stage_clock.disable()
     finally:
         controller.solve_fhocp = original  # type: ignore[assignment]
@@ -157,7 +203,8 @@ def measure(n: int, trigger: str, duration: float, keep: int) -> dict[str, Any]:
     prediction_bytes = sum(u.traffic.prediction_bytes_sent for u in s.uavs.values())
     kinds = ("state", "control", "broadcast")
     entries = sum(t.calls for t in totals.values())
-    return {
+    auth_cpu = totals["auth"].cpu_s if "auth" in totals else 0.0
+    result = {
         "n": n, "trigger": trigger, "ticks": s.ticks, "uav_ticks": uav_ticks,
         "sim_s": s.sim_time_s, "wall_s": round(wall, 3),
         "rtf": round(s.sim_time_s / s.wall_time_s, 3) if s.wall_time_s else None,
@@ -185,7 +232,27 @@ def measure(n: int, trigger: str, duration: float, keep: int) -> dict[str, Any]:
         "complete": s.complete,
         "python": platform.python_version(), "cpus": os.cpu_count(),
         "solver_threads": solver_threads(), "load_average_1min": round(os.getloadavg()[0], 2),
+        "cpu_us_per_uav_tick": us(cpu),
+        "authenticated": authenticate,
+        "auth_us_per_uav_tick": us(auth_cpu),
+        "auth_share_of_cpu": round(auth_cpu / cpu, 4) if cpu else None,
+        "auth_seals_per_uav_tick": round(counts.get("auth_seals", 0) / uav_ticks, 2),
+        "auth_checks_per_uav_tick": round(counts.get("auth_checks", 0) / uav_ticks, 2),
     }
+    if paired:  # the same flight the other way, the stage clock on as in the first
+        stage_clock.reset()
+        stage_clock.enable()
+        other, _, _, other_cpu = fly(sc, not authenticate)
+        stage_clock.disable()
+        stage_clock.reset()
+        other_ticks = n * other.summary.ticks
+        with_us, without_us = ((cpu / uav_ticks, other_cpu / other_ticks) if authenticate
+                               else (other_cpu / other_ticks, cpu / uav_ticks))
+        result["auth_paired"] = {
+            "with_us": round(with_us * 1e6, 1), "without_us": round(without_us * 1e6, 1),
+            "extra_us": round((with_us - without_us) * 1e6, 1),
+            "ratio": round(with_us / without_us, 3)}
+    return result
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -195,6 +262,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--trigger", choices=("event", "E1"), default="event")
     p.add_argument("--alone", type=int, default=100, help="solves timed again alone")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    auth = p.add_mutually_exclusive_group()
+    auth.add_argument("--no-auth", action="store_true",
+                      help="fly without authenticated messages (stage auth then absent)")
+    auth.add_argument("--paired", action="store_true",
+                      help="fly again without authentication and report the difference")
     a = p.parse_args(argv)
     if a.n < 2:
         p.exit(2, f"error: --n must be >= 2, got {a.n}\n")
@@ -202,7 +274,8 @@ def main(argv: list[str] | None = None) -> int:
         p.exit(2, f"error: --duration must be a positive number of seconds, got {a.duration}\n")
     if a.alone < 1:
         p.exit(2, f"error: --alone must be >= 1, got {a.alone}\n")
-    r = measure(a.n, a.trigger, a.duration, a.alone)
+    r = measure(a.n, a.trigger, a.duration, a.alone, authenticate=not a.no_auth,
+                paired=a.paired)
     if a.json:
         print(json.dumps(r))
         return 0
@@ -218,6 +291,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f"solve: median {r['solve_ms_median_in_run']} ms in the run, "
           f"{r['solve_ms_median_alone']} ms alone ({r['solves_timed_alone']} of its problems) "
           f"-> {r['solve_in_run_over_alone']}x; {r['solves']} solves")
+    if r["authenticated"]:
+        print(f"authentication: {r['auth_us_per_uav_tick']} us per UAV-tick "
+              f"({r['auth_seals_per_uav_tick']} seals and {r['auth_checks_per_uav_tick']} "
+              f"checks), {100 * r['auth_share_of_cpu']:.1f} % of the process CPU per UAV-tick "
+              f"({r['cpu_us_per_uav_tick']} us)")
+    else:
+        print("authentication: off (--no-auth)")
+    if "auth_paired" in r:
+        ap = r["auth_paired"]
+        print(f"paired flights: process CPU per UAV-tick {ap['with_us']} us with "
+              f"authentication, {ap['without_us']} us without: +{ap['extra_us']} us, ratio "
+              f"{ap['ratio']}")
     print("| stage | CPU us per UAV-tick | wall us per UAV-tick | entries |")
     print("|---|---|---|---|")
     for name, value in sorted(r["stages"].items(), key=lambda kv: -kv[1]):

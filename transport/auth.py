@@ -1,4 +1,4 @@
-"""Authenticated messages: an HMAC-SHA256 envelope around every payload, checked before use.
+"""Authenticated messages: a keyed-BLAKE2b envelope around every payload, checked before use.
 
 :class:`AuthenticatedTransport` wraps any :class:`~transport.base.Transport`. Every payload
 it publishes goes out inside an envelope; every delivery it receives is checked, in this
@@ -6,10 +6,10 @@ order, before anything above it sees a byte of the payload:
 
 1. size: shorter than an envelope, or longer than ``max_payload_bytes`` plus the envelope
    (``oversized``; no MAC is computed over an oversized payload);
-2. version and tag: the HMAC-SHA256, under the run key, of the key expression, the
-   header, the sender's tick (the transport's ``sent_tick``) and the payload
-   (``unauthenticated``: a client without the run key can publish, nothing it publishes
-   is used);
+2. version and tag: keyed BLAKE2b-256 (RFC 7693's MAC mode), under the run key, of the key
+   expression, the header, the sender's tick (the transport's ``sent_tick``) and the
+   payload (``unauthenticated``: a client without the run key can publish, nothing it
+   publishes is used);
 3. sender: the envelope's sender must be the UAV the key names (``keys.sender_of``; 0 for
    world keys) (``sender-mismatch``);
 4. freshness, per concrete key: ``(epoch, counter)`` strictly increasing (``replay``: a
@@ -21,24 +21,32 @@ order, before anything above it sees a byte of the payload:
    clock for messages without a tick (join requests) (``rate``).
 
 A message failing a check is dropped and counted by reason (:meth:`rejected_counts`);
-nothing else happens (no exception, no log line per message: a flood costs a size check and
-one MAC per message, and nothing is decoded). Checks 1-2 need no state: over Zenoh they run
-on Zenoh's receive thread (:meth:`~transport.base.Transport.subscribe_screened`), so what
-fails them never reaches the event loop; checks 3-5 run on the loop.
+nothing else happens (no exception, no log line per message, nothing decoded). Checks 1-2
+need no state: over Zenoh they run on Zenoh's receive thread
+(:meth:`~transport.base.Transport.subscribe_screened`), so what fails them never reaches
+the event loop; size and version byte (:meth:`AuthenticatedTransport.prescreen`) before the
+sample's key or tick is even read, so junk costs a copy and a comparison and only a
+well-formed envelope costs a MAC. Checks 3-5 run on the loop.
 
 Wire layout of one envelope (integers big-endian), then the payload::
 
     offset  size  field
-    0       1     version (1)
+    0       1     version (2)
     1       4     sender: the UAV named by the key, 0 for a world key
     5       8     epoch: the publishing process's incarnation -- its Signer's creation
                   time, ns since the Unix epoch (a restarted process starts a newer epoch)
     13      8     counter: 1, 2, 3, ... per key within an epoch
-    21      32    tag: HMAC-SHA256(run key, DOMAIN | key | 0x00 | bytes 0..20 | tick | payload)
+    21      32    tag: BLAKE2b-256(key=run key; DOMAIN | key | 0x00 | bytes 0..20 | tick | payload)
 
 ``tick`` is 9 bytes: 0x01 and the sender tick as 8 bytes little-endian signed, or nine 0x00
 without one. The sender tick stays the transport's own (the Zenoh attachment); the tag
 binds it, so a copy with a moved tick fails the check.
+
+Version 1 of this envelope (same layout) used HMAC-SHA256 for the tag; version 2's keyed
+BLAKE2b is a MAC by design and costs about half as much in CPython (1.7 against 4.0 us for
+a 250-byte message, 3.4 against 5.1 us for 1.1 kB, measured on this project's machine): a
+receiver spends one per well-formed envelope, a flood's included. A version-1 envelope is
+rejected (``unauthenticated``): every process of a run runs the same code.
 
 The run key (:class:`RunKey`, 32 random bytes) is created once per run by whoever starts
 it and handed to the other processes out of band (an environment variable or a 0600 file,
@@ -48,6 +56,7 @@ unchecked: the world admits a token's incarnation only after an authenticated jo
 
 from __future__ import annotations
 
+import hashlib
 import hmac
 import os
 import secrets
@@ -75,8 +84,8 @@ __all__ = [
     "load_run_key",
 ]
 
-VERSION = 1
-DOMAIN = b"swarm-async/auth/v1\x00"
+VERSION = 2
+DOMAIN = b"swarm-async/auth/v2\x00"
 _HEAD = struct.Struct(">BIQQ")
 HEADER_BYTES = _HEAD.size  # 21
 TAG_BYTES = 32
@@ -179,6 +188,11 @@ def load_run_key(path: Path | None = None, env: Mapping[str, str] | None = None)
 # --------------------------------------------------------------------------- sealing
 
 
+def _mac(secret: bytes, message: bytes) -> bytes:
+    """The tag of ``message`` under ``secret``: keyed BLAKE2b, 32 bytes."""
+    return hashlib.blake2b(message, key=secret, digest_size=TAG_BYTES).digest()
+
+
 def _tick_bytes(sent_tick: int | None) -> bytes:
     if sent_tick is None:
         return _NO_TICK
@@ -209,9 +223,8 @@ class Signer:
         counter = self._counters.get(key, 0) + 1
         self._counters[key] = counter
         head = _HEAD.pack(VERSION, sender_of(key) or 0, self.epoch, counter)
-        tag = hmac.digest(self.key.secret,
-                          b"".join((self.prefix(key), head, _tick_bytes(sent_tick), payload)),
-                          "sha256")
+        tag = _mac(self.key.secret,
+                   b"".join((self.prefix(key), head, _tick_bytes(sent_tick), payload)))
         return b"".join((head, tag, payload))
 
 
@@ -292,28 +305,35 @@ class AuthenticatedTransport(Transport):
 
     # -- the check ----------------------------------------------------------------------
 
-    def screen(self, key: str, data: bytes, sent_tick: int | None) -> bool:
-        """Checks 1-2 (size, version and tag): stateless and thread-safe, so a transport
-        with receive threads runs it there (:meth:`Transport.subscribe_screened`); a
-        failure is counted."""
+    def prescreen(self, data: bytes) -> bool:
+        """Check 1 and the version byte, on the bytes alone (no key, no tick): the first
+        thing a receive thread runs on a sample. Stateless and thread-safe; a failure is
+        counted."""
         n = len(data)
-        if self._max_bytes is not None and n > self._max_bytes:
-            reason = "oversized"
-        elif n < ENVELOPE_BYTES or data[0] != VERSION:
-            reason = "unauthenticated"
-        else:
-            expected = hmac.digest(
-                self._secret,
-                b"".join((self.signer.prefix(key), data[:HEADER_BYTES], _tick_bytes(sent_tick),
-                          data[ENVELOPE_BYTES:])),
-                "sha256",
-            )
-            if hmac.compare_digest(expected, data[HEADER_BYTES:ENVELOPE_BYTES]):
-                return True
-            reason = "unauthenticated"
+        if n >= ENVELOPE_BYTES and data[0] == VERSION and (self._max_bytes is None
+                                                           or n <= self._max_bytes):
+            return True
+        self._count("oversized" if self._max_bytes is not None and n > self._max_bytes
+                    else "unauthenticated")
+        return False
+
+    def screen_tag(self, key: str, data: bytes, sent_tick: int | None) -> bool:
+        """Check 2's tag of an envelope that passed :meth:`prescreen`. Stateless and
+        thread-safe; a failure is counted."""
+        expected = _mac(self._secret, b"".join((self.signer.prefix(key), data[:HEADER_BYTES],
+                                                _tick_bytes(sent_tick), data[ENVELOPE_BYTES:])))
+        if hmac.compare_digest(expected, data[HEADER_BYTES:ENVELOPE_BYTES]):
+            return True
+        self._count("unauthenticated")
+        return False
+
+    def screen(self, key: str, data: bytes, sent_tick: int | None) -> bool:
+        """Checks 1-2 (size, version and tag): :meth:`prescreen`, then :meth:`screen_tag`."""
+        return self.prescreen(data) and self.screen_tag(key, data, sent_tick)
+
+    def _count(self, reason: str) -> None:
         with self._lock:
             self.rejected[reason] += 1
-        return False
 
     def admit(self, key: str, data: bytes, sent_tick: int | None,
               seen: dict[str, _KeyState]) -> bytes | None:
@@ -378,21 +398,36 @@ class AuthenticatedTransport(Transport):
 
     async def subscribe(self, key_expr: str, callback: DeliveryCallback) -> Subscription:
         """Subscribe on the inner transport; only deliveries passing :meth:`check` reach
-        ``callback`` (with the bare payload)."""
+        ``callback`` (with the bare payload). Over a transport with receive threads of its
+        own (``screens_off_loop``: Zenoh) checks 1-2 run there and checks 3-5 on the loop;
+        otherwise :meth:`check` runs whole on the loop."""
         self._check_open(f"subscribe to {key_expr!r}")
         sub = _AuthSubscription(self._subs)
 
-        def on_delivery(delivery: Delivery) -> None:
-            if sub.closed:
-                return
-            payload = self.admit(delivery.key, delivery.payload, delivery.sent_tick, sub.keys)
-            if payload is None:
-                return
+        def deliver(delivery: Delivery, payload: bytes) -> None:
             checked = Delivery(delivery.key, payload, delivery.sent_tick)
             callback(checked)
             self._delivered(checked)
 
-        sub.inner = await self._inner.subscribe_screened(key_expr, on_delivery, self.screen)
+        def on_screened(delivery: Delivery) -> None:  # checks 1-2 passed on a receive thread
+            if sub.closed:
+                return
+            payload = self.admit(delivery.key, delivery.payload, delivery.sent_tick, sub.keys)
+            if payload is not None:
+                deliver(delivery, payload)
+
+        def on_delivery(delivery: Delivery) -> None:  # every check here, on the loop
+            if sub.closed:
+                return
+            payload = self.check(delivery.key, delivery.payload, delivery.sent_tick, sub.keys)
+            if payload is not None:
+                deliver(delivery, payload)
+
+        if self._inner.screens_off_loop:
+            sub.inner = await self._inner.subscribe_screened(key_expr, on_screened,
+                                                             self.screen_tag, self.prescreen)
+        else:
+            sub.inner = await self._inner.subscribe(key_expr, on_delivery)
         self._subs[id(sub)] = sub
         return sub
 

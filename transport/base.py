@@ -50,6 +50,7 @@ __all__ = [
     "TransportClosedError",
     "DeliveryCallback",
     "LivelinessCallback",
+    "Prescreen",
     "Screen",
     "loop_dispatcher",
     "validate_sent_tick",
@@ -80,6 +81,11 @@ LivelinessCallback = Callable[[str, bool], None]
 
 Screen = Callable[[str, bytes, "int | None"], bool]
 """``screen(key, payload, sent_tick)``: keep this delivery? (:meth:`Transport.subscribe_screened`)"""
+
+Prescreen = Callable[[bytes], bool]
+"""``prescreen(payload)``: worth looking at further? Checks of the bytes alone (size, a version
+byte), run before the key, the sender tick or anything else of a message is read
+(:meth:`Transport.subscribe_screened`)."""
 
 ArrivalCallback = Callable[[int, int | None], None]
 """Called with ``(sender_uav, sent_tick)`` for every UAV message reaching a receiver."""
@@ -132,6 +138,9 @@ class Transport(ABC):
 
     _closed: bool = False
     _arrival_watchers: tuple[ArrivalCallback, ...] = ()
+    #: True if :meth:`subscribe_screened` runs its checks on a receive thread of its own
+    #: (Zenoh); False if they run on the loop like the rest (the default)
+    screens_off_loop: bool = False
 
     @abstractmethod
     async def publish(self, key: str, payload: bytes, *, sent_tick: int | None = None) -> None:
@@ -149,14 +158,20 @@ class Transport(ABC):
         """
 
     async def subscribe_screened(
-        self, key_expr: str, callback: DeliveryCallback, screen: Screen
+        self, key_expr: str, callback: DeliveryCallback, screen: Screen,
+        prescreen: Prescreen | None = None,
     ) -> Subscription:
-        """:meth:`subscribe`, but only deliveries for which ``screen(key, payload,
-        sent_tick)`` is true reach ``callback``. ``screen`` must be thread-safe and cheap:
-        a transport with receive threads (Zenoh) runs it there, before handing anything to
-        the loop, so what it drops costs the loop nothing. Default: on the loop."""
+        """:meth:`subscribe`, but only deliveries for which ``prescreen(payload)`` (when
+        given) and then ``screen(key, payload, sent_tick)`` are true reach ``callback``. Both
+        must be thread-safe and cheap: a transport with receive threads (Zenoh) runs them
+        there, before handing anything to the loop, so what they drop costs the loop
+        nothing; ``prescreen`` runs first, before the key or the sender tick of the message
+        is even read, so a flood of junk costs a copy and a byte comparison. Default: on
+        the loop."""
 
         def screened(delivery: Delivery) -> None:
+            if prescreen is not None and not prescreen(delivery.payload):
+                return
             if screen(delivery.key, delivery.payload, delivery.sent_tick):
                 callback(delivery)
 

@@ -52,10 +52,14 @@ last; a peer that sees the token over a direct link has already received the sub
 declarations (declarations travel in order on one link), so its next put is heard.
 
 Threading: Zenoh invokes callbacks on its own threads. The callbacks here only copy bytes out
-(``sample.payload.to_bytes()``), parse the attachment, run the subscription's screen if it
-has one (:meth:`ZenohTransport.subscribe_screened`: the authenticating layer's size and tag
-check, so a flood of forgeries never reaches the loop) and hand a :class:`Delivery` to the
-subscribing loop with ``loop.call_soon_threadsafe``; they never block or call Zenoh.
+(``sample.payload.to_bytes()``), run the subscription's checks if it has them
+(:meth:`ZenohTransport.subscribe_screened`: the authenticating layer's size and version
+byte on the bare payload first, then its tag, so a flood of forgeries never reaches the
+loop and a flood of junk costs one copy and one comparison), parse the attachment and hand
+a :class:`Delivery` to the subscribing loop with ``loop.call_soon_threadsafe``; they never
+block or call Zenoh. Each such callback holds the interpreter lock while it runs, which the
+event loop then waits for: under a flood the work per message is what starves the loop
+(docs/security.md, "In realtime").
 """
 
 from __future__ import annotations
@@ -70,7 +74,8 @@ from typing import Any, Literal
 
 import zenoh
 
-from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Screen, Subscription
+from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Prescreen, Screen
+from transport.base import Subscription
 from transport.base import Transport
 from transport.base import validate_sent_tick
 from transport.keys import validate_key, validate_key_expr
@@ -299,6 +304,8 @@ def _post(loop: asyncio.AbstractEventLoop, fn: Callable[..., None], *args: Any) 
 class ZenohTransport(Transport):
     """A :class:`Transport` over one Zenoh session. Create with :meth:`open`."""
 
+    screens_off_loop = True
+
     def __init__(self, session: zenoh.Session, *, congestion_control: Congestion = "block") -> None:
         """Wrap an already opened session (prefer :meth:`open`). The transport owns it."""
         if congestion_control not in ("block", "drop"):
@@ -387,32 +394,41 @@ class ZenohTransport(Transport):
         return await self.subscribe_screened(key_expr, callback, None)
 
     async def subscribe_screened(self, key_expr: str, callback: DeliveryCallback,
-                                 screen: Screen | None) -> Subscription:
-        """:meth:`subscribe` with ``screen`` run on the Zenoh thread, before anything is
-        posted to the loop: a delivery it refuses never reaches the loop."""
+                                 screen: Screen | None,
+                                 prescreen: Prescreen | None = None) -> Subscription:
+        """:meth:`subscribe` with ``prescreen`` and ``screen`` run on the Zenoh thread,
+        before anything is posted to the loop: a delivery they refuse never reaches the loop.
+
+        Cheapest first (a flood pays only for what it gets through): the payload is copied
+        out and ``prescreen(payload)`` runs before anything else of the sample is read (its
+        kind, key, attachment: each a Python object made by Zenoh's binding), then
+        ``screen(key, payload, sent_tick)``, and only then a :class:`Delivery` is made and
+        posted. A sample that is not a PUT (a DELETE: no payload) is dropped after the
+        prescreen."""
         self._check_open(f"subscribe to {key_expr!r}")
         validate_key_expr(key_expr)
         loop = asyncio.get_running_loop()
         handle = self._new_handle()
+        put = zenoh.SampleKind.PUT
 
         def deliver(delivery: Delivery) -> None:  # on the loop
             if not handle.closed:
                 callback(delivery)
                 self._delivered(delivery)
 
-        def on_sample(sample: zenoh.Sample) -> None:  # on a Zenoh thread: copy, parse, post
+        def on_sample(sample: zenoh.Sample) -> None:  # on a Zenoh thread: copy, check, post
             try:
-                if sample.kind != zenoh.SampleKind.PUT:
+                payload = sample.payload.to_bytes()
+                if prescreen is not None and not prescreen(payload):
                     return
+                if sample.kind != put:
+                    return
+                key = str(sample.key_expr)
                 att = sample.attachment
-                delivery = Delivery(
-                    key=str(sample.key_expr),
-                    payload=sample.payload.to_bytes(),
-                    sent_tick=decode_tick(att.to_bytes()) if att is not None else None,
-                )
-                if screen is not None and not screen(delivery.key, delivery.payload,
-                                                     delivery.sent_tick):
+                sent_tick = None if att is None else decode_tick(att.to_bytes())
+                if screen is not None and not screen(key, payload, sent_tick):
                     return
+                delivery = Delivery(key, payload, sent_tick)
             except Exception:  # never let an exception escape into Zenoh
                 _log.exception("dropping undecodable sample")
                 return

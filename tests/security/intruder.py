@@ -8,10 +8,13 @@ but not the run key.
   (a prediction frame, as the agents send it), three ways -- bare, sealed with a key of
   its own, and spliced behind the genuine envelope -- plus a verbatim replay of the
   genuine message;
-* :func:`flood` -- as many messages a second as it can (at least ``rate``) on one key;
+* :func:`flood` -- as many messages a second as it can (at least ``rate``) on one key:
+  zeros (junk a receiver drops at its version byte) or, with ``envelope``, a well-formed
+  envelope sealed with a key of its own (which costs a receiver one MAC each);
 * ``python -m tests.security.intruder forge --connect E`` runs the :class:`Forger` as a
   client of the router at ``E`` until SIGTERM (prints ``subscribed``, then its counts);
-* ``python -m tests.security.intruder flood --connect E --key K --seconds S [--rate R]``
+* ``python -m tests.security.intruder flood --connect E --key K --seconds S [--rate R]
+  [--envelope]``
   runs the flood in a process of its own (so it does not share the run's interpreter):
   it prints ``ready`` once started, connects as a client as soon as the router listens,
   floods and prints ``{"sent": n, "seconds": s}``.
@@ -107,12 +110,16 @@ def _prediction_of(payload: bytes, key: str) -> PredictionMsg | None:
 
 
 async def flood(transport: Transport, key: str, seconds: float, *, rate: float,
-                tick: int = 0, size: int = 200) -> int:
+                tick: int = 0, size: int = 200, envelope: bool = False) -> int:
     """Publish ``rate`` messages a second on ``key`` for ``seconds`` (in bursts of 100,
     paced by the clock); each burst carries a sender tick one more than the last (so a
-    per-tick bound is not enough by itself). Returns the number published."""
+    per-tick bound is not enough by itself). ``size`` bytes of zeros, or with ``envelope``
+    one envelope of that size sealed with a key of the flooder's own (the version, size and
+    sender of a genuine one: only its tag fails). Returns the number published."""
     loop = asyncio.get_running_loop()
     payload = bytes(size)
+    if envelope:
+        payload = Signer(RunKey.generate()).seal(key, bytes(max(0, size - ENVELOPE_BYTES)), 0)
     start = loop.time()
     end = start + seconds
     sent = 0
@@ -136,7 +143,8 @@ async def _flood_main(args: argparse.Namespace) -> None:
     try:
         await asyncio.sleep(args.delay)
         start = time.monotonic()
-        sent = await flood(session, args.key, args.seconds, rate=args.rate)
+        sent = await flood(session, args.key, args.seconds, rate=args.rate,
+                           envelope=args.envelope)
         print(json.dumps({"sent": sent, "seconds": time.monotonic() - start}), flush=True)
     finally:
         await session.close()
@@ -172,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--seconds", type=float, required=True)
     f.add_argument("--rate", type=float, default=12_000.0, help="messages a second")
     f.add_argument("--delay", type=float, default=0.0, help="wait before flooding, s")
+    f.add_argument("--envelope", action="store_true",
+                   help="well-formed envelopes under another key instead of zeros")
     args = p.parse_args(argv)
     asyncio.run(_forge_main(args) if args.attack == "forge" else _flood_main(args))
     return 0

@@ -84,10 +84,16 @@ async def test_forged_and_altered_messages_are_unauthenticated() -> None:
         await rig.raw.publish(KEY, bytes(altered), sent_tick=5)
         await rig.raw.publish(KEY, sealed, sent_tick=6)  # the tick moved
         await rig.raw.publish(prediction_key(RUN, 2), sealed, sent_tick=5)  # another key
-        await rig.raw.publish(KEY, b"\x02" + sealed[1:], sent_tick=5)  # another version
+        await rig.raw.publish(KEY, b"\x03" + sealed[1:], sent_tick=5)  # another version
+        # version 1 (HMAC-SHA256 tag), made correctly with the run key: no longer accepted
+        head = auth._HEAD.pack(1, 1, rig.sender.signer.epoch, 2)
+        v1_tag = hmac.digest(rig.key.secret, b"".join((
+            b"swarm-async/auth/v1\x00" + KEY.encode() + b"\x00", head, auth._tick_bytes(6),
+            b"old")), "sha256")
+        await rig.raw.publish(KEY, head + v1_tag + b"old", sent_tick=6)
         await drain()
         assert [d.payload for d in rig.got] == [b"genuine"]
-        assert rig.receiver.rejected_counts() == {"unauthenticated": 6}
+        assert rig.receiver.rejected_counts() == {"unauthenticated": 7}
         await intruder.close()
         await rig.close()
 
@@ -138,8 +144,8 @@ async def test_sender_must_be_the_uav_of_the_key() -> None:
         sealed = signer.seal(world_state_key(RUN, 1), b"x", 0)  # sender 0 (world)
         # a valid tag over the UAV 1 key, with the world's sender id in the header
         head = auth._HEAD.pack(auth.VERSION, 0, signer.epoch, 11)
-        tag = hmac.digest(rig.key.secret, b"".join(
-            (signer.prefix(KEY), head, auth._tick_bytes(0), b"x")), "sha256")
+        tag = auth._mac(rig.key.secret, b"".join(
+            (signer.prefix(KEY), head, auth._tick_bytes(0), b"x")))
         await rig.raw.publish(KEY, head + tag + b"x", sent_tick=0)
         await rig.raw.publish(world_state_key(RUN, 1), sealed, sent_tick=0)
         await drain()
@@ -223,8 +229,9 @@ async def test_two_subscriptions_each_get_every_message_once() -> None:
 
 @pytest.mark.zenoh
 async def test_over_zenoh_forgeries_are_screened_off_the_loop() -> None:
-    """Over real Zenoh sessions the size and tag checks run on Zenoh's thread: what fails
-    them is counted and never scheduled on the loop."""
+    """Over real Zenoh sessions the size, version and tag checks run on Zenoh's thread: junk
+    and well-formed envelopes under another key are counted and never scheduled on the
+    loop."""
     from transport.zenoh_transport import ZenohTransport, free_tcp_port, loopback_endpoint
 
     async with asyncio.timeout(20):
@@ -234,6 +241,7 @@ async def test_over_zenoh_forgeries_are_screened_off_the_loop() -> None:
         raw = await ZenohTransport.open(connect=[endpoint])
         receiver = AuthenticatedTransport(listener, Signer(run_key), max_payload_bytes=1000)
         sender = AuthenticatedTransport(raw, Signer(run_key), close_inner=False)
+        other = Signer(RunKey.generate())
         got: list[Delivery] = []
         await receiver.subscribe(KEY, got.append)
         loop = asyncio.get_running_loop()
@@ -252,8 +260,10 @@ async def test_over_zenoh_forgeries_are_screened_off_the_loop() -> None:
         got.clear()
         loop.call_soon_threadsafe = counting  # type: ignore[method-assign]
         try:
-            for tick in range(200):
+            for tick in range(100):
                 await raw.publish(KEY, b"x" * 100, sent_tick=tick)
+            for tick in range(100):
+                await raw.publish(KEY, other.seal(KEY, b"x" * 100, tick), sent_tick=tick)
             await sender.publish(KEY, b"genuine", sent_tick=1000)
             while not got:
                 await asyncio.sleep(0.01)
