@@ -308,18 +308,16 @@ class LocalController:
             offsets = others_aligned[:, 0] - here
             gaps = np.hypot(offsets[:, 0], offsets[:, 1])
             floor = keepout_radius(sc.mpc.separation_m, safety, limits, 0.0)
-            limit_by_age: dict[int, float] = {}
-            for index, j in enumerate(other_ids):
-                age = obs.tick - predictions[index].tick
-                limit = limit_by_age.get(age)
-                if limit is None:
-                    staleness = prediction_staleness_s(age, self.ts)
-                    tube = max(safety.uncertainty_max_m,
-                               staleness_radius(staleness + self.ts, limits))
-                    limit = limit_by_age[age] = reach + floor + tube
+            ages = [obs.tick - p.tick for p in predictions]
+            limit_by_age: dict[int, float] = {}  # the reach test's limit, once per age
+            for age in set(ages):
+                staleness = prediction_staleness_s(age, self.ts)
+                tube = max(safety.uncertainty_max_m, staleness_radius(staleness + self.ts, limits))
+                limit_by_age[age] = reach + floor + tube
+            beyond = gaps > np.array([limit_by_age[age] for age in ages])
+            for index in np.flatnonzero(~beyond).tolist():
+                j, age = other_ids[index], ages[index]
                 gap_now = float(gaps[index])
-                if gap_now > limit:
-                    continue
                 keep_positions.append(others_aligned[index, 1:])
                 keep_radii.append(
                     keepout_radius(sc.mpc.separation_m, safety, limits,

@@ -63,9 +63,10 @@ def align_neighbours(predictions: Sequence[_Prediction], tick: int, count: int,
     ``states``), in the given order; (0, count, 2) for none."""
     if not predictions:
         return np.zeros((0, count, 2))
-    shapes = {p.states.shape for p in predictions}
-    if len(shapes) == 1:
-        stacked = np.ascontiguousarray(np.stack([p.states for p in predictions]), dtype=np.float64)
+    first = predictions[0].states.shape
+    if all(p.states.shape == first for p in predictions):
+        # one C-level copy into (J, M, 4) (numpy.stack's values, without its per-array work)
+        stacked = np.array([p.states for p in predictions], dtype=np.float64)
         ticks = np.array([p.tick for p in predictions], dtype=np.int64)
         return aligned_positions(stacked, ticks, int(tick), int(count), float(ts))
     return np.concatenate([  # predictions of different lengths: one at a time
