@@ -125,6 +125,7 @@ class UavAgent:
         self._detected_now: list[int] = []  # obstacles the world's state message showed
         self._pending_handovers: list[HandoverNote] = []
         self.max_bytes = scenario.network.max_message_bytes
+        self._horizon = scenario.mpc.horizon
         self.ready = asyncio.Event()  # set once subscribed and alive (a restart waits on it)
         self.last_tick: int | None = None  # the last tick this agent answered
         net = scenario.network
@@ -205,10 +206,22 @@ class UavAgent:
         try:
             msg = decode_broadcast(
                 delivery.payload, key=delivery.key, run_id=self.run_id,
-                max_bytes=self.max_bytes, horizon=self.scenario.mpc.horizon,
+                max_bytes=self.max_bytes, horizon=self._horizon,
             )
         except MessageRejected as exc:
             self._reject(exc)
+            return
+        if type(msg) is PredictionMsg and msg.sender in self._other_set:
+            # the common case (N - 1 - neighbours of them per tick): another UAV's prediction,
+            # what the general path below does for it, without its calls
+            if self._last_tick - msg.tick > self._horizon:
+                self.counters.aged += 1  # _note_aged's
+            self.traffic["predictions_received"] += 1
+            self.traffic["prediction_bytes_received"] += len(delivery.payload)
+            if self.coord.receive_other_prediction(msg):
+                self.counters.received += 1
+            else:
+                self.counters.stale += 1
             return
         assert isinstance(msg, (PredictionMsg, HeartbeatMsg, RequestMsg, IdleMsg))
         if isinstance(msg, PredictionMsg):
