@@ -26,7 +26,7 @@ def test_bench_tick_reports_the_budget_of_every_stage() -> None:
     for key in ("loop_us_per_uav_tick", "controller_us_per_uav_tick",
                 "outside_solve_us_per_uav_tick", "solve_ms_median_alone", "solve_ms_median_in_run"):
         assert r[key] > 0, key
-    assert STAGES <= set(r["stages"]) <= STAGES | {"snapshot"}
+    assert STAGES <= set(r["stages"]) <= STAGES | {"snapshot", "auth"}  # auth: on by default
     assert r["solves_timed_alone"] == 3
     # every UAV sent a state, a control and a broadcast each tick (every_tick publishing)
     assert r["messages_per_uav_tick"] == {"state": 1.0, "control": 1.0, "broadcast": 1.0}
