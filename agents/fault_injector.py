@@ -6,9 +6,11 @@
 - In ``run`` (one process) a :class:`ScheduledFaultAgent` plays kill and pause itself (it
   stops, or answers no tick), and :class:`Restarter` starts a new incarnation of a killed
   agent from the world's current state (the world's ``before_tick`` hook).
-- Under ``launch`` :func:`inject_process_faults` watches the world's tick (its snapshots)
-  and signals the child processes: SIGKILL, SIGSTOP / SIGCONT, and a restart callback that
-  starts a new process.
+- Under ``launch`` the launcher's :class:`ProcessFaultInjector` signals the child
+  processes (SIGKILL, SIGSTOP / SIGCONT, and a restart callback that starts a new process)
+  when the world asks: the world's :class:`ProcessFaultBarrier` holds before serving a tick
+  with a process fault until the launcher confirms it applied it (authenticated messages
+  on the run's keys, bounded wait), so a fault lands at its tick however loaded the machine.
 - ``clock_skew``: :class:`SkewedTransport` stamps the UAV's predictions with its skewed
   clock (realtime runs); :func:`agents.wiring.agent_transport` picks it for a skewed UAV.
 
@@ -18,17 +20,29 @@ The world logs every fault as a ``fault`` event at its scheduled tick.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import signal
 import subprocess
 from collections.abc import Callable, Mapping
-from typing import Any
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import Field
 
 from agents.uav import UavAgent
 from swarm_async.faults import FaultSchedule
-from transport.base import Transport
+from transport.base import Delivery, Subscription, Transport
 from transport.impairments import ImpairedTransport, ImpairmentPolicy, LinkWindow
-from transport.keys import prediction_key
-from transport.messages import PredictionMsg, StateMsg, decode_frame, encode
+from transport.keys import prediction_key, run_prefix, world_key
+from transport.messages import (
+    Envelope,
+    MessageRejected,
+    PredictionMsg,
+    StateMsg,
+    decode,
+    decode_frame,
+    encode,
+)
 
 # -- network faults -------------------------------------------------------------------------
 
@@ -136,53 +150,232 @@ class Restarter:
 
 # -- process faults under launch --------------------------------------------------------------
 
+#: how long the world holds a tick for the launcher's confirmation that it applied the
+#: tick's process faults (a loaded machine takes milliseconds; a dead launcher never answers), s
+FAULT_CONFIRM_TIMEOUT_S = 10.0
+#: how often the world repeats its request while it holds (at most 5 within the timeout:
+#: under the authenticating layer's per-tick rate), s
+FAULT_REQUEST_RETRY_S = 2.0
+#: after a kill confirmed, how long the world waits for the UAV's liveliness token to go, s
+KILL_SEEN_TIMEOUT_S = 5.0
+#: how long the launcher waits for a signalled process to be reaped (SIGKILL) or stopped
+#: (SIGSTOP) before it confirms anyway, s
+SIGNAL_LANDED_TIMEOUT_S = 2.0
 
-async def inject_process_faults(
-    schedule: FaultSchedule,
-    world_tick: Callable[[], int],
-    procs: Mapping[str, subprocess.Popen],
-    restart: Callable[[int], None],
-    *,
-    poll_s: float = 0.01,
-    process_name: Callable[[int], str] = lambda uav: f"uav-{uav}",
-) -> None:
-    """Under ``launch``: when the world reaches a fault's tick (``world_tick()``: the next
-    tick it serves, from its snapshots), SIGKILL / SIGSTOP / SIGCONT the UAV's process or
-    ``restart(uav)`` it. Runs until cancelled; on the way out every process it stopped
-    gets SIGCONT (a stopped process would outlive the run)."""
-    todo = sorted(
-        [(f.start_tick, f.kind, f.uavs[0]) for f in schedule.of_kind("kill", "restart", "pause")]
-        + [(f.end_tick, "resume", f.uavs[0]) for f in schedule.of_kind("pause")
-           if f.end_tick is not None],  # a pause always ends
-        key=lambda item: item[0],
-    )
-    stopped: set[str] = set()
+
+class FaultDueMsg(Envelope):
+    """World -> launcher: the world holds before serving ``tick``, whose process faults
+    (and every earlier one) are to be applied now."""
+
+    kind: Literal["fault_due"] = "fault_due"
+    tick: int = Field(ge=0)
+
+
+class FaultAppliedMsg(Envelope):
+    """Launcher -> world: every process fault up to ``tick`` is applied (the signal landed:
+    a killed process is reaped, a paused one stopped, a restarted one started)."""
+
+    kind: Literal["fault_applied"] = "fault_applied"
+    tick: int = Field(ge=0)
+
+
+def fault_due_key(run_id: str) -> str:
+    """``swarm/<run_id>/world/fault_due``."""
+    return world_key(run_id, "fault_due")
+
+
+def fault_applied_key(run_id: str) -> str:
+    """``swarm/<run_id>/launcher/fault_applied`` (sender 0, as a world key)."""
+    return f"{run_prefix(run_id)}/launcher/fault_applied"
+
+
+#: one action on a UAV's process: kill, pause (SIGSTOP), resume (SIGCONT) or restart
+ProcessAction = tuple[str, int]
+
+
+def process_fault_actions(schedule: FaultSchedule) -> dict[int, list[ProcessAction]]:
+    """``tick -> [(action, uav), ...]``: what ``launch`` does to the UAV processes before
+    serving each tick (a pause's SIGCONT at its end tick), in schedule order."""
+    actions: dict[int, list[ProcessAction]] = {}
+    for f in schedule.of_kind("kill", "restart", "pause"):
+        actions.setdefault(f.start_tick, []).append((f.kind, f.uavs[0]))
+    for f in schedule.of_kind("pause"):
+        assert f.end_tick is not None  # a pause always ends
+        actions.setdefault(f.end_tick, []).append(("resume", f.uavs[0]))
+    return dict(sorted(actions.items()))
+
+
+class ProcessFaultBarrier:
+    """The world's ``before_tick`` hook under ``launch`` (the launcher applies the process
+    faults): before serving a tick with a process fault it asks the launcher
+    (:class:`FaultDueMsg`) and holds until the launcher confirms (:class:`FaultAppliedMsg`),
+    so the signal lands at its scheduled tick however loaded the machine; after a kill it
+    also waits until the UAV's liveliness token has gone. Both waits are bounded
+    (:data:`FAULT_CONFIRM_TIMEOUT_S`, :data:`KILL_SEEN_TIMEOUT_S`): past them the world logs
+    a ``fault_unconfirmed`` event naming the fault and serves the tick."""
+
+    def __init__(self, world: Any, *, confirm_timeout_s: float = FAULT_CONFIRM_TIMEOUT_S,
+                 kill_seen_timeout_s: float = KILL_SEEN_TIMEOUT_S) -> None:
+        self.world = world
+        self.actions = process_fault_actions(world.faults)
+        self.confirm_timeout_s = confirm_timeout_s
+        self.kill_seen_timeout_s = kill_seen_timeout_s
+        self.confirmed = -1  # the newest tick the launcher confirmed
+        self._confirmed = asyncio.Event()
+        self._sub: Subscription | None = None
+
+    async def start(self) -> None:
+        self._sub = await self.world.transport.subscribe(
+            fault_applied_key(self.world.run_id), self._on_applied)
+
+    def close(self) -> None:
+        if self._sub is not None:
+            self._sub.close()
+            self._sub = None
+
+    def _on_applied(self, delivery: Delivery) -> None:
+        w = self.world
+        try:
+            msg = decode(FaultAppliedMsg, delivery.payload, key=delivery.key, run_id=w.run_id,
+                         max_bytes=w.sc.network.max_message_bytes)
+        except MessageRejected as exc:
+            w.telemetry.message_rejected(w.tick, exc.reason, delivery.key)
+            return
+        if msg.tick > self.confirmed:
+            self.confirmed = msg.tick
+            self._confirmed.set()
+
+    async def __call__(self, tick: int) -> None:
+        actions = self.actions.get(tick)
+        if not actions:
+            return
+        w = self.world
+        request = encode(FaultDueMsg(run_id=w.run_id, tick=tick))
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.confirm_timeout_s
+        next_request = loop.time()
+        while self.confirmed < tick and not w.stop_requested:
+            now = loop.time()
+            if now >= deadline:
+                for kind, uav in actions:
+                    w.telemetry.event(
+                        "fault_unconfirmed", tick, kind=kind, uav=uav,
+                        reason=f"the launcher did not confirm within {self.confirm_timeout_s:g} s")
+                return
+            if now >= next_request:
+                await w.transport.publish(fault_due_key(w.run_id), request, sent_tick=tick)
+                next_request = now + FAULT_REQUEST_RETRY_S
+            self._confirmed.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._confirmed.wait(),
+                                       min(0.1, deadline - now, max(0.0, next_request - now)))
+        for kind, uav in actions:
+            if kind == "kill":
+                await self._await_lost(tick, uav)
+
+    async def _await_lost(self, tick: int, uav: int) -> None:
+        """Until the killed ``uav``'s liveliness token has gone (bounded), so the tick's
+        row already shows it dead, as in one process."""
+        w = self.world
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.kill_seen_timeout_s
+        while w.records[uav].alive and not w.stop_requested:
+            if loop.time() >= deadline:
+                w.telemetry.event(
+                    "fault_unconfirmed", tick, kind="kill", uav=uav,
+                    reason=f"its agent still alive {self.kill_seen_timeout_s:g} s after the kill")
+                return
+            await asyncio.sleep(0.005)
+
+
+def _process_stopped(pid: int) -> bool | None:
+    """Whether process ``pid`` is stopped (Linux ``/proc``; None where it cannot be told)."""
     try:
-        while todo:
-            now = world_tick()
-            while todo and todo[0][0] <= now:
-                _, kind, uav = todo.pop(0)
-                name = process_name(uav)
-                proc = procs.get(name)
-                if kind == "restart":
-                    restart(uav)
-                    continue
-                if proc is None or proc.poll() is not None:
-                    continue
-                if kind == "kill":
-                    proc.kill()
-                    stopped.discard(name)
-                elif kind == "pause":
-                    proc.send_signal(signal.SIGSTOP)
-                    stopped.add(name)
-                else:
-                    proc.send_signal(signal.SIGCONT)
-                    stopped.discard(name)
-            await asyncio.sleep(poll_s)
-        await asyncio.Event().wait()  # nothing left to do: wait to be cancelled
-    finally:
-        for name in stopped:
-            proc = procs.get(name)
-            if proc is not None and proc.poll() is None:
-                proc.send_signal(signal.SIGCONT)
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[-1].split()[0] in ("T", "t")
 
+
+class ProcessFaultInjector:
+    """The launcher's side of :class:`ProcessFaultBarrier`: on each :class:`FaultDueMsg`
+    (on its session, subscribed by :meth:`start` before the world starts) it applies every
+    process fault due up to that tick -- SIGKILL (then waits until the process is reaped),
+    SIGSTOP (until it is stopped), SIGCONT, or ``restart(uav)`` (a new process) -- and
+    answers :class:`FaultAppliedMsg`. :meth:`run` works until cancelled; on the way out
+    every process it stopped gets SIGCONT (a stopped process would outlive the run).
+    Requests that fail their checks are counted in ``rejected`` and dropped."""
+
+    def __init__(self, schedule: FaultSchedule, run_id: str,
+                 procs: Mapping[str, subprocess.Popen], restart: Callable[[int], None], *,
+                 max_bytes: int, process_name: Callable[[int], str] = lambda uav: f"uav-{uav}",
+                 landed_timeout_s: float = SIGNAL_LANDED_TIMEOUT_S) -> None:
+        self.todo = [(tick, action) for tick, actions in process_fault_actions(schedule).items()
+                     for action in actions]
+        self.run_id = run_id
+        self.procs = procs
+        self.restart = restart
+        self.max_bytes = max_bytes
+        self.process_name = process_name
+        self.landed_timeout_s = landed_timeout_s
+        self.rejected = 0
+        self._stopped: set[str] = set()
+        self._due: asyncio.Queue[int] = asyncio.Queue()
+        self._transport: Transport | None = None
+        self._sub: Subscription | None = None
+
+    async def start(self, transport: Transport) -> None:
+        self._transport = transport
+        self._sub = await transport.subscribe(fault_due_key(self.run_id), self._on_due)
+
+    def _on_due(self, delivery: Delivery) -> None:
+        try:
+            msg = decode(FaultDueMsg, delivery.payload, key=delivery.key, run_id=self.run_id,
+                         max_bytes=self.max_bytes)
+        except MessageRejected:
+            self.rejected += 1
+            return
+        self._due.put_nowait(msg.tick)
+
+    async def run(self) -> None:
+        assert self._transport is not None, "start() first"
+        try:
+            while True:
+                tick = await self._due.get()
+                while self.todo and self.todo[0][0] <= tick:
+                    _, (kind, uav) = self.todo.pop(0)
+                    await self._apply(kind, uav)
+                await self._transport.publish(
+                    fault_applied_key(self.run_id),
+                    encode(FaultAppliedMsg(run_id=self.run_id, tick=tick)), sent_tick=tick)
+        finally:
+            if self._sub is not None:
+                self._sub.close()
+            for name in self._stopped:
+                proc = self.procs.get(name)
+                if proc is not None and proc.poll() is None:
+                    proc.send_signal(signal.SIGCONT)
+
+    async def _apply(self, kind: str, uav: int) -> None:
+        if kind == "restart":
+            self.restart(uav)
+            return
+        name = self.process_name(uav)
+        proc = self.procs.get(name)
+        if proc is None or proc.poll() is not None:
+            return
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.landed_timeout_s
+        if kind == "kill":
+            proc.kill()
+            self._stopped.discard(name)
+            while proc.poll() is None and loop.time() < deadline:
+                await asyncio.sleep(0.002)
+        elif kind == "pause":
+            proc.send_signal(signal.SIGSTOP)
+            self._stopped.add(name)
+            while _process_stopped(proc.pid) is False and loop.time() < deadline:
+                await asyncio.sleep(0.002)
+        else:
+            proc.send_signal(signal.SIGCONT)
+            self._stopped.discard(name)

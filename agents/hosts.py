@@ -25,6 +25,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from agents.fault_injector import ProcessFaultBarrier
 from agents.join import JoinError, find_run, request_join, world_token_key
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id
 from agents.security import SettingError, run_key_of, zenoh_config_of
@@ -137,6 +138,7 @@ async def serve_world(
     transport_name: str = "zenoh",
     allow_missing: bool = True,
     signer: Signer | None = None,
+    launcher_faults: bool = False,
 ) -> RunSummary:
     """Run the world of ``scenario`` on ``transport`` (a client of the router): answer
     joins, wait (at most ``startup_timeout_s``) for every UAV, fly, write ``out_dir``.
@@ -144,7 +146,10 @@ async def serve_world(
     summary calls the transport (``memory`` when a test serves the world on a memory bus).
     ``allow_missing`` False: :class:`~agents.world.AgentsMissing` when a UAV has not joined
     within ``startup_timeout_s``. ``signer``: authenticate every message with its run key
-    (:mod:`transport.auth`); only agents holding it can join."""
+    (:mod:`transport.auth`); only agents holding it can join. ``launcher_faults``: the
+    scenario's process faults are applied by ``launch``'s launcher, so each tick that has
+    one is held until the launcher confirms it
+    (:class:`~agents.fault_injector.ProcessFaultBarrier`)."""
     run_id = run_id or new_run_id(scenario)
     if on_run_id is not None:
         on_run_id(run_id)
@@ -156,7 +161,15 @@ async def serve_world(
                             served=True, allow_missing=allow_missing,
                             authenticated=signer is not None) as world:
             pause_on_signals(world)  # launch's dashboard 'p'
-            return await run_world(world, stop or asyncio.Event(), view)
+            barrier = ProcessFaultBarrier(world) if launcher_faults and world.faults else None
+            if barrier is not None:
+                await barrier.start()
+                world.before_tick = barrier
+            try:
+                return await run_world(world, stop or asyncio.Event(), view)
+            finally:
+                if barrier is not None:
+                    barrier.close()
     finally:
         if link is not transport:
             await link.close()

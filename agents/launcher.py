@@ -9,7 +9,9 @@ message of the run passes the router, so an outside Zenoh client connected to
 ``tcp/127.0.0.1:<base_port>`` receives all of them under ``swarm/<run_id>/**``. The
 launcher's router session also receives the world's snapshots for the dashboard.
 Children are cleaned up on success, failure and Ctrl-C; a UAV process that dies is
-reported and the run goes on, the world applying that UAV's last plan.
+reported and the run goes on, the world applying that UAV's last plan. The schedule's
+process faults (kill, pause, restart) are the launcher's to apply: the world holds before
+each such tick until the launcher confirms it applied it (:mod:`agents.fault_injector`).
 
 Every message is authenticated (:mod:`transport.auth`) unless ``authenticate=False``: the
 launcher makes the run key (or takes the one given) and hands it to its children in their
@@ -32,7 +34,7 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.fault_injector import inject_process_faults
+from agents.fault_injector import ProcessFaultInjector
 from agents.security import SettingError, run_key_of, zenoh_config_of
 from agents.solver_pool import solver_threads
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id, session_ports
@@ -54,8 +56,7 @@ from transport.zenoh_transport import (
 
 
 class SnapshotFeed:
-    """The launcher's copy of the world's newest snapshot (what its dashboard and its fault
-    injector read): every published one is validated (:meth:`WorldSnapshot.decode`); a bad
+    """The launcher's copy of the world's newest snapshot (what its dashboard reads): every published one is validated (:meth:`WorldSnapshot.decode`); a bad
     one is counted in ``rejected`` and dropped, the last good one kept."""
 
     def __init__(self, max_bytes: int = MAX_SNAPSHOT_BYTES) -> None:
@@ -205,10 +206,25 @@ async def launch(
                                        start_new_session=True)
 
     config_arg = zenoh_config_file.resolve() if zenoh_config_file else None
-    start("world", process_command("world", spec, run_id, endpoint, out=out_dir,
-                                   scenario_file=scenario_file, zenoh_config_file=config_arg))
     process_of: dict[int, str] = {}
     group_of: dict[int, list[int]] = {}
+    reported: set[str] = set()
+
+    def restart_uav(uav: int) -> None:  # a scheduled restart: a new process, which rejoins
+        name = process_of[uav]  # with --ids-per-process > 1 the whole group goes and comes
+        procs[name].wait()  # killed before (the schedule says so): reap it
+        (log_dir / f"{name}.log").replace(log_dir / f"{name}.before-restart.log")
+        start(name, process_command("uav", spec, run_id, endpoint, ids=group_of[uav],
+                                    zenoh_config_file=config_arg))
+        reported.discard(name)
+
+    # the world asks before serving a tick with a process fault: listening before it starts
+    injector = ProcessFaultInjector(FaultSchedule.of(scenario), run_id, procs, restart_uav,
+                                    max_bytes=scenario.network.max_message_bytes,
+                                    process_name=process_of.__getitem__)
+    await injector.start(session)
+    start("world", process_command("world", spec, run_id, endpoint, out=out_dir,
+                                   scenario_file=scenario_file, zenoh_config_file=config_arg))
     for group in groups:
         name = group_name(group)
         start(name, process_command("uav", spec, run_id, endpoint, ids=group,
@@ -223,19 +239,7 @@ async def launch(
 
     shown = view.show(lambda: feed.last, scene_of(scenario), stop=stop, on_pause=pause)
     first_tick: float | None = None  # when the world's first snapshot (tick 0 done) came
-    reported: set[str] = set()
-
-    def restart_uav(uav: int) -> None:  # a scheduled restart: a new process, which rejoins
-        name = process_of[uav]  # with --ids-per-process > 1 the whole group goes and comes
-        procs[name].wait()  # killed before (the schedule says so): reap it
-        (log_dir / f"{name}.log").replace(log_dir / f"{name}.before-restart.log")
-        start(name, process_command("uav", spec, run_id, endpoint, ids=group_of[uav],
-                                    zenoh_config_file=config_arg))
-        reported.discard(name)
-
-    faults = asyncio.create_task(inject_process_faults(
-        FaultSchedule.of(scenario), feed.tick, procs, restart_uav,
-        process_name=process_of.__getitem__))
+    faults = asyncio.create_task(injector.run())
     interrupted = False
     failure = None
     try:

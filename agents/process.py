@@ -69,6 +69,7 @@ async def serve(args: argparse.Namespace) -> int:
                 scenario, session, args.out, run_id=args.run_id,
                 scenario_file=args.scenario_file, startup_timeout_s=args.startup_timeout,
                 deployment="multi-process", stop=stop, signer=signer,
+                launcher_faults=True,  # the launcher signals the UAV processes
             )
             return 0 if summary.complete else 130
         try:

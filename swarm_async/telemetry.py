@@ -133,5 +133,6 @@ def parse_cell(text: str) -> float:
 EVENT_TYPES: tuple[str, ...] = (
     "run_start", "solve", "handover", "obstacle_detected", "safety_fallback",
     "agents_missing", "agent_missed", "agent_lost", "agent_joined", "agent_rejoined",
-    "join_refused", "rejected", "messages", "fault", "link_quality", "run_end",
+    "join_refused", "rejected", "messages", "fault", "fault_unconfirmed", "link_quality",
+    "run_end",
 )

@@ -2,16 +2,28 @@
 partition and stall each complete with no obstacle incursion, separation kept and the
 formation settled again after the fault; in one process (memory bus, then real Zenoh
 sessions) and under ``launch`` (real OS processes, SIGKILL / SIGSTOP / SIGCONT, real
-Zenoh). Nothing is mocked."""
+Zenoh), where the world holds each process fault's tick until the launcher confirms the
+signal landed (agents/fault_injector.py). Nothing is mocked."""
 
 from __future__ import annotations
 
+import asyncio
 import csv
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from agents.fault_injector import (
+    FaultAppliedMsg,
+    ProcessFaultBarrier,
+    ProcessFaultInjector,
+    fault_applied_key,
+)
+from agents.recorder import Recorder
+from agents.world import World
 from swarm_async.faults import FaultSchedule, fault_outcome
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
 from tests.agents.conftest import (
@@ -24,6 +36,9 @@ from tests.agents.conftest import (
     summary_of,
 )
 from tests.agents.test_interrupt import our_processes
+from transport.auth import AuthenticatedTransport, RunKey, Signer
+from transport.memory import MemoryBus, MemoryTransport
+from transport.messages import encode
 
 EXAMPLE3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
 
@@ -54,9 +69,10 @@ def outcome(out: Path, sc: Scenario) -> dict:
     return fault_outcome(sc, times, pos)
 
 
-def assert_survived(out: Path, sc: Scenario, case: str) -> dict:
+def assert_survived(out: Path, sc: Scenario, specs: list[dict]) -> dict:
     """Complete, every tick once, no incursion, separation kept, one tracker, re-settled,
-    and every fault logged at its tick with its fields."""
+    and every fault (``specs``, as given, in tick order) logged at its tick with its fields,
+    none unconfirmed."""
     s = summary_of(out)
     assert s.complete is True, s
     assert assert_whole_ticks(rows_of(out), sc.uav_ids) == sc.run.ticks
@@ -71,8 +87,11 @@ def assert_survived(out: Path, sc: Scenario, case: str) -> dict:
     expected = [(phase, f.start_tick if phase == "start" else f.end_tick, f.kind)
                 for k in range(sc.run.ticks) for phase, f in schedule.events_at(k)]
     assert [(e["phase"], e["tick"], e["kind"]) for e in faults] == expected
-    for e, spec in zip([e for e in faults if e["phase"] == "start"], CASES[case]):
+    starts = [e for e in faults if e["phase"] == "start"]
+    assert len(starts) == len(specs)
+    for e, spec in zip(starts, specs):  # the specs in tick order
         assert {k: e[k] for k in spec} == spec
+    assert not [e for e in events if e["type"] == "fault_unconfirmed"]
     return o
 
 
@@ -84,22 +103,20 @@ def assert_case_effect(out: Path, sc: Scenario, case: str) -> None:
         lost = [e["tick"] for e in events if e["type"] == "agent_lost" and e["uav"] == 3]
         joined = [e["tick"] for e in events if e["type"] == "agent_joined" and e["uav"] == 3]
         rejoined = [e for e in events if e["type"] == "agent_rejoined" and e["uav"] == 3]
-        assert lost and 40 <= lost[0] < 70, lost
-        assert len(joined) == 1 and len(rejoined) == 1 and rejoined[0]["tick"] >= 70, events
+        assert lost == [40], lost  # killed at 20 s: lost at that tick (launch: held for it)
+        assert len(joined) == 1 and [e["tick"] for e in rejoined] == [70], events
         assert rejoined[0]["incarnation"] == 1
         restart = [e for e in events if e["type"] == "fault" and e["kind"] == "restart"]
         assert restart[0]["incarnation"] == 1
         dead = [int(r["tick"]) for r in rows if r["uav"] == "3" and r["agent_alive"] == "0"]
-        # down from the kill (under launch the SIGKILL lands within a tick or two of it),
-        # answering again after the restart
-        assert dead and 40 <= min(dead) <= 43 and max(dead) < 100, dead
+        assert dead == list(range(40, 70)), dead  # down from the kill to the restart
         late = [int(r["tick"]) for r in rows if r["uav"] == "3" and r["solved"] == "1"]
         assert any(k >= 70 for k in late)  # the new incarnation solves
     elif case == "pause":
         missed = {e["tick"] for e in events if e["type"] == "agent_missed" and e["uav"] == 2}
-        window = set(range(100, 110))
-        assert len(missed & window) >= 5, sorted(missed)  # frozen (signals land within a tick or so)
-        assert not {k for k in missed if k >= 115}
+        # frozen over [50 s, 55 s) exactly (launch: SIGSTOP before tick 100 is served,
+        # SIGCONT before tick 110), answering again from the pause's end
+        assert missed == set(range(100, 110)), sorted(missed)
     elif case == "partition":
         by_tick = {(int(r["tick"]), r["uav"]): r for r in rows}
         dropped = int(by_tick[(85, "2")]["msg_dropped"]) - int(by_tick[(55, "2")]["msg_dropped"])
@@ -116,7 +133,7 @@ def test_a_fault_on_example3_in_memory(tmp_path: Path, case: str) -> None:
     out = tmp_path / case
     outcome_ = run_in_memory(sc, out)
     assert not outcome_.interrupted
-    assert_survived(out, sc, case)
+    assert_survived(out, sc, CASES[case])
     assert_case_effect(out, sc, case)
 
 
@@ -149,21 +166,116 @@ def test_every_fault_on_example3_in_one_process_over_zenoh(tmp_path: Path) -> No
     assert sorted(kinds) == ["kill", "partition", "restart", "stall"]
 
 
+#: the process faults ``launch`` applies (signals, a new process), flown together: UAV 3
+#: is down over [20 s, 35 s), UAV 2 paused over [50 s, 55 s), so neither touches the other
+LAUNCH_CASES = ("kill_restart", "pause")
+
+
 @pytest.mark.zenoh
 @pytest.mark.multiprocess
-@pytest.mark.parametrize("case", sorted(CASES))
-def test_a_fault_on_example3_under_launch(tmp_path: Path, case: str) -> None:
-    out = tmp_path / case
+def test_process_faults_on_example3_land_at_their_tick_under_launch(tmp_path: Path) -> None:
+    """Kill + restart of UAV 3 and a pause of UAV 2 in ONE ``launch`` (real OS processes,
+    SIGKILL / SIGSTOP / SIGCONT, real Zenoh): the world holds each of their ticks until the
+    launcher confirms the signal landed, so each takes effect at its tick, whatever the load.
+    Partition and stall are network faults, applied by tick by each receiver's impairment
+    layer alike in every deployment: covered in memory (test_a_fault_on_example3_in_memory)
+    and over Zenoh (test_every_fault_on_example3_in_one_process_over_zenoh)."""
+    faults = [f for case in LAUNCH_CASES for f in CASES[case]]
+    out = tmp_path / "launch"
     args = ["launch", str(EXAMPLE3), "--no-dashboard", "--out", str(out)]
-    for f in CASES[case]:
+    for f in faults:
         args += ["--fault", as_option(f)]
     proc = run_cli(args, timeout=600, cwd=tmp_path)
     try:
         assert proc.returncode == 0, proc.stdout + proc.stderr
-        sc = with_overrides(load_scenario(EXAMPLE3), faults=CASES[case])
+        sc = with_overrides(load_scenario(EXAMPLE3), faults=faults)
         assert summary_of(out).deployment == "multi-process"
-        assert_survived(out, sc, case)
-        assert_case_effect(out, sc, case)
+        assert_survived(out, sc, faults)
+        for case in LAUNCH_CASES:
+            assert_case_effect(out, sc, case)
         assert "Traceback" not in proc.stderr
     finally:
         assert our_processes(out) == []  # no orphan (nor a stopped) process
+
+
+# -- the barrier itself: the world's hold and the launcher's confirmation ---------------------
+
+
+def process_state(proc: subprocess.Popen) -> str:
+    """The state letter of ``/proc/<pid>/stat`` (``T``: stopped; ``Z``: a zombie)."""
+    return Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[-1].split()[0]
+
+
+def barrier_world(tmp_path: Path, transport: AuthenticatedTransport, run_id: str) -> World:
+    sc = with_overrides(load_scenario(EXAMPLE3), transport="memory",
+                        faults=[f for case in LAUNCH_CASES for f in CASES[case]])
+    return World(sc, transport, run_id, Recorder(tmp_path, sc, None), transport_name="memory",
+                 deployment="multi-process")
+
+
+@pytest.mark.multiprocess
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+async def test_the_world_holds_a_process_fault_tick_until_the_launcher_confirms_it(
+        tmp_path: Path) -> None:
+    """On one memory bus, both sides authenticated with the run key: before each fault tick
+    the world asks, the launcher signals real processes and confirms; when the world goes
+    on the signal has landed (UAV 3's process reaped, UAV 2's stopped, then running again,
+    the restart called). A confirmation without the run key is dropped and releases nothing."""
+    bus = MemoryBus()
+    key = RunKey.generate()
+    world_side = AuthenticatedTransport(MemoryTransport(bus), Signer(key))
+    launcher_side = AuthenticatedTransport(MemoryTransport(bus), Signer(key))
+    world = barrier_world(tmp_path, world_side, "barrier-1")
+    procs = {f"uav-{i}": subprocess.Popen(["sleep", "60"]) for i in (2, 3)}
+    restarted: list[int] = []
+    injector = ProcessFaultInjector(world.faults, "barrier-1", procs, restarted.append,
+                                    max_bytes=world.sc.network.max_message_bytes)
+    barrier = ProcessFaultBarrier(world, confirm_timeout_s=5.0)
+    await injector.start(launcher_side)
+    await barrier.start()
+    task = asyncio.create_task(injector.run())
+    try:
+        async with asyncio.timeout(20):
+            forged = encode(FaultAppliedMsg(run_id="barrier-1", tick=400))
+            await MemoryTransport(bus).publish(fault_applied_key("barrier-1"), forged, sent_tick=40)
+            await asyncio.sleep(0.05)
+            assert barrier.confirmed == -1
+            assert world_side.rejected_counts().get("unauthenticated") == 1
+            await barrier(39)  # no fault: nothing asked
+            assert procs["uav-3"].poll() is None and barrier.confirmed == -1
+            await barrier(40)  # kill UAV 3
+            assert procs["uav-3"].poll() == -9 and barrier.confirmed == 40
+            await barrier(70)  # restart UAV 3
+            assert restarted == [3]
+            await barrier(100)  # pause UAV 2
+            assert process_state(procs["uav-2"]) == "T"
+            await barrier(110)  # its end
+            assert process_state(procs["uav-2"]) != "T"
+            assert barrier.confirmed == 110 and injector.rejected == 0
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        barrier.close()
+        for proc in procs.values():
+            proc.kill()
+            proc.wait()
+    assert not [e for e in events_of(tmp_path) if e["type"] == "fault_unconfirmed"]
+
+
+async def test_a_process_fault_nobody_confirms_is_an_event_not_a_hang(tmp_path: Path) -> None:
+    """No launcher answering: the world holds the tick for the timeout, logs a
+    ``fault_unconfirmed`` event naming the fault, and goes on."""
+    transport = AuthenticatedTransport(MemoryTransport(MemoryBus()), Signer(RunKey.generate()))
+    world = barrier_world(tmp_path, transport, "barrier-2")
+    barrier = ProcessFaultBarrier(world, confirm_timeout_s=0.3)
+    await barrier.start()
+    loop = asyncio.get_running_loop()
+    started = loop.time()
+    async with asyncio.timeout(5):
+        await barrier(100)
+    held = loop.time() - started
+    barrier.close()
+    assert held >= 0.3, held  # it did hold (and asyncio.timeout bounds it)
+    unconfirmed = [e for e in events_of(tmp_path) if e["type"] == "fault_unconfirmed"]
+    assert [(e["tick"], e["kind"], e["uav"]) for e in unconfirmed] == [(100, "pause", 2)]
+    assert "0.3 s" in unconfirmed[0]["reason"]
