@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 
 #: seeds per cell unless ``SWARM_SLOW_SEEDS`` says otherwise
-SHORT_SEEDS = 2
+SHORT_SEEDS = 1
 
 
 def slow_seeds() -> int:

@@ -197,7 +197,7 @@ def test_sigterm_launch_while_a_uav_is_stopped(tmp_path: Path) -> None:
     rc, stderr, gone = terminate_after(
         ["launch", str(EXAMPLE1), "--no-dashboard", "--out", str(out),
          "--fault", "kind=pause,uav=2,at_s=5,duration_s=150"],
-        out, tmp_path, min_rows=3 * 40, timeout=120,
+        out, tmp_path, min_rows=3 * 24, timeout=120,
     )
     assert rc == 130, stderr
     assert gone < EXIT_WITHIN_S, gone

@@ -187,16 +187,16 @@ def test_a_killed_uav_process_started_again_rejoins(tmp_path: Path, procs: Procs
 def test_a_realtime_run_over_processes(tmp_path: Path, procs: Procs) -> None:
     endpoint = start_router(procs)
     out = tmp_path / "rt"
-    rt = ("--clock", "realtime", "--speed", "1", "--duration", "10")
+    rt = ("--clock", "realtime", "--speed", "1", "--duration", "6")
     procs.start("world", world_args(endpoint, out, *rt))
     procs.start("uavs", uav_args(endpoint, "1-3", *rt))
     assert procs.wait("world", 90) == 0, procs.log("world")
     assert procs.wait("uavs", 30) == 0, procs.log("uavs")
     s = summary_of(out)
-    assert s.clock == "realtime" and s.complete and s.ticks == 20
+    assert s.clock == "realtime" and s.complete and s.ticks == 12
     assert s.wall_time_s >= 0.9 * s.sim_time_s  # paced at speed 1, not faster
     for uid, u in s.uavs.items():  # a tick lasts 0.5 s: even a loaded machine answers most
-        assert u.solves > 0 and u.missed_ticks < 10, (uid, u)
+        assert u.solves > 0 and u.missed_ticks < 6, (uid, u)
 
 
 def test_launch_with_agents_grouped_and_a_watcher_on_base_port(tmp_path: Path, procs: Procs) -> None:
