@@ -49,13 +49,18 @@ from swarm_async.vtg import (
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class NeighbourPrediction:
     """A neighbour's predicted states for ticks ``tick`` .. ``tick + Np`` (shape (Np+1, 4))."""
 
     uav: int
     tick: int
     states: Array
+
+    def __init__(self, uav: int, tick: int, states: Array) -> None:
+        # one made per prediction heard (N - 1 per UAV-tick): the fields written straight
+        # into the instance dict, not through the frozen dataclass's object.__setattr__
+        self.__dict__.update(uav=uav, tick=tick, states=states)
 
     def states_at(self, ticks: NDArray[np.integer[Any]], ts: float) -> Array:
         """States at absolute ``ticks``, aligned by age; past the end extrapolated."""

@@ -94,7 +94,7 @@ class StateRows:
         return (tuple(row) for row in self.array.tolist())
 
     def __array__(self, dtype: Any = None, copy: bool | None = None) -> NDArray[Any]:
-        if dtype is None or np.dtype(dtype) == self.array.dtype:
+        if dtype is None or dtype is float or np.dtype(dtype) == self.array.dtype:
             return self.array.copy() if copy else self.array
         return self.array.astype(dtype)
 
