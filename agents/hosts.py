@@ -28,7 +28,7 @@ from pathlib import Path
 from agents.fault_injector import ProcessFaultBarrier
 from agents.join import JoinError, find_run, request_join, world_token_key
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id
-from agents.security import SettingError, run_key_of, zenoh_config_of
+from agents.security import Role, SettingError, run_key_of, zenoh_config_of
 from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
 from agents.world import AgentsMissing
@@ -338,31 +338,54 @@ def _bad_endpoints(option: str, endpoints: Sequence[str]) -> str | None:
     return None
 
 
-def world_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_VIEW) -> int:
-    """``swarm-async world`` (its parsed options ``args``), shown by ``view``."""
+@dataclass(frozen=True)
+class HostSettings:
+    """What a ``world`` or ``uav`` command takes from its options before it connects."""
+
+    zenoh_config: str | None  # the text of --zenoh-config, or None
+    signer: Signer | None  # under the run key; None with --no-auth
+
+
+def _host_settings(args: argparse.Namespace, role: Role) -> HostSettings | str:
+    """The checked ``--connect``, ``--run-id`` (uav), ``--zenoh-config`` and run key of a
+    ``world`` or ``uav`` command, or the error line naming the option (exit 2)."""
     problem = _bad_endpoints("--connect", args.connect)
     if problem:
-        print(problem, file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return problem
+    run_id = getattr(args, "run_id", None) if role == "uav" else None
+    if run_id is not None:
+        try:
+            validate_run_id(run_id)
+        except ValueError as exc:
+            return f"error: --run-id: {exc}"
     try:
         config = zenoh_config_of(args)
-        key = run_key_of(args, "world")
+        key = run_key_of(args, role)
     except SettingError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        return f"error: {exc}"
+    return HostSettings(config, Signer(key) if key is not None else None)
+
+
+def world_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_VIEW) -> int:
+    """``swarm-async world`` (its parsed options ``args``), shown by ``view``."""
+    settings = _host_settings(args, "world")
+    if isinstance(settings, str):
+        print(settings, file=sys.stderr)
         return EXIT_BAD_INPUT
     out_dir = args.out or default_out_dir(scenario)
     warm_up()  # compiled before the first tick, so no lockstep deadline runs out on a compile
 
     async def main() -> RunSummary:
         stop = stop_on_signals()
-        session = await open_client(args.connect, args.startup_timeout, zenoh_config=config)
+        session = await open_client(args.connect, args.startup_timeout,
+                                    zenoh_config=settings.zenoh_config)
         async with session:
             return await serve_world(
                 scenario, session, out_dir, scenario_file=args.scenario,
                 startup_timeout_s=args.startup_timeout, stop=stop, view=view,
                 allow_missing=args.allow_missing,
                 on_run_id=lambda r: print(f"run id: {r}", flush=True),
-                signer=Signer(key) if key is not None else None,
+                signer=settings.signer,
             )
 
     try:
@@ -374,31 +397,20 @@ def world_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_
 
 
 def uav_command(scenario: Scenario, args: argparse.Namespace) -> int:
-    problem = _bad_endpoints("--connect", args.connect)
-    if problem:
-        print(problem, file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if args.run_id is not None:
-        try:
-            validate_run_id(args.run_id)
-        except ValueError as exc:
-            print(f"error: --run-id: {exc}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-    try:
-        config = zenoh_config_of(args)
-        key = run_key_of(args, "uav")
-    except SettingError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    settings = _host_settings(args, "uav")
+    if isinstance(settings, str):
+        print(settings, file=sys.stderr)
         return EXIT_BAD_INPUT
     warm_up()  # compiled before joining, so the first ticks do not miss their deadline on it
 
     async def main() -> str:
         stop = stop_on_signals()
-        session = await open_client(args.connect, args.startup_timeout, zenoh_config=config)
+        session = await open_client(args.connect, args.startup_timeout,
+                                    zenoh_config=settings.zenoh_config)
         async with session:
             return await serve_uavs(scenario, args.ids, session, run_id=args.run_id,
                                     startup_timeout_s=args.startup_timeout, stop=stop,
-                                    signer=Signer(key) if key is not None else None)
+                                    signer=settings.signer)
 
     try:
         run_id = asyncio.run(main())
