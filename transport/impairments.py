@@ -59,7 +59,6 @@ import bisect
 import dataclasses
 import functools
 import heapq
-import itertools
 import math
 from collections import Counter
 from collections.abc import Mapping
@@ -439,8 +438,10 @@ class ImpairedTransport(Transport):
         self._receiver = int(receiver)
         self._close_inner = close_inner
         self._now: int | None = None
-        self._heap: list[tuple[int, int, int, _ImpairedSubscription, Delivery]] = []
-        self._seq = itertools.count()
+        # held copies by release tick, each list in arrival order (the release order is
+        # (release tick, arrival)), and the release ticks that have a list (a heap)
+        self._held: dict[int, list[tuple[int, _ImpairedSubscription, Delivery]]] = {}
+        self._release_ticks: list[int] = []
         self._links: dict[int, _Link] = {}
         self._subs: dict[int, _ImpairedSubscription] = {}
         self._lost_settled = 0  # losses with a send tick before the last lost_sent_before tick
@@ -479,7 +480,7 @@ class ImpairedTransport(Transport):
     @property
     def pending(self) -> int:
         """Number of held copies not yet released."""
-        return sum(1 for item in self._heap if not item[3].closed)
+        return sum(1 for held in self._held.values() for item in held if not item[1].closed)
 
     def link_counters(self) -> dict[int, LinkCounters]:
         """Snapshot ``sender -> LinkCounters`` of every link that has seen traffic."""
@@ -649,7 +650,11 @@ class ImpairedTransport(Transport):
             link.counters.delivered += 1
             sub.callback(delivery)
         else:
-            heapq.heappush(self._heap, (release, next(self._seq), sender, sub, delivery))
+            held = self._held.get(release)
+            if held is None:
+                held = self._held[release] = []
+                heapq.heappush(self._release_ticks, release)
+            held.append((sender, sub, delivery))
 
     def advance_to(self, tick: int) -> None:
         """Set the current tick and release held copies with release tick ``<= tick``.
@@ -664,16 +669,18 @@ class ImpairedTransport(Transport):
             raise ValueError(f"tick went backwards: {tick} < current tick {self._now}")
         self._now = int(tick)
         first_error: BaseException | None = None
-        while self._heap and self._heap[0][0] <= tick:
-            _, _, sender, sub, delivery = heapq.heappop(self._heap)
-            if sub.closed:
-                continue
-            self._links[sender].counters.delivered += 1
-            try:
-                sub.callback(delivery)
-            except Exception as exc:  # deliver the rest, then report
-                if first_error is None:
-                    first_error = exc
+        # a copy placed by a callback meanwhile is due after ``tick`` or delivered at once
+        # (its release point gone by), so no list due now grows while it is released
+        while self._release_ticks and self._release_ticks[0] <= tick:
+            for sender, sub, delivery in self._held.pop(heapq.heappop(self._release_ticks)):
+                if sub.closed:
+                    continue
+                self._links[sender].counters.delivered += 1
+                try:
+                    sub.callback(delivery)
+                except Exception as exc:  # deliver the rest, then report
+                    if first_error is None:
+                        first_error = exc
         if first_error is not None:
             raise first_error
 
@@ -712,6 +719,7 @@ class ImpairedTransport(Transport):
         for sub in list(self._subs.values()):
             sub.close()
         self._subs.clear()
-        self._heap.clear()
+        self._held.clear()
+        self._release_ticks.clear()
         if self._close_inner:
             await self._inner.close()
