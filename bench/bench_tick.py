@@ -31,13 +31,15 @@ per UAV-tick (one UAV at one tick):
   empty stage measured here), included in the figures above;
 * authentication (:mod:`transport.auth`; on by default here, as over Zenoh, where every run
   reachable from outside its process seals and checks; ``--no-auth`` flies without):
-  stage ``auth`` (every seal and every check, timed where they run: inside ``publish``,
-  ``world_serve`` and ``receive_decode``, which no longer count it), and its summary
-  ``auth_us_per_uav_tick``, ``auth_share_of_cpu`` (of the process CPU per UAV-tick,
+  ``auth_us_per_uav_tick``: the CPU of every seal and every check, timed where they run
+  (inside the stages ``publish``, ``world_serve`` and ``receive_decode``, which include it;
+  not a stage itself: :class:`AuthTimer`, whose own reading, ``auth_timer_us_per_call``, is
+  taken off), ``auth_share_of_cpu`` (of the process CPU per UAV-tick,
   ``cpu_us_per_uav_tick``), ``auth_seals_per_uav_tick`` and ``auth_checks_per_uav_tick``;
-  with ``--paired`` the same flight is flown again without authentication right after, and
-  ``auth_paired`` gives the process CPU per UAV-tick of both and their difference (an
-  independent figure, with the noise of two flights).
+  with ``--paired`` the same flight is flown again without authentication right after
+  (instrumented alike), and ``auth_paired`` gives the process CPU per UAV-tick of both and
+  their difference: the whole layer (its subscription wrapper and copies besides the seals
+  and checks), with the noise of two flights.
 
 Run: ``python bench/bench_tick.py [--json] [--n 100] [--duration 20] [--trigger event]
 [--no-auth | --paired]``.
@@ -124,30 +126,64 @@ def clock_cost_s(repeats: int = 20000) -> float:
     return cost
 
 
-@contextmanager
-def auth_stage() -> Iterator[None]:
-    """Time every seal (:meth:`Signer.seal`) and every check
+class AuthTimer:
+    """CPU of every seal (:meth:`Signer.seal`) and every check
     (:meth:`AuthenticatedTransport.check`: on the memory bus all five checks run there, on
-    the loop) as stage ``auth``, for the duration of the block."""
-    seal, check = Signer.seal, AuthenticatedTransport.check
+    the loop), read with ``time.thread_time`` around each call while :meth:`installed`,
+    less the cost of an empty reading (:meth:`calibrate`) per call. Not a stage of the stage
+    clock: its own cost per entry is larger than a check's, and a UAV-tick of a large block
+    has a check per other UAV; the calls are inside the stages that make them."""
 
-    def timed_seal(self: Signer, *args: Any) -> bytes:
-        stage_clock.count("auth_seals")
-        with stage_clock.stage("auth"):
-            return seal(self, *args)
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self.seals = 0
+        self.checks = 0
+        self.empty_s = 0.0
 
-    def timed_check(self: AuthenticatedTransport, *args: Any) -> bytes | None:
-        stage_clock.count("auth_checks")
-        with stage_clock.stage("auth"):
-            return check(self, *args)
+    def calibrate(self, repeats: int = 20000) -> None:
+        """The CPU s an empty reading shows (two clock reads back to back), the smallest
+        mean over five passes."""
+        clock = time.thread_time
+        best = math.inf
+        for _ in range(5):
+            total = 0.0
+            for _ in range(repeats):
+                started = clock()
+                total += clock() - started
+            best = min(best, total / repeats)
+        self.empty_s = best
 
-    Signer.seal = timed_seal  # type: ignore[method-assign, assignment]
-    AuthenticatedTransport.check = timed_check  # type: ignore[method-assign, assignment]
-    try:
-        yield
-    finally:
-        Signer.seal = seal  # type: ignore[method-assign]
-        AuthenticatedTransport.check = check  # type: ignore[method-assign]
+    def net_seconds(self) -> float:
+        return max(0.0, self.seconds - (self.seals + self.checks) * self.empty_s)
+
+    @contextmanager
+    def installed(self) -> Iterator[None]:
+        seal, check = Signer.seal, AuthenticatedTransport.check
+        clock = time.thread_time
+
+        def timed_seal(signer: Signer, *args: Any) -> bytes:
+            started = clock()
+            try:
+                return seal(signer, *args)
+            finally:
+                self.seconds += clock() - started
+                self.seals += 1
+
+        def timed_check(transport: AuthenticatedTransport, *args: Any) -> bytes | None:
+            started = clock()
+            try:
+                return check(transport, *args)
+            finally:
+                self.seconds += clock() - started
+                self.checks += 1
+
+        Signer.seal = timed_seal  # type: ignore[method-assign, assignment]
+        AuthenticatedTransport.check = timed_check  # type: ignore[method-assign, assignment]
+        try:
+            yield
+        finally:
+            Signer.seal = seal  # type: ignore[method-assign]
+            AuthenticatedTransport.check = check  # type: ignore[method-assign]
 
 
 def fly(sc: Scenario, authenticate: bool) -> tuple[Any, float, float, float]:
@@ -172,7 +208,9 @@ def measure(n: int, trigger: str, duration: float, keep: int,
     original = controller.solve_fhocp
     controller.solve_fhocp = sampler  # type: ignore[assignment]
     try:
-        with auth_stage():
+        timer = AuthTimer()
+        timer.calibrate()
+        with timer.installed():
             stage_clock.enable()
             outcome, wall, loop_cpu, cpu = fly(sc, authenticate)
             stage_clock.disable()
@@ -203,7 +241,6 @@ def measure(n: int, trigger: str, duration: float, keep: int,
     prediction_bytes = sum(u.traffic.prediction_bytes_sent for u in s.uavs.values())
     kinds = ("state", "control", "broadcast")
     entries = sum(t.calls for t in totals.values())
-    auth_cpu = totals["auth"].cpu_s if "auth" in totals else 0.0
     result = {
         "n": n, "trigger": trigger, "ticks": s.ticks, "uav_ticks": uav_ticks,
         "sim_s": s.sim_time_s, "wall_s": round(wall, 3),
@@ -234,16 +271,18 @@ def measure(n: int, trigger: str, duration: float, keep: int,
         "solver_threads": solver_threads(), "load_average_1min": round(os.getloadavg()[0], 2),
         "cpu_us_per_uav_tick": us(cpu),
         "authenticated": authenticate,
-        "auth_us_per_uav_tick": us(auth_cpu),
-        "auth_share_of_cpu": round(auth_cpu / cpu, 4) if cpu else None,
-        "auth_seals_per_uav_tick": round(counts.get("auth_seals", 0) / uav_ticks, 2),
-        "auth_checks_per_uav_tick": round(counts.get("auth_checks", 0) / uav_ticks, 2),
+        "auth_us_per_uav_tick": us(timer.net_seconds()),
+        "auth_share_of_cpu": round(timer.net_seconds() / cpu, 4) if cpu else None,
+        "auth_timer_us_per_call": round(timer.empty_s * 1e6, 3),
+        "auth_seals_per_uav_tick": round(timer.seals / uav_ticks, 2),
+        "auth_checks_per_uav_tick": round(timer.checks / uav_ticks, 2),
     }
-    if paired:  # the same flight the other way, the stage clock on as in the first
+    if paired:  # the same flight the other way, instrumented as the first
         stage_clock.reset()
-        stage_clock.enable()
-        other, _, _, other_cpu = fly(sc, not authenticate)
-        stage_clock.disable()
+        with AuthTimer().installed():
+            stage_clock.enable()
+            other, _, _, other_cpu = fly(sc, not authenticate)
+            stage_clock.disable()
         stage_clock.reset()
         other_ticks = n * other.summary.ticks
         with_us, without_us = ((cpu / uav_ticks, other_cpu / other_ticks) if authenticate

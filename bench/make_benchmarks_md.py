@@ -132,6 +132,18 @@ def tick_section(entry: dict[str, Any]) -> list[str]:
         f"{_f(r.get('solve_ms_median_in_run'), '.2f')} ms in the run, "
         f"{_f(r.get('solve_ms_median_alone'), '.2f')} ms alone.",
     ]
+    if r.get("authenticated"):
+        out += ["", f"Authenticated messages (on, as over Zenoh; `--no-auth` flies without): "
+                f"stage `auth`, every seal and check where it runs, "
+                f"{_f(r.get('auth_us_per_uav_tick'), '.1f')} us per UAV-tick "
+                f"({_f(r.get('auth_seals_per_uav_tick'), '.2f')} seals and "
+                f"{_f(r.get('auth_checks_per_uav_tick'), '.2f')} checks), "
+                f"{_f(100 * r['auth_share_of_cpu'] if r.get('auth_share_of_cpu') is not None else None, '.1f')} % "
+                f"of the process CPU per UAV-tick ({_f(r.get('cpu_us_per_uav_tick'), '.0f')} us)."]
+    elif "authenticated" not in r:
+        out += ["", "This measurement predates the `auth` stage (messages were not "
+                "authenticated in it); `--measure tick` re-measures with it. Its cost: "
+                "[security.md](security.md#3-what-authentication-costs)."]
     if stages:
         out += ["", "| stage | us per UAV-tick |", "|---|---|"]
         out += [f"| {name} | {_f(v, '.1f')} |" for name, v in stages.items()]

@@ -98,6 +98,42 @@ async def test_forged_and_altered_messages_are_unauthenticated() -> None:
         await rig.close()
 
 
+async def test_receivers_sharing_a_signer_verify_a_message_once() -> None:
+    """Two receivers of one process (one Signer) hear the same messages: one MAC each, and
+    each still checks freshness itself; a forgery never enters the memory."""
+    async with asyncio.timeout(5):
+        rig = Rig()
+        await rig.start()
+        second = AuthenticatedTransport(MemoryTransport(rig.bus), rig.receiver.signer)
+        got2: list[Delivery] = []
+        await second.subscribe(KEY, got2.append)
+        macs = 0
+        original = auth._mac
+
+        def counting(secret: bytes, message: bytes) -> bytes:
+            nonlocal macs
+            macs += 1
+            return original(secret, message)
+
+        auth._mac = counting
+        try:
+            for tick in range(3):
+                await rig.sender.publish(KEY, f"m{tick}".encode(), sent_tick=tick)
+            await drain()
+            sealed = rig.wire[0].payload
+            await rig.raw.publish(KEY, sealed, sent_tick=0)  # a replay: no MAC, still a replay
+            await rig.raw.publish(KEY, sealed[:-1] + b"X", sent_tick=0)  # altered: a MAC each
+            await drain()
+        finally:
+            auth._mac = original
+        assert macs == 3 + 3 + 2  # 3 seals, 3 messages verified once, the altered copy twice
+        assert [d.payload for d in rig.got] == [d.payload for d in got2] == [b"m0", b"m1", b"m2"]
+        for t in (rig.receiver, second):
+            assert t.rejected_counts() == {"replay": 1, "unauthenticated": 1}
+        await second.close()
+        await rig.close()
+
+
 async def test_replays_are_rejected_and_a_newer_epoch_supersedes() -> None:
     async with asyncio.timeout(5):
         rig = Rig()
@@ -243,6 +279,14 @@ async def test_over_zenoh_forgeries_are_screened_off_the_loop() -> None:
         sender = AuthenticatedTransport(raw, Signer(run_key), close_inner=False)
         other = Signer(RunKey.generate())
         got: list[Delivery] = []
+        tagged: list[bytes] = []  # what reached the MAC
+        screen_tag = receiver.screen_tag
+
+        def counting_tag(key: str, data: bytes, sent_tick: int | None) -> bool:
+            tagged.append(data)
+            return screen_tag(key, data, sent_tick)
+
+        receiver.screen_tag = counting_tag  # type: ignore[method-assign]
         await receiver.subscribe(KEY, got.append)
         loop = asyncio.get_running_loop()
         scheduled = 0
@@ -271,6 +315,9 @@ async def test_over_zenoh_forgeries_are_screened_off_the_loop() -> None:
             loop.call_soon_threadsafe = original  # type: ignore[method-assign]
         assert [d.payload for d in got] == [b"genuine"]
         assert receiver.rejected_counts() == {"unauthenticated": 200}
+        # cheapest first: the junk stopped at its version byte, no MAC computed over it
+        assert not any(data.startswith(b"x") for data in tagged)
+        assert sum(data.endswith(b"x" * 100) for data in tagged) == 100
         assert scheduled <= 2  # the genuine message (and maybe a late probe), no forgery
         await sender.close()
         await raw.close()
