@@ -610,6 +610,23 @@ class ImpairedTransport(Transport):
             return
         link = self._links.get(sender) or self._link(sender)
         link.counters.arrived += 1
+        policy = self._policy
+        if (link.rng is None and delivery.sent_tick is not None and not policy.windows
+                and not policy.link_quality and policy.capacity_bytes_per_tick is None):
+            # the common case (N - 1 per UAV-tick): an unimpaired link, no window, no
+            # sender side: what the general path below does, without its calls
+            release = delivery.sent_tick + 1 + link.impairment.delay_ticks
+            if self._now is not None and release <= self._now:
+                self._place(sender, link, sub, delivery, release)
+            else:
+                held = self._held.get(release)
+                if held is None:
+                    held = self._held[release] = []
+                    heapq.heappush(self._release_ticks, release)
+                held.append((sender, sub, delivery))
+            for watcher in self._arrival_watchers:
+                watcher(sender, delivery.sent_tick)
+            return
         if link.rng is None:  # an unimpaired link (draws nothing)
             lost, extra, duplicate = False, 0, False
         else:
