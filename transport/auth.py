@@ -27,7 +27,7 @@ need no state: over Zenoh they run on Zenoh's receive thread
 the event loop; size and version byte (:meth:`AuthenticatedTransport.prescreen`) before the
 sample's key or tick is even read, so junk costs a copy and a comparison and only a
 well-formed envelope costs a MAC -- once per process: a message equal in key, tick and every
-byte to one verified recently is not verified again (:class:`Signer`). Checks 3-5 run on
+byte to one verified recently is not verified again (:class:`Signer`), right or wrong. Checks 3-5 run on
 the loop.
 
 Wire layout of one envelope (integers big-endian), then the payload::
@@ -207,10 +207,11 @@ def _tick_bytes(sent_tick: int | None) -> bytes:
 
 class Signer:
     """Seals the payloads one process publishes: the run key, this process's epoch and a
-    counter per key; and remembers the messages this process verified last
+    counter per key; and remembers the verdicts on the messages this process verified last
     (:data:`VERIFIED_MEMORY` of them). Share one per process: its transports then never
     reuse a counter, and a message that several of its receivers get (every UAV of a
-    process hears every prediction) costs one MAC, not one per receiver."""
+    process hears every prediction, and every copy of a flood) costs one MAC, not one
+    per receiver."""
 
     def __init__(self, key: RunKey, *, epoch: int | None = None) -> None:
         self.key = key
@@ -219,8 +220,8 @@ class Signer:
             raise ValueError(f"epoch must fit in 64 unsigned bits, got {self.epoch}")
         self._counters: dict[str, int] = {}
         self._prefixes: dict[str, bytes] = {}
-        #: (key, sent tick, envelope and payload) of messages whose tag was right
-        self.verified: dict[tuple[str, int | None, bytes], None] = {}
+        #: (key, sent tick, envelope and payload) of messages verified -> tag right
+        self.verified: dict[tuple[str, int | None, bytes], bool] = {}
 
     def prefix(self, key: str) -> bytes:
         """``DOMAIN | key | 0x00``: what the tag covers first (cached per key)."""
@@ -331,19 +332,21 @@ class AuthenticatedTransport(Transport):
     def screen_tag(self, key: str, data: bytes, sent_tick: int | None) -> bool:
         """Check 2's tag of an envelope that passed :meth:`prescreen`; thread-safe; a
         failure is counted. A message equal in key, tick and every byte to one this
-        process's signer verified recently passes without a second MAC (only right tags
-        are remembered, so a forgery always costs its MAC; freshness is still checked per
-        subscription by :meth:`admit`)."""
+        process's signer verified recently gets the same verdict without a second MAC
+        (the same bytes have the same tag; freshness is still checked per subscription by
+        :meth:`admit`, and each receiver counts its own rejections)."""
         verified = self.signer.verified
         seen = (key, sent_tick, data)
-        if seen in verified:
-            return True
-        expected = _mac(self._secret, b"".join((self.signer.prefix(key), data[:HEADER_BYTES],
-                                                _tick_bytes(sent_tick), data[ENVELOPE_BYTES:])))
-        if hmac.compare_digest(expected, data[HEADER_BYTES:ENVELOPE_BYTES]):
+        right = verified.get(seen)
+        if right is None:
+            expected = _mac(self._secret, b"".join((self.signer.prefix(key), data[:HEADER_BYTES],
+                                                    _tick_bytes(sent_tick),
+                                                    data[ENVELOPE_BYTES:])))
+            right = hmac.compare_digest(expected, data[HEADER_BYTES:ENVELOPE_BYTES])
             if len(verified) >= VERIFIED_MEMORY:
                 verified.clear()
-            verified[seen] = None
+            verified[seen] = right
+        if right:
             return True
         self._count("unauthenticated")
         return False

@@ -114,12 +114,14 @@ async def flood(transport: Transport, key: str, seconds: float, *, rate: float,
     """Publish ``rate`` messages a second on ``key`` for ``seconds`` (in bursts of 100,
     paced by the clock); each burst carries a sender tick one more than the last (so a
     per-tick bound is not enough by itself). ``size`` bytes of zeros, or with ``envelope``
-    one envelope of that size sealed with a key of the flooder's own (the version, size and
-    sender of a genuine one: only its tag fails). Returns the number published."""
+    envelopes of that size sealed with a key of the flooder's own (the version, size and
+    sender of a genuine one: only its tag fails), each with a counter of its own so that no
+    two are the same bytes. Returns the number published."""
     loop = asyncio.get_running_loop()
     payload = bytes(size)
     if envelope:
         payload = Signer(RunKey.generate()).seal(key, bytes(max(0, size - ENVELOPE_BYTES)), 0)
+    head, tail = payload[:13], payload[21:]  # around an envelope's counter
     start = loop.time()
     end = start + seconds
     sent = 0
@@ -128,7 +130,9 @@ async def flood(transport: Transport, key: str, seconds: float, *, rate: float,
         if sent >= due:
             await asyncio.sleep(min(0.005, (sent - due) / rate))
             continue
-        for _ in range(100):
+        for n in range(sent, sent + 100):
+            if envelope:  # every one different (its counter), as a real attacker's can be
+                payload = head + n.to_bytes(8, "big") + tail
             await transport.publish(key, payload, sent_tick=tick)
         sent += 100
         tick += 1

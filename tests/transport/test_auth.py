@@ -99,8 +99,8 @@ async def test_forged_and_altered_messages_are_unauthenticated() -> None:
 
 
 async def test_receivers_sharing_a_signer_verify_a_message_once() -> None:
-    """Two receivers of one process (one Signer) hear the same messages: one MAC each, and
-    each still checks freshness itself; a forgery never enters the memory."""
+    """Two receivers of one process (one Signer) hear the same messages: one MAC each, right
+    or wrong, and each still checks freshness and counts its own rejections."""
     async with asyncio.timeout(5):
         rig = Rig()
         await rig.start()
@@ -126,7 +126,7 @@ async def test_receivers_sharing_a_signer_verify_a_message_once() -> None:
             await drain()
         finally:
             auth._mac = original
-        assert macs == 3 + 3 + 2  # 3 seals, 3 messages verified once, the altered copy twice
+        assert macs == 3 + 3 + 1  # 3 seals, 3 messages verified once, the altered copy once
         assert [d.payload for d in rig.got] == [d.payload for d in got2] == [b"m0", b"m1", b"m2"]
         for t in (rig.receiver, second):
             assert t.rejected_counts() == {"replay": 1, "unauthenticated": 1}
