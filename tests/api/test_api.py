@@ -8,6 +8,7 @@ import _thread
 import asyncio
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -116,7 +117,12 @@ def _interrupt_after_rows(trajectory: Path, rows: int) -> threading.Thread:
     return watcher
 
 
+@pytest.mark.xdist_group("serial")  # a realtime flight (tests/conftest.py)
 def test_keyboard_interrupt_keeps_every_tick_flown(tmp_path: Path) -> None:
+    # Ctrl-C reaches a flight only where Python handles SIGINT: an earlier test of this
+    # process that left it ignored would make the interrupt below a no-op
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, signal.getsignal(
+        signal.SIGINT)
     scenario = s.load(EXAMPLE1).with_clock("realtime", speed=20.0)  # ~10 s of wall time
     _interrupt_after_rows(tmp_path / "run" / "trajectory.csv", 30 * 3)
     run = s.simulate(scenario, out=tmp_path / "run")
