@@ -12,10 +12,6 @@ grouping does nothing.
 
 from __future__ import annotations
 
-import signal
-import threading
-import warnings
-
 import pytest
 
 #: folders whose every test stays on the serial worker
@@ -37,16 +33,3 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         if is_serial(item):
             item.add_marker(pytest.mark.xdist_group("serial"))
 
-
-@pytest.fixture(autouse=True)
-def sigint_handler_kept(request: pytest.FixtureRequest) -> object:
-    """A test that leaves SIGINT handled otherwise than it found it (once: ignored, in an
-    xdist worker) makes every later Ctrl-C test of its process a no-op: put the handler
-    back, and name the test in a warning."""
-    before = signal.getsignal(signal.SIGINT)
-    yield
-    after = signal.getsignal(signal.SIGINT)
-    if after is not before and threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, before)
-        warnings.warn(f"{request.node.nodeid} left SIGINT handled by {after!r} (restored)",
-                      stacklevel=1)

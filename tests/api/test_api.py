@@ -119,13 +119,16 @@ def _interrupt_after_rows(trajectory: Path, rows: int) -> threading.Thread:
 
 @pytest.mark.xdist_group("serial")  # a realtime flight (tests/conftest.py)
 def test_keyboard_interrupt_keeps_every_tick_flown(tmp_path: Path) -> None:
-    # Ctrl-C reaches a flight only where Python handles SIGINT: an earlier test of this
-    # process that left it ignored would make the interrupt below a no-op
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, signal.getsignal(
-        signal.SIGINT)
     scenario = s.load(EXAMPLE1).with_clock("realtime", speed=20.0)  # ~10 s of wall time
-    _interrupt_after_rows(tmp_path / "run" / "trajectory.csv", 30 * 3)
-    run = s.simulate(scenario, out=tmp_path / "run")
+    # Python's own Ctrl-C handler, as in a terminal: a process started in the background
+    # by a non-interactive shell (nohup'd CI, `cmd &`) inherits SIGINT ignored, where the
+    # interrupt below would be a no-op
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _interrupt_after_rows(tmp_path / "run" / "trajectory.csv", 30 * 3)
+        run = s.simulate(scenario, out=tmp_path / "run")
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert run.interrupted and not run.summary.complete
     assert 30 <= run.summary.ticks < scenario.run.ticks
     assert run.trajectory_array.shape[0] == run.summary.ticks * 3
