@@ -615,15 +615,8 @@ class ImpairedTransport(Transport):
                 and not policy.link_quality and policy.capacity_bytes_per_tick is None):
             # the common case (N - 1 per UAV-tick): an unimpaired link, no window, no
             # sender side: what the general path below does, without its calls
-            release = delivery.sent_tick + 1 + link.impairment.delay_ticks
-            if self._now is not None and release <= self._now:
-                self._place(sender, link, sub, delivery, release)
-            else:
-                held = self._held.get(release)
-                if held is None:
-                    held = self._held[release] = []
-                    heapq.heappush(self._release_ticks, release)
-                held.append((sender, sub, delivery))
+            self._place(sender, link, sub, delivery,
+                        delivery.sent_tick + 1 + link.impairment.delay_ticks)
             for watcher in self._arrival_watchers:
                 watcher(sender, delivery.sent_tick)
             return

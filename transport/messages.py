@@ -559,16 +559,8 @@ def decode_broadcast(
         raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
     model: type[Wire] = PredictionMsg
     if payload[:4] == FRAME_MAGIC:
-        if type(payload) is bytes:  # _checked_frame's, inline (N - 1 per UAV-tick)
-            message, sender_ok, rows = _frame_facts(payload, key)
-            if message.run_id != run_id:
-                raise MessageRejected("foreign-run", f"run {message.run_id!r} on {key}")
-            if not sender_ok:
-                raise MessageRejected("sender-mismatch", f"sender {message.sender} on {key}")
-            if horizon is not None and rows != horizon + 1:
-                raise MessageRejected("bad-horizon",
-                                      f"{rows} states, expected {horizon + 1} on {key}")
-            return message
+        if type(payload) is bytes:
+            return _checked_frame(payload, key, run_id, horizon)
         return decode(model, payload, key=key, run_id=run_id, max_bytes=max_bytes, horizon=horizon)
     try:
         head = json.loads(payload)
