@@ -22,10 +22,8 @@ SERIAL_FILES = ("test_interrupt.py",)
 
 def is_serial(item: pytest.Item) -> bool:
     """Whether ``item`` must not run beside another process-starting or realtime test."""
-    parts = item.path.parts
-    in_folder = "tests" in parts and any(
-        parts[parts.index("tests") + 1:][:1] == (folder,) for folder in SERIAL_FOLDERS)
-    return in_folder or item.path.name in SERIAL_FILES or "realtime" in item.nodeid
+    return (item.path.parent.name in SERIAL_FOLDERS or item.path.name in SERIAL_FILES
+            or "realtime" in item.nodeid)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

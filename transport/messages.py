@@ -431,6 +431,16 @@ def wire_text(payload: bytes) -> str:
     return payload.decode("utf-8", "replace")
 
 
+def _invalid(exc: ValidationError, key: str) -> MessageRejected:
+    """The rejection of a payload (or frame header) pydantic refused: ``version`` when the
+    ``v`` field is what failed, else ``malformed`` naming the first failing field."""
+    first = exc.errors()[0]
+    where = ".".join(str(p) for p in first["loc"])
+    if where == "v":
+        return MessageRejected("version", f"unsupported version on {key}")
+    return MessageRejected("malformed", f"{where}: {first['msg']} on {key}")
+
+
 def decode_frame(payload: bytes, key: str) -> PredictionMsg:
     """A prediction frame's message (its run, sender and horizon not yet checked); raises
     MessageRejected ("version", "malformed")."""
@@ -446,11 +456,7 @@ def decode_frame(payload: bytes, key: str) -> PredictionMsg:
     try:
         header = PredictionHeader.model_validate_json(payload[_FRAME_HEAD.size:body])
     except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
-        if where == "v":
-            raise MessageRejected("version", f"unsupported version on {key}") from None
-        raise MessageRejected("malformed", f"{where}: {first['msg']} on {key}") from None
+        raise _invalid(exc, key) from None
     try:  # straight from the bytes into the (copied, read-only) array, checked finite
         states = StateRows(np.frombuffer(payload, dtype="<f8", count=rows * 4,
                                          offset=body).reshape(rows, 4))
@@ -522,11 +528,7 @@ def decode(
     try:
         message = model.model_validate_json(payload)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
-        if where == "v":
-            raise MessageRejected("version", f"unsupported version on {key}") from None
-        raise MessageRejected("malformed", f"{where}: {first['msg']} on {key}") from None
+        raise _invalid(exc, key) from None
     return _checked(message, key, run_id, horizon)
 
 
