@@ -62,6 +62,11 @@ class NeighbourPrediction:
         # into the instance dict, not through the frozen dataclass's object.__setattr__
         self.__dict__.update(uav=uav, tick=tick, states=states)
 
+    def reaches(self, tick: int) -> bool:
+        """Whether this plan still predicts tick ``tick`` (its last state is for ``tick`` or
+        later): past that, every state of it is a constant-speed extrapolation of an old one."""
+        return bool(tick - self.tick < self.states.shape[0])
+
     def states_at(self, ticks: NDArray[np.integer[Any]], ts: float) -> Array:
         """States at absolute ``ticks``, aligned by age; past the end extrapolated."""
         index = np.asarray(ticks) - self.tick
@@ -302,9 +307,12 @@ class LocalController:
                                yields=j < self.uav, ts=self.ts)
             )
         # every other UAV that can reach this one within the horizon: its prediction (intent),
-        # inflated by its staleness like a neighbour's
+        # inflated by its staleness like a neighbour's, while that plan still reaches this
+        # tick (expired: it says nothing of where the UAV is or means to go; its sensed
+        # state, within traffic range, is kept below)
         reach = 2.0 * limits.v_max * self.horizon * self.ts
-        other_ids = [j for j in sorted(obs.others) if j not in self.edges]
+        other_ids = [j for j in sorted(obs.others)
+                     if j not in self.edges and obs.others[j].reaches(obs.tick)]
         if other_ids:
             # every other UAV at this tick and over the horizon, aligned at once (states_at's
             # numbers); its gap now, and the reach test per age (staleness) of prediction

@@ -355,6 +355,27 @@ def test_a_non_neighbour_out_of_reach_within_the_horizon_adds_no_constraint():
     assert problem.keepout_positions.shape[0] == base.keepout_positions.shape[0]
 
 
+def test_a_non_neighbours_prediction_past_its_horizon_adds_no_constraint():
+    """A plan whose last state is older than this tick (the radio lost every message of that
+    UAV since) predicts nothing: its constant-heading tail runs across our line (the turn it
+    planned, continued straight), yet it is no keep-out; the tick it still reaches, it is."""
+    ctrl, obs = uav1_of_example3()
+    base, _ = ctrl.build_problem(obs)
+    def planned(at_tick: int) -> NeighbourPrediction:  # its tail crosses our line ahead
+        other = turning_across(at_tick)
+        return NeighbourPrediction(3, other.tick, other.states - [80.0, 0.0, 0.0, 0.0])
+
+    last, expired = planned(obs.tick - NP), planned(obs.tick - NP - 1)  # last: for this tick
+    kept, _ = ctrl.build_problem(replace(obs, others={3: last}))
+    dropped, _ = ctrl.build_problem(replace(obs, others={3: expired}))
+    assert kept.keepout_positions.shape[0] == base.keepout_positions.shape[0] + 1
+    assert dropped.keepout_positions.shape[0] == base.keepout_positions.shape[0]
+    steps = np.arange(1, NP + 1)
+    ghost = expired.states_at(obs.tick + steps, TS)[:, :2]
+    ours = np.column_stack([25.0 * TS * steps, np.zeros(NP)])  # straight on, east
+    assert np.hypot(*(ghost - ours).T).min() < 65.0  # had it been kept, it would be in the way
+
+
 # the committed backup ---------------------------------------------------------------------
 
 
