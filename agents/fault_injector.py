@@ -11,6 +11,10 @@
   when the world asks: the world's :class:`ProcessFaultBarrier` holds before serving a tick
   with a process fault until the launcher confirms it applied it (authenticated messages
   on the run's keys, bounded wait), so a fault lands at its tick however loaded the machine.
+- Over several hosts each ``uav`` process whose UAVs have process faults runs those UAVs
+  as child processes and is their injector (:mod:`agents.host_faults`): several injectors,
+  each confirming for its own UAVs on a key of its own; the world holds a tick until every
+  UAV with a fault at it is confirmed.
 - ``clock_skew``: :class:`SkewedTransport` stamps the UAV's predictions with its skewed
   clock (realtime runs); :func:`agents.wiring.agent_transport` picks it for a skewed UAV.
 
@@ -21,9 +25,10 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import re
 import signal
 import subprocess
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
@@ -171,12 +176,18 @@ class FaultDueMsg(Envelope):
     tick: int = Field(ge=0)
 
 
+#: the most UAVs one confirmation names (~7 bytes each: under the wire's 64 kB default)
+MAX_CONFIRMED_UAVS = 4096
+
+
 class FaultAppliedMsg(Envelope):
-    """Launcher -> world: every process fault up to ``tick`` is applied (the signal landed:
-    a killed process is reaped, a paused one stopped, a restarted one started)."""
+    """Injector -> world: every process fault of ``uavs`` up to ``tick`` is applied (the
+    signal landed: a killed process is reaped, a paused one stopped, a restarted one
+    started). ``uavs``: the UAVs whose faults this injector applies (``launch``: all)."""
 
     kind: Literal["fault_applied"] = "fault_applied"
     tick: int = Field(ge=0)
+    uavs: list[int] = Field(max_length=MAX_CONFIRMED_UAVS)
 
 
 def fault_due_key(run_id: str) -> str:
@@ -184,9 +195,19 @@ def fault_due_key(run_id: str) -> str:
     return world_key(run_id, "fault_due")
 
 
-def fault_applied_key(run_id: str) -> str:
-    """``swarm/<run_id>/launcher/fault_applied`` (sender 0, as a world key)."""
-    return f"{run_prefix(run_id)}/launcher/fault_applied"
+_INJECTOR_RE = re.compile(r"[A-Za-z0-9_-]+")
+#: the injector name of ``launch``'s launcher (the last chunk of its confirmation key)
+LAUNCHER_INJECTOR = "launcher"
+
+
+def fault_applied_key(run_id: str, injector: str = LAUNCHER_INJECTOR) -> str:
+    """``swarm/<run_id>/launcher/fault_applied/<injector>`` (sender 0, as a world key): one
+    concrete key per injector, so each has its own freshness sequence; ``*`` for the
+    world's subscription to all of them."""
+    if injector != "*" and not _INJECTOR_RE.fullmatch(injector):
+        raise ValueError(f"invalid injector name {injector!r}: must be a non-empty string of "
+                         f"letters, digits, '_' or '-'")
+    return f"{run_prefix(run_id)}/launcher/fault_applied/{injector}"
 
 
 #: one action on a UAV's process: kill, pause (SIGSTOP), resume (SIGCONT) or restart
@@ -206,13 +227,14 @@ def process_fault_actions(schedule: FaultSchedule) -> dict[int, list[ProcessActi
 
 
 class ProcessFaultBarrier:
-    """The world's ``before_tick`` hook under ``launch`` (the launcher applies the process
-    faults): before serving a tick with a process fault it asks the launcher
-    (:class:`FaultDueMsg`) and holds until the launcher confirms (:class:`FaultAppliedMsg`),
-    so the signal lands at its scheduled tick however loaded the machine; after a kill it
-    also waits until the UAV's liveliness token has gone. Both waits are bounded
+    """The world's ``before_tick`` hook where other processes apply the process faults
+    (``launch``'s launcher, or the ``uav`` processes of several hosts): before serving a
+    tick with a process fault it asks (:class:`FaultDueMsg`) and holds until every UAV
+    with a fault at that tick is confirmed (:class:`FaultAppliedMsg` naming it, from any
+    injector), so the signal lands at its scheduled tick however loaded the machine; after
+    a kill it also waits until the UAV's liveliness token has gone. Both waits are bounded
     (:data:`FAULT_CONFIRM_TIMEOUT_S`, :data:`KILL_SEEN_TIMEOUT_S`): past them the world logs
-    a ``fault_unconfirmed`` event naming the fault and serves the tick."""
+    a ``fault_unconfirmed`` event naming each fault not confirmed and serves the tick."""
 
     def __init__(self, world: Any, *, confirm_timeout_s: float = FAULT_CONFIRM_TIMEOUT_S,
                  kill_seen_timeout_s: float = KILL_SEEN_TIMEOUT_S) -> None:
@@ -220,13 +242,13 @@ class ProcessFaultBarrier:
         self.actions = process_fault_actions(world.faults)
         self.confirm_timeout_s = confirm_timeout_s
         self.kill_seen_timeout_s = kill_seen_timeout_s
-        self.confirmed = -1  # the newest tick the launcher confirmed
+        self.confirmed: dict[int, int] = {}  # per UAV: the newest tick confirmed for it
         self._confirmed = asyncio.Event()
         self._sub: Subscription | None = None
 
     async def start(self) -> None:
         self._sub = await self.world.transport.subscribe(
-            fault_applied_key(self.world.run_id), self._on_applied)
+            fault_applied_key(self.world.run_id, "*"), self._on_applied)
 
     def close(self) -> None:
         if self._sub is not None:
@@ -241,9 +263,16 @@ class ProcessFaultBarrier:
         except MessageRejected as exc:
             w.telemetry.message_rejected(w.tick, exc.reason, delivery.key)
             return
-        if msg.tick > self.confirmed:
-            self.confirmed = msg.tick
+        changed = False
+        for uav in msg.uavs:
+            if msg.tick > self.confirmed.get(uav, -1):
+                self.confirmed[uav] = msg.tick
+                changed = True
+        if changed:
             self._confirmed.set()
+
+    def _unconfirmed(self, tick: int, actions: list[ProcessAction]) -> list[ProcessAction]:
+        return [(kind, uav) for kind, uav in actions if self.confirmed.get(uav, -1) < tick]
 
     async def __call__(self, tick: int) -> None:
         actions = self.actions.get(tick)
@@ -254,13 +283,14 @@ class ProcessFaultBarrier:
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.confirm_timeout_s
         next_request = loop.time()
-        while self.confirmed < tick and not w.stop_requested:
+        while self._unconfirmed(tick, actions) and not w.stop_requested:
             now = loop.time()
             if now >= deadline:
-                for kind, uav in actions:
+                for kind, uav in self._unconfirmed(tick, actions):
                     w.telemetry.event(
                         "fault_unconfirmed", tick, kind=kind, uav=uav,
-                        reason=f"the launcher did not confirm within {self.confirm_timeout_s:g} s")
+                        reason=f"not confirmed within {self.confirm_timeout_s:g} s (by launch's "
+                               f"launcher, or the uav process of the UAV's host)")
                 return
             if now >= next_request:
                 await w.transport.publish(fault_due_key(w.run_id), request, sent_tick=tick)
@@ -298,20 +328,27 @@ def _process_stopped(pid: int) -> bool | None:
 
 
 class ProcessFaultInjector:
-    """The launcher's side of :class:`ProcessFaultBarrier`: on each :class:`FaultDueMsg`
-    (on its session, subscribed by :meth:`start` before the world starts) it applies every
-    process fault due up to that tick -- SIGKILL (then waits until the process is reaped),
-    SIGSTOP (until it is stopped), SIGCONT, or ``restart(uav)`` (a new process) -- and
-    answers :class:`FaultAppliedMsg`. :meth:`run` works until cancelled; on the way out
-    every process it stopped gets SIGCONT (a stopped process would outlive the run).
-    Requests that fail their checks are counted in ``rejected`` and dropped."""
+    """The side of :class:`ProcessFaultBarrier` that holds the UAV processes (``launch``'s
+    launcher; over several hosts, each ``uav`` process for its own UAVs): on each
+    :class:`FaultDueMsg` (on its session, subscribed by :meth:`start` before the world
+    starts) it applies every process fault of ``uavs`` due up to that tick -- SIGKILL (then
+    waits until the process is reaped), SIGSTOP (until it is stopped), SIGCONT, or
+    ``restart(uav)`` (a new process) -- and answers :class:`FaultAppliedMsg` naming
+    ``uavs`` on its own key (``name``). ``uavs`` None: every UAV with a process fault.
+    :meth:`run` works until cancelled; on the way out every process it stopped gets
+    SIGCONT (a stopped process would outlive the run). Requests that fail their checks are
+    counted in ``rejected`` and dropped."""
 
     def __init__(self, schedule: FaultSchedule, run_id: str,
                  procs: Mapping[str, subprocess.Popen], restart: Callable[[int], None], *,
                  max_bytes: int, process_name: Callable[[int], str] = lambda uav: f"uav-{uav}",
-                 landed_timeout_s: float = SIGNAL_LANDED_TIMEOUT_S) -> None:
-        self.todo = [(tick, action) for tick, actions in process_fault_actions(schedule).items()
-                     for action in actions]
+                 landed_timeout_s: float = SIGNAL_LANDED_TIMEOUT_S,
+                 uavs: Collection[int] | None = None, name: str = LAUNCHER_INJECTOR) -> None:
+        actions = [(tick, action) for tick, todo in process_fault_actions(schedule).items()
+                   for action in todo]
+        self.uavs = sorted({uav for _, (_, uav) in actions} if uavs is None else set(uavs))
+        self.todo = [(tick, action) for tick, action in actions if action[1] in self.uavs]
+        self.key = fault_applied_key(run_id, name)
         self.run_id = run_id
         self.procs = procs
         self.restart = restart
@@ -346,8 +383,8 @@ class ProcessFaultInjector:
                     _, (kind, uav) = self.todo.pop(0)
                     await self._apply(kind, uav)
                 await self._transport.publish(
-                    fault_applied_key(self.run_id),
-                    encode(FaultAppliedMsg(run_id=self.run_id, tick=tick)), sent_tick=tick)
+                    self.key, encode(FaultAppliedMsg(run_id=self.run_id, tick=tick,
+                                                     uavs=self.uavs)), sent_tick=tick)
         finally:
             if self._sub is not None:
                 self._sub.close()

@@ -10,7 +10,9 @@ receives all of them under ``swarm/<run_id>/**``.
 * :func:`serve_world` -- the world, clock and recorder, with a :class:`~agents.join.JoinDesk`
   and the world's liveliness token (how ``uav`` processes find the run);
 * :func:`serve_uavs` -- several UAV agents in one process (one asyncio task each), over
-  one shared client session, each through its own impairment layer;
+  one shared client session, each through its own impairment layer; for ``swarm-async
+  uav``, a UAV the schedule kills, pauses or restarts in a child process that this
+  process signals when the world asks (:mod:`agents.uav_processes`);
 * :func:`start_uav_incarnation` -- join (or rejoin) one UAV and start its agent task: the
   entry point for restarting an agent (fault injection builds on it).
 """
@@ -31,6 +33,7 @@ from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_i
 from agents.security import Role, SettingError, run_key_of, zenoh_config_of
 from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
+from agents.uav_processes import FaultedUavProcesses, process_faulted
 from agents.world import AgentsMissing
 from agents.wiring import (
     DEFAULT_STARTUP_TIMEOUT_S,
@@ -147,8 +150,9 @@ async def serve_world(
     ``allow_missing`` False: :class:`~agents.world.AgentsMissing` when a UAV has not joined
     within ``startup_timeout_s``. ``signer``: authenticate every message with its run key
     (:mod:`transport.auth`); only agents holding it can join. ``launcher_faults``: the
-    scenario's process faults are applied by ``launch``'s launcher, so each tick that has
-    one is held until the launcher confirms it
+    scenario's process faults are applied by other processes (``launch``'s launcher, or
+    over several hosts the ``uav`` process of each faulted UAV's host), so each tick that
+    has one is held until they confirm it
     (:class:`~agents.fault_injector.ProcessFaultBarrier`)."""
     run_id = run_id or new_run_id(scenario)
     if on_run_id is not None:
@@ -230,6 +234,19 @@ async def start_uav_incarnation(
     return UavIncarnation(uav, welcome.incarnation, welcome.tick, agent, impaired, task)
 
 
+@dataclass(frozen=True)
+class ChildProcesses:
+    """How a ``uav`` host starts the child processes of its UAVs with process faults
+    (:mod:`agents.uav_processes`): the router endpoints and the Zenoh configuration file."""
+
+    connect: Sequence[str]
+    zenoh_config_file: Path | None = None
+
+
+class UavProcessFailed(RuntimeError):
+    """A child process of a UAV with process faults left with an error."""
+
+
 async def serve_uavs(
     scenario: Scenario,
     ids: Sequence[int],
@@ -239,19 +256,34 @@ async def serve_uavs(
     startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
     stop: asyncio.Event | None = None,
     signer: Signer | None = None,
+    children: ChildProcesses | None = None,
 ) -> str:
     """Agents for ``ids`` in this process until the world says bye (or ``stop``); returns
     the run id. Without ``run_id`` the one run of this scenario on the network is joined.
     ``signer``: authenticate every message with its run key (the world's).
-    Raises :class:`~agents.join.JoinError` (no run, several, refused, unanswered) or
-    :class:`WorldGone` (the world's liveliness token vanished before its bye)."""
+    ``children``: a UAV of ``ids`` that the schedule kills, pauses or restarts runs in a
+    child process of its own, signalled by this process when the world asks
+    (:class:`~agents.uav_processes.FaultedUavProcesses`); None (``launch``'s children,
+    whose launcher signals them): every UAV here.
+    Raises :class:`~agents.join.JoinError` (no run, several, refused, unanswered),
+    :class:`WorldGone` (the world's liveliness token vanished before its bye) or
+    :class:`UavProcessFailed`."""
     unknown = [i for i in ids if i not in scenario.uav_ids]
     if unknown:
         raise JoinError(f"--ids: UAV(s) {unknown} not in scenario {scenario.run.name!r} "
                         f"(ids {scenario.uav_ids})")
     if run_id is None:
         run_id = await find_run(session, scenario, timeout_s=startup_timeout_s)
-    executor = solver_pool_for(len(ids))
+    faulted = process_faulted(scenario, ids) if children is not None else []
+    processes = None
+    if faulted:
+        assert children is not None
+        processes = FaultedUavProcesses(scenario, faulted, run_id, children.connect,
+                                        signer=signer,
+                                        zenoh_config_file=children.zenoh_config_file,
+                                        startup_timeout_s=startup_timeout_s)
+    ids = [i for i in ids if i not in faulted]
+    executor = solver_pool_for(max(1, len(ids)))
     running: list[UavIncarnation] = []
     stopper = asyncio.create_task((stop or asyncio.Event()).wait())
     gone = asyncio.Event()
@@ -263,6 +295,8 @@ async def serve_uavs(
     watch = await session.subscribe_liveliness(world_token_key(run_id), on_world)
     gone_task = asyncio.create_task(gone.wait())
     try:
+        if processes is not None:
+            await processes.start(session)
         joins = [start_uav_incarnation(scenario, i, session, run_id, executor=executor,
                                        startup_timeout_s=startup_timeout_s, signer=signer)
                  for i in ids]
@@ -273,13 +307,24 @@ async def serve_uavs(
                 raise r  # every join of this process must succeed
         tasks = {r.task for r in running}
         grace = scenario.clock.deadline_s + WORLD_GONE_GRACE_S
+        loop = asyncio.get_running_loop()
+        gone_at: float | None = None
         while not stopper.done():  # until the world's bye has ended every agent
             for t in tasks:
                 if t.done() and not t.cancelled() and t.exception() is not None:
                     raise t.exception()  # type: ignore[misc]
             pending = {t for t in tasks if not t.done()}
             if not pending:
-                break
+                if processes is None or processes.done():
+                    break
+                # the children leave at the bye too (or by their own grace when the world
+                # went without one); a child left stopped or a restart never due: bounded
+                if gone.is_set():
+                    gone_at = loop.time() if gone_at is None else gone_at
+                    if loop.time() - gone_at > grace:
+                        break
+                await asyncio.wait({stopper}, timeout=0.1)
+                continue
             if gone.is_set():
                 # an agent busy with its tick takes the bye afterwards; a world that died
                 # (killed, host down) never sends one: do not wait forever
@@ -291,6 +336,10 @@ async def serve_uavs(
                     raise WorldGone(f"the world of run {run_id!r} went away without saying bye")
                 continue
             await asyncio.wait(pending | {stopper, gone_task}, return_when=asyncio.FIRST_COMPLETED)
+        failed = processes.failures() if processes is not None else []
+        if failed:
+            raise UavProcessFailed(f"UAV process(es) {', '.join(failed)} of this host left "
+                                   f"with an error (their output is above)")
         return run_id
     finally:
         watch.close()
@@ -298,6 +347,8 @@ async def serve_uavs(
         stopper.cancel()
         for r in running:
             await r.stop()
+        if processes is not None:
+            await processes.close()
         executor.shutdown(wait=True, cancel_futures=True)
 
 
@@ -386,6 +437,7 @@ def world_command(scenario: Scenario, args: argparse.Namespace, view: View = NO_
                 allow_missing=args.allow_missing,
                 on_run_id=lambda r: print(f"run id: {r}", flush=True),
                 signer=settings.signer,
+                launcher_faults=True,  # the uav processes of the hosts signal their UAVs
             )
 
     try:
@@ -410,14 +462,16 @@ def uav_command(scenario: Scenario, args: argparse.Namespace) -> int:
         async with session:
             return await serve_uavs(scenario, args.ids, session, run_id=args.run_id,
                                     startup_timeout_s=args.startup_timeout, stop=stop,
-                                    signer=settings.signer)
+                                    signer=settings.signer,
+                                    children=ChildProcesses(
+                                        args.connect, getattr(args, "zenoh_config", None)))
 
     try:
         run_id = asyncio.run(main())
     except JoinError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except (RouterUnreachable, WorldGone) as exc:
+    except (RouterUnreachable, WorldGone, UavProcessFailed) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print(f"uav {','.join(map(str, args.ids))}: run {run_id} over", flush=True)

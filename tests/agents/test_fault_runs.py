@@ -236,22 +236,22 @@ async def test_the_world_holds_a_process_fault_tick_until_the_launcher_confirms_
     task = asyncio.create_task(injector.run())
     try:
         async with asyncio.timeout(20):
-            forged = encode(FaultAppliedMsg(run_id="barrier-1", tick=400))
+            forged = encode(FaultAppliedMsg(run_id="barrier-1", tick=400, uavs=[2, 3]))
             await MemoryTransport(bus).publish(fault_applied_key("barrier-1"), forged, sent_tick=40)
             await asyncio.sleep(0.05)
-            assert barrier.confirmed == -1
+            assert barrier.confirmed == {}
             assert world_side.rejected_counts().get("unauthenticated") == 1
             await barrier(39)  # no fault: nothing asked
-            assert procs["uav-3"].poll() is None and barrier.confirmed == -1
+            assert procs["uav-3"].poll() is None and barrier.confirmed == {}
             await barrier(40)  # kill UAV 3
-            assert procs["uav-3"].poll() == -9 and barrier.confirmed == 40
+            assert procs["uav-3"].poll() == -9 and barrier.confirmed == {2: 40, 3: 40}
             await barrier(70)  # restart UAV 3
             assert restarted == [3]
             await barrier(100)  # pause UAV 2
             assert process_state(procs["uav-2"]) == "T"
             await barrier(110)  # its end
             assert process_state(procs["uav-2"]) != "T"
-            assert barrier.confirmed == 110 and injector.rejected == 0
+            assert barrier.confirmed == {2: 110, 3: 110} and injector.rejected == 0
     finally:
         task.cancel()
         await asyncio.gather(task, return_exceptions=True)
@@ -260,6 +260,52 @@ async def test_the_world_holds_a_process_fault_tick_until_the_launcher_confirms_
             proc.kill()
             proc.wait()
     assert not [e for e in events_of(tmp_path) if e["type"] == "fault_unconfirmed"]
+
+
+@pytest.mark.multiprocess
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+async def test_over_hosts_each_injector_confirms_its_own_uavs_and_the_world_waits_for_the_right_one(
+        tmp_path: Path) -> None:
+    """Two injectors, as on two ``uav`` hosts (agents/uav_processes.py): one for UAV 2, one
+    for UAV 3, each on its own key. UAV 2's host alone does not release UAV 3's kill: the
+    world logs it unconfirmed (UAV 3 only); with UAV 3's host there, the next fault ticks
+    are held until it applied them."""
+    bus = MemoryBus()
+    key = RunKey.generate()
+    world = barrier_world(tmp_path, AuthenticatedTransport(MemoryTransport(bus), Signer(key)),
+                          "barrier-3")
+    procs = {f"uav-{i}": subprocess.Popen(["sleep", "60"]) for i in (2, 3)}
+    restarted: list[int] = []
+    injectors = {uav: ProcessFaultInjector(world.faults, "barrier-3", procs, restarted.append,
+                                           max_bytes=world.sc.network.max_message_bytes,
+                                           uavs=[uav], name=f"uavs-{uav}")
+                 for uav in (2, 3)}
+    barrier = ProcessFaultBarrier(world, confirm_timeout_s=0.5)
+    await barrier.start()
+    tasks = []
+    try:
+        async with asyncio.timeout(20):
+            for uav in (2, 3):
+                await injectors[uav].start(AuthenticatedTransport(MemoryTransport(bus), Signer(key)))
+            tasks.append(asyncio.create_task(injectors[2].run()))
+            await barrier(40)  # kill UAV 3: its host is not answering
+            assert procs["uav-3"].poll() is None and barrier.confirmed == {2: 40}
+            tasks.append(asyncio.create_task(injectors[3].run()))
+            await barrier(70)  # the restart, and the kill still due before it
+            assert procs["uav-3"].poll() == -9 and restarted == [3]
+            await barrier(100)  # pause UAV 2
+            assert process_state(procs["uav-2"]) == "T"
+            assert barrier.confirmed == {2: 100, 3: 100}
+    finally:
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        barrier.close()
+        for proc in procs.values():
+            proc.kill()
+            proc.wait()
+    unconfirmed = [e for e in events_of(tmp_path) if e["type"] == "fault_unconfirmed"]
+    assert [(e["tick"], e["kind"], e["uav"]) for e in unconfirmed] == [(40, "kill", 3)]
 
 
 async def test_a_process_fault_nobody_confirms_is_an_event_not_a_hang(tmp_path: Path) -> None:
