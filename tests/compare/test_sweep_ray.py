@@ -1,6 +1,11 @@
-"""``sweep --backend ray`` on a real local Ray cluster of 2 CPUs (one for the module): the
-same rows and sweep.json as the process backend, also when a worker is killed mid-sweep
-(the task is retried and counted once), and a run over real Zenoh sessions inside a task."""
+"""``sweep --backend ray`` on a real Ray cluster of 2 CPUs, started for the module with ``ray
+start --head`` on free ports and a temp dir of its own (tests/compare/ray_cluster.py: only its
+own processes are stopped at the end, pass or fail). A sweep told the cluster's address in
+``RAY_ADDRESS`` joins it (and leaves it) and writes the process backend's rows and
+sweep.json; on a driver already connected to it (what a sweep finds with Ray initialized),
+a worker killed mid-sweep is retried and its run counted once, and a run over real Zenoh
+sessions inside a task logs what memory does. Skipped, with the reason, only where Ray is
+not installed or cannot start. One xdist group: the module's tests share its cluster."""
 
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ import pytest
 from agents.sweep import sweep
 from agents.sweep_store import RowStore
 from swarm_async.scenario import load_scenario, with_overrides
+from tests.compare.ray_cluster import LocalRayCluster, RayCannotStart
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
@@ -26,22 +32,40 @@ TASK_TITLE = b"ray::swarm-sweep-run"
 #: machine must not miss its tick (a missed tick is not the reproducible run)
 PATIENT = {"clock": {"deadline_s": 120.0}}
 
-pytestmark = pytest.mark.multiprocess
+pytestmark = [pytest.mark.multiprocess, pytest.mark.xdist_group("ray")]
 
 
 @pytest.fixture(scope="module")
-def ray_cluster() -> Iterator[None]:
-    """A local Ray cluster of 2 CPUs shared by the module's tests."""
+def ray_cluster() -> Iterator[LocalRayCluster]:
+    """A real Ray cluster of 2 CPUs on this machine (``ray start --head``), shared by the
+    module's tests that join one; stopped (its own processes only) at the end."""
     try:
-        import ray
+        import ray  # noqa: F401
     except ImportError:
         pytest.skip("Ray is not installed (pip install '.[ray]')")
+    import ray
+
     try:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    except Exception as exc:  # no shared memory, no ports: Ray cannot start here
+        with LocalRayCluster(num_cpus=2) as cluster:
+            try:
+                yield cluster
+            finally:
+                ray.shutdown()  # this process's driver (ray_driver), before the cluster goes
+    except RayCannotStart as exc:  # no shared memory, no ports: Ray cannot start here
         pytest.skip(f"Ray cannot start here: {exc}")
-    yield
-    ray.shutdown()
+
+
+@pytest.fixture
+def ray_driver(ray_cluster: LocalRayCluster) -> LocalRayCluster:
+    """This process connected to the cluster as a sweep's driver would be (kept between
+    tests, so their tasks reuse the workers): a sweep finds Ray initialized and uses it."""
+    import ray
+
+    if not ray.is_initialized():
+        env = {k: os.environ[k] for k in ("PYTHONPATH",) if k in os.environ}
+        ray.init(address=ray_cluster.address, log_to_driver=False,
+                 runtime_env={"env_vars": env} if env else None)
+    return ray_cluster
 
 
 def grid_sweep(out: Path, duration_s: float = 10.0, **kw: Any) -> dict[str, Any]:
@@ -61,35 +85,57 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _task_pids() -> list[int]:
+def _task_pids(cluster: LocalRayCluster) -> list[int]:
+    """The cluster's workers running a sweep run (no other Ray's on the machine)."""
     pids = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/cmdline", "rb") as f:
-                    if f.read().startswith(TASK_TITLE):
-                        pids.append(int(entry))
-            except OSError:
-                continue
+    for pid in cluster.pids():
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                if f.read().startswith(TASK_TITLE):
+                    pids.append(pid)
+        except OSError:
+            continue
     return pids
 
 
-def test_ray_tasks_give_the_process_backends_rows_and_table(
-        ray_cluster: None, reference: Path, tmp_path: Path) -> None:
-    grid_sweep(tmp_path, backend="ray", jobs=2)
+def test_a_sweep_on_a_ray_cluster_at_ray_address_gives_the_process_backends_rows_and_table(
+        ray_cluster: LocalRayCluster, reference: Path, tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import ray
+
+    ray.shutdown()  # not connected: the sweep joins the cluster itself
+    monkeypatch.setenv("RAY_ADDRESS", ray_cluster.address)  # how a cluster's driver is told
+    seen: set[int] = set()
+    stop = threading.Event()
+
+    def watch_tasks() -> None:
+        while not stop.is_set():
+            seen.update(_task_pids(ray_cluster))
+            time.sleep(0.01)
+
+    watcher = threading.Thread(target=watch_tasks, daemon=True)
+    watcher.start()
+    try:
+        grid_sweep(tmp_path, backend="ray", jobs=2)
+    finally:
+        stop.set()
+        watcher.join(timeout=5)
+    assert seen  # the runs were tasks on this cluster's workers (not a Ray of its own)
+    assert not ray.is_initialized()  # the sweep left the cluster at the end ...
+    assert ray_cluster.proc is not None and ray_cluster.proc.poll() is None  # ... still up
     assert (tmp_path / "sweep.json").read_text() == (reference / "sweep.json").read_text()
     assert machine_free(RowStore.read_folder(tmp_path)) == machine_free(
         RowStore.read_folder(reference))
 
 
 def test_a_worker_killed_mid_sweep_is_retried_and_its_run_counted_once(
-        ray_cluster: None, reference: Path, tmp_path: Path) -> None:
+        ray_driver: LocalRayCluster, reference: Path, tmp_path: Path) -> None:
     killed: list[int] = []
     stop = threading.Event()
 
     def kill_first_task() -> None:
         while not stop.is_set() and not killed:
-            for pid in _task_pids():
+            for pid in _task_pids(ray_driver):
                 os.kill(pid, signal.SIGKILL)  # the worker dies in the middle of a run
                 killed.append(pid)
                 break
@@ -110,7 +156,7 @@ def test_a_worker_killed_mid_sweep_is_retried_and_its_run_counted_once(
 
 
 def test_a_run_over_zenoh_inside_a_ray_task_logs_what_memory_does(
-        ray_cluster: None, tmp_path: Path) -> None:
+        ray_driver: LocalRayCluster, tmp_path: Path) -> None:
     sc = with_overrides(load_scenario(CASE_A).with_patch(PATIENT), duration_s=5.0)
     zenoh = sweep(sc, [0.2], [1], [1], tmp_path / "zenoh", CASE_A, backend="ray",
                   transport="zenoh")
