@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,10 +94,15 @@ class UavAgent:
         *,
         incarnation: int = 0,
         join_target: TargetInfo | None = None,
+        frozen: Callable[[int], bool] | None = None,
     ) -> None:
         """``incarnation``: 0 at the first start, counted up by the world at each rejoin
         (its messages then supersede the older incarnation's); ``join_target``: the freshest
-        virtual target the world knows, for an agent joining a run already under way."""
+        virtual target the world knows, for an agent joining a run already under way;
+        ``frozen``: the ticks of this UAV's scheduled pause, whose states it never answers
+        (its process, stopped by SIGSTOP, finds them queued when woken: dropped, as the
+        agent of one process never handled them, so the run logs what memory does)."""
+        self.frozen = frozen
         self.scenario = scenario
         self.incarnation = incarnation
         self.uav = uav
@@ -290,6 +296,8 @@ class UavAgent:
                 if msg.tick <= self._last_tick:
                     continue  # a state sent again to a (re)joining agent: answered already
                 self._last_tick = msg.tick
+                if self.frozen is not None and self.frozen(msg.tick):
+                    continue  # a tick of its pause: no answer, no clock advanced
                 await self.handle_tick(msg)
         finally:
             token.close()

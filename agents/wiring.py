@@ -173,12 +173,17 @@ def make_agent(
     """The agent of UAV ``uav`` on ``transport`` (its impaired view), solving on
     ``executor``. ``plays_faults``: in one process the agent plays its own scheduled kill
     and pause (:class:`~agents.fault_injector.ScheduledFaultAgent`); in a process of its
-    own (None) the launcher signals the process instead."""
+    own (None) the launcher (or its host's ``uav`` process) signals the process instead,
+    and the agent drops the states of its pause that the stopped process finds queued
+    when woken (``UavAgent(frozen=...)``), as the agent of one process never sees them."""
     if plays_faults is not None:
         return ScheduledFaultAgent(scenario, uav, transport, run_id, executor,
                                    schedule=plays_faults, incarnation=incarnation)
+    schedule = FaultSchedule.of(scenario)
+    paused = any(uav in f.uavs for f in schedule.of_kind("pause"))
     return UavAgent(scenario, uav, transport, run_id, executor,
-                    incarnation=incarnation, join_target=join_target)
+                    incarnation=incarnation, join_target=join_target,
+                    frozen=(lambda k: schedule.paused(uav, k)) if paused else None)
 
 
 # --------------------------------------------------------------------------- world

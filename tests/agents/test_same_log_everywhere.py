@@ -2,7 +2,9 @@
 byte, in memory, over Zenoh in one process and as separate OS processes over Zenoh, even
 with loss, delay, obstacles and tracker handovers, because every random draw is seeded per
 agent and per link and a lockstep agent waits until its neighbours' messages of the last
-tick have reached its impairment layer."""
+tick have reached its impairment layer; and with a scheduled pause, which the agent of one
+process plays itself and ``launch`` plays with SIGSTOP / SIGCONT: the woken process drops
+the states of its pause that it finds queued, as the agent in one process never saw them."""
 
 from __future__ import annotations
 
@@ -50,10 +52,15 @@ def write_the_same_log_everywhere(tmp_path: Path, extra: list[str]) -> dict:
     return s_ref
 
 
+#: UAV 2 paused over [50 s, 55 s), as the target reaches the first obstacle
+PAUSE = ["--fault", "kind=pause,uav=2,at_s=50,duration_s=5"]
+
+
 @pytest.mark.zenoh
 @pytest.mark.multiprocess
-def test_memory_zenoh_and_launch_write_the_same_log(tmp_path: Path) -> None:
-    write_the_same_log_everywhere(tmp_path, [])
+def test_memory_zenoh_and_launch_write_the_same_log_also_across_a_pause(tmp_path: Path) -> None:
+    s = write_the_same_log_everywhere(tmp_path, PAUSE)
+    assert s.uavs["2"].missed_ticks == 10  # ticks 100..109: the pause did happen
 
 
 @pytest.mark.zenoh
