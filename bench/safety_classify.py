@@ -6,7 +6,10 @@ a summary.json) prints its verdict and, for a failing run, the class of each fai
 - ``separation-non-neighbours`` / ``separation-neighbours``: the closest pair, its tick and
   whether the two share a formation edge;
 - ``incursion``: a UAV inside an obstacle's radius R;
-- ``tracker-gap``: ticks without exactly one tracker;
+- ``tracker-gap``: ticks without exactly one tracker, split from trajectory.csv into ticks with
+  no tracker (``tracker_none_ticks``, the handover left the formation without a leader) and
+  ticks with two or more (``tracker_double_ticks``, the residual of the presumed commit when
+  acks and aborts were lost both ways), with the first and last such tick;
 - ``never-settled``.
 
 It also counts each run's fallback events (``safety_fallback``) and those that named no
@@ -42,6 +45,17 @@ def _closest(run: Path) -> tuple[float, int, int, int]:
     return best
 
 
+def _tracker_ticks(run: Path) -> tuple[list[int], list[int]]:
+    """The ticks with no tracker and those with two or more, from trajectory.csv."""
+    trackers: dict[int, int] = defaultdict(int)
+    with (run / "trajectory.csv").open() as f:
+        for row in csv.DictReader(f):
+            trackers[int(row["tick"])] += row["tracker"] == "1"
+    none = sorted(k for k, n in trackers.items() if n == 0)
+    double = sorted(k for k, n in trackers.items() if n >= 2)
+    return none, double
+
+
 def classify(run: Path) -> dict[str, object]:
     summary = json.loads((run / "summary.json").read_text())
     scenario = json.loads((run / "scenario.json").read_text())
@@ -73,6 +87,11 @@ def classify(run: Path) -> dict[str, object]:
     if summary["ticks_without_single_tracker"]:
         classes.append("tracker-gap")
         detail["tracker_gap_ticks"] = summary["ticks_without_single_tracker"]
+        none, double = _tracker_ticks(run)
+        for key, ticks in (("tracker_none", none), ("tracker_double", double)):
+            if ticks:
+                detail[f"{key}_ticks"] = len(ticks)
+                detail[f"{key}_span"] = [ticks[0], ticks[-1]]
     if summary["formation"]["settle_time_s"] is None:
         classes.append("never-settled")
     detail["classes"] = classes
