@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
+import gc
 import multiprocessing
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,9 +32,34 @@ class BatchRun:
     scenario_file: Path | None = None
 
 
+#: objects allocated (net) between two young-generation collections during a run (Python's
+#: default is 700: a tick's messages, arrays and models trip it tens of times a second)
+RUN_GC_THRESHOLD = 10_000
+
+
+@contextlib.contextmanager
+def run_collector() -> Iterator[None]:
+    """The cyclic garbage collector for one run of a batch: what exists before it (imported
+    modules, compiled kernels, earlier runs' results) collected once and frozen, so no
+    collection during the run scans it again, and the young generation collected every
+    :data:`RUN_GC_THRESHOLD` allocations; both undone after the run. Changes no result: only
+    when unreachable cycles are freed (no run reads object identities)."""
+    threshold = gc.get_threshold()
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(RUN_GC_THRESHOLD, *threshold[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*threshold)
+        gc.unfreeze()
+
+
 def fly(run: BatchRun) -> RunSummary:
     """Fly one run in a loop of its own (what a worker process does); its summary."""
-    return asyncio.run(run_single_process(run.scenario, run.run_dir, run.scenario_file)).summary
+    with run_collector():
+        return asyncio.run(run_single_process(run.scenario, run.run_dir,
+                                              run.scenario_file)).summary
 
 
 async def fly_batch(runs: Sequence[BatchRun], jobs: int = 1) -> list[RunSummary]:
@@ -47,8 +74,12 @@ async def fly_batch(runs: Sequence[BatchRun], jobs: int = 1) -> list[RunSummary]
     # wall time, and a first tick that pays for the compile misses it (no tracker at tick 0)
     warm_up()
     if jobs == 1 or len(runs) <= 1:
-        return [(await run_single_process(r.scenario, r.run_dir, r.scenario_file)).summary
-                for r in runs]
+        summaries = []
+        for r in runs:
+            with run_collector():
+                summaries.append(
+                    (await run_single_process(r.scenario, r.run_dir, r.scenario_file)).summary)
+        return summaries
     loop = asyncio.get_running_loop()
     context = multiprocessing.get_context("spawn")
     with concurrent.futures.ProcessPoolExecutor(min(jobs, len(runs)), mp_context=context) as pool:

@@ -31,6 +31,7 @@ from swarm_async.safety import (
     BACKUP_TIE_M,
     backup_continuation,
     escape_manoeuvres,
+    keepout_radii,
     keepout_radius,
     prediction_staleness_s,
     staleness_radius,
@@ -180,6 +181,8 @@ class LocalController:
     hard: bool = field(init=False)  # safety.mode == "hard"
     _steps: NDArray[np.int64] = field(init=False, repr=False)
     _float_steps: Array = field(init=False, repr=False)
+    _ts: float = field(init=False, repr=False)  # run.ts_s, read many times a tick
+    _horizon: int = field(init=False, repr=False)  # mpc.horizon
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -191,6 +194,7 @@ class LocalController:
                 self.edges[e.b] = (e.distance_m, e.angle_rad)
             elif e.b == self.uav:
                 self.edges[e.a] = (e.distance_m, e.angle_rad + np.pi)
+        self._ts, self._horizon = sc.run.ts_s, sc.mpc.horizon
         self._steps = np.arange(1, sc.mpc.horizon + 1)  # horizon steps 1 .. Np
         self._float_steps = self._steps.astype(np.float64)
         lim = sc.mpc.limits
@@ -200,11 +204,11 @@ class LocalController:
 
     @property
     def horizon(self) -> int:
-        return self.scenario.mpc.horizon
+        return self._horizon
 
     @property
     def ts(self) -> float:
-        return self.scenario.run.ts_s
+        return self._ts
 
     def build_problem(self, obs: Observation) -> tuple[LocalProblem, GuidanceStep | None]:
         """The FHOCP at ``obs.tick``; for the tracker also its VTG evaluation."""
@@ -292,67 +296,70 @@ class LocalController:
         ``partners_now``: the partners' positions at this tick, when already aligned."""
         sc = self.scenario
         safety, limits = sc.safety, sc.mpc.limits
-        keep_positions: list[Array] = []
-        keep_radii: list[float] = []
+        ts, horizon, separation = self._ts, self._horizon, sc.mpc.separation_m
         here = obs.state[:2]
-        for index, j in enumerate(ids):
-            prediction = obs.neighbours[j]
-            staleness = prediction_staleness_s(obs.tick - prediction.tick, self.ts)
-            at_tick = (partners_now[j] if partners_now is not None and j in partners_now
-                       else prediction.states_at(np.array([obs.tick]), self.ts)[0, :2])
-            gap_now = float(np.hypot(*(at_tick - here)))
-            keep_positions.append(neighbour_positions[index])
-            keep_radii.append(
-                keepout_radius(sc.mpc.separation_m, safety, limits, staleness, gap_now,
-                               yields=j < self.uav, ts=self.ts)
-            )
-        # every other UAV that can reach this one within the horizon: its prediction (intent),
-        # inflated by its staleness like a neighbour's, while that plan still reaches this
+        # the partners (their positions over the horizon: neighbour_positions) and every
+        # other UAV that can reach this one within the horizon (its prediction, its intent),
+        # each kept away by keepout_radius of its staleness and gap now (keepout_radii: the
+        # same numbers at once); then the sensed UAVs without a fresh prediction here
+        blocks: list[Array] = []
+        radii: list[Array] = []
+        if ids:
+            ages = np.array([obs.tick - obs.neighbours[j].tick for j in ids], dtype=np.int64)
+            if partners_now is not None and all(j in partners_now for j in ids):
+                at_tick = np.array([partners_now[j] for j in ids])
+            else:
+                at_tick = np.array([
+                    partners_now[j] if partners_now is not None and j in partners_now
+                    else obs.neighbours[j].states_at(np.array([obs.tick]), ts)[0, :2]
+                    for j in ids])
+            offsets = at_tick - here
+            blocks.append(neighbour_positions)
+            radii.append(keepout_radii(separation, safety, limits, ages,
+                                       np.hypot(offsets[:, 0], offsets[:, 1]),
+                                       np.array(ids) < self.uav, ts))
+        # an other UAV's prediction (its intent) only while that plan still reaches this
         # tick (expired: it says nothing of where the UAV is or means to go; its sensed
         # state, within traffic range, is kept below)
-        reach = 2.0 * limits.v_max * self.horizon * self.ts
+        reach = 2.0 * limits.v_max * horizon * ts
         other_ids = [j for j in sorted(obs.others)
                      if j not in self.edges and obs.others[j].reaches(obs.tick)]
         if other_ids:
             # every other UAV at this tick and over the horizon, aligned at once (states_at's
             # numbers); its gap now, and the reach test per age (staleness) of prediction
             predictions = [obs.others[j] for j in other_ids]
-            others_aligned = align_neighbours(predictions, obs.tick, self.horizon + 1, self.ts)
+            others_aligned = align_neighbours(predictions, obs.tick, horizon + 1, ts)
             offsets = others_aligned[:, 0] - here
             gaps = np.hypot(offsets[:, 0], offsets[:, 1])
-            floor = keepout_radius(sc.mpc.separation_m, safety, limits, 0.0)
-            ages = [obs.tick - p.tick for p in predictions]
+            floor = keepout_radius(separation, safety, limits, 0.0)
+            ages_list = [obs.tick - p.tick for p in predictions]
             limit_by_age: dict[int, float] = {}  # the reach test's limit, once per age
-            for age in set(ages):
-                staleness = prediction_staleness_s(age, self.ts)
-                tube = max(safety.uncertainty_max_m, staleness_radius(staleness + self.ts, limits))
+            for age in set(ages_list):
+                staleness = prediction_staleness_s(age, ts)
+                tube = max(safety.uncertainty_max_m, staleness_radius(staleness + ts, limits))
                 limit_by_age[age] = reach + floor + tube
-            beyond = gaps > np.array([limit_by_age[age] for age in ages])
-            for index in np.flatnonzero(~beyond).tolist():
-                j, age = other_ids[index], ages[index]
-                gap_now = float(gaps[index])
-                keep_positions.append(others_aligned[index, 1:])
-                keep_radii.append(
-                    keepout_radius(sc.mpc.separation_m, safety, limits,
-                                   prediction_staleness_s(age, self.ts), gap_now,
-                                   yields=j < self.uav, ts=self.ts)
-                )
+            beyond = gaps > np.array([limit_by_age[age] for age in ages_list])
+            near = np.flatnonzero(~beyond)
+            if near.shape[0]:
+                blocks.append(others_aligned[near, 1:])
+                radii.append(keepout_radii(
+                    separation, safety, limits, np.array(ages_list, dtype=np.int64)[near],
+                    gaps[near], np.array(other_ids)[near] < self.uav, ts))
         stale = {j for j in ids if obs.tick - obs.neighbours[j].tick > 1}
-        for j, positions in sensed.items():
+        sensed_kept = [positions for j, positions in sensed.items() if j not in ids or j in stale]
+        if sensed_kept:
             # a sensed UAV with no prediction here, or whose prediction is stale: its
             # measured state (exact now, whatever the network lost), extrapolated
-            if j not in ids or j in stale:
-                keep_positions.append(positions)
-                keep_radii.append(keepout_radius(sc.mpc.separation_m, safety, limits, 0.0))
-        horizon = self.horizon
+            blocks.append(np.array(sensed_kept))
+            radii.append(np.full(len(sensed_kept), keepout_radius(separation, safety, limits, 0.0)))
         return {
             "obstacle_keepout_radii": np.array(
                 [o.radius_m + safety.obstacle_margin_m for o in obs.obstacles]
             ).reshape(centers.shape[0]),
             "keepout_positions": (
-                np.stack(keep_positions) if keep_positions else np.zeros((0, horizon, 2))
+                np.concatenate(blocks) if blocks else np.zeros((0, horizon, 2))
             ),
-            "keepout_radii": np.array(keep_radii),
+            "keepout_radii": np.concatenate(radii) if radii else np.array([]),
             "terminal_loiter": safety.terminal_loiter,
         }
 

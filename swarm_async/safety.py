@@ -99,6 +99,36 @@ def keepout_radius(
     return max(floor, min(inflated, gap_now_m))
 
 
+def keepout_radii(
+    separation_m: float,
+    config: SafetyConfig,
+    limits: LimitsConfig,
+    age_ticks: NDArray[np.int64],
+    gaps_now_m: Array,
+    yields: NDArray[np.bool_],
+    ts: float,
+) -> Array:
+    """:func:`keepout_radius` of many other UAVs at once, m (shape of ``age_ticks``): each of
+    age ``age_ticks`` (its staleness :func:`prediction_staleness_s`), ``gaps_now_m`` away,
+    ``yields`` to it or not; the same numbers as one call each (the radii that depend on the
+    age alone computed once per age by :func:`keepout_radius` itself, the gap applied as it
+    applies it; ``gaps_now_m`` finite)."""
+    floor = separation_m + config.separation_margin_m
+    if not config.stale_uncertainty:
+        return np.full(age_ticks.shape, floor)
+    ages, where = np.unique(age_ticks, return_inverse=True)
+    staleness = [prediction_staleness_s(int(age), ts) for age in ages.tolist()]
+    # max(floor, min(inflated, gap)): the inflated radius is keepout_radius without a gap
+    inflated = np.array([keepout_radius(separation_m, config, limits, s) for s in staleness])
+    radii: Array = np.maximum(floor, np.minimum(inflated[where], gaps_now_m))
+    if config.stale_yield:  # a stale prediction of a UAV yielded to: its own radius, no gap
+        yielded = np.array([keepout_radius(separation_m, config, limits, s, yields=True, ts=ts)
+                            for s in staleness])
+        stale = np.array([s > 0.0 for s in staleness])[where] & yields
+        radii = np.where(stale, yielded[where], radii)
+    return radii
+
+
 #: a fallback candidate must beat the committed backup's separation violation by this, m
 BACKUP_TIE_M = 1.0
 

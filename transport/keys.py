@@ -14,8 +14,13 @@ exactly one chunk; a ``**`` chunk matches zero or more chunks; wildcards never m
 
 from __future__ import annotations
 
+import functools
 import re
+from collections.abc import Callable
 from functools import lru_cache
+from typing import ParamSpec
+
+_P = ParamSpec("_P")
 
 __all__ = [
     "ROOT",
@@ -199,6 +204,23 @@ def key_matches(key_expr: str, key: str) -> bool:
 # --------------------------------------------------------------------------- builders
 
 
+def _built_once(builder: Callable[_P, str]) -> Callable[_P, str]:
+    """``builder``, each distinct key built (and validated) once: keys are asked for at every
+    publish. Arguments that cannot be cached (unhashable: never valid ones) go to
+    ``builder`` itself, which rejects them as always (ValueError)."""
+    cached: Callable[..., str] = lru_cache(maxsize=8192, typed=True)(builder)
+
+    @functools.wraps(builder)
+    def build(*args: _P.args, **kwargs: _P.kwargs) -> str:
+        try:
+            return cached(*args, **kwargs)
+        except TypeError:
+            return builder(*args, **kwargs)
+
+    return build
+
+
+@_built_once
 def run_prefix(run_id: str) -> str:
     """``swarm/<run_id>``: the prefix of every key of one run."""
     return f"{ROOT}/{validate_run_id(run_id)}"
@@ -209,26 +231,31 @@ def run_wildcard(run_id: str) -> str:
     return f"{run_prefix(run_id)}/**"
 
 
+@_built_once
 def uav_key(run_id: str, uav: int, topic: str) -> str:
     """``swarm/<run_id>/uav/<uav>/<topic>``: a key published by UAV ``uav``."""
     return f"{run_prefix(run_id)}/uav/{_validate_uav(uav)}/{_validate_chunk('topic', topic)}"
 
 
+@_built_once
 def prediction_key(run_id: str, uav: int) -> str:
     """``swarm/<run_id>/uav/<uav>/prediction``."""
     return uav_key(run_id, uav, "prediction")
 
 
+@_built_once
 def control_key(run_id: str, uav: int) -> str:
     """``swarm/<run_id>/uav/<uav>/control``."""
     return uav_key(run_id, uav, "control")
 
 
+@_built_once
 def world_key(run_id: str, topic: str) -> str:
     """``swarm/<run_id>/world/<topic>`` (e.g. ``tick``)."""
     return f"{run_prefix(run_id)}/world/{_validate_chunk('topic', topic)}"
 
 
+@_built_once
 def world_state_key(run_id: str, uav: int) -> str:
     """``swarm/<run_id>/world/state/<uav>``: the world's state message for UAV ``uav``."""
     return f"{run_prefix(run_id)}/world/state/{_validate_uav(uav)}"

@@ -25,6 +25,7 @@ from swarm_async.safety import (
     ESCAPE_NAMES,
     FALLBACK_NAMES,
     escape_manoeuvres,
+    keepout_radii,
     keepout_radius,
     prediction_staleness_s,
     staleness_radius,
@@ -263,6 +264,23 @@ def test_of_two_uavs_on_stale_plans_the_higher_id_yields_the_full_radius():
     assert keepout_radius(60.0, SafetyConfig(stale_yield=True), LIMITS, 0.0, yields=True, ts=TS) == 65.0
     capped = keepout_radius(60.0, SafetyConfig(stale_yield=False), LIMITS, 3.5, yields=True, ts=TS)
     assert capped == 115.0
+
+
+@pytest.mark.parametrize("config", [
+    SafetyConfig(), SafetyConfig(stale_yield=True), SafetyConfig(stale_uncertainty=False),
+    SafetyConfig(stale_yield=True, uncertainty_max_m=5.0),
+])
+def test_keepout_radii_are_keepout_radius_of_each_uav_bit_for_bit(config):
+    rng = np.random.default_rng(7)
+    ages = rng.integers(0, 12, size=200)
+    gaps = rng.uniform(0.0, 400.0, size=200)
+    gaps[:20] = 65.0  # on the floor itself
+    yields = rng.random(200) < 0.5
+    radii = keepout_radii(60.0, config, LIMITS, ages, gaps, yields, TS)
+    one_by_one = [keepout_radius(60.0, config, LIMITS, prediction_staleness_s(int(a), TS),
+                                 float(g), yields=bool(y), ts=TS)
+                  for a, g, y in zip(ages, gaps, yields)]
+    assert radii.tolist() == one_by_one
 
 
 def test_a_stale_neighbour_is_also_kept_apart_at_its_measured_state():
