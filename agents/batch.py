@@ -39,20 +39,26 @@ RUN_GC_THRESHOLD = 10_000
 
 @contextlib.contextmanager
 def run_collector() -> Iterator[None]:
-    """The cyclic garbage collector for one run of a batch: what exists before it (imported
-    modules, compiled kernels, earlier runs' results) collected once and frozen, so no
-    collection during the run scans it again, and the young generation collected every
-    :data:`RUN_GC_THRESHOLD` allocations; both undone after the run. Changes no result: only
-    when unreachable cycles are freed (no run reads object identities)."""
+    """The cyclic garbage collector for one run of a batch: the young generation collected
+    every :data:`RUN_GC_THRESHOLD` allocations during the run, and after it the run's own
+    garbage (its loop, agents and world refer to each other) collected. What the process held
+    before its first run (imported modules, compiled kernels: never garbage) is frozen once,
+    so neither scans it again. Changes no result: only when unreachable cycles are freed (no
+    run reads object identities)."""
+    global _frozen
+    if not _frozen:
+        gc.freeze()
+        _frozen = True
     threshold = gc.get_threshold()
-    gc.collect()
-    gc.freeze()
     gc.set_threshold(RUN_GC_THRESHOLD, *threshold[1:])
     try:
         yield
     finally:
         gc.set_threshold(*threshold)
-        gc.unfreeze()
+        gc.collect()
+
+
+_frozen = False  # run_collector froze this process's objects
 
 
 def fly(run: BatchRun) -> RunSummary:

@@ -305,7 +305,7 @@ class LocalController:
         blocks: list[Array] = []
         radii: list[Array] = []
         if ids:
-            ages = np.array([obs.tick - obs.neighbours[j].tick for j in ids], dtype=np.int64)
+            ages = [obs.tick - obs.neighbours[j].tick for j in ids]
             if partners_now is not None and all(j in partners_now for j in ids):
                 at_tick = np.array([partners_now[j] for j in ids])
             else:
@@ -343,7 +343,7 @@ class LocalController:
             if near.shape[0]:
                 blocks.append(others_aligned[near, 1:])
                 radii.append(keepout_radii(
-                    separation, safety, limits, np.array(ages_list, dtype=np.int64)[near],
+                    separation, safety, limits, [ages_list[index] for index in near.tolist()],
                     gaps[near], np.array(other_ids)[near] < self.uav, ts))
         stale = {j for j in ids if obs.tick - obs.neighbours[j].tick > 1}
         sensed_kept = [positions for j, positions in sensed.items() if j not in ids or j in stale]

@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from collections.abc import Sequence
 from typing import Protocol
 
 from swarm_async.scenario import LimitsConfig, SafetyConfig
@@ -103,29 +104,32 @@ def keepout_radii(
     separation_m: float,
     config: SafetyConfig,
     limits: LimitsConfig,
-    age_ticks: NDArray[np.int64],
+    age_ticks: Sequence[int],
     gaps_now_m: Array,
     yields: NDArray[np.bool_],
     ts: float,
 ) -> Array:
-    """:func:`keepout_radius` of many other UAVs at once, m (shape of ``age_ticks``): each of
+    """:func:`keepout_radius` of many other UAVs at once, m (one per ``age_ticks``): each of
     age ``age_ticks`` (its staleness :func:`prediction_staleness_s`), ``gaps_now_m`` away,
     ``yields`` to it or not; the same numbers as one call each (the radii that depend on the
     age alone computed once per age by :func:`keepout_radius` itself, the gap applied as it
     applies it; ``gaps_now_m`` finite)."""
     floor = separation_m + config.separation_margin_m
     if not config.stale_uncertainty:
-        return np.full(age_ticks.shape, floor)
-    ages, where = np.unique(age_ticks, return_inverse=True)
-    staleness = [prediction_staleness_s(int(age), ts) for age in ages.tolist()]
+        return np.full(len(age_ticks), floor)
+    ages = list(age_ticks)
+    staleness = {age: prediction_staleness_s(age, ts) for age in set(ages)}
     # max(floor, min(inflated, gap)): the inflated radius is keepout_radius without a gap
-    inflated = np.array([keepout_radius(separation_m, config, limits, s) for s in staleness])
-    radii: Array = np.maximum(floor, np.minimum(inflated[where], gaps_now_m))
+    inflated_by_age = {age: keepout_radius(separation_m, config, limits, s)
+                       for age, s in staleness.items()}
+    inflated = np.array([inflated_by_age[age] for age in ages])
+    radii: Array = np.maximum(floor, np.minimum(inflated, gaps_now_m))
     if config.stale_yield:  # a stale prediction of a UAV yielded to: its own radius, no gap
-        yielded = np.array([keepout_radius(separation_m, config, limits, s, yields=True, ts=ts)
-                            for s in staleness])
-        stale = np.array([s > 0.0 for s in staleness])[where] & yields
-        radii = np.where(stale, yielded[where], radii)
+        yielded_by_age = {age: keepout_radius(separation_m, config, limits, s, yields=True, ts=ts)
+                          for age, s in staleness.items()}
+        yielded = np.array([yielded_by_age[age] for age in ages])
+        stale = np.array([staleness[age] > 0.0 for age in ages], dtype=bool) & yields
+        radii = np.where(stale, yielded, radii)
     return radii
 
 

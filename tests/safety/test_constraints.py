@@ -276,7 +276,7 @@ def test_keepout_radii_are_keepout_radius_of_each_uav_bit_for_bit(config):
     gaps = rng.uniform(0.0, 400.0, size=200)
     gaps[:20] = 65.0  # on the floor itself
     yields = rng.random(200) < 0.5
-    radii = keepout_radii(60.0, config, LIMITS, ages, gaps, yields, TS)
+    radii = keepout_radii(60.0, config, LIMITS, ages.tolist(), gaps, yields, TS)
     one_by_one = [keepout_radius(60.0, config, LIMITS, prediction_staleness_s(int(a), TS),
                                  float(g), yields=bool(y), ts=TS)
                   for a, g, y in zip(ages, gaps, yields)]
