@@ -112,6 +112,9 @@ class Coordination:
     next_lease_id: int = 0
     was_tracker: bool | None = None
     last_tick: int = -1  # the tick of the last begin_tick: deliveries now are for last_tick + 1
+    # target_info's last answer and what it was made of: (target, owner, epoch, info)
+    _target_info: tuple[VirtualTarget, int, int, TargetInfo] | None = field(
+        default=None, init=False, repr=False, compare=False)
 
 
     @classmethod
@@ -379,10 +382,17 @@ class Coordination:
         self.target_owner = self.uav
 
     def target_info(self) -> TargetInfo:
-        return TargetInfo(
-            s=self.target.s, speed=self.target.speed, tick=self.target.tick,
-            owner=self.target_owner, epoch=self.target_epoch,
-        )
+        """The known target's wire form (made again only when the target, its owner or its
+        epoch changed: it is asked for twice a tick)."""
+        made = self._target_info
+        if (made is None or made[0] is not self.target or made[1] != self.target_owner
+                or made[2] != self.target_epoch):
+            info = TargetInfo(
+                s=self.target.s, speed=self.target.speed, tick=self.target.tick,
+                owner=self.target_owner, epoch=self.target_epoch,
+            )
+            made = self._target_info = (self.target, self.target_owner, self.target_epoch, info)
+        return made[3]
 
     def obstacle_infos(self) -> list[ObstacleInfo]:
         return [

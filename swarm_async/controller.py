@@ -94,7 +94,7 @@ class StoredPlan:
         """Controls from ``tick`` on, padded with zero control to a full horizon."""
         age = tick - self.tick
         horizon = self.controls.shape[0]
-        out = np.zeros_like(self.controls)
+        out = np.zeros(self.controls.shape)
         if age < horizon:
             out[: horizon - age] = self.controls[age:]
         return out
@@ -148,6 +148,9 @@ class PreparedTick:
     stored: StoredPlan | None
     fired: tuple[str, ...]
     warm: Array | None
+    #: hard mode: the violation of the rest of ``stored`` from this tick, as the triggers
+    #: evaluated it (None: no stored plan, or soft mode)
+    stored_violation: float | None = None
 
     @property
     def solve_needed(self) -> bool:
@@ -397,7 +400,8 @@ class LocalController:
         warm = None
         if fired and stored is not None:
             warm = self._shifted(stored, obs.tick)
-        return PreparedTick(obs, problem, compiled, guidance, stored, fired, warm)
+        return PreparedTick(obs, problem, compiled, guidance, stored, fired, warm,
+                            ctx.stored_plan_violation)
 
     def solve_prepared(self, prepared: PreparedTick) -> Solution:
         """:meth:`solve` for a prepared tick, timed (what an agent runs off its loop thread;
@@ -448,9 +452,14 @@ class LocalController:
         solved = bool(fired)
         solve_ms = None
         fallback = None
+        # hard mode: the violation of the controls flown from this tick on (the rest of the
+        # plan kept, as the triggers evaluated it, or the new plan, evaluated here)
+        violation = prepared.stored_violation
         if solution is not None:
             controls, fallback, solve_ms = solution
-            per_step = evaluate_plans(compiled, controls[None])[0][0]
+            per_step_costs, _, violations = evaluate_plans(compiled, controls[None])
+            per_step = per_step_costs[0]
+            violation = float(violations[0])
             states = rollout_from(problem.state, controls, self.ts)
             stored = StoredPlan(obs.tick, controls, states, per_step, float(per_step.sum()))
             self.stored = stored
@@ -459,8 +468,9 @@ class LocalController:
                 fired = ("init",)
         assert stored is not None, "a tick without a stored plan must be solved"
         controls_now = stored.remaining_controls(obs.tick)
-        violation = 0.0
-        if self.hard:
+        if not self.hard:
+            violation = 0.0
+        elif violation is None:  # not evaluated yet (never on the agent's path)
             violation = float(evaluate_plans(compiled, controls_now[None])[2][0])
         self.last_control = controls_now[0].copy()
         predicted = rollout_from(problem.state, controls_now, self.ts)
