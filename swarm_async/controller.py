@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from swarm_async.cost import LocalProblem
 from swarm_async.kernel import (
+    FhocpResult,
     KernelProblem,
     evaluate_plans,
     kernel_problem,
@@ -182,6 +183,9 @@ class LocalController:
     edges: dict[int, tuple[float, float]] = field(init=False)  # neighbour -> (d, bearing)
     guidance_params: GuidanceParams = field(init=False)
     hard: bool = field(init=False)  # safety.mode == "hard"
+    #: the speed band the plans' rollout holds the speed in (hard mode: the plant's
+    #: [v_min, v_max]; soft: unbounded, the paper's model), m/s
+    _speed_band: tuple[float, float] = field(init=False, repr=False)
     _steps: NDArray[np.int64] = field(init=False, repr=False)
     _float_steps: Array = field(init=False, repr=False)
     _ts: float = field(init=False, repr=False)  # run.ts_s, read many times a tick
@@ -201,6 +205,7 @@ class LocalController:
         self._steps = np.arange(1, sc.mpc.horizon + 1)  # horizon steps 1 .. Np
         self._float_steps = self._steps.astype(np.float64)
         lim = sc.mpc.limits
+        self._speed_band = (lim.v_min, lim.v_max) if self.hard else (-math.inf, math.inf)
         self.guidance_params = GuidanceParams(
             sc.vtg.t_h_line_s, sc.vtg.t_h_arc_s, sc.vtg.k_v, lim.v_min, lim.v_max
         )
@@ -364,6 +369,7 @@ class LocalController:
             ),
             "keepout_radii": np.concatenate(radii) if radii else np.array([]),
             "terminal_loiter": safety.terminal_loiter,
+            "speed_saturation": True,
         }
 
     def distance_errors(self, obs: Observation, now: Mapping[int, Array] | None = None) -> Array:
@@ -430,6 +436,8 @@ class LocalController:
             from swarm_async.sqp import solve_fhocp_sqp  # the optional extra, imported on use
 
             result = solve_fhocp_sqp(compiled, warm)
+        elif compiled.speed_saturation:
+            result = self._solve_saturated(compiled, warm)
         else:
             result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
         controls = result.best
@@ -439,6 +447,23 @@ class LocalController:
         elif self.hard:  # feasible: committed as the backup
             self.backup = StoredPlan(obs.tick, controls, np.zeros((0, 4)), np.zeros(0), 0.0)
         return controls, fallback
+
+    def _solve_saturated(self, compiled: KernelProblem, warm: Array | None) -> FhocpResult:
+        """The PSO in hard mode, where the plant holds the speed in [v_min, v_max].
+
+        The swarm searches first with the plain Euler model (the speed-band penalty on):
+        when its best plan stays inside the band the two models are the same plan, bit for
+        bit. When it leaves the band (it brakes below v_min or speeds past v_max, which the
+        plant does not), the problem is solved again with the rollout saturated as the plant
+        saturates it, so the plan found, judged, committed and published is the one flown.
+        """
+        result = solve_fhocp(compiled._replace(speed_saturation=False), self.scenario.pso,
+                             self.rng, warm)
+        speeds = rollout_from(compiled.state, result.best, self.ts)[1:, 2]
+        lim = self.scenario.mpc.limits
+        if speeds.min() >= lim.v_min and speeds.max() <= lim.v_max:
+            return result
+        return solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
 
     def finish(self, prepared: PreparedTick, solution: Solution | None) -> Decision:
         """Keep the new plan (if solved), roll out what is flown, and the decision."""
@@ -460,7 +485,7 @@ class LocalController:
             per_step_costs, _, violations = evaluate_plans(compiled, controls[None])
             per_step = per_step_costs[0]
             violation = float(violations[0])
-            states = rollout_from(problem.state, controls, self.ts)
+            states = rollout_from(problem.state, controls, self.ts, *self._speed_band)
             stored = StoredPlan(obs.tick, controls, states, per_step, float(per_step.sum()))
             self.stored = stored
             solved = True
@@ -473,7 +498,7 @@ class LocalController:
         elif violation is None:  # not evaluated yet (never on the agent's path)
             violation = float(evaluate_plans(compiled, controls_now[None])[2][0])
         self.last_control = controls_now[0].copy()
-        predicted = rollout_from(problem.state, controls_now, self.ts)
+        predicted = rollout_from(problem.state, controls_now, self.ts, *self._speed_band)
         speed = guidance.target_speed if guidance is not None else obs.target.speed
         next_target = VirtualTarget(obs.target.s + speed * self.ts, speed, obs.tick + 1)
         return Decision(

@@ -49,6 +49,9 @@ class LocalProblem:
     keepout_positions: Array | None = None  # (M, Np, 2) other UAVs, kept keepout_radii away
     keepout_radii: Array | None = None  # (M,) m
     terminal_loiter: bool = False  # the plan must end where a loiter circle is clear
+    # the rollout holds the speed in [v_min, v_max] after every step, as the world's plant
+    # does (hard mode: a plan is what the UAV flies, so the backup and the loiter are real)
+    speed_saturation: bool = False
 
     @property
     def horizon(self) -> int:
@@ -64,7 +67,8 @@ def stage_costs(problem: LocalProblem, controls: Array) -> Array:
     """Running cost per horizon step, shape (P, Np), for controls of shape (P, Np, 2)."""
     w = problem.weights
     lim = problem.limits
-    states = rollout(problem.state, controls, problem.ts)  # (P, Np, 4)
+    band = (lim.v_min, lim.v_max) if problem.speed_saturation else None
+    states = rollout(problem.state, controls, problem.ts, band)  # (P, Np, 4)
     pos = states[..., :2]
     speed = states[..., V]
     heading = states[..., THETA]
@@ -109,8 +113,8 @@ def stage_costs(problem: LocalProblem, controls: Array) -> Array:
         )
         step = controls - earlier
         cost += w.smoothness * ((step[..., 0] / lim.a_max) ** 2 + (step[..., 1] / lim.omega_max) ** 2)
-    band = np.maximum(0.0, lim.v_min - speed) + np.maximum(0.0, speed - lim.v_max)
-    cost += w.speed_band * band**2
+    outside = np.maximum(0.0, lim.v_min - speed) + np.maximum(0.0, speed - lim.v_max)
+    cost += w.speed_band * outside**2
 
     if problem.obstacle_centers.shape[0]:
         cost += w.obstacle * obstacle_intrusion(problem, pos)

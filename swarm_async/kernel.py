@@ -92,6 +92,7 @@ class KernelProblem(NamedTuple):
     keepout_positions: Array  # (M, Np, 2) other UAVs' predicted positions
     keepout_radii: Array  # (M,) distance to keep from each at every step, m
     terminal_loiter: bool  # the plan must end where a loiter circle clears every obstacle
+    speed_saturation: bool  # the rollout holds the speed in [v_min, v_max], as the plant does
 
 
 # ---------------------------------------------------------------------------------------
@@ -222,6 +223,8 @@ def evaluate_plan(prob: KernelProblem, controls: Array, stage_out: Array) -> tup
         px += ts * speed * cos_h
         py += ts * speed * sin_h
         speed += ts * accel
+        if prob.speed_saturation:  # the world saturates the speed at the end of each tick
+            speed = min(max(speed, prob.v_min), prob.v_max)
         heading += ts * turn
         cos_h, sin_h = math.cos(heading), math.sin(heading)
         c = 0.0
@@ -470,6 +473,7 @@ def kernel_problem(problem: LocalProblem) -> KernelProblem:
         keepout_positions=positions(problem.keepout_positions),
         keepout_radii=_or_zeros(problem.keepout_radii, (0,)),
         terminal_loiter=bool(problem.terminal_loiter),
+        speed_saturation=bool(problem.speed_saturation),
     )
 
 
@@ -560,6 +564,7 @@ def warm_up() -> None:
         obstacle_penalty_radii=zeros(0), traffic_positions=zeros((0, horizon, 2)),
         previous_control=zeros(2), lookahead_steps=0, obstacle_keepout_radii=zeros(0),
         keepout_positions=zeros((0, horizon, 2)), keepout_radii=zeros(0), terminal_loiter=True,
+        speed_saturation=True,
     )
     solve_fhocp(problem, PsoConfig(particles=2, iterations=1), np.random.default_rng(0))
     solve_fhocp(problem, PsoConfig(particles=2, iterations=1), np.random.default_rng(0),
@@ -584,6 +589,7 @@ def _warm_up_tick_path() -> None:
     aligned_positions(np.zeros((1, 3, 4)), np.zeros(1, dtype=np.int64), 0, 2, 0.5)
     extrapolated_positions(np.zeros((1, 4)), np.ones(2), 0.5)
     rollout_from(state, np.zeros((2, 2)), 0.5)
+    rollout_from(state, np.zeros((2, 2)), 0.5, 10.0, 30.0)
     rk4_step(state, np.zeros(2), 0.5, 4)
     VirtualPath.from_pieces((0.0, 0.0), 0.0, [("line", 10.0), ("arc", 5.0, 1.0)]).evaluate(
         np.array([-1.0, 3.0, 12.0, 30.0]))

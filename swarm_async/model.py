@@ -28,20 +28,28 @@ def euler_step(state: ArrayLike, control: ArrayLike, ts: float) -> NDArray[np.fl
     return nxt
 
 
-def rollout(state: ArrayLike, controls: ArrayLike, ts: float) -> NDArray[np.float64]:
+def rollout(
+    state: ArrayLike, controls: ArrayLike, ts: float,
+    speed_band: tuple[float, float] | None = None,
+) -> NDArray[np.float64]:
     """Euler rollout of control sequences, vectorised over particles and horizon.
 
     ``state`` has shape (4,) (or (..., 4) broadcastable to the controls' batch), ``controls``
     shape (..., Np, 2). Returns the predicted states x_1..x_Np, shape (..., Np, 4). No loop
     over time: v and theta are cumulative sums of the controls, positions cumulative sums
-    of the velocities at the previous step.
+    of the velocities at the previous step. ``speed_band`` (v_min, v_max), m/s: the speed is
+    held in it after every step, as the world's plant saturates it (hard mode); the speed
+    is then the cumulative sum restarted at the bound wherever it was clamped.
     """
     x0 = np.asarray(state, dtype=float)
     u = np.asarray(controls, dtype=float)
     batch = u.shape[:-2]
     v0 = x0[..., V][..., None]
     theta0 = x0[..., THETA][..., None]
-    speeds = v0 + ts * np.cumsum(u[..., ACCEL], axis=-1)
+    if speed_band is None:
+        speeds = v0 + ts * np.cumsum(u[..., ACCEL], axis=-1)
+    else:
+        speeds = saturated_speeds(v0, np.cumsum(u[..., ACCEL], axis=-1), ts, *speed_band)
     headings = theta0 + ts * np.cumsum(u[..., TURN_RATE], axis=-1)
     # velocity used over step k is the one at the start of the step (k-1)
     prev_speeds = np.concatenate([np.broadcast_to(v0, batch + (1,)), speeds[..., :-1]], axis=-1)
@@ -51,6 +59,24 @@ def rollout(state: ArrayLike, controls: ArrayLike, ts: float) -> NDArray[np.floa
     px = x0[..., PX][..., None] + ts * np.cumsum(prev_speeds * np.cos(prev_headings), axis=-1)
     py = x0[..., PY][..., None] + ts * np.cumsum(prev_speeds * np.sin(prev_headings), axis=-1)
     return np.stack([px, py, speeds, headings], axis=-1)
+
+
+def saturated_speeds(
+    v0: NDArray[np.float64], sum_a: NDArray[np.float64], ts: float, v_min: float, v_max: float
+) -> NDArray[np.float64]:
+    """Speeds (..., Np), m/s, from ``v0`` (..., 1) and the cumulative accelerations
+    ``sum_a`` (..., Np), held in [v_min, v_max] after every step: ``base + ts * sum_a`` with
+    ``base`` = v0, moved wherever the speed is clamped so that it restarts at the bound
+    (the unclamped speeds bit for bit where no clamp happened)."""
+    base = np.broadcast_to(v0, sum_a.shape[:-1] + (1,))[..., 0].copy()
+    speeds = np.empty(sum_a.shape)
+    for k in range(sum_a.shape[-1]):
+        speed = base + ts * sum_a[..., k]
+        low, high = speed < v_min, speed > v_max
+        speed = np.where(low, v_min, np.where(high, v_max, speed))
+        base = np.where(low | high, speed - ts * sum_a[..., k], base)
+        speeds[..., k] = speed
+    return speeds
 
 
 def _derivative(x: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:

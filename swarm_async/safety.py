@@ -20,6 +20,11 @@ buy an intrusion:
   loiter circle: a safe plan stays continuable (recursive feasibility for static obstacles,
   up to the world's RK4-vs-Euler model error, which the margin absorbs). The controller
   always offers that continuation as an escape candidate (:func:`escape_manoeuvres`).
+- **the plant's model**: every plan judged, committed or published is rolled out with the
+  speed held in [v_min, v_max] after each step, as the world saturates it
+  (``speed_saturation``), so it is the plan the UAV flies (a plan that braked below v_min
+  looked feasible, with a loiter circle smaller than any the UAV can fly). The PSO searches
+  with the plain model and solves again saturated when its best plan leaves the band.
 
 When the PSO returns no feasible plan, the controller evaluates a small set of escape
 manoeuvres and flies the best by the same ranking (least violation first), logging a

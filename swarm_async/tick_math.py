@@ -77,11 +77,13 @@ def align_neighbours(predictions: Sequence[_Prediction], tick: int, count: int,
 
 
 @njit(cache=True)
-def rollout_from(state: Array, controls: Array, ts: float) -> Array:
+def rollout_from(state: Array, controls: Array, ts: float, v_min: float = -math.inf,
+                 v_max: float = math.inf) -> Array:
     """States x_0 .. x_Np (Np + 1, 4): ``state`` then the Euler rollout of ``controls``
-    (Np, 2), as ``numpy.vstack([state, model.rollout(state, controls, ts)])`` computes it
-    (speeds and headings from cumulative sums of the controls, positions from cumulative
-    sums of the previous step's velocity)."""
+    (Np, 2), as ``numpy.vstack([state, model.rollout(state, controls, ts, (v_min, v_max))])``
+    computes it (speeds and headings from cumulative sums of the controls, the speed held in
+    [``v_min``, ``v_max``] as the plant holds it, positions from cumulative sums of the
+    previous step's velocity)."""
     horizon = controls.shape[0]
     out = np.empty((horizon + 1, 4))
     out[0, :] = state
@@ -89,12 +91,16 @@ def rollout_from(state: Array, controls: Array, ts: float) -> Array:
     sum_a = sum_w = 0.0
     sum_x = sum_y = 0.0
     prev_v, prev_theta = v0, theta0
+    base = v0  # the speed is base + ts * sum_a; moved where the speed was clamped
     for k in range(horizon):
         sum_a += controls[k, 0]
         sum_w += controls[k, 1]
         sum_x += prev_v * math.cos(prev_theta)
         sum_y += prev_v * math.sin(prev_theta)
-        speed = v0 + ts * sum_a
+        speed = base + ts * sum_a
+        if speed < v_min or speed > v_max:
+            speed = v_min if speed < v_min else v_max
+            base = speed - ts * sum_a
         heading = theta0 + ts * sum_w
         out[k + 1, 0] = state[0] + ts * sum_x
         out[k + 1, 1] = state[1] + ts * sum_y

@@ -424,3 +424,74 @@ def test_the_backup_continues_its_plan_then_loiters():
     assert np.all(plan[: NP - 3] == 0.5)
     assert np.all(plan[NP - 3 :] == [0.0, -LIMITS.omega_max])
     assert np.all(backup_continuation(backup, 10 + NP + 4, LIMITS, 1.0) == [0.0, LIMITS.omega_max])
+
+
+# the plan's model is the plant's: the speed saturates (issue 18, generated seed 64) -------
+
+#: UAV 6 of ``gen64-ring7`` (``swarm-async generate --seed 64 --n-min 3 --n-max 10``) at
+#: tick 208 of its flight at bursty loss 0.3 (mean burst 5), a 2-tick delay, hard mode, and
+#: the plan it committed there (rounded to 1e-6): north of obstacle 1 at 17.7 m/s, squeezed
+#: between it and UAV 5's stale keep-out, the plan brakes to 10.3 m/s, below v_min = 15
+GEN64_UAV6_STATE = np.array([2200.5551264564924, -30.870201620765712, 17.663571350796133,
+                             -0.06199552559429433])
+GEN64_UAV6_PLAN = np.array([
+    [-2.0, 0.20949], [-2.0, 0.206948], [-1.998221, -0.220238], [-2.0, 0.235958],
+    [-2.0, 0.224034], [-0.727443, -0.005459], [-1.986662, 0.25], [-2.0, 0.248541],
+    [2.0, 0.22258], [1.185453, 0.25]])
+
+
+def test_a_plan_that_brakes_below_v_min_is_judged_as_the_plant_flies_it():
+    """The world holds the speed in [v_min, v_max]; before, the plans' Euler model did not,
+    so this plan, which brakes to 10.3 m/s and ends on a loiter circle of 47.6 m instead of
+    60 m, was feasible, was committed as the backup, and could not be flown: at v_min it
+    passes 1.4 m inside obstacle 1's keep-out and ends on a circle 1.4 m short of clear.
+    Now the rollout saturates the speed as the plant does, in hard mode."""
+    from swarm_async.scenario_gen import generate
+
+    scenario = generate(64, n_min=3, n_max=10)
+    assert scenario.run.name == "gen64-ring7"
+    ctrl = LocalController(6, scenario, np.random.default_rng(1))
+    obs = Observation(208, GEN64_UAV6_STATE, {}, nominal_path(scenario),
+                      VirtualTarget(2300.0, 25.0, 208), is_tracker=False,
+                      obstacles=tuple(scenario.obstacles.items))
+    problem, _ = ctrl.build_problem(obs)
+    assert problem.speed_saturation
+    compiled = kernel_problem(problem)
+    assert evaluate_plans(compiled, GEN64_UAV6_PLAN[None])[2][0] > 0.0
+    unsaturated = kernel_problem(replace(problem, speed_saturation=False))
+    assert evaluate_plans(unsaturated, GEN64_UAV6_PLAN[None])[2][0] == 0.0  # the old verdict
+    band = (LIMITS.v_min, LIMITS.v_max)
+    speeds = rollout(GEN64_UAV6_STATE, GEN64_UAV6_PLAN, TS, band)[:, 2]
+    assert speeds.min() == LIMITS.v_min and speeds[2:8].tolist() == [LIMITS.v_min] * 6
+    # the published prediction is the plant's too
+    decision = ctrl.decide(obs)
+    assert decision.predicted_states[:, 2].min() >= LIMITS.v_min
+
+
+def test_the_saturated_rollout_restarts_at_the_bound_and_is_the_plain_one_inside():
+    controls = np.column_stack([np.r_[-2.0 * np.ones(6), 2.0 * np.ones(4)], np.zeros(NP)])
+    state = np.array([0.0, 0.0, 18.0, 0.0])
+    plain = rollout(state, controls, TS)
+    saturated = rollout(state, controls, TS, (LIMITS.v_min, LIMITS.v_max))
+    assert plain[:, 2].tolist() == [17, 16, 15, 14, 13, 12, 13, 14, 15, 16]
+    assert saturated[:, 2].tolist() == [17, 16, 15, 15, 15, 15, 16, 17, 18, 19]
+    assert saturated[:3].tobytes() == plain[:3].tobytes()
+    assert saturated[-1, 0] > plain[-1, 0]  # flies further at v_min than the plain model says
+    wide = rollout(state, controls, TS, (0.0, 100.0))
+    assert wide.tobytes() == plain.tobytes()
+
+
+def test_a_plan_inside_the_speed_band_is_the_plain_models_plan_bit_for_bit():
+    """Hard mode searches with the plain model first and re-solves saturated only when the
+    best plan leaves the band: a UAV at cruise, whose plan stays inside, flies the plan the
+    plain search finds (the same numbers, the same random draws)."""
+    ctrl, obs = uav1_of_example3()
+    twin, _ = uav1_of_example3()
+    decision = ctrl.decide(obs)
+    prepared = twin.prepare(obs)
+    assert prepared.compiled.speed_saturation
+    plain = solve_fhocp(prepared.compiled._replace(speed_saturation=False), twin.scenario.pso,
+                        twin.rng, None)
+    speeds = rollout(obs.state, plain.best, TS)[:, 2]
+    assert LIMITS.v_min <= speeds.min() and speeds.max() <= LIMITS.v_max
+    assert decision.plan.controls.tobytes() == plain.best.tobytes()

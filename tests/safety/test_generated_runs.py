@@ -52,3 +52,26 @@ async def test_a_burst_that_loses_every_confirm_leaves_no_tick_without_a_tracker
     assert summary.complete
     assert summary.ticks_without_single_tracker == 0
     assert [(s.from_uav, s.to_uav) for s in summary.tracker_switches] == [(1, 3)]
+
+
+async def test_a_ring_squeezed_against_an_obstacle_keeps_its_separation(tmp_path: Path) -> None:
+    """The smallest generated scenario that breached separation after the fixes above
+    (issue 18's sweep, bursty 0.3, 2-tick delay: seed 64, `gen64-ring7`): UAV 6, north of
+    the obstacle and kept south by UAV 5's stale keep-out, committed at tick 208 a plan that
+    braked to 10.3 m/s, feasible only in a model that let the speed fall below v_min; the
+    plant held 15 m/s, the backup was not flyable (1.4 m into the obstacle's keep-out), UAV 6
+    fell back for 16 ticks publishing predictions at 5-10 m/s, and UAV 5, planning against
+    them, came to 58.3 m of it at tick 224. The plans' rollout now saturates the speed as
+    the plant does."""
+    drawn = generate(64, n_min=3, n_max=10)
+    assert drawn.run.name == "gen64-ring7"
+    scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=0.3,
+                              burst_length=5.0, delay_ticks=DELAY_TICKS, duration_s=115.0)
+    async with asyncio.timeout(240):
+        summary = (await run_single_process(scenario, tmp_path / "run")).summary
+    assert summary.complete
+    assert summary.min_separation_m is not None
+    assert summary.min_separation_m >= scenario.mpc.separation_m
+    assert summary.min_obstacle_clearance_m is not None
+    assert summary.min_obstacle_clearance_m >= 0.0
+    assert summary.ticks_without_single_tracker == 0
