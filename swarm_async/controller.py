@@ -39,7 +39,12 @@ from swarm_async.safety import (
 )
 from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.stage_clock import stage
-from swarm_async.tick_math import align_neighbours, extrapolated_positions, rollout_from
+from swarm_async.tick_math import (
+    align_neighbours,
+    extrapolated_positions,
+    reachable_keepouts,
+    rollout_from,
+)
 from swarm_async.triggers import TriggerContext, TriggerSet
 from swarm_async.vtg import (
     GuidanceParams,
@@ -336,23 +341,44 @@ class LocalController:
             # every other UAV at this tick and over the horizon, aligned at once (states_at's
             # numbers); its gap now, and the reach test per age (staleness) of prediction
             predictions = [obs.others[j] for j in other_ids]
-            others_aligned = align_neighbours(predictions, obs.tick, horizon + 1, ts)
-            offsets = others_aligned[:, 0] - here
-            gaps = np.hypot(offsets[:, 0], offsets[:, 1])
             floor = keepout_radius(separation, safety, limits, 0.0)
             ages_list = [obs.tick - p.tick for p in predictions]
-            limit_by_age: dict[int, float] = {}  # the reach test's limit, once per age
-            for age in set(ages_list):
+            base = min(ages_list)
+            limits_by_age = np.zeros(max(ages_list) - base + 1)
+            inflated, yielded = np.zeros_like(limits_by_age), np.zeros_like(limits_by_age)
+            yield_ages = np.zeros(limits_by_age.shape[0], dtype=np.bool_)
+            for age in set(ages_list):  # what depends on the age alone, once per age
                 staleness = prediction_staleness_s(age, ts)
                 tube = max(safety.uncertainty_max_m, staleness_radius(staleness + ts, limits))
-                limit_by_age[age] = reach + floor + tube
-            beyond = gaps > np.array([limit_by_age[age] for age in ages_list])
-            near = np.flatnonzero(~beyond)
-            if near.shape[0]:
-                blocks.append(others_aligned[near, 1:])
-                radii.append(keepout_radii(
-                    separation, safety, limits, [ages_list[index] for index in near.tolist()],
-                    gaps[near], np.array(other_ids)[near] < self.uav, ts))
+                limits_by_age[age - base] = reach + floor + tube
+                inflated[age - base] = keepout_radius(separation, safety, limits, staleness)
+                yielded[age - base] = keepout_radius(separation, safety, limits, staleness,
+                                                     yields=True, ts=ts)
+                yield_ages[age - base] = (safety.stale_uncertainty and safety.stale_yield
+                                          and staleness > 0.0)
+            rows = predictions[0].states.shape
+            if all(p.states.shape == rows for p in predictions):
+                # the alignment, gaps, reach test and keepout_radius of each at once, compiled
+                positions, kept_radii = reachable_keepouts(
+                    np.array([p.states for p in predictions], dtype=np.float64),
+                    np.array([p.tick for p in predictions], dtype=np.int64),
+                    np.array(other_ids) < self.uav, int(obs.tick), horizon + 1, float(ts),
+                    np.ascontiguousarray(here, dtype=np.float64), base, limits_by_age,
+                    inflated, yielded, yield_ages, float(floor))
+                if kept_radii.shape[0]:
+                    blocks.append(positions)
+                    radii.append(kept_radii)
+            else:  # predictions of different lengths: the same steps in numpy
+                others_aligned = align_neighbours(predictions, obs.tick, horizon + 1, ts)
+                offsets = others_aligned[:, 0] - here
+                gaps = np.hypot(offsets[:, 0], offsets[:, 1])
+                beyond = gaps > limits_by_age[np.array(ages_list) - base]
+                near = np.flatnonzero(~beyond)
+                if near.shape[0]:
+                    blocks.append(others_aligned[near, 1:])
+                    radii.append(keepout_radii(
+                        separation, safety, limits, [ages_list[index] for index in near.tolist()],
+                        gaps[near], np.array(other_ids)[near] < self.uav, ts))
         stale = {j for j in ids if obs.tick - obs.neighbours[j].tick > 1}
         sensed_kept = [positions for j, positions in sensed.items() if j not in ids or j in stale]
         if sensed_kept:

@@ -20,8 +20,8 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-__all__ = ["aligned_positions", "align_neighbours", "extrapolated_positions", "rollout_from",
-           "rk4_step"]
+__all__ = ["aligned_positions", "align_neighbours", "extrapolated_positions", "reachable_keepouts",
+           "rollout_from", "rk4_step"]
 
 
 class _Prediction(Protocol):
@@ -154,3 +154,39 @@ def rk4_step(state: Array, control: Array, ts: float, substeps: int) -> Array:
         for i in range(4):
             x[i] = x[i] + (h / 6.0) * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
     return x
+
+
+@njit(cache=True)
+def reachable_keepouts(states: Array, first_ticks: NDArray[np.int64], lower_ids: NDArray[np.bool_],
+                       tick: int, count: int, ts: float, here: Array, age_base: int,
+                       reach_limits: Array, inflated: Array, yielded: Array,
+                       yield_ages: NDArray[np.bool_], floor: float) -> tuple[Array, Array]:
+    """The keep-outs of other UAVs' predictions ``states`` (K, M, 4), prediction j starting
+    at tick ``first_ticks[j]``: each aligned over ticks ``tick .. tick + count - 1``
+    (:func:`aligned_positions`), dropped when its gap now to ``here`` is beyond the reach
+    limit of its age, else kept at a radius: for an age where the UAV yields
+    (``yield_ages``) to a lower id (``lower_ids[j]``), the ``yielded`` radius of that age,
+    else the ``inflated`` radius of that age limited to the gap now, never below ``floor``
+    (the per-age tables indexed by age - ``age_base``, made by
+    :func:`swarm_async.safety.keepout_radius`). Returns the kept UAVs' positions over
+    ticks ``tick + 1 ..`` (n, count - 1, 2) and their radii (n,), in the given order."""
+    aligned = aligned_positions(states, first_ticks, tick, count, ts)
+    n_all = states.shape[0]
+    kept = np.empty(n_all, np.int64)
+    radii = np.empty(n_all)
+    n = 0
+    for j in range(n_all):
+        gap = np.hypot(aligned[j, 0, 0] - here[0], aligned[j, 0, 1] - here[1])
+        a = tick - first_ticks[j] - age_base
+        if gap > reach_limits[a]:
+            continue
+        if lower_ids[j] and yield_ages[a]:
+            radii[n] = yielded[a]
+        else:
+            radii[n] = max(floor, min(inflated[a], gap))
+        kept[n] = j
+        n += 1
+    positions = np.empty((n, count - 1, 2))
+    for m in range(n):
+        positions[m] = aligned[kept[m], 1:]
+    return positions, radii[:n].copy()

@@ -7,7 +7,15 @@ import pytest
 
 from swarm_async.controller import NeighbourPrediction
 from swarm_async.model import extrapolate, integrate_exact, rollout
-from swarm_async.tick_math import align_neighbours, extrapolated_positions, rk4_step, rollout_from
+from swarm_async.safety import keepout_radius, prediction_staleness_s
+from swarm_async.scenario import LimitsConfig, SafetyConfig
+from swarm_async.tick_math import (
+    align_neighbours,
+    extrapolated_positions,
+    reachable_keepouts,
+    rk4_step,
+    rollout_from,
+)
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -60,3 +68,46 @@ def test_compiled_rk4_equals_integrate_exact(seed: int) -> None:
     state = np.array([rng.normal(0, 500), rng.normal(0, 500), rng.uniform(10, 30), rng.normal()])
     control = rng.normal(0.0, 1.0, 2)
     assert rk4_step(state, control, 0.5, 4).tobytes() == integrate_exact(state, control, 0.5).tobytes()
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("safety", [SafetyConfig(), SafetyConfig(stale_yield=True),
+                                    SafetyConfig(stale_uncertainty=False)])
+def test_reachable_keepouts_are_the_numpy_reach_test_and_keepout_radius_of_each(
+        seed: int, safety: SafetyConfig) -> None:
+    rng = np.random.default_rng(seed)
+    limits, ts, tick, me, count = LimitsConfig(), 0.5, 40, 5, 11
+    predictions = [NeighbourPrediction(j, int(rng.integers(20, 41)),
+                                       rng.normal(0.0, 250.0, (count, 4)))
+                   for j in range(1, 13) if j != me]
+    here = rng.normal(0.0, 200.0, 2)
+    ages = [tick - p.tick for p in predictions]
+    base = min(ages)
+    size = max(ages) - base + 1
+    reach = rng.uniform(200.0, 600.0, size)  # any per-age limits
+    inflated, yielded = rng.uniform(65.0, 200.0, size), rng.uniform(65.0, 300.0, size)
+    yield_ages = rng.random(size) < 0.5
+    ids = np.array([p.uav for p in predictions])
+    positions, radii = reachable_keepouts(
+        np.array([p.states for p in predictions]), np.array([p.tick for p in predictions]),
+        ids < me, tick, count, ts, here, base, reach, inflated, yielded, yield_ages, 65.0)
+    aligned = align_neighbours(predictions, tick, count, ts)
+    offsets = aligned[:, 0] - here
+    gaps = np.hypot(offsets[:, 0], offsets[:, 1])
+    kept = [k for k in range(len(predictions)) if not gaps[k] > reach[ages[k] - base]]
+    assert kept and len(kept) < len(predictions)  # some kept, some beyond reach
+    assert positions.tobytes() == aligned[kept, 1:].tobytes()
+    want = [yielded[ages[k] - base] if ids[k] < me and yield_ages[ages[k] - base]
+            else max(65.0, min(inflated[ages[k] - base], float(gaps[k]))) for k in kept]
+    assert radii.tolist() == want
+    # the per-age tables as the controller makes them: keepout_radius of each, bit for bit
+    for k in kept:
+        s = prediction_staleness_s(ages[k], ts)
+        table = keepout_radius(60.0, safety, limits, s)
+        yields_here = safety.stale_uncertainty and safety.stale_yield and s > 0.0
+        one = keepout_radius(60.0, safety, limits, s, float(gaps[k]), yields=bool(ids[k] < me),
+                             ts=ts)
+        rule = (keepout_radius(60.0, safety, limits, s, yields=True, ts=ts)
+                if ids[k] < me and yields_here else max(60.0 + safety.separation_margin_m,
+                                                        min(table, float(gaps[k]))))
+        assert rule == one
