@@ -52,7 +52,16 @@ from swarm_async.paths import VirtualPath
 from swarm_async.build import guidance_params, initial_states, nominal_path
 from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.vtg import GuidanceParams, VirtualTarget, anchored_target, initial_target
-from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, TargetInfo
+from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, StateRows, TargetInfo
+
+
+def _states_array(msg: PredictionMsg) -> np.ndarray:
+    """A prediction's states as a float64 array (shape (Np+1, 4)): a decoded message's own
+    read-only array (what numpy.asarray gives for it), without the array protocol's call."""
+    states = msg.states
+    if type(states) is StateRows:
+        return states.array
+    return np.asarray(states, dtype=float)
 
 
 def obstacle_info(obstacle: Obstacle) -> ObstacleInfo:
@@ -173,7 +182,7 @@ class Coordination:
         self.neighbour_incarnation[msg.sender] = msg.incarnation
         self.neighbour_seq[msg.sender] = msg.seq
         self.neighbours[msg.sender] = NeighbourPrediction(
-            msg.sender, msg.tick, np.asarray(msg.states, dtype=float)
+            msg.sender, msg.tick, _states_array(msg)
         )
         self.neighbour_tracker[msg.sender] = msg.tracker
         if not msg.tracker:
@@ -202,7 +211,7 @@ class Coordination:
             return False
         self.other_order[msg.sender] = order
         self.others[msg.sender] = NeighbourPrediction(
-            msg.sender, msg.tick, np.asarray(msg.states, dtype=float)
+            msg.sender, msg.tick, _states_array(msg)
         )
         return True
 

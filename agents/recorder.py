@@ -41,8 +41,8 @@ class Recorder:
     def write_path(self, samples: np.ndarray) -> None:
         with open(self.out_dir / "virtual_path.csv", "w", encoding="utf-8") as f:
             f.write("s,x,y\n")
-            for s, x, y in samples:
-                f.write(f"{s:.3f},{x:.3f},{y:.3f}\n")
+            # Python floats (numpy's format them as these do, slower), one write
+            f.write("".join([f"{s:.3f},{x:.3f},{y:.3f}\n" for s, x, y in samples.tolist()]))
 
     def write_rows(self, rows: list[UavTick]) -> None:
         """One ``trajectory.csv`` row per UAV of a tick, by the declared columns."""
