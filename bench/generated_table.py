@@ -25,6 +25,12 @@ SAFETY = ("separation", "obstacle incursion")
 
 def main(argv: list[str]) -> int:
     cells: dict[str, list[tuple[int, str, RunSummary, list[str]]]] = defaultdict(list)
+    ranges: set[str] = set()
+    for plan in (p for root in map(Path, argv) for p in root.glob("**/plan.json")):
+        name = json.loads(plan.read_text())["header"]["scenario"]  # random-nA-B
+        if name.startswith("random-n"):
+            low, high = name.removeprefix("random-n").split("-")
+            ranges.add(f"--n-min {low} --n-max {high}")
     for root in map(Path, argv):
         for summary_file in sorted(root.glob("**/summary.json")):
             run = summary_file.parent
@@ -51,7 +57,8 @@ def main(argv: list[str]) -> int:
               f"{sum(r[2].safety.fallback_ticks for r in runs)} |")
         failing += [f"- {cell}, seed {s} (`{name}`): {', '.join(p)}" for s, name, _, p in sorted(runs) if p]
     if failing:
-        print("\nFailing runs (replay: `swarm-async generate --seed S --n-min 3 --n-max 10`, then "
+        drawn = " or ".join(f"`{r}`" for r in sorted(ranges)) or "the sweep's `--n-range`"
+        print(f"\nFailing runs (replay: `swarm-async generate --seed S` with {drawn}, then "
               "`swarm-async run` with the cell's network):\n")
         print("\n".join(failing))
     return 0
