@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Do two revisions write the same logs for the same seeds? For refactors that must not
-# change behaviour: flies four fixed-seed lockstep runs in memory with each revision's code
+# change behaviour: flies five fixed-seed lockstep runs in memory with each revision's code
 # and compares them.
 #   bash bench/same_logs.sh BASE [REV]     (REV default: the working tree)
 # The runs: Example I (60 s); Example III at 20 % loss and a 1-tick delay; obstacle_on_path
-# with on_event publishing; wedge5 (40 s) with a kill, a restart and a partition.
+# with on_event publishing; wedge5 (40 s) with a kill, a restart and a partition; generated
+# seed 118 (a block of 7, hard mode, a handover at 33.5 s and fallbacks) for 60 s at bursty
+# loss 0.5 and a 4-tick delay, the evidence sweeps' workload (stale plans, every UAV heard).
 # Compared: trajectory.csv and virtual_path.csv byte for byte; events.jsonl and
 # summary.json as JSON, without the wall-clock fields (solve_ms; wall_time_s,
 # solve_time_ms, run_id). Exit 0 if all are the same, 1 otherwise (each difference named).
@@ -41,6 +43,9 @@ fly() {  # fly CODE_TREE OUT_DIR
   run scenarios/wedge5.toml --duration 40 --fault "kind=kill,uav=3,at_s=10" \
       --fault "kind=restart,uav=3,at_s=20" --fault "kind=partition,uavs=1,at_s=25,duration_s=5" \
       --out "$out/wedge"
+  (cd "$code" && PYTHONPATH="$code" python -m swarm_async.cli generate --seed 118 --n-min 3 \
+     --n-max 20 --out "$out/gen118.toml" >/dev/null)
+  run "$out/gen118.toml" --duration 60 --loss 0.5 --burst-length 5 --delay-ticks 4 --out "$out/gen"
 }
 fly "$work/base" "$work/a"
 fly "$tree" "$work/b"
@@ -59,7 +64,7 @@ def summary(d):
     s = json.loads((d / "summary.json").read_text())
     return {k: v for k, v in s.items() if k not in WALL_SUMMARY}
 problems = []
-for run in ("ex1", "ex3", "oop", "wedge"):
+for run in ("ex1", "ex3", "oop", "wedge", "gen"):
     a, b = a_root / run, b_root / run
     for name in ("trajectory.csv", "virtual_path.csv"):
         if (a / name).read_bytes() != (b / name).read_bytes():
