@@ -34,8 +34,8 @@ pytestmark = [pytest.mark.zenoh, pytest.mark.multiprocess]
 
 PORT = 7448
 #: long enough for the re-settling after the last fault (the pause ends at 55 s; in memory
-#: the formation is settled again from 71 s, held 10 s)
-DURATION_S = 85.0
+#: the formation is settled again from 82 s, held 10 s, since the plans' speed saturation)
+DURATION_S = 100.0
 
 
 @pytest.fixture
