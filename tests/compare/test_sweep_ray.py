@@ -13,7 +13,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +98,24 @@ def _task_pids(cluster: LocalRayCluster) -> list[int]:
     return pids
 
 
+def _ray_sweep_watched(out: Path, poll: Callable[[], bool]) -> None:
+    """The grid's sweep on the Ray backend (2 jobs) while a thread calls ``poll`` every
+    10 ms until it returns True or the sweep ends."""
+    stop = threading.Event()
+
+    def watch() -> None:
+        while not stop.is_set() and not poll():
+            time.sleep(0.01)
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    try:
+        grid_sweep(out, backend="ray", jobs=2)
+    finally:
+        stop.set()
+        watcher.join(timeout=5)
+
+
 def test_a_sweep_on_a_ray_cluster_at_ray_address_gives_the_process_backends_rows_and_table(
         ray_cluster: LocalRayCluster, reference: Path, tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch) -> None:
@@ -106,20 +124,12 @@ def test_a_sweep_on_a_ray_cluster_at_ray_address_gives_the_process_backends_rows
     ray.shutdown()  # not connected: the sweep joins the cluster itself
     monkeypatch.setenv("RAY_ADDRESS", ray_cluster.address)  # how a cluster's driver is told
     seen: set[int] = set()
-    stop = threading.Event()
 
-    def watch_tasks() -> None:
-        while not stop.is_set():
-            seen.update(_task_pids(ray_cluster))
-            time.sleep(0.01)
+    def watch_tasks() -> bool:
+        seen.update(_task_pids(ray_cluster))
+        return False
 
-    watcher = threading.Thread(target=watch_tasks, daemon=True)
-    watcher.start()
-    try:
-        grid_sweep(tmp_path, backend="ray", jobs=2)
-    finally:
-        stop.set()
-        watcher.join(timeout=5)
+    _ray_sweep_watched(tmp_path, watch_tasks)
     assert seen  # the runs were tasks on this cluster's workers (not a Ray of its own)
     assert not ray.is_initialized()  # the sweep left the cluster at the end ...
     assert ray_cluster.proc is not None and ray_cluster.proc.poll() is None  # ... still up
@@ -131,23 +141,15 @@ def test_a_sweep_on_a_ray_cluster_at_ray_address_gives_the_process_backends_rows
 def test_a_worker_killed_mid_sweep_is_retried_and_its_run_counted_once(
         ray_driver: LocalRayCluster, reference: Path, tmp_path: Path) -> None:
     killed: list[int] = []
-    stop = threading.Event()
 
-    def kill_first_task() -> None:
-        while not stop.is_set() and not killed:
-            for pid in _task_pids(ray_driver):
-                os.kill(pid, signal.SIGKILL)  # the worker dies in the middle of a run
-                killed.append(pid)
-                break
-            time.sleep(0.01)
+    def kill_first_task() -> bool:
+        for pid in _task_pids(ray_driver):
+            os.kill(pid, signal.SIGKILL)  # the worker dies in the middle of a run
+            killed.append(pid)
+            return True
+        return False
 
-    watcher = threading.Thread(target=kill_first_task, daemon=True)
-    watcher.start()
-    try:
-        grid_sweep(tmp_path, backend="ray", jobs=2)
-    finally:
-        stop.set()
-        watcher.join(timeout=5)
+    _ray_sweep_watched(tmp_path, kill_first_task)
     assert len(killed) == 1
     rows = RowStore.read_folder(tmp_path)
     assert [r["run_index"] for r in rows] == list(range(len(LOSSES) * len(SEEDS)))

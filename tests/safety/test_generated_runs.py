@@ -9,8 +9,9 @@ import asyncio
 from pathlib import Path
 
 from agents.runner import run_single_process
-from swarm_async.scenario import with_overrides
+from swarm_async.scenario import Scenario, with_overrides
 from swarm_async.scenario_gen import generate
+from swarm_async.summary import RunSummary
 
 DELAY_TICKS = 2
 
@@ -35,6 +36,19 @@ async def test_a_generated_arrowhead_hears_every_uav_and_keeps_apart(tmp_path: P
         assert uav.traffic.predictions_received >= others * (summary.ticks - DELAY_TICKS - 2), uid
 
 
+async def _fly_draw_at_bursty_loss(seed: int, name: str, duration_s: float, tmp_path: Path,
+                                   timeout_s: float) -> tuple[Scenario, RunSummary]:
+    """Generated seed ``seed`` (N 3-10, drawn as ``name``) flown in memory, lockstep, in the
+    sweep cell where it failed: bursty loss 0.3 (mean burst 5), a ``DELAY_TICKS`` delay."""
+    drawn = generate(seed, n_min=3, n_max=10)
+    assert drawn.run.name == name
+    scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=0.3,
+                              burst_length=5.0, delay_ticks=DELAY_TICKS, duration_s=duration_s)
+    async with asyncio.timeout(timeout_s):
+        summary = (await run_single_process(scenario, tmp_path / "run")).summary
+    return scenario, summary
+
+
 async def test_a_burst_that_loses_every_confirm_leaves_no_tick_without_a_tracker(
         tmp_path: Path) -> None:
     """The smallest generated scenario that lost its tracker (issue 18's sweep, bursty 0.3,
@@ -43,12 +57,7 @@ async def test_a_burst_that_loses_every_confirm_leaves_no_tick_without_a_tracker
     tick 107 and all 12 confirms (ticks 107-118) are lost in one burst. Before the presumed
     commit (agents/coordination.py) UAV 3 never took the role and ticks 119-121 had no
     tracker; now it takes it at 119 and every tick has exactly one."""
-    drawn = generate(2, n_min=3, n_max=10)
-    assert drawn.run.name == "gen2-v5"
-    scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=0.3,
-                              burst_length=5.0, delay_ticks=DELAY_TICKS, duration_s=62.0)
-    async with asyncio.timeout(120):
-        summary = (await run_single_process(scenario, tmp_path / "run")).summary
+    scenario, summary = await _fly_draw_at_bursty_loss(2, "gen2-v5", 62.0, tmp_path, 120)
     assert summary.complete
     assert summary.ticks_without_single_tracker == 0
     assert [(s.from_uav, s.to_uav) for s in summary.tracker_switches] == [(1, 3)]
@@ -63,12 +72,7 @@ async def test_a_ring_squeezed_against_an_obstacle_keeps_its_separation(tmp_path
     fell back for 16 ticks publishing predictions at 5-10 m/s, and UAV 5, planning against
     them, came to 58.3 m of it at tick 224. The plans' rollout now saturates the speed as
     the plant does."""
-    drawn = generate(64, n_min=3, n_max=10)
-    assert drawn.run.name == "gen64-ring7"
-    scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=0.3,
-                              burst_length=5.0, delay_ticks=DELAY_TICKS, duration_s=115.0)
-    async with asyncio.timeout(240):
-        summary = (await run_single_process(scenario, tmp_path / "run")).summary
+    scenario, summary = await _fly_draw_at_bursty_loss(64, "gen64-ring7", 115.0, tmp_path, 240)
     assert summary.complete
     assert summary.min_separation_m is not None
     assert summary.min_separation_m >= scenario.mpc.separation_m
