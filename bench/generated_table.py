@@ -58,8 +58,9 @@ def main(argv: list[str]) -> int:
         failing += [f"- {cell}, seed {s} (`{name}`): {', '.join(p)}" for s, name, _, p in sorted(runs) if p]
     if failing:
         drawn = " or ".join(f"`{r}`" for r in sorted(ranges)) or "the sweep's `--n-range`"
-        print(f"\nFailing runs (replay: `swarm-async generate --seed S` with {drawn}, then "
-              "`swarm-async run` with the cell's network):\n")
+        print(f"\nFailing runs (replay: `swarm-async run SWEEP/RUN/scenario.json`, the run as "
+              f"flown; or `swarm-async generate --seed S` with {drawn}, then `swarm-async run` "
+              "with the cell's network):\n")
         print("\n".join(failing))
     return 0
 

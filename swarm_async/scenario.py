@@ -720,8 +720,9 @@ def parse_scenario(data: dict[str, Any], file: Path | str = "<scenario>") -> Sce
 
 
 def scenario_from_bytes(raw: bytes, file: Path | str = "<scenario>") -> Scenario:
-    """Decode (UTF-8), parse (TOML) and validate the bytes of a scenario file; any input
-    either gives a Scenario or raises :class:`ScenarioError` (never another exception)."""
+    """Decode (UTF-8), parse (TOML; JSON when ``file`` ends in ``.json``, as a results
+    folder's ``scenario.json``) and validate the bytes of a scenario file; any input either
+    gives a Scenario or raises :class:`ScenarioError` (never another exception)."""
     file = Path(file)
     try:
         text = raw.decode("utf-8")
@@ -731,6 +732,16 @@ def scenario_from_bytes(raw: bytes, file: Path | str = "<scenario>") -> Scenario
             file, [f"not a UTF-8 TOML file{hint}: byte {exc.start} cannot be decoded"]
         ) from None
     text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark is harmless
+    if file.suffix.lower() == ".json":  # a results folder's scenario.json: the run as flown
+        try:
+            loaded = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ScenarioError(file, [f"not valid JSON: {exc}"]) from None
+        except RecursionError:
+            raise ScenarioError(file, ["not valid JSON: nested too deeply"]) from None
+        if not isinstance(loaded, dict):
+            raise ScenarioError(file, ["a JSON scenario must be an object"])
+        return parse_scenario(loaded, file)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -744,7 +755,8 @@ def scenario_from_bytes(raw: bytes, file: Path | str = "<scenario>") -> Scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a TOML scenario file; raises :class:`ScenarioError`."""
+    """Read and validate a scenario file (TOML, or a results folder's ``scenario.json``);
+    raises :class:`ScenarioError`."""
     file = Path(path)
     try:
         with file.open("rb") as fh:

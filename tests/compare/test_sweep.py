@@ -130,3 +130,26 @@ def test_random_scenario_sweep_flies_each_seeds_own_draw(tmp_path):
         assert flown["network"]["default"]["delay_ticks"] == 2
     assert main(["sweep", "--random-scenario", str(CASE_A), "--seeds", "1"]) == 2
     assert main(["sweep", "--random-scenario", "--n-range", "9-3", "--seeds", "1"]) == 2
+
+
+def test_a_sweep_runs_scenario_json_replays_it_with_run_byte_for_byte(tmp_path):
+    """A sweep run's results folder is its own replay: ``swarm-async run DIR/scenario.json``
+    flies the run as swept (its seed, random obstacles, bursty loss, delay, safety mode), not
+    the base file the sweep started from."""
+    ex3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
+    swept = tmp_path / "swept"
+    r = subprocess.run([str(CLI), "sweep", str(ex3), "--random-obstacles", "3", "--safety", "hard",
+                        "--loss", "0.5", "--burst-length", "5", "--delay-ticks", "4",
+                        "--seeds", "1", "--first-seed", "7", "--duration", "25", "--jobs", "1",
+                        "--out", str(swept)], capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    run_dir = swept / "hard-loss0.5-delay4-seed7"
+    replay = tmp_path / "replay"
+    r = subprocess.run([str(CLI), "run", str(run_dir / "scenario.json"), "--no-dashboard",
+                        "--out", str(replay)], capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    assert (replay / "trajectory.csv").read_bytes() == (run_dir / "trajectory.csv").read_bytes()
+    # the base file flies another run: its own obstacles, no loss
+    assert json.loads((replay / "scenario.json").read_text()) == json.loads(
+        (run_dir / "scenario.json").read_text())
+    assert load_scenario(ex3).obstacles != load_scenario(run_dir / "scenario.json").obstacles

@@ -298,3 +298,29 @@ def test_a_malformed_fault_option_exits_2_naming_it(tmp_path, spec, expected):
     assert "Traceback" not in proc.stderr
     assert "<command line>" in proc.stderr and expected in proc.stderr, proc.stderr
     assert not (tmp_path / "never").exists()
+
+
+def test_a_json_scenario_is_validated_as_strictly_as_toml(tmp_path):
+    """A results folder's ``scenario.json`` is a scenario file too: the same rules, the same
+    field paths in the error, exit 2; broken JSON is named as such, never a traceback."""
+    import json
+
+    from swarm_async.scenario import ScenarioError, load_scenario
+
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(good_data()), encoding="utf-8")
+    assert load_scenario(good) == load_scenario(GOOD)
+    data = good_data()
+    data["mpc"]["v_cruise_mps"] = 99.0
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data), encoding="utf-8")
+    proc = validate(bad)
+    assert proc.returncode == 2
+    assert "bad.json: mpc: v_cruise_mps must lie within [limits.v_min, limits.v_max]" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    for text, expected in (('{"run": ', "not valid JSON"), ("[1, 2]", "must be an object"),
+                           ("[" * 100000, "nested too deeply")):
+        broken = tmp_path / "broken.json"
+        broken.write_text(text, encoding="utf-8")
+        with pytest.raises(ScenarioError, match=expected):
+            load_scenario(broken)
