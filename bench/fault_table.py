@@ -3,7 +3,7 @@ survive it, how long until it settles again, how close do two UAVs come.
 
     python bench/fault_table.py [--scenarios ex3,wedge5] [--seeds N] [--first-seed S]
                                 [--transport memory|zenoh] [--jobs J] [--backend processes|ray]
-                                [--out DIR] [--json FILE]
+                                [--out DIR] [--resume] [--json FILE]
 
 Each run is lockstep (``memory`` by default: reproducible; ``zenoh``: real sessions in one
 process). A run *survives* when the sweep's verdict is clean (complete, settled, separation
@@ -13,6 +13,8 @@ end). Prints a markdown table (one row per scenario and fault, over the seeds: s
 re-settle time mean / worst, worst separation, worst edge distance error from the fault
 on, and the exact one-sided 95 % upper bound on the failure rate) and, with ``--json``, the
 per-run figures. Runs fly on the sweep's backends (``--jobs`` worker processes, or Ray tasks).
+``--resume`` with the same ``--out``: a run whose folder already holds a complete summary of
+the same scenario (its ``scenario.json``) is read, not flown again (a stopped table goes on).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from swarm_async.faults import fault_outcome
 from swarm_async.formatting import number
 from swarm_async.report.loader import load_run
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
+from swarm_async.summary import RunSummary
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -82,6 +85,17 @@ def judged(sc: Scenario, out: Path, summary: Any) -> dict[str, Any]:
             "min_obstacle_clearance_m": summary.min_obstacle_clearance_m}
 
 
+def finished_summary(run: BatchRun) -> RunSummary | None:
+    """The complete summary already in ``run``'s folder, if it flew this very scenario."""
+    summary_file, scenario_file = run.run_dir / "summary.json", run.run_dir / "scenario.json"
+    if not (summary_file.exists() and scenario_file.exists()):
+        return None
+    if json.loads(scenario_file.read_text(encoding="utf-8")) != run.scenario.model_dump(mode="json"):
+        return None
+    summary = RunSummary.read(summary_file)
+    return summary if summary.complete else None
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenarios", default="ex3,wedge5")
@@ -92,7 +106,11 @@ def main() -> None:
     p.add_argument("--backend", choices=BACKENDS, default="processes")
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--resume", action="store_true",
+                   help="with --out: read the runs already finished there instead of flying them")
     args = p.parse_args()
+    if args.resume and args.out is None:
+        p.error("--resume needs --out (the folder of the runs to go on from)")
     out = args.out or Path(tempfile.mkdtemp(prefix="fault-table-"))
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     results = []
@@ -108,7 +126,16 @@ def main() -> None:
                               out / f"{name}-{slug}-seed{seed}") for seed in seeds]
             cases.append((name, label, faults, batch))
     flat = [run for *_, batch in cases for run in batch]
-    summaries: dict[int, Any] = dict(fly_each(flat, jobs=max(1, args.jobs), backend=args.backend))
+    summaries: dict[int, Any] = {}
+    if args.resume:
+        for n, run in enumerate(flat):
+            if (done := finished_summary(run)) is not None:
+                summaries[n] = done
+        print(f"resumed: {len(summaries)} of {len(flat)} runs already finished in {out}")
+    todo = [n for n in range(len(flat)) if n not in summaries]
+    for k, summary in fly_each([flat[n] for n in todo], jobs=max(1, args.jobs),
+                               backend=args.backend):
+        summaries[todo[k]] = summary
     print("| scenario | fault | survived | failure rate 95 % bound | re-settle s (mean / worst) "
           "| worst separation m | worst edge distance error m | min obstacle clearance m |")
     print("|---|---|---|---|---|---|---|---|")
