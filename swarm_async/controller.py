@@ -19,12 +19,11 @@ from numpy.typing import NDArray
 
 from swarm_async.cost import LocalProblem
 from swarm_async.kernel import (
-    FhocpResult,
     KernelProblem,
     evaluate_plans,
     kernel_problem,
     ranks_before,
-    solve_fhocp,
+    solve_fhocp_in_speed_band,
 )
 from swarm_async.model import extrapolate
 from swarm_async.paths import VirtualPath
@@ -462,10 +461,10 @@ class LocalController:
             from swarm_async.sqp import solve_fhocp_sqp  # the optional extra, imported on use
 
             result = solve_fhocp_sqp(compiled, warm)
-        elif compiled.speed_saturation:
-            result = self._solve_saturated(compiled, warm)
-        else:
-            result = solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
+        else:  # hard mode: the plain model first, saturated when the plan leaves the band
+            lim = self.scenario.mpc.limits
+            result = solve_fhocp_in_speed_band(compiled, self.scenario.pso, self.rng, warm,
+                                               self.ts, lim.v_min, lim.v_max)
         controls = result.best
         fallback = None
         if self.hard and not result.feasible:
@@ -473,23 +472,6 @@ class LocalController:
         elif self.hard:  # feasible: committed as the backup
             self.backup = StoredPlan(obs.tick, controls, np.zeros((0, 4)), np.zeros(0), 0.0)
         return controls, fallback
-
-    def _solve_saturated(self, compiled: KernelProblem, warm: Array | None) -> FhocpResult:
-        """The PSO in hard mode, where the plant holds the speed in [v_min, v_max].
-
-        The swarm searches first with the plain Euler model (the speed-band penalty on):
-        when its best plan stays inside the band the two models are the same plan, bit for
-        bit. When it leaves the band (it brakes below v_min or speeds past v_max, which the
-        plant does not), the problem is solved again with the rollout saturated as the plant
-        saturates it, so the plan found, judged, committed and published is the one flown.
-        """
-        result = solve_fhocp(compiled._replace(speed_saturation=False), self.scenario.pso,
-                             self.rng, warm)
-        speeds = rollout_from(compiled.state, result.best, self.ts)[1:, 2]
-        lim = self.scenario.mpc.limits
-        if speeds.min() >= lim.v_min and speeds.max() <= lim.v_max:
-            return result
-        return solve_fhocp(compiled, self.scenario.pso, self.rng, warm)
 
     def finish(self, prepared: PreparedTick, solution: Solution | None) -> Decision:
         """Keep the new plan (if solved), roll out what is flown, and the decision."""

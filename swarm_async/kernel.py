@@ -40,6 +40,7 @@ from swarm_async.pso_stream import (
     velocities_offset,
 )
 from swarm_async.scenario import PsoConfig
+from swarm_async.tick_math import rollout_from
 
 Array = NDArray[np.float64]
 
@@ -525,6 +526,34 @@ def solve_fhocp(
         evaluations=n * (config.iterations + 1),
         history=history,
     )
+
+
+def solve_fhocp_in_speed_band(
+    problem: KernelProblem,
+    config: PsoConfig,
+    rng: np.random.Generator,
+    warm_start: Array | None,
+    ts_s: float,
+    v_min_mps: float,
+    v_max_mps: float,
+) -> FhocpResult:
+    """The PSO as hard mode searches, where the plant holds the speed in [v_min, v_max]
+    (``problem.speed_saturation``; without it this is :func:`solve_fhocp`).
+
+    The swarm searches first with the plain Euler model (the speed-band penalty on): when
+    its best plan stays inside the band the two models are the same plan, bit for bit. When
+    it leaves the band (it brakes below v_min or speeds past v_max, which the plant does
+    not), the problem is solved again with the rollout saturated as the plant saturates it,
+    so the plan found, judged, committed and published is the one flown. One key from
+    ``rng`` per search. The built-in controller searches so; a plug-in that solves the
+    tick's ``problem`` with the PSO should call this too."""
+    if not problem.speed_saturation:
+        return solve_fhocp(problem, config, rng, warm_start)
+    result = solve_fhocp(problem._replace(speed_saturation=False), config, rng, warm_start)
+    speeds = rollout_from(problem.state, result.best, ts_s)[1:, 2]
+    if speeds.min() >= v_min_mps and speeds.max() <= v_max_mps:
+        return result
+    return solve_fhocp(problem, config, rng, warm_start)
 
 
 @njit(cache=True)

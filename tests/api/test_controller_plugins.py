@@ -35,14 +35,13 @@ DURATION_S = 25.0
 
 # The plug-in: the VTG-DMPC's FHOCP solved by the PSO through the protocol only (the
 # problem, the warm start and the seeded generator it is handed), without the escape
-# manoeuvres of the built-in controller, searching as the built-in does in hard mode: the
-# plain model first, and again with the speed saturated as the plant's (the problem it is
-# handed) when the best plan leaves [v_min, v_max]. The same source is installed as a
-# module with an entry point for the launch test.
+# manoeuvres of the built-in controller, searching as the built-in does in hard mode
+# (swarm_async.kernel.solve_fhocp_in_speed_band: the plain model first, saturated when the
+# best plan leaves [v_min, v_max]). The same source is installed as a module with an entry
+# point for the launch test.
 PLUGIN_SOURCE = '''
 from swarm_async.controllers import ControlInput, ControlOutput, ControllerSetup
-from swarm_async.kernel import solve_fhocp
-from swarm_async.tick_math import rollout_from
+from swarm_async.kernel import solve_fhocp_in_speed_band
 
 
 class ProtocolPso:
@@ -56,13 +55,8 @@ class ProtocolPso:
 
     def plan(self, inp: ControlInput) -> ControlOutput:
         self.calls += 1
-        problem = inp.problem
-        result = solve_fhocp(problem._replace(speed_saturation=False), self.pso, inp.rng,
-                             inp.previous_plan)
-        if problem.speed_saturation:
-            speeds = rollout_from(problem.state, result.best, inp.ts_s)[1:, 2]
-            if speeds.min() < inp.limits.v_min or speeds.max() > inp.limits.v_max:
-                result = solve_fhocp(problem, self.pso, inp.rng, inp.previous_plan)
+        result = solve_fhocp_in_speed_band(inp.problem, self.pso, inp.rng, inp.previous_plan,
+                                           inp.ts_s, inp.limits.v_min, inp.limits.v_max)
         return ControlOutput(result.best)
 '''
 namespace: dict[str, object] = {}
