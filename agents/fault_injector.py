@@ -44,6 +44,7 @@ from transport.messages import (
     MessageRejected,
     PredictionMsg,
     StateMsg,
+    TargetInfo,
     decode,
     decode_frame,
     encode,
@@ -120,7 +121,7 @@ class _Killed(Exception):
 class Restarter:
     """The world's ``before_tick`` hook in ``run``: at a scheduled restart, a new
     :class:`ScheduledFaultAgent` for that UAV (fresh controller, no stored plan, incarnation
-    + 1) on a new impaired view of the UAV's inner transport; it waits (bounded) until the
+    + 1, the freshest virtual target as a welcome would give it) on a new impaired view of the UAV's inner transport; it waits (bounded) until the
     agent is subscribed and the world has seen it alive, so lockstep runs stay
     deterministic.
 
@@ -128,7 +129,7 @@ class Restarter:
     messages, an ``agent_rejoined`` event) should replace the incarnation kept here.
     """
 
-    def __init__(self, world: Any, make_agent: Callable[[int, int], UavAgent],
+    def __init__(self, world: Any, make_agent: Callable[[int, int, TargetInfo | None], UavAgent],
                  tasks: list[asyncio.Task], agents: dict[int, UavAgent]) -> None:
         self.world = world
         self.make_agent = make_agent
@@ -143,7 +144,8 @@ class Restarter:
         for uav in self.restarts.get(tick, []):
             incarnation = self.world.faults.incarnation(uav, tick)
             self.world.admit(uav, incarnation)
-            agent = self.make_agent(uav, incarnation)
+            # the virtual target a welcome would carry (agents.join): as under launch
+            agent = self.make_agent(uav, incarnation, self.world.freshest_target())
             self.agents[uav] = agent
             self.tasks.append(asyncio.create_task(agent.run(), name=f"uav-{uav}-restart"))
             loop = asyncio.get_running_loop()

@@ -173,11 +173,8 @@ class JoinDesk:
         # from now on only this incarnation's controls count (an older one may still run)
         w.incarnation[msg.sender] = incarnation
         w.admit(msg.sender, incarnation)
-        targets = [r.last.target for r in w.records.values()
-                   if r.last is not None and r.last.target is not None]
-        target = max(targets, key=lambda x: (x.epoch, x.tick)) if targets else None
         return WelcomeMsg(run_id=w.run_id, uav=msg.sender, nonce=msg.nonce, accepted=True,
-                          incarnation=incarnation, tick=w.tick, target=target)
+                          incarnation=incarnation, tick=w.tick, target=w.freshest_target())
 
 
 async def request_join(transport: Transport, scenario: Scenario, uav: int, run_id: str, *,

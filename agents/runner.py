@@ -43,6 +43,7 @@ from swarm_async.summary import RunSummary
 from transport.auth import RunKey, Signer
 from transport.base import Transport
 from transport.memory import MemoryBus, MemoryTransport
+from transport.messages import TargetInfo
 
 __all__ = [
     "RunOutcome",
@@ -145,11 +146,11 @@ async def run_single_process(
         agent_tasks = [asyncio.create_task(a.run(), name=f"uav-{a.uav}") for a in agents]
         if schedule.of_kind("restart"):
 
-            def reincarnate(i: int, incarnation: int) -> UavAgent:
+            def reincarnate(i: int, incarnation: int, target: TargetInfo | None) -> UavAgent:
                 t = agent_transport(agent_inner[i], policy, i, schedule, run_id, close_inner=False)
                 stack.push_async_callback(t.close)
                 return make_agent(scenario, i, t, run_id, executor, plays_faults=schedule,
-                                  incarnation=incarnation)
+                                  incarnation=incarnation, join_target=target)
 
             world.before_tick = Restarter(world, reincarnate, agent_tasks,
                                           {a.uav: a for a in agents})

@@ -178,7 +178,8 @@ def make_agent(
     when woken (``UavAgent(frozen=...)``), as the agent of one process never sees them."""
     if plays_faults is not None:
         return ScheduledFaultAgent(scenario, uav, transport, run_id, executor,
-                                   schedule=plays_faults, incarnation=incarnation)
+                                   schedule=plays_faults, incarnation=incarnation,
+                                   join_target=join_target)
     schedule = FaultSchedule.of(scenario)
     paused = any(uav in f.uavs for f in schedule.of_kind("pause"))
     return UavAgent(scenario, uav, transport, run_id, executor,

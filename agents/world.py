@@ -42,6 +42,7 @@ from transport.messages import (
     ControlMsg,
     MessageRejected,
     StateMsg,
+    TargetInfo,
     TrafficInfo,
     decode,
     encode,
@@ -207,6 +208,13 @@ class World:
             if self._all_answered():
                 self._answered.set()
         self._alive_changed.set()
+
+    def freshest_target(self) -> TargetInfo | None:
+        """The newest virtual target any UAV reported (highest epoch, then tick): what a
+        joining or restarted agent starts from, in every deployment."""
+        targets = [r.last.target for r in self.records.values()
+                   if r.last is not None and r.last.target is not None]
+        return max(targets, key=lambda x: (x.epoch, x.tick)) if targets else None
 
     def admit(self, uav: int, incarnation: int) -> None:
         """Let the liveliness token of ``uav``'s ``incarnation`` count (after an

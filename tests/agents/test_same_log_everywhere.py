@@ -4,7 +4,9 @@ with loss, delay, obstacles and tracker handovers, because every random draw is 
 agent and per link and a lockstep agent waits until its neighbours' messages of the last
 tick have reached its impairment layer; and with a scheduled pause, which the agent of one
 process plays itself and ``launch`` plays with SIGSTOP / SIGCONT: the woken process drops
-the states of its pause that it finds queued, as the agent in one process never saw them."""
+the states of its pause that it finds queued, as the agent in one process never saw them;
+and across a kill and restart, whose new agent starts from the virtual target of the
+world's welcome in every deployment."""
 
 from __future__ import annotations
 
@@ -52,15 +54,23 @@ def write_the_same_log_everywhere(tmp_path: Path, extra: list[str]) -> dict:
     return s_ref
 
 
-#: UAV 2 paused over [50 s, 55 s), as the target reaches the first obstacle
-PAUSE = ["--fault", "kind=pause,uav=2,at_s=50,duration_s=5"]
+#: UAV 3 killed at 20 s and restarted at 35 s (a new agent: ``launch`` a new OS process that
+#: joins, one process a new agent that the world lets in; each starts from the freshest
+#: virtual target the world knows), UAV 2 paused over [50 s, 55 s), as the target reaches
+#: the first obstacle
+PROCESS_FAULTS = ["--fault", "kind=kill,uav=3,at_s=20", "--fault", "kind=restart,uav=3,at_s=35",
+                  "--fault", "kind=pause,uav=2,at_s=50,duration_s=5"]
 
 
 @pytest.mark.zenoh
 @pytest.mark.multiprocess
-def test_memory_zenoh_and_launch_write_the_same_log_also_across_a_pause(tmp_path: Path) -> None:
-    s = write_the_same_log_everywhere(tmp_path, PAUSE)
+def test_memory_zenoh_and_launch_write_the_same_log_across_a_kill_restart_and_a_pause(
+        tmp_path: Path) -> None:
+    s = write_the_same_log_everywhere(tmp_path, PROCESS_FAULTS)
     assert s.uavs["2"].missed_ticks == 10  # ticks 100..109: the pause did happen
+    events = events_of(tmp_path / "memory")
+    assert [(e["tick"], e["incarnation"]) for e in events
+            if e["type"] == "agent_rejoined" and e["uav"] == 3] == [(70, 1)]
 
 
 @pytest.mark.zenoh
