@@ -724,30 +724,23 @@ def scenario_from_bytes(raw: bytes, file: Path | str = "<scenario>") -> Scenario
     folder's ``scenario.json``) and validate the bytes of a scenario file; any input either
     gives a Scenario or raises :class:`ScenarioError` (never another exception)."""
     file = Path(file)
+    kind = "JSON" if file.suffix.lower() == ".json" else "TOML"  # scenario.json: as flown
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         hint = " (it looks like UTF-16)" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else ""
         raise ScenarioError(
-            file, [f"not a UTF-8 TOML file{hint}: byte {exc.start} cannot be decoded"]
+            file, [f"not a UTF-8 {kind} file{hint}: byte {exc.start} cannot be decoded"]
         ) from None
     text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark is harmless
-    if file.suffix.lower() == ".json":  # a results folder's scenario.json: the run as flown
-        try:
-            loaded = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(file, [f"not valid JSON: {exc}"]) from None
-        except RecursionError:
-            raise ScenarioError(file, ["not valid JSON: nested too deeply"]) from None
-        if not isinstance(loaded, dict):
-            raise ScenarioError(file, ["a JSON scenario must be an object"])
-        return parse_scenario(loaded, file)
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(file, [f"not valid TOML: {exc}"]) from None
+        data = json.loads(text) if kind == "JSON" else tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ScenarioError(file, [f"not valid {kind}: {exc}"]) from None
     except RecursionError:
-        raise ScenarioError(file, ["not valid TOML: nested too deeply"]) from None
+        raise ScenarioError(file, [f"not valid {kind}: nested too deeply"]) from None
+    if not isinstance(data, dict):
+        raise ScenarioError(file, [f"a {kind} scenario must be an object"])
     try:
         return parse_scenario(data, file)
     except RecursionError:
