@@ -550,7 +550,9 @@ def solve_fhocp_in_speed_band(
     if not problem.speed_saturation:
         return solve_fhocp(problem, config, rng, warm_start)
     result = solve_fhocp(problem._replace(speed_saturation=False), config, rng, warm_start)
-    speeds = rollout_from(problem.state, result.best, ts_s)[1:, 2]
+    # the unsaturated rollout with its band given (-inf, inf), not omitted: a call that omits
+    # a compiled function's defaults misses numba's fast dispatch (~0.3 ms a call)
+    speeds = rollout_from(problem.state, result.best, ts_s, -math.inf, math.inf)[1:, 2]
     if speeds.min() >= v_min_mps and speeds.max() <= v_max_mps:
         return result
     return solve_fhocp(problem, config, rng, warm_start)
@@ -621,7 +623,6 @@ def _warm_up_tick_path() -> None:
     reachable_keepouts(np.zeros((1, 3, 4)), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.bool_),
                        0, 3, 0.5, np.zeros(2), 0, np.ones(1), np.ones(1), np.ones(1),
                        np.zeros(1, dtype=np.bool_), 1.0)
-    rollout_from(state, np.zeros((2, 2)), 0.5)
     rollout_from(state, np.zeros((2, 2)), 0.5, 10.0, 30.0)
     rk4_step(state, np.zeros(2), 0.5, 4)
     VirtualPath.from_pieces((0.0, 0.0), 0.0, [("line", 10.0), ("arc", 5.0, 1.0)]).evaluate(

@@ -83,7 +83,8 @@ def rollout_from(state: Array, controls: Array, ts: float, v_min: float = -math.
     (Np, 2), as ``numpy.vstack([state, model.rollout(state, controls, ts, (v_min, v_max))])``
     computes it (speeds and headings from cumulative sums of the controls, the speed held in
     [``v_min``, ``v_max``] as the plant holds it, positions from cumulative sums of the
-    previous step's velocity)."""
+    previous step's velocity). Give ``v_min`` and ``v_max`` on a hot path (``-inf, inf`` for
+    no band): a call that omits them takes numba's slow dispatch, some 0.3 ms a call."""
     horizon = controls.shape[0]
     out = np.empty((horizon + 1, 4))
     out[0, :] = state
