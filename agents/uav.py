@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import ValidationError
 
 from agents.coordination import Coordination
 from agents.roles import agent_role
@@ -59,6 +60,7 @@ from transport.messages import (
     decode_broadcast,
     encode,
     encode_prediction,
+    encode_validated,
 )
 
 #: TrafficCountsWire field prefix of each kind of message a UAV broadcasts
@@ -387,6 +389,15 @@ class UavAgent:
         counters = self._network_counters(tick)
         guidance = decision.guidance
         shown_target = obs.target
+        known = self.coord.target_info()
+        try:  # validated, so the whole message is (encode_validated)
+            target = TargetInfo(s=shown_target.s, speed=decision.next_target.speed, tick=tick,
+                                owner=known.owner, epoch=known.epoch)
+            validated = True
+        except ValidationError:  # sent as it is, for the world to reject as it always did
+            target = known.model_copy(
+                update={"s": shown_target.s, "speed": decision.next_target.speed, "tick": tick})
+            validated = False
         control = ControlMsg(
             run_id=self.run_id,
             sender=self.uav,
@@ -398,9 +409,7 @@ class UavAgent:
             cost=decision.cost,
             solve_ms=decision.solve_ms,
             tracker=is_tracker,
-            target=self.coord.target_info().model_copy(
-                update={"s": shown_target.s, "speed": decision.next_target.speed, "tick": tick}
-            ),
+            target=target,
             on_arc=bool(self.coord.path.is_arc(shown_target.s)),
             distance_to_target=None if guidance is None else guidance.distance,
             desired_distance=None if guidance is None else guidance.desired_distance,
@@ -423,7 +432,7 @@ class UavAgent:
         )
         self._pending_handovers = []
         self.rejections = []
-        payload = encode(control)
+        payload = encode_validated(control) if validated else encode(control)
         count("control_messages")
         count("control_bytes", len(payload))
         await self.transport.publish(control_key(self.run_id, self.uav), payload, sent_tick=tick)

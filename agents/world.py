@@ -46,6 +46,7 @@ from transport.messages import (
     TrafficInfo,
     decode,
     encode,
+    encode_validated,
 )
 
 
@@ -438,7 +439,7 @@ class World:
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=vec4(measured[i]), obstacles=seen, traffic=traffic,
                            link_loss=self.env.loss_into(i, self._heard_by(i)))
-            payload = encode(msg)
+            payload = encode_validated(msg)  # every part made by validation
             self._state_payloads[i] = payload
             count("state_messages")
             count("state_bytes", len(payload))

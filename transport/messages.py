@@ -20,6 +20,7 @@ from __future__ import annotations
 import functools
 import json
 import struct
+import threading
 from collections.abc import Iterator
 from typing import Annotated, Any, Literal, TypeVar
 
@@ -382,6 +383,28 @@ def encode(message: Wire) -> bytes:
     return message.model_dump_json().encode("utf-8")
 
 
+#: messages kept by :func:`encode_validated` (a few ticks of a 1,000-UAV swarm's controls and states)
+LOCAL_MESSAGES_SIZE = 8192
+_local_messages: dict[int, tuple[bytes, Wire]] = {}  # id(bytes) -> (those bytes, message)
+_local_lock = threading.Lock()
+
+
+def encode_validated(message: Wire) -> bytes:
+    """:func:`encode` of a message built by validation, all of it (no part of it made by
+    ``model_construct`` or ``model_copy(update=...)``), kept with its bytes (the newest
+    :data:`LOCAL_MESSAGES_SIZE`): a receiver in this process handed these very bytes (the
+    in-memory bus passes the object on) takes the message as it is instead of parsing and
+    validating it again (:func:`decode`). The same message either way: a validated message
+    validates again from its JSON to an equal one (floats written as their shortest
+    round-trip form), and the size, run, sender and horizon checks are still made."""
+    payload = encode(message)
+    with _local_lock:
+        _local_messages[id(payload)] = (payload, message)  # the entry keeps the id unique
+        if len(_local_messages) > LOCAL_MESSAGES_SIZE:
+            del _local_messages[next(iter(_local_messages))]
+    return payload
+
+
 def encode_json(message: Wire) -> bytes:
     """The JSON form of any message (a prediction's states as rows of four numbers)."""
     return message.model_dump_json().encode("utf-8")
@@ -518,6 +541,9 @@ def decode(
     """Validate ``payload`` as ``model`` received on ``key``; raise MessageRejected."""
     if len(payload) > max_bytes:
         raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
+    local = _local_messages.get(id(payload))
+    if local is not None and local[0] is payload and type(local[1]) is model:
+        return _checked(local[1], key, run_id, horizon)
     if is_frame(payload):
         if model is not PredictionMsg:
             raise MessageRejected("malformed", f"a prediction frame where a {model.__name__} "
