@@ -124,6 +124,9 @@ class Coordination:
     # target_info's last answer and what it was made of: (target, owner, epoch, info)
     _target_info: tuple[VirtualTarget, int, int, TargetInfo] | None = field(
         default=None, init=False, repr=False, compare=False)
+    # obstacle_infos' last answer and the obstacle ids it was made of
+    _obstacle_infos: tuple[tuple[int, ...], list[ObstacleInfo]] | None = field(
+        default=None, init=False, repr=False, compare=False)
 
 
     @classmethod
@@ -404,6 +407,11 @@ class Coordination:
         return made[3]
 
     def obstacle_infos(self) -> list[ObstacleInfo]:
-        return [
-            obstacle_info(o) for o in sorted(self.obstacles.values(), key=lambda o: o.id)
-        ]
+        """The known obstacles' wire forms by id (made again only when an obstacle was
+        learnt: an id, once known, keeps its obstacle)."""
+        known = tuple(self.obstacles)
+        made = self._obstacle_infos
+        if made is None or made[0] != known:
+            infos = [obstacle_info(o) for o in sorted(self.obstacles.values(), key=lambda o: o.id)]
+            made = self._obstacle_infos = (known, infos)
+        return list(made[1])

@@ -120,6 +120,13 @@ class World:
         self.rng = world_rng(scenario)
         self.env = Environment(scenario)  # radio links, wind, sensing noise (each maybe off)
         self.obstacles = scenario.obstacles.items
+        # what the obstacle sensing of every tick reads: centres (M, 2) and radii (M,) m, the
+        # wire form of each obstacle, each UAV's detection range m
+        self._obstacle_centres = np.array([o.center_m for o in self.obstacles],
+                                          dtype=float).reshape(len(self.obstacles), 2)
+        self._obstacle_radii = np.array([o.radius_m for o in self.obstacles], dtype=float)
+        self._obstacle_infos = [obstacle_info(o) for o in self.obstacles]
+        self._detection_m = {i: detection_range(scenario, i) for i in self.ids}
         recorder.write_path(nominal_path(scenario).sample(5.0))
         # the path as flown (detours applied), edges and obstacles
         self.scene = scene_of(scenario)
@@ -425,13 +432,13 @@ class World:
         sensed = self._sensed_traffic()
         self.env.link_loss(self.states)
         measured = self.env.measured(self.states)
+        centres, radii, infos = self._obstacle_centres, self._obstacle_radii, self._obstacle_infos
         for i in self.ids:
             state = self.states[i]
-            seen = [
-                obstacle_info(o)
-                for o in self.obstacles
-                if np.hypot(*(np.asarray(o.center_m) - state[:2])) - o.radius_m <= detection_range(sc, i)
-            ]
+            # an obstacle is seen when its edge is within the UAV's detection range
+            offset = centres - state[:2]
+            within = np.hypot(offset[:, 0], offset[:, 1]) - radii <= self._detection_m[i]
+            seen = [infos[m] for m in np.flatnonzero(within).tolist()]
             traffic = [
                 TrafficInfo(uav=j, state=vec4(self.states[j]))
                 for j in sensed[i]
