@@ -28,9 +28,9 @@ from swarm_async.kernel import (
 from swarm_async.model import extrapolate
 from swarm_async.paths import VirtualPath
 from swarm_async.safety import (
-    BACKUP_TIE_M,
     backup_continuation,
     escape_manoeuvres,
+    fallback_choice,
     keepout_radii,
     keepout_radius,
     prediction_staleness_s,
@@ -533,9 +533,11 @@ class LocalController:
         either way, the PSO's best, the rest of the stored plan then a loiter, and the fixed
         escape manoeuvres. They are ranked by their obstacle violation first (the backup
         has none for the obstacles it was checked against: its plan kept out and ended on a
-        clear loiter circle), then by their separation violation, the backup winning ties
-        within ``BACKUP_TIE_M``. Returns the controls and the name of what is flown (never
-        None).
+        clear loiter circle), then by their violation of the other UAVs' keep-outs at the
+        floor radius, then by the whole separation violation (staleness inflation
+        included), the backup winning ties within ``BACKUP_TIE_M``
+        (:func:`swarm_async.safety.fallback_choice`). Returns the controls and the name of
+        what is flown (never None).
         """
         names: list[str] = []
         blocks: list[Array] = []
@@ -559,15 +561,15 @@ class LocalController:
         )
         _, _, obstacle = evaluate_plans(no_traffic, candidates)
         separation = np.maximum(total - obstacle, 0.0)
-        n_backup = 2 if backup is not None else 0
-        chosen = 0
-        for index in range(1, candidates.shape[0]):
-            tie = BACKUP_TIE_M if chosen < n_backup <= index else 0.0
-            if obstacle[index] < obstacle[chosen] - 1e-9 or (
-                obstacle[index] <= obstacle[chosen] + 1e-9
-                and separation[index] < separation[chosen] - tie
-            ):
-                chosen = index
+        # the same keep-outs at the floor radius: what another UAV's plan and measured
+        # state bound, apart from the staleness hedge
+        floor_radius = keepout_radius(self.scenario.mpc.separation_m, self.scenario.safety,
+                                      self.scenario.mpc.limits, 0.0)
+        floor_only = compiled._replace(
+            keepout_radii=np.minimum(compiled.keepout_radii, floor_radius))
+        _, _, floor_total = evaluate_plans(floor_only, candidates)
+        floor = np.maximum(floor_total - obstacle, 0.0)
+        chosen = fallback_choice(obstacle, floor, separation, 2 if backup is not None else 0)
         return candidates[chosen].copy(), names[chosen]
 
     def _shifted(self, stored: StoredPlan, tick: int) -> Array:

@@ -142,6 +142,35 @@ def keepout_radii(
 BACKUP_TIE_M = 1.0
 
 
+def fallback_choice(obstacle_m: Array, floor_m: Array, separation_m: Array, n_backup: int) -> int:
+    """Which of the fallback candidates to fly when none is feasible: their violations of
+    the obstacle keep-outs (``obstacle_m``), of every other UAV's keep-out at the floor radius
+    (``floor_m``: ``separation_m + separation_margin_m`` around each prediction and sensed
+    state, what the other UAV's own plan and its measured state bound) and of the keep-outs
+    as inflated by staleness (``separation_m``, the floor included), m, each (C,); the first
+    ``n_backup`` candidates are the committed backup's continuations.
+
+    Ranked lexicographically: obstacle first, then the floor, then the whole separation
+    violation, the backup winning ties within :data:`BACKUP_TIE_M` at both separation levels.
+    The floor comes before the inflation because the inflation is a hedge on an old
+    prediction, not a position: a candidate that trades a metre inside another UAV's floor
+    for a metre less of some third UAV's inflated stale disc (generated seed 55: UAV 17
+    between an obstacle, the real UAV 1 and UAV 16's 5-tick-old prediction grown to 108 m)
+    walks into the UAV it can see to keep out of one it only guesses at."""
+    chosen = 0
+    for index in range(1, obstacle_m.shape[0]):
+        tie = BACKUP_TIE_M if chosen < n_backup <= index else 0.0
+        if obstacle_m[index] < obstacle_m[chosen] - 1e-9:
+            chosen = index
+        elif obstacle_m[index] <= obstacle_m[chosen] + 1e-9:
+            if floor_m[index] < floor_m[chosen] - tie - 1e-9:
+                chosen = index
+            elif (abs(floor_m[index] - floor_m[chosen]) <= tie + 1e-9
+                  and separation_m[index] < separation_m[chosen] - tie):
+                chosen = index
+    return chosen
+
+
 def backup_continuation(backup: StoredPlanLike, tick: int, limits: LimitsConfig, side: float) -> Array:
     """The committed backup from ``tick`` on (shape (Np, 2)): the rest of its controls, then
     a loiter turn (a = 0, omega = ``side`` * omega_max) for the steps past its end."""

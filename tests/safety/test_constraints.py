@@ -25,6 +25,7 @@ from swarm_async.safety import (
     ESCAPE_NAMES,
     FALLBACK_NAMES,
     escape_manoeuvres,
+    fallback_choice,
     keepout_radii,
     keepout_radius,
     prediction_staleness_s,
@@ -495,3 +496,33 @@ def test_a_plan_inside_the_speed_band_is_the_plain_models_plan_bit_for_bit():
     speeds = rollout(obs.state, plain.best, TS)[:, 2]
     assert LIMITS.v_min <= speeds.min() and speeds.max() <= LIMITS.v_max
     assert decision.plan.controls.tobytes() == plain.best.tobytes()
+
+
+def test_a_fallback_ranks_the_floor_of_the_keepouts_before_their_staleness_inflation():
+    """Among infeasible candidates: obstacle violation first, then the violation of other
+    UAVs' keep-outs at the floor radius (what their plans and measured states bound), then
+    the whole separation violation with the staleness inflation; the committed backup
+    (the first ``n_backup``) wins ties within BACKUP_TIE_M at both separation levels."""
+    # candidate 0: the backup, 48.6 m inside a stale prediction's inflated disc, clear of
+    # every floor; 1: 38.4 m of separation violation, 10 m of it inside a floor
+    assert fallback_choice(np.array([0.0, 0.0]), np.array([0.0, 10.0]), np.array([48.6, 38.4]),
+                           1) == 0
+    # the same candidates ranked by the whole violation alone would fly 1: with equal
+    # floors the whole violation decides, as before
+    assert fallback_choice(np.array([0.0, 0.0]), np.array([0.0, 0.0]), np.array([48.6, 38.4]),
+                           1) == 1
+    # an obstacle metre still outweighs everything
+    assert fallback_choice(np.array([5.0, 0.0]), np.array([0.0, 10.0]), np.array([0.0, 38.4]),
+                           1) == 1
+    # floors within BACKUP_TIE_M of the backup's are a tie: the whole violation decides,
+    # and the backup keeps a tie within BACKUP_TIE_M there too
+    assert fallback_choice(np.array([0.0, 0.0]), np.array([0.8, 0.0]), np.array([2.5, 2.0]),
+                           1) == 0
+    assert fallback_choice(np.array([0.0, 0.0]), np.array([0.8, 0.0]), np.array([9.0, 2.0]),
+                           1) == 1
+    # beyond the tie the lower floor wins, whatever the whole violation
+    assert fallback_choice(np.array([0.0, 0.0]), np.array([1.5, 0.0]), np.array([2.0, 9.0]),
+                           1) == 1
+    # among candidates that are not the backup no tie is given
+    assert fallback_choice(np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.5, 0.4]),
+                           np.array([0.0, 3.0, 9.0]), 0) == 0

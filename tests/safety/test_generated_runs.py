@@ -37,10 +37,12 @@ async def test_a_generated_arrowhead_hears_every_uav_and_keeps_apart(tmp_path: P
 
 
 async def _fly_draw_at_bursty_loss(seed: int, name: str, duration_s: float, tmp_path: Path,
-                                   timeout_s: float) -> tuple[Scenario, RunSummary]:
-    """Generated seed ``seed`` (N 3-10, drawn as ``name``) flown in memory, lockstep, in the
-    sweep cell where it failed: bursty loss 0.3 (mean burst 5), a ``DELAY_TICKS`` delay."""
-    drawn = generate(seed, n_min=3, n_max=10)
+                                   timeout_s: float, n_max: int = 10
+                                   ) -> tuple[Scenario, RunSummary]:
+    """Generated seed ``seed`` (N 3-``n_max``, drawn as ``name``) flown in memory, lockstep,
+    in the sweep cell where it failed: bursty loss 0.3 (mean burst 5), a ``DELAY_TICKS``
+    delay."""
+    drawn = generate(seed, n_min=3, n_max=n_max)
     assert drawn.run.name == name
     scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=0.3,
                               burst_length=5.0, delay_ticks=DELAY_TICKS, duration_s=duration_s)
@@ -79,3 +81,22 @@ async def test_a_ring_squeezed_against_an_obstacle_keeps_its_separation(tmp_path
     assert summary.min_obstacle_clearance_m is not None
     assert summary.min_obstacle_clearance_m >= 0.0
     assert summary.ticks_without_single_tracker == 0
+
+
+async def test_a_fallback_keeps_out_of_a_uav_it_sees_before_a_stale_guess(tmp_path: Path) -> None:
+    """The smallest generated scenario that breached separation after the speed band's fix
+    (issue 18's sweep at N 3-20, bursty 0.3, 2-tick delay: seed 55, `gen55-ring17`): UAV 17,
+    turning north round obstacle 2, had no feasible plan from tick 143: its backup broke only
+    UAV 16's keep-out, a 5-tick-old prediction inflated by staleness to 108 m (and UAV 16's
+    measured state, kept at the floor, was clear). The fallback ranked every candidate by
+    its whole separation violation and flew the PSO's best, a metre less inside the guessed
+    disc for each metre closer to UAV 1, which it could see; UAV 1, also infeasible from
+    tick 149, did the same, and the two came to 56.6 m at tick 155. The fallback now ranks
+    the violation of the keep-outs' floor before their inflation
+    (swarm_async.safety.fallback_choice)."""
+    scenario, summary = await _fly_draw_at_bursty_loss(55, "gen55-ring17", 80.0, tmp_path, 240,
+                                                       n_max=20)
+    assert summary.complete
+    assert summary.safety.fallback_ticks > 0  # the squeeze still happens
+    assert summary.min_separation_m is not None
+    assert summary.min_separation_m >= scenario.mpc.separation_m
