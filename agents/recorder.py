@@ -46,8 +46,8 @@ class Recorder:
 
     def write_rows(self, rows: list[UavTick]) -> None:
         """One ``trajectory.csv`` row per UAV of a tick, by the declared columns."""
-        for row in rows:
-            self._writer.writerow(row_cells(row, self._columns))
+        columns = self._columns
+        self._writer.writerows([row_cells(row, columns) for row in rows])
         self._traj.flush()
 
     def event(self, event: dict[str, Any]) -> None:

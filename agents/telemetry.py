@@ -177,11 +177,15 @@ class RunTelemetry:
         target = last.target if last is not None else None
         counters = last.counters if last is not None else None
         solved = answer is not None and answer.solved
-        vt_xy = self.path.position(target.s) if target is not None else (None, None)
+        # Python floats (numpy's float64 are written the same, slower)
+        vt_xy = (self.path.position(target.s).tolist() if target is not None
+                 else (None, None))
+        px, py, v, theta = state.tolist()
+        a, omega = control.tolist()
         return UavTick(
             tick=tick, t=tick * self.sc.run.ts_s, uav=uav,
-            state=(state[0], state[1], state[2], state[3]),
-            control=(control[0], control[1]),
+            state=(px, py, v, theta),
+            control=(a, omega),
             tracker=tracker, answered=answer is not None, solved=solved,
             fired=tuple(answer.fired) if solved and answer is not None else (),
             target_s=None if target is None else target.s,

@@ -109,11 +109,14 @@ def column_names(declared: tuple[Column, ...] | None = None) -> list[str]:
 
 def format_cell(value: CellValue) -> str:
     """One CSV cell: empty for None, 1/0 for a flag, :func:`format_number` for a float."""
+    kind = type(value)
+    if kind is float:  # most cells (no other test first: a float is neither None nor a bool)
+        return format_number(value)  # type: ignore[arg-type]
     if value is None:
         return ""
-    if isinstance(value, bool):
+    if kind is bool:  # bool has no subclasses
         return "1" if value else "0"
-    if isinstance(value, float):
+    if isinstance(value, float):  # a float subclass (numpy's float64)
         return format_number(value)
     return str(value)
 
