@@ -141,6 +141,8 @@ async def run_single_process(
         world = await stack.enter_async_context(world_of(
             scenario, world_t, out_dir, run_id=run_id, scenario_file=scenario_file,
             transport_name=kind, deployment="single-process", authenticated=signer is not None))
+        if view is NO_VIEW:
+            world.watched = False  # the world is this function's own: nothing else asks
         agents = [make_agent(scenario, i, transports[i], run_id, executor, plays_faults=schedule)
                   for i in ids]
         agent_tasks = [asyncio.create_task(a.run(), name=f"uav-{a.uav}") for a in agents]

@@ -141,6 +141,9 @@ class World:
         self._snapshot_source: SnapshotSource | None = None  # after the last tick served
         self._snapshot: WorldSnapshot | None = None  # built from it when a view asked
         self.snapshot_key: str | None = None  # launch: also publish the snapshot here
+        #: a view may ask for snapshots (False: nothing in the process can, e.g. a batch
+        #: run's world: no snapshot source is kept, and snapshot() stays None)
+        self.watched = True
         self.paused = False  # the dashboard's 'p': hold before the next tick
         self._resumed = asyncio.Event()
         self.faults = FaultSchedule.of(scenario)
@@ -512,6 +515,8 @@ class World:
             self.states[i] = advance_true_state(sc, self.states[i], applied[i], self.rng,
                                                 wind.get(i))
         self.env.wind_step(self.states)
+        if not self.watched and self.snapshot_key is None:
+            return  # nobody can ask for the snapshot of this tick
         with stage("snapshot"):
             self._snapshot_source = self.telemetry.snapshot_source(
                 k, self.states, self._snapshot_uavs(k),
