@@ -436,16 +436,22 @@ class World:
         self.env.link_loss(self.states)
         measured = self.env.measured(self.states)
         centres, radii, infos = self._obstacle_centres, self._obstacle_radii, self._obstacle_infos
+        traffic_infos: dict[int, TrafficInfo] = {}
+
+        def sensed_info(j: int) -> TrafficInfo:
+            """UAV j's true state as sensed: made once a tick, shared by every UAV sensing it."""
+            info = traffic_infos.get(j)
+            if info is None:
+                info = traffic_infos[j] = TrafficInfo(uav=j, state=vec4(self.states[j]))
+            return info
+
         for i in self.ids:
             state = self.states[i]
             # an obstacle is seen when its edge is within the UAV's detection range
             offset = centres - state[:2]
             within = np.hypot(offset[:, 0], offset[:, 1]) - radii <= self._detection_m[i]
             seen = [infos[m] for m in np.flatnonzero(within).tolist()]
-            traffic = [
-                TrafficInfo(uav=j, state=vec4(self.states[j]))
-                for j in sensed[i]
-            ]
+            traffic = [sensed_info(j) for j in sensed[i]]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=vec4(measured[i]), obstacles=seen, traffic=traffic,
                            link_loss=self.env.loss_into(i, self._heard_by(i)))
