@@ -383,7 +383,7 @@ def encode(message: Wire) -> bytes:
     return message.model_dump_json().encode("utf-8")
 
 
-#: messages kept by :func:`encode_validated` (a few ticks of a 1,000-UAV swarm's controls and states)
+#: messages kept by :func:`encode_validated` and not yet received (more: the oldest dropped)
 LOCAL_MESSAGES_SIZE = 8192
 _local_messages: dict[int, tuple[bytes, Wire]] = {}  # id(bytes) -> (those bytes, message)
 _local_lock = threading.Lock()
@@ -391,10 +391,10 @@ _local_lock = threading.Lock()
 
 def encode_validated(message: Wire) -> bytes:
     """:func:`encode` of a message built by validation, all of it (no part of it made by
-    ``model_construct`` or ``model_copy(update=...)``), kept with its bytes (the newest
-    :data:`LOCAL_MESSAGES_SIZE`): a receiver in this process handed these very bytes (the
-    in-memory bus passes the object on) takes the message as it is instead of parsing and
-    validating it again (:func:`decode`). The same message either way: a validated message
+    ``model_construct`` or ``model_copy(update=...)``), kept with its bytes until received
+    (at most :data:`LOCAL_MESSAGES_SIZE`): the first receiver in this process handed these
+    very bytes (the in-memory bus passes the object on) takes the message as it is instead
+    of parsing and validating it again (:func:`decode`; any later one parses them). The same message either way: a validated message
     validates again from its JSON to an equal one (floats written as their shortest
     round-trip form), and the size, run, sender and horizon checks are still made."""
     payload = encode(message)
@@ -541,7 +541,9 @@ def decode(
     """Validate ``payload`` as ``model`` received on ``key``; raise MessageRejected."""
     if len(payload) > max_bytes:
         raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
-    local = _local_messages.get(id(payload))
+    # taken out once received (the one receiver in this process: the world, or the UAV a
+    # state is for), so only the messages on their way are held
+    local = _local_messages.pop(id(payload), None)
     if local is not None and local[0] is payload and type(local[1]) is model:
         return _checked(local[1], key, run_id, horizon)
     if is_frame(payload):

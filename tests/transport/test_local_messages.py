@@ -57,20 +57,28 @@ def test_the_same_bytes_give_the_sent_message_equal_to_what_decoding_them_gives(
 
 
 def test_the_checks_after_parsing_are_still_made_on_a_kept_message() -> None:
-    payload = encode_validated(CONTROL)
     with pytest.raises(MessageRejected) as info:
-        received(ControlMsg, payload, CONTROL_KEY, run_id="run-b")
+        received(ControlMsg, encode_validated(CONTROL), CONTROL_KEY, run_id="run-b")
     assert info.value.reason == "foreign-run"
     with pytest.raises(MessageRejected) as info:
-        received(ControlMsg, payload, "swarm/run-a/uav/3/control")
+        received(ControlMsg, encode_validated(CONTROL), "swarm/run-a/uav/3/control")
     assert info.value.reason == "sender-mismatch"
     with pytest.raises(MessageRejected) as info:
-        decode(ControlMsg, payload, key=CONTROL_KEY, run_id="run-a", max_bytes=65536,
-               horizon=HORIZON + 1)
+        decode(ControlMsg, encode_validated(CONTROL), key=CONTROL_KEY, run_id="run-a",
+               max_bytes=65536, horizon=HORIZON + 1)
     assert info.value.reason == "bad-horizon"
+    payload = encode_validated(CONTROL)
     with pytest.raises(MessageRejected) as info:
         received(ControlMsg, payload, CONTROL_KEY, max_bytes=len(payload) - 1)
     assert info.value.reason == "oversized"
+    assert received(ControlMsg, payload, CONTROL_KEY) is CONTROL  # the size cap keeps it
+
+
+def test_a_kept_message_is_taken_once_then_its_bytes_are_parsed() -> None:
+    payload = encode_validated(STATE)
+    assert received(StateMsg, payload, STATE_KEY) is STATE
+    again = received(StateMsg, payload, STATE_KEY)  # a second receiver of the same bytes
+    assert again is not STATE and again == STATE
 
 
 def test_a_kept_message_is_taken_only_as_its_own_kind() -> None:
@@ -85,7 +93,7 @@ def test_the_kept_messages_are_bounded_and_the_oldest_parsed_again(monkeypatch) 
     monkeypatch.setattr(messages, "_local_messages", {})
     first = encode_validated(STATE)
     kept = [encode_validated(CONTROL) for _ in range(2)]
-    assert len(messages._local_messages) == 2
+    assert len(messages._local_messages) == 2 and all(p == kept[0] for p in kept)
     assert received(StateMsg, first, STATE_KEY) == STATE  # parsed: no longer kept
     assert received(StateMsg, first, STATE_KEY) is not STATE
     assert all(received(ControlMsg, p, CONTROL_KEY) is CONTROL for p in kept)
