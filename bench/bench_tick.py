@@ -72,7 +72,7 @@ import numpy as np  # noqa: E402
 
 from agents.runner import run_single_process  # noqa: E402
 from agents.solver_pool import solver_threads  # noqa: E402
-from swarm_async import controller, stage_clock  # noqa: E402
+from swarm_async import kernel, stage_clock  # noqa: E402
 from swarm_async.formations import block_data  # noqa: E402
 from swarm_async.kernel import solve_fhocp, warm_up  # noqa: E402
 from swarm_async.scenario import Scenario, parse_scenario  # noqa: E402
@@ -83,7 +83,7 @@ LOCKSTEP_DEADLINE_S = 120.0
 
 
 class SolveSampler:
-    """Wraps the controller's ``solve_fhocp`` for the bench: the wall time of every call, and
+    """Wraps ``kernel.solve_fhocp`` (every solve of the controller) for the bench: the wall time of every call, and
     the first ``keep`` problems (with their config and warm start) to solve again alone."""
 
     def __init__(self, keep: int) -> None:
@@ -205,8 +205,9 @@ def measure(n: int, trigger: str, duration: float, keep: int,
     warm_up()
     per_stage_cost = clock_cost_s()
     sampler = SolveSampler(keep)
-    original = controller.solve_fhocp
-    controller.solve_fhocp = sampler  # type: ignore[assignment]
+    # the controller's solves go through kernel.solve_fhocp (solve_fhocp_in_speed_band's)
+    original = kernel.solve_fhocp
+    kernel.solve_fhocp = sampler  # type: ignore[assignment]
     try:
         timer = AuthTimer()
         timer.calibrate()
@@ -215,7 +216,7 @@ def measure(n: int, trigger: str, duration: float, keep: int,
             outcome, wall, loop_cpu, cpu = fly(sc, authenticate)
             stage_clock.disable()
     finally:
-        controller.solve_fhocp = original  # type: ignore[assignment]
+        kernel.solve_fhocp = original  # type: ignore[assignment]
     totals = stage_clock.totals()
     on_loop = stage_clock.totals("MainThread")
     counts = stage_clock.counts()
