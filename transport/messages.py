@@ -17,6 +17,7 @@ JSON.
 
 from __future__ import annotations
 
+import collections
 import functools
 import json
 import struct
@@ -383,9 +384,12 @@ def encode(message: Wire) -> bytes:
     return message.model_dump_json().encode("utf-8")
 
 
-#: messages kept by :func:`encode_validated` and not yet received (more: the oldest dropped)
-LOCAL_MESSAGES_SIZE = 8192
-_local_messages: dict[int, tuple[bytes, Wire]] = {}  # id(bytes) -> (those bytes, message)
+#: messages kept by :func:`encode_validated` and not yet received (more: the oldest
+#: dropped, in O(1)). Bytes that never come back as the same object (an authenticating
+#: layer wraps them, Zenoh copies them) fill it: so few that the messages held stay small
+LOCAL_MESSAGES_SIZE = 512
+# id(bytes) -> (those bytes, message), oldest first
+_local_messages: collections.OrderedDict[int, tuple[bytes, Wire]] = collections.OrderedDict()
 _local_lock = threading.Lock()
 
 
@@ -401,7 +405,7 @@ def encode_validated(message: Wire) -> bytes:
     with _local_lock:
         _local_messages[id(payload)] = (payload, message)  # the entry keeps the id unique
         if len(_local_messages) > LOCAL_MESSAGES_SIZE:
-            del _local_messages[next(iter(_local_messages))]
+            _local_messages.popitem(last=False)
     return payload
 
 

@@ -4,6 +4,8 @@ bytes gives; the size, run, sender and horizon checks are still made."""
 
 from __future__ import annotations
 
+import collections
+
 import numpy as np
 import pytest
 
@@ -90,7 +92,7 @@ def test_a_kept_message_is_taken_only_as_its_own_kind() -> None:
 
 def test_the_kept_messages_are_bounded_and_the_oldest_parsed_again(monkeypatch) -> None:
     monkeypatch.setattr(messages, "LOCAL_MESSAGES_SIZE", 2)
-    monkeypatch.setattr(messages, "_local_messages", {})
+    monkeypatch.setattr(messages, "_local_messages", collections.OrderedDict())
     first = encode_validated(STATE)
     kept = [encode_validated(CONTROL) for _ in range(2)]
     assert len(messages._local_messages) == 2 and all(p == kept[0] for p in kept)
