@@ -448,9 +448,11 @@ class World:
         for i in self.ids:
             state = self.states[i]
             # an obstacle is seen when its edge is within the UAV's detection range
-            offset = centres - state[:2]
-            within = np.hypot(offset[:, 0], offset[:, 1]) - radii <= self._detection_m[i]
-            seen = [infos[m] for m in np.flatnonzero(within).tolist()]
+            seen = []
+            if infos:
+                offset = centres - state[:2]
+                within = np.hypot(offset[:, 0], offset[:, 1]) - radii <= self._detection_m[i]
+                seen = [infos[m] for m in np.flatnonzero(within).tolist()]
             traffic = [sensed_info(j) for j in sensed[i]]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=vec4(measured[i]), obstacles=seen, traffic=traffic,
