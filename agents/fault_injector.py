@@ -121,9 +121,9 @@ class _Killed(Exception):
 class Restarter:
     """The world's ``before_tick`` hook in ``run``: at a scheduled restart, a new
     :class:`ScheduledFaultAgent` for that UAV (fresh controller, no stored plan, incarnation
-    + 1, the freshest virtual target as a welcome would give it) on a new impaired view of the UAV's inner transport; it waits (bounded) until the
-    agent is subscribed and the world has seen it alive, so lockstep runs stay
-    deterministic.
+    + 1, the freshest virtual target as a welcome would give it) on a new impaired view of
+    the UAV's inner transport; it waits (bounded) until the agent is subscribed and the
+    world has seen it alive, so lockstep runs stay deterministic.
 
     Merge point: the rejoin protocol of the multi-host work (incarnation numbers in the
     messages, an ``agent_rejoined`` event) should replace the incarnation kept here.

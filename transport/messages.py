@@ -398,9 +398,10 @@ def encode_validated(message: Wire) -> bytes:
     ``model_construct`` or ``model_copy(update=...)``), kept with its bytes until received
     (at most :data:`LOCAL_MESSAGES_SIZE`): the first receiver in this process handed these
     very bytes (the in-memory bus passes the object on) takes the message as it is instead
-    of parsing and validating it again (:func:`decode`; any later one parses them). The same message either way: a validated message
-    validates again from its JSON to an equal one (floats written as their shortest
-    round-trip form), and the size, run, sender and horizon checks are still made."""
+    of parsing and validating it again (:func:`decode`; any later one parses them). The
+    same message either way: a validated message validates again from its JSON to an equal
+    one (floats written as their shortest round-trip form), and the size, run, sender and
+    horizon checks are still made."""
     payload = encode(message)
     with _local_lock:
         _local_messages[id(payload)] = (payload, message)  # the entry keeps the id unique
@@ -547,7 +548,8 @@ def decode(
         raise MessageRejected("oversized", f"{len(payload)} bytes > {max_bytes} on {key}")
     # taken out once received (the one receiver in this process: the world, or the UAV a
     # state is for), so only the messages on their way are held
-    local = _local_messages.pop(id(payload), None)
+    with _local_lock:  # the same lock as encode_validated's
+        local = _local_messages.pop(id(payload), None)
     if local is not None and local[0] is payload and type(local[1]) is model:
         return _checked(local[1], key, run_id, horizon)
     if is_frame(payload):
