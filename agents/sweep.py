@@ -196,7 +196,6 @@ def sweep(
     done_before = len(mine) - len(todo)
     bar = _Progress(len(mine), done_before,
                     sum(1 for r in store.read() if not r["survived"])) if progress else None
-    recorded = done_before
     flights = fly_each(batch, jobs=jobs, backend=backend, ray_address=ray_address)
     try:
         with contextlib.closing(flights):
@@ -204,16 +203,18 @@ def sweep(
                 run = todo[n]
                 row = row_of(summary, batch[n].scenario, run=run.name, run_index=run.index,
                              cell=run.cell_dict, seed=run.seed)
-                if store.append(row):
-                    recorded += 1
-                    if bar is not None:
-                        bar.advance(failed=not row["survived"])
+                if store.append(row) and bar is not None:
+                    bar.advance(failed=not row["survived"])
     except KeyboardInterrupt:
         if bar is not None:
             bar.stop()
             bar = None
-        # the table of the runs recorded so far, marked incomplete (--resume replaces it)
-        partial = result_of(header, grid, store.read())
+        # the table of the runs recorded so far, marked incomplete (--resume replaces it);
+        # counted from the store, not the loop: Ctrl-C can land between a row's write and
+        # the count that follows it
+        rows = store.read()
+        recorded = len(rows)
+        partial = result_of(header, grid, rows)
         partial["incomplete"] = {"runs_recorded": recorded, "runs_planned": len(mine)}
         if shard != WHOLE:
             partial["shard"] = str(shard)

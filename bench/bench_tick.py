@@ -84,7 +84,8 @@ LOCKSTEP_DEADLINE_S = 120.0
 
 class SolveSampler:
     """Wraps ``kernel.solve_fhocp`` (every solve of the controller) for the bench: the wall
-    time of every call, and the first ``keep`` problems (with their config and warm start) to solve again alone."""
+    time of every call, and the first ``keep`` problems (with their config and warm start)
+    to solve again alone."""
 
     def __init__(self, keep: int) -> None:
         self.keep = keep
