@@ -497,6 +497,35 @@ class FhocpResult:
 _NO_WARM = np.zeros((0, 2))
 
 
+#: a keep-out row is dropped only when every admissible plan stays this much farther than
+#: its radius, m (far above the rounding of a distance)
+_REACH_SLACK_M = 1e-3
+
+
+def within_reach(problem: KernelProblem) -> KernelProblem:
+    """``problem`` without the keep-out rows no plan of the search can come near: those
+    whose position at every step is farther from the UAV now than its radius plus the
+    farthest the UAV can have flown by then. The speed after step i is at most
+    max(v, v_max) + a_max * i * ts (controls in the box, either rollout), so such a row adds
+    exactly 0 m of violation to every plan: the search, its numbers and its result are the
+    same, with the work of the rows that cannot bind left out."""
+    positions = problem.keepout_positions
+    if positions.shape[0] == 0:
+        return problem
+    ts = problem.ts
+    base = max(abs(float(problem.state[2])), problem.v_max)
+    steps = np.arange(positions.shape[1], dtype=np.float64)
+    flown = np.cumsum(ts * (base + problem.a_max * ts * steps))  # after step i, m
+    gaps = np.hypot(positions[:, :, 0] - problem.state[0], positions[:, :, 1] - problem.state[1])
+    # NaN compares False: such a row is kept, as the kernel would see it
+    far = np.all(gaps - flown[None, :] > problem.keepout_radii[:, None] + _REACH_SLACK_M, axis=1)
+    if not far.any():
+        return problem
+    near = ~far
+    return problem._replace(keepout_positions=np.ascontiguousarray(positions[near]),
+                            keepout_radii=np.ascontiguousarray(problem.keepout_radii[near]))
+
+
 def solve_fhocp(
     problem: KernelProblem,
     config: PsoConfig,
@@ -513,7 +542,7 @@ def solve_fhocp(
         n_seeded = max(1, int(round(config.warm_start_fraction * n)))
     history = np.empty(config.iterations + 1)
     best, cost, violation = pso_kernel(
-        problem, solve_key(rng), n, config.iterations, warm, n_seeded,
+        within_reach(problem), solve_key(rng), n, config.iterations, warm, n_seeded,
         float(config.warm_start_spread), float(config.velocity_fraction),
         float(config.inertia_start), float(config.inertia_end), float(config.c1),
         float(config.c2), history,

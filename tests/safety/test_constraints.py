@@ -18,9 +18,12 @@ from swarm_async.kernel import (
     evaluate_plans,
     kernel_problem,
     loiter_violation,
+    pso_kernel,
     solve_fhocp,
+    within_reach,
 )
 from swarm_async.model import rollout
+from swarm_async.pso_stream import solve_key
 from swarm_async.safety import (
     ESCAPE_NAMES,
     FALLBACK_NAMES,
@@ -117,6 +120,50 @@ def test_separation_is_kept_from_another_uavs_prediction():
     assert gaps.min() >= 65.0
     straight = evaluate_plans(kernel_problem(hard), np.zeros((1, NP, 2)))[2][0]
     assert straight > 0  # flying on would have come within 65 m
+
+
+def test_keepouts_out_of_reach_leave_the_search_and_change_no_number():
+    """The search leaves out the keep-out rows that no plan in the box can come near
+    (``within_reach``): on random geometries, near and far rows mixed, every plan of the box
+    (its corners included) gets the same violation and cost to the bit, and the PSO the same
+    plan, as with every row; a row just inside reach stays."""
+    rng = np.random.default_rng(18)
+    dropped = 0
+    config = PsoConfig(particles=20, iterations=15)
+    for trial in range(30):
+        speed = float(rng.uniform(15.0, 40.0))  # above v_max too: the bound takes the larger
+        rows = int(rng.integers(1, 12))
+        start = rng.uniform(-600, 600, (rows, 1, 2))
+        drift = rng.uniform(-40, 40, (rows, 1, 2)) * TS * np.arange(1, NP + 1)[None, :, None]
+        hard = straight_problem(state=np.array([0.0, 0.0, speed, float(rng.uniform(-3, 3))]),
+                                keepout_positions=start + drift,
+                                keepout_radii=rng.uniform(60.0, 120.0, rows),
+                                speed_saturation=bool(trial % 2))
+        full = kernel_problem(hard)
+        kept = within_reach(full)
+        dropped += rows - kept.keepout_radii.shape[0]
+        corners = np.array([[[a, w]] * NP for a in (-LIMITS.a_max, LIMITS.a_max)
+                            for w in (-LIMITS.omega_max, 0.0, LIMITS.omega_max)])
+        plans = np.concatenate([corners, rng.uniform(-1, 1, (40, NP, 2))
+                                * [LIMITS.a_max, LIMITS.omega_max]])
+        for a, b in zip(evaluate_plans(full, plans), evaluate_plans(kept, plans)):
+            assert np.array_equal(a, b)
+        history = np.empty(config.iterations + 1)
+        every_row = pso_kernel(full, solve_key(np.random.default_rng(trial)), config.particles,
+                               config.iterations, np.zeros((0, 2)), 0,
+                               config.warm_start_spread, config.velocity_fraction,
+                               config.inertia_start, config.inertia_end, config.c1, config.c2,
+                               history)
+        # solve_fhocp draws the same key, then searches with within_reach's rows
+        pruned = solve_fhocp(full, config, np.random.default_rng(trial))
+        assert np.array_equal(every_row[0], pruned.best)
+        assert (every_row[1], every_row[2]) == (pruned.cost, pruned.violation)
+    assert dropped > 0  # the far rows were there to drop
+    # a row that a plan at full speed reaches at the last step stays
+    reach = float(np.sum(TS * (LIMITS.v_max + LIMITS.a_max * TS * np.arange(NP))))
+    edge = straight_problem(keepout_positions=np.full((1, NP, 2), [reach + 64.0, 0.0]),
+                            keepout_radii=np.array([65.0]))
+    assert within_reach(kernel_problem(edge)).keepout_radii.shape[0] == 1
 
 
 # terminal loiter --------------------------------------------------------------------------
