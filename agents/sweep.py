@@ -344,6 +344,9 @@ def render_markdown(result: dict[str, Any]) -> str:
         f"settles, keeps {result['separation_m']:g} m separation, enters no obstacle and has "
         "one tracker at every tick. Failures split into safety (separation breach, obstacle "
         "incursion) and liveness (incomplete, never settled, ticks without one tracker); "
+        "*ended in formation*: runs whose every edge is within the settle threshold of its "
+        "length over the last settle-hold seconds (beside the verdict: a run that settled "
+        "once and then lost its shape still counts as settled); "
         "*95 % bound*: the exact (Clopper-Pearson) one-sided upper bound on the cell's "
         "failure rate.",
         "",
@@ -351,9 +354,9 @@ def render_markdown(result: dict[str, Any]) -> str:
         + "".join(f"{head} | " for _, head in extra)
         + "survived | failures safety / liveness | 95 % bound any / safety "
         "| messages lost | solves per UAV | messages per UAV per s "
-        "| steady max distance error m (mean / worst) | min separation m "
-        "| min obstacle clearance m | ticks without one tracker |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else "")
+        "| steady max distance error m (mean / worst) | ended in formation "
+        "| min separation m | min obstacle clearance m | ticks without one tracker |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if with_partition else "")
         + "---|" * len(extra),
     ]
     for c in cells:
@@ -367,7 +370,8 @@ def render_markdown(result: dict[str, Any]) -> str:
             f"{_percent(c['failure_rate_upper_95'])} / "
             f"{_percent(c['safety_failure_rate_upper_95'])} | "
             f"{100 * c['dropped_share']:.0f} % | {c['solves_per_uav']:.0f} | "
-            f"{c['messages_per_uav_per_s']:.2f} | {number(e['mean'])} / {number(e['worst'])} | {number(c['min_separation_m'])} | "
+            f"{c['messages_per_uav_per_s']:.2f} | {number(e['mean'])} / {number(e['worst'])} | "
+            f"{c.get('ended_in_formation', '-')}/{c['runs']} | {number(c['min_separation_m'])} | "
             f"{number(c['min_obstacle_clearance_m'])} | {c['ticks_without_single_tracker']} |"
         )
     disturbed = sum(c.get("runs_with_missed_ticks", 0) for c in cells)

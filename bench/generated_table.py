@@ -5,7 +5,12 @@ or ``<cell>/<run>/``) is judged by ``agents.sweep.verdict``; per cell (the cell'
 name): runs, safety failures (separation breach, obstacle incursion) and liveness failures
 (incomplete, never settled, ticks without one tracker), the exact 95 % upper bound on each
 rate (Clopper-Pearson), worst separation and clearance, fallback ticks, and every failing
-seed with its drawn scenario's name.
+seed with its drawn scenario's name; and how many runs ended in formation (every edge
+within the settle threshold of its length over the last settle-hold seconds, the summary's
+``formation.max_distance_error_final_m``; for a run recorded before that figure existed it
+is computed from the run's ``trajectory.csv`` by the same function) with the median and
+worst of that final error: beside the verdict, which counts a run that settled once and
+then lost its shape for good as settled.
 """
 
 from __future__ import annotations
@@ -15,16 +20,32 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
+
 from agents.sweep import verdict
 from swarm_async.bounds import clopper_pearson_upper
-from swarm_async.scenario import parse_scenario
+from swarm_async.metrics import formation_metrics
+from swarm_async.report.loader import load_run
+from swarm_async.scenario import Scenario, parse_scenario
 from swarm_async.summary import RunSummary
 
 SAFETY = ("separation", "obstacle incursion")
 
 
+def final_distance_error(run: Path, summary: RunSummary, scenario: Scenario) -> float | None:
+    """The worst edge-length error over the run's last settle-hold seconds, m."""
+    if summary.formation.max_distance_error_final_m is not None:
+        return summary.formation.max_distance_error_final_m
+    data = load_run(run)  # a run recorded before the summary kept this figure
+    positions = {i: np.column_stack([u.px, u.py]) for i, u in data.uavs.items()}
+    form = scenario.formation
+    return formation_metrics(data.t, positions, np.zeros(len(data.t)), form.edges,
+                             form.settle_threshold_m, form.settle_hold_s).max_distance_error_final_m
+
+
 def main(argv: list[str]) -> int:
     cells: dict[str, list[tuple[int, str, RunSummary, list[str]]]] = defaultdict(list)
+    finals: dict[str, list[tuple[float | None, float]]] = defaultdict(list)
     ranges: set[str] = set()
     for plan in (p for root in map(Path, argv) for p in root.glob("**/plan.json")):
         name = json.loads(plan.read_text())["header"]["scenario"]  # random-nA-B
@@ -39,9 +60,12 @@ def main(argv: list[str]) -> int:
             scenario = parse_scenario(json.loads((run / "scenario.json").read_text()), str(run))
             seed = int(run.name.rsplit("seed", 1)[1])
             cells[cell].append((seed, scenario.run.name, summary, verdict(summary, scenario)))
+            finals[cell].append((final_distance_error(run, summary, scenario),
+                                 scenario.formation.settle_threshold_m))
     print("| cell | runs | UAVs | safety failures | 95 % bound | liveness failures | 95 % bound "
-          "| worst separation m | worst clearance m | fallback ticks |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| worst separation m | worst clearance m | fallback ticks | ended in formation "
+          "| final distance error m (median / worst) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     failing: list[str] = []
     for cell, runs in sorted(cells.items()):
         n = len(runs)
@@ -54,8 +78,10 @@ def main(argv: list[str]) -> int:
               f"{100 * clopper_pearson_upper(len(safety), n):.2g} % | {len(liveness)} | "
               f"{100 * clopper_pearson_upper(len(liveness), n):.2g} % | "
               f"{min(seps):.1f} | {min(clear):.1f} | "
-              f"{sum(r[2].safety.fallback_ticks for r in runs)} |")
-        failing += [f"- {cell}, seed {s} (`{name}`): {', '.join(p)}" for s, name, _, p in sorted(runs) if p]
+              f"{sum(r[2].safety.fallback_ticks for r in runs)} | "
+              f"{sum(1 for e, limit in finals[cell] if e is not None and e <= limit)}/{n} | "
+              f"{_median_worst([e for e, _ in finals[cell] if e is not None])} |")
+        failing += [f"- {cell}, seed {s} (`{name}`): {', '.join(p)}" for s, name, _, p in sorted(runs, key=lambda r: r[:2]) if p]
     if failing:
         drawn = " or ".join(f"`{r}`" for r in sorted(ranges)) or "the sweep's `--n-range`"
         print(f"\nFailing runs (replay: `swarm-async run SWEEP/RUN/scenario.json`, the run as "
@@ -63,6 +89,10 @@ def main(argv: list[str]) -> int:
               "with the cell's network):\n")
         print("\n".join(failing))
     return 0
+
+
+def _median_worst(values: list[float]) -> str:
+    return f"{float(np.median(values)):.0f} / {max(values):.0f}" if values else "-"
 
 
 if __name__ == "__main__":

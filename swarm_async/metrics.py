@@ -35,6 +35,9 @@ class FormationMetrics:
     rms_distance_error_steady_m: float | None = None
     max_shape_error_steady_m: float | None = None
     max_shape_error_final_m: float | None = None  # over the last ``hold`` s of the run
+    # over the last ``hold`` s of the run: is the formation's shape held at the end (edge
+    # lengths, so a formation turned on an arc still counts), whenever it first settled
+    max_distance_error_final_m: float | None = None
 
     def as_summary(self) -> FormationSummary:
         """The figures ``summary.json`` keeps (its ``formation`` object)."""
@@ -98,6 +101,7 @@ def formation_metrics(
             steady_max_s = float(shape_errors[steady].max())
     final = times >= times[-1] - hold + 1e-9 if len(times) else np.zeros(0, dtype=bool)
     final_max_s = float(shape_errors[final].max()) if final.any() else None
+    final_max_d = float(distance_errors[final].max()) if final.any() else None
     separations = [
         np.hypot(*(positions[a] - positions[b]).T) for a, b in combinations(sorted(positions), 2)
     ]
@@ -115,6 +119,7 @@ def formation_metrics(
         rms_distance_error_steady_m=steady_rms_d,
         max_shape_error_steady_m=steady_max_s,
         max_shape_error_final_m=final_max_s,
+        max_distance_error_final_m=final_max_d,
     )
 
 

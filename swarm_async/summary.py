@@ -109,6 +109,7 @@ class FormationSummary(_Record):
     rms_distance_error_steady_m: float | None = None
     max_shape_error_steady_m: float | None = None
     max_shape_error_final_m: float | None = None
+    max_distance_error_final_m: float | None = None
 
 
 class SafetySummary(_Record):

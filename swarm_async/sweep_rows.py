@@ -94,6 +94,7 @@ METRIC_COLUMNS: tuple[tuple[str, str, Callable[[RunSummary], Any]], ...] = (
     ("steady_max_distance_error_m", "float64", lambda s: s.formation.max_distance_error_steady_m),
     ("steady_max_shape_error_m", "float64", lambda s: s.formation.max_shape_error_steady_m),
     ("final_max_shape_error_m", "float64", lambda s: s.formation.max_shape_error_final_m),
+    ("final_max_distance_error_m", "float64", lambda s: s.formation.max_distance_error_final_m),
     ("min_separation_m", "float64", lambda s: s.min_separation_m),
     ("min_obstacle_clearance_m", "float64", lambda s: s.min_obstacle_clearance_m),
     ("ticks_without_single_tracker", "int64", lambda s: s.ticks_without_single_tracker),
@@ -117,6 +118,11 @@ FAILURE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("never_settled", "bool"), ("problems", "list<string>"),
 )
 
+#: did the run end in formation: every edge within ``formation.settle_threshold_m`` of its
+#: length over the last ``settle_hold_s`` (a figure beside the verdict, not part of it: a
+#: run that settled once and lost its shape for good is still "settled")
+HELD_COLUMN = ("formation_held_at_end", "bool")
+
 #: the one column that depends on the machine (left out when rows are compared)
 WALL_TIME_COLUMN = ("wall_time_s", "float64")
 
@@ -125,7 +131,7 @@ def row_columns(dimension_columns: Sequence[tuple[str, str]]) -> list[tuple[str,
     """Every column of a row, in order: run name, grid position, the sweep's dimensions,
     seed, figures, failures, wall time."""
     return [("run", "string"), ("run_index", "int64"), *dimension_columns, ("seed", "int64"),
-            *((name, kind) for name, kind, _ in METRIC_COLUMNS), *FAILURE_COLUMNS,
+            *((name, kind) for name, kind, _ in METRIC_COLUMNS), HELD_COLUMN, *FAILURE_COLUMNS,
             WALL_TIME_COLUMN]
 
 
@@ -135,6 +141,8 @@ def row_of(summary: RunSummary, scenario: Scenario, *, run: str, run_index: int,
     f = failures_of(summary, scenario)
     row: Row = {"run": run, "run_index": run_index, **cell, "seed": seed}
     row.update({name: get(summary) for name, _, get in METRIC_COLUMNS})
+    final = summary.formation.max_distance_error_final_m
+    row[HELD_COLUMN[0]] = final is not None and final <= scenario.formation.settle_threshold_m
     row.update({"survived": not f.problems, "safety_failure": f.safety,
                 "liveness_failure": f.liveness, "separation_breach": f.separation_breach,
                 "incursion": f.incursion, "incomplete": f.incomplete,
@@ -156,7 +164,7 @@ def cell_statistics(rows: Sequence[Row]) -> dict[str, Any]:
     """The figures of one cell (sweep.json) from its rows, in their seed order."""
 
     def of(column: str) -> Stats:
-        return stats(r[column] for r in rows)
+        return stats(r.get(column) for r in rows)  # .get: rows of a sweep before a column
 
     n = len(rows)
     failing = [r for r in rows if not r["survived"]]
@@ -174,6 +182,8 @@ def cell_statistics(rows: Sequence[Row]) -> dict[str, Any]:
         "settle_time_s": of("settle_time_s").mean_worst(),
         "steady_max_shape_error_m": of("steady_max_shape_error_m").mean_worst(),
         "final_max_shape_error_m": of("final_max_shape_error_m").mean_worst(),
+        "final_max_distance_error_m": of("final_max_distance_error_m").mean_worst(),
+        "ended_in_formation": sum(1 for r in rows if r.get(HELD_COLUMN[0])),
         "fallback_ticks": sum(r["fallback_ticks"] for r in rows),
         "runs_with_missed_ticks": sum(1 for r in rows if r.get("missed_ticks")),
         "steady_max_distance_error_m": of("steady_max_distance_error_m").mean_worst(),

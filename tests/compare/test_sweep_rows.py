@@ -14,7 +14,7 @@ from agents.sweep_store import RowStore
 from swarm_async.bounds import clopper_pearson_upper
 from swarm_async.scenario import load_scenario, with_overrides
 from swarm_async.summary import RunSummary
-from swarm_async.sweep_rows import cell_statistics, failures_of
+from swarm_async.sweep_rows import cell_statistics, failures_of, row_of
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
@@ -108,6 +108,32 @@ def test_cell_counts_safety_and_liveness_apart_with_bounds_worst_case_and_seeds(
     assert cell["settled"] == 99
     assert cell["runs_with_missed_ticks"] == 1
     assert cell["dropped_share"] == pytest.approx(0.1)
+
+
+def test_a_row_says_whether_the_run_ended_in_formation_beside_its_verdict(tmp_path: Path) -> None:
+    from tests.report.conftest import write_synthetic_run
+
+    sc = load_scenario(CASE_A)
+    ok = RunSummary.read(write_synthetic_run(tmp_path / "run") / "summary.json").model_copy(
+        update={"complete": True, "min_separation_m": 100.0, "min_obstacle_clearance_m": None,
+                "ticks_without_single_tracker": 0})
+
+    def ending(final_m: float | None) -> RunSummary:
+        return ok.model_copy(update={"formation": ok.formation.model_copy(
+            update={"settle_time_s": 0.0, "max_distance_error_final_m": final_m})})
+
+    limit = sc.formation.settle_threshold_m
+    rows = [row_of(ending(final), sc, run=f"r{n}", run_index=n, cell={}, seed=n + 1)
+            for n, final in enumerate((limit / 2, limit, 3 * limit, None))]
+    assert [r["formation_held_at_end"] for r in rows] == [True, True, False, False]
+    assert [r["survived"] for r in rows] == [True] * 4  # settled once: not a failure
+    cell = cell_statistics(rows)
+    assert cell["ended_in_formation"] == 2
+    assert cell["final_max_distance_error_m"]["worst"] == 3 * limit
+    # rows of a sweep recorded before the column: counted as not held, no error
+    assert cell_statistics([{k: v for k, v in rows[0].items()
+                             if "final_max_distance" not in k and "held" not in k}]
+                           )["ended_in_formation"] == 0
 
 
 def test_json_lines_rows_without_pyarrow_give_the_same_table_and_survive_a_torn_line(

@@ -61,6 +61,20 @@ def test_a_mirrored_formation_has_no_distance_error_but_a_large_shape_error():
     assert m.max_shape_error_steady_m == pytest.approx(200.0 * math.sin(math.radians(45.0)))
 
 
+def test_a_formation_that_settled_and_then_lost_its_shape_for_good_is_seen_at_the_end():
+    """Settled at t = 0 (in formation for the first 20 s), then the edge drifts 1 m a tick
+    to 120 m long: the settle time says 0 s, the final figure the 100-120 m of the last
+    10 s (what ``formation_held_at_end`` of a sweep row is judged on)."""
+    error = np.concatenate([np.zeros(40), np.arange(1.0, 121.0)])
+    m = formation_metrics(*pair(error), [EDGE], threshold=20.0, hold=10.0)
+    assert m.settle_time_s == 0.0
+    assert m.max_distance_error_final_m == pytest.approx(120.0)
+    assert m.as_summary().max_distance_error_final_m == m.max_distance_error_final_m
+    held = formation_metrics(*pair(np.concatenate([np.full(40, 30.0), np.full(40, 2.0)])),
+                             [EDGE], threshold=20.0, hold=10.0)
+    assert held.max_distance_error_final_m == pytest.approx(2.0)
+
+
 def test_never_settled_or_too_short_leaves_the_after_settle_figures_null():
     never = formation_metrics(*pair(np.full(100, 50.0)), [EDGE])
     assert never.settle_time_s is None and never.max_distance_error_steady_m is None
