@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -66,6 +67,9 @@ MAX_HALF_WIDTH_M = 450.0
 #: a UAV at most this share of the arc radius off the path: 25 (1 +- 0.25) in [15, 35] m/s
 ARC_WIDTH_SHARE = 0.25
 ARC_RADIUS_RANGE_M = (600.0, 1500.0)
+#: no arc wider than this: a formation too deep to turn on it inside the speed band is not
+#: drawn for that N (as one too wide is not)
+MAX_ARC_RADIUS_M = 3000.0
 ARC_TURN_RANGE_DEG = (30.0, 150.0)
 MAX_OBSTACLES = 3
 
@@ -161,6 +165,44 @@ def _tree(n: int, spacing: float, rng: np.random.Generator) -> tuple[Slots, Edge
     return slots, edges, 1
 
 
+def slot_speed_ratio(along_m: float, left_m: float, radius_m: float) -> float:
+    """How fast a slot must fly, as a share of the formation's speed, while the formation
+    turns on an arc of ``radius_m`` (either way) as one rigid body about its tracker: the
+    slot ``along_m`` ahead of the tracker and ``left_m`` to its left (formation frame, m)
+    moves at v t + omega z x r, omega = v / r, so |v_slot| / v = hypot(1 -+ left / r,
+    along / r). The larger of the two turns; depth (``along_m``) counts as well as width:
+    the tail of a column 2 km long swings around the arc at three times the cruise speed on a
+    600 m arc."""
+    return math.hypot(1.0 + abs(left_m) / radius_m, along_m / radius_m)
+
+
+def arc_radius_floor(offsets: Sequence[tuple[float, float]], floor_m: float) -> float:
+    """The smallest arc radius, m (at least ``floor_m``), on which every slot of
+    ``offsets`` (along, left of the tracker, m) keeps ``slot_speed_ratio`` within
+    1 + ARC_WIDTH_SHARE (and, with r >= width / ARC_WIDTH_SHARE, above 1 - ARC_WIDTH_SHARE)."""
+    def fits(r: float) -> bool:
+        return all(slot_speed_ratio(x, y, r) <= 1.0 + ARC_WIDTH_SHARE + 1e-12 for x, y in offsets)
+
+    low = max(floor_m, max((abs(y) for _, y in offsets), default=0.0) / ARC_WIDTH_SHARE)
+    if fits(low):  # the width's floor already holds: the draw of a formation that is not deep
+        return low
+    high = 2.0 * low
+    while not fits(high):
+        high *= 2.0
+    for _ in range(60):  # the ratio falls as r grows: bisect to a metre
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if fits(mid) else (mid, high)
+        if high - low < 0.5:
+            break
+    return high
+
+
+def _offsets(slots: Slots, apex: int) -> list[tuple[float, float]]:
+    """Each slot's offset from the apex (along, left; m)."""
+    ax, ay = slots[apex]
+    return [(x - ax, y - ay) for x, y in slots.values()]
+
+
 def _min_gap(slots: Slots) -> float:
     xy = np.array(list(slots.values()), dtype=float)
     d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
@@ -202,11 +244,14 @@ def _formation(
         for _ in range(TRIES_PER_KIND):
             spacing = float(rng.uniform(*SPACING_RANGE_M))
             slots, edges, apex = _build(kind, n, spacing, rng)
-            if _half_width(slots) <= MAX_HALF_WIDTH_M and _min_gap(slots) >= MIN_SLOT_GAP_M:
+            if (_half_width(slots) <= MAX_HALF_WIDTH_M and _min_gap(slots) >= MIN_SLOT_GAP_M
+                    and arc_radius_floor(_offsets(slots, apex), ARC_RADIUS_RANGE_M[0])
+                    <= MAX_ARC_RADIUS_M):
                 return kind, spacing, slots, edges, apex
-        kinds.remove(kind)  # too wide (or too tight) for this N: draw another kind
+        kinds.remove(kind)  # too wide, deep (or tight) for this N: draw another kind
     raise GeneratorError(
-        f"formation: no {only} of {n} UAVs fits {MAX_HALF_WIDTH_M:g} m either side of its axis"
+        f"formation: no {only} of {n} UAVs fits {MAX_HALF_WIDTH_M:g} m either side of its axis "
+        f"and turns inside the speed band on an arc of {MAX_ARC_RADIUS_M:g} m"
     )
 
 
@@ -219,10 +264,9 @@ def _edge_tables(slots: Slots, edges: Edges) -> list[dict[str, Any]]:
     return out
 
 
-def _segments(rng: np.random.Generator, half_width: float, omega_max: float,
-              v_cruise: float, arcs: int | None) -> list[dict[str, Any]]:
-    r_floor = max(ARC_RADIUS_RANGE_M[0], half_width / ARC_WIDTH_SHARE,
-                  v_cruise / (0.5 * omega_max))
+def _segments(rng: np.random.Generator, offsets: Sequence[tuple[float, float]],
+              omega_max: float, v_cruise: float, arcs: int | None) -> list[dict[str, Any]]:
+    r_floor = arc_radius_floor(offsets, max(ARC_RADIUS_RANGE_M[0], v_cruise / (0.5 * omega_max)))
     segs: list[dict[str, Any]] = [{"kind": "line", "length_m": round(float(rng.uniform(1500.0, 2200.0)), 1)}]
     drawn = int(rng.integers(1, 4))
     arcs = drawn if arcs is None else arcs
@@ -286,7 +330,7 @@ def generate_data(
     mpc = json.loads(json.dumps(WEDGE5_MPC))
     limits = mpc["limits"]
     v_cruise = float(mpc["v_cruise_mps"])
-    segments = _segments(rng, _half_width(slots), float(limits["omega_max"]), v_cruise, arcs)
+    segments = _segments(rng, _offsets(slots, apex), float(limits["omega_max"]), v_cruise, arcs)
     uavs = []
     for i in sorted(slots):
         x, y = slots[i]
@@ -371,7 +415,12 @@ def flyable_problems(scenario: Scenario) -> list[str]:
             if gap < 0:
                 problems.append(f"UAV {i} starts inside obstacle {o.id}'s avoidance circle")
     tracker = starts[scenario.vtg.default_tracker]
-    half = max(abs(float(p[1] - tracker[1])) for p in starts.values()) + START_JITTER_M
+    heading = math.radians(scenario.vtg.start_heading_deg)
+    along_axis = np.array([math.cos(heading), math.sin(heading)])
+    left_axis = np.array([-math.sin(heading), math.cos(heading)])
+    offsets = [(abs(float((p - tracker) @ along_axis)) + START_JITTER_M,
+                abs(float((p - tracker) @ left_axis)) + START_JITTER_M) for p in starts.values()]
+    half = max(y for _, y in offsets)
     for seg in scenario.vtg.segments:
         if seg.kind != "arc":
             continue
@@ -380,6 +429,10 @@ def flyable_problems(scenario: Scenario) -> list[str]:
             problems.append(f"arc r = {r:.0f} m needs {v / r:.3f} rad/s at cruise")
         if v * (r + half) / r > lim.v_max or v * (r - half) / r < lim.v_min:
             problems.append(f"arc r = {r:.0f} m: a UAV {half:.0f} m off the path leaves the speed band")
+        fastest = max(slot_speed_ratio(x, y, r) for x, y in offsets) * v
+        if fastest > lim.v_max:
+            problems.append(f"arc r = {r:.0f} m: turning as one formation, a slot must fly "
+                            f"{fastest:.0f} m/s (v_max {lim.v_max:g})")
     return problems
 
 

@@ -20,6 +20,7 @@ from swarm_async.scenario_gen import (
     generate_data,
     generated_toml,
     flyable_problems,
+    slot_speed_ratio,
 )
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
@@ -43,6 +44,25 @@ def test_every_draw_validates_and_is_flyable(seed: int, n_min: int, extra: int) 
     for seg in sc.vtg.segments:
         if seg.kind == "arc":
             assert v / seg.radius_m <= lim.omega_max / 2
+
+
+def test_a_formation_turning_as_one_body_asks_its_deep_slots_for_more_speed() -> None:
+    """Rigid rotation about the tracker at omega = v / r: a slot 600 m behind on a 600 m arc
+    flies hypot(1, 1) v; one 150 m to the outside of the turn (1 + 1/4) v. A column of 12
+    (liveness finding, generated seed 4 before this rule: 1.6 km deep, arcs of 733 and 918 m,
+    the tail asked for 75 m/s against v_max 35, its formation never re-formed, soft mode
+    too) is now drawn with arcs it can turn on, and the old arcs are named unflyable."""
+    assert slot_speed_ratio(-600.0, 0.0, 600.0) == pytest.approx(math.sqrt(2.0))
+    assert slot_speed_ratio(0.0, 150.0, 600.0) == pytest.approx(1.25)
+    assert slot_speed_ratio(0.0, -150.0, 600.0) == pytest.approx(1.25)  # the other turn
+    column = generate(4, n_min=12, n_max=12, formation="column")
+    assert flyable_problems(column) == []
+    v_max = column.mpc.limits.v_max
+    tight = column.model_copy(update={"vtg": column.vtg.model_copy(update={"segments": [
+        seg.model_copy(update={"radius_m": 733.0}) if seg.kind == "arc" else seg
+        for seg in column.vtg.segments]})})
+    problems = flyable_problems(tight)
+    assert problems and all(f"(v_max {v_max:g})" in p for p in problems), problems
 
 
 @settings(max_examples=25, deadline=None)

@@ -494,9 +494,7 @@ def test_a_plan_that_brakes_below_v_min_is_judged_as_the_plant_flies_it():
     60 m, was feasible, was committed as the backup, and could not be flown: at v_min it
     passes 1.4 m inside obstacle 1's keep-out and ends on a circle 1.4 m short of clear.
     Now the rollout saturates the speed as the plant does, in hard mode."""
-    from swarm_async.scenario_gen import generate
-
-    scenario = generate(64, n_min=3, n_max=10)
+    scenario = load_scenario(ROOT / "tests" / "safety" / "generated" / "gen64-ring7.toml")
     assert scenario.run.name == "gen64-ring7"
     ctrl = LocalController(6, scenario, np.random.default_rng(1))
     obs = Observation(208, GEN64_UAV6_STATE, {}, nominal_path(scenario),

@@ -9,7 +9,7 @@ import asyncio
 from pathlib import Path
 
 from agents.runner import run_single_process
-from swarm_async.scenario import Scenario, with_overrides
+from swarm_async.scenario import Scenario, load_scenario, with_overrides
 from swarm_async.scenario_gen import generate
 from swarm_async.summary import RunSummary
 
@@ -36,14 +36,17 @@ async def test_a_generated_arrowhead_hears_every_uav_and_keeps_apart(tmp_path: P
         assert uav.traffic.predictions_received >= others * (summary.ticks - DELAY_TICKS - 2), uid
 
 
+#: generated draws kept as flown (the generator's arcs changed after they failed)
+DRAWS = Path(__file__).parent / "generated"
+
+
 async def _fly_draw_at_bursty_loss(seed: int, name: str, duration_s: float, tmp_path: Path,
-                                   timeout_s: float, n_max: int = 10
-                                   ) -> tuple[Scenario, RunSummary]:
-    """Generated seed ``seed`` (N 3-``n_max``, drawn as ``name``) flown in memory, lockstep,
-    in the sweep cell where it failed: bursty loss 0.3 (mean burst 5), a ``DELAY_TICKS``
-    delay."""
-    drawn = generate(seed, n_min=3, n_max=n_max)
-    assert drawn.run.name == name
+                                   timeout_s: float) -> tuple[Scenario, RunSummary]:
+    """Generated seed ``seed`` (drawn as ``name``, kept in ``DRAWS``) flown in memory,
+    lockstep, in the sweep cell where it failed: bursty loss 0.3 (mean burst 5), a
+    ``DELAY_TICKS`` delay."""
+    drawn = load_scenario(DRAWS / f"{name}.toml")
+    assert (drawn.run.name, drawn.run.seed) == (name, seed)
     scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=0.3,
                               burst_length=5.0, delay_ticks=DELAY_TICKS, duration_s=duration_s)
     async with asyncio.timeout(timeout_s):
@@ -94,8 +97,7 @@ async def test_a_fallback_keeps_out_of_a_uav_it_sees_before_a_stale_guess(tmp_pa
     tick 149, did the same, and the two came to 56.6 m at tick 155. The fallback now ranks
     the violation of the keep-outs' floor before their inflation
     (swarm_async.safety.fallback_choice)."""
-    scenario, summary = await _fly_draw_at_bursty_loss(55, "gen55-ring17", 80.0, tmp_path, 240,
-                                                       n_max=20)
+    scenario, summary = await _fly_draw_at_bursty_loss(55, "gen55-ring17", 80.0, tmp_path, 240)
     assert summary.complete
     assert summary.safety.fallback_ticks > 0  # the squeeze still happens
     assert summary.min_separation_m is not None
