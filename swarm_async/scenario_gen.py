@@ -9,8 +9,8 @@
   ``block`` (rows of up to 5), ``ring`` (the apex at the front of a circle) or ``tree``
   (slots on a lattice, each UAV joined to a random nearby UAV already placed), with N
   UAVs (``n_min`` .. ``n_max``, default 3..50) ``spacing`` 130-190 m apart. A kind whose
-  width would leave the speed band on the drawn arcs is not drawn for that N
-  (:data:`MAX_HALF_WIDTH_M`). Edges form a spanning tree rooted at the apex (the ring also
+  width would leave the speed band on the drawn arcs, or whose depth would need arcs wider
+  than :data:`MAX_ARC_RADIUS_M`, is not drawn for that N (:data:`MAX_HALF_WIDTH_M`). Edges form a spanning tree rooted at the apex (the ring also
   closes its circle), each with the distance and bearing of its two slots. The apex is the
   default tracker.
 * **path**: a first line of 1500-2200 m (the formation forms before anything happens), then
@@ -24,10 +24,13 @@
   with the scenario's seed, as many as the path has room for.
 * **duration**: the time the virtual target needs to fly the path less 700 m, at cruise.
 
-Flyable by construction: every arc has radius r >= v_cruise / (0.5 omega_max) and
-r >= MAX_HALF_WIDTH_M / ARC_WIDTH_SHARE, so a UAV w <= r * ARC_WIDTH_SHARE off the path
-flies the arc at v_cruise (r +- w) / r inside [v_min, v_max] with room to correct
-(:func:`flyable_problems` checks it and the tests check it on every draw). Pure: same seed,
+Flyable by construction: every arc has radius r >= v_cruise / (0.5 omega_max), and the
+formation, which turns on it as one body about its tracker, keeps every slot within
+(1 +- ARC_WIDTH_SHARE) v_cruise: a slot w to the side and l ahead or behind flies
+hypot(1 -+ w / r, l / r) v_cruise (:func:`slot_speed_ratio`, :func:`arc_radius_floor`; a
+formation that would need an arc wider than MAX_ARC_RADIUS_M is not drawn), inside
+[v_min, v_max] with room to correct (:func:`flyable_problems` checks it and the tests check
+it on every draw). Pure: same seed,
 same scenario. MPC, PSO, trigger and safety settings are wedge5's (hard mode).
 """
 
@@ -51,8 +54,8 @@ from swarm_async.obstacle_fields import ObstacleFieldError, random_obstacles
 from swarm_async.scenario import Scenario, parse_scenario
 
 __all__ = [
-    "FORMATION_KINDS", "GeneratorError", "generate", "generate_data", "generated_toml",
-    "flyable_problems",
+    "FORMATION_KINDS", "GeneratorError", "arc_radius_floor", "generate", "generate_data",
+    "generated_toml", "flyable_problems", "slot_speed_ratio",
 ]
 
 #: spawn key of the generator's stream of the seed (3 is the obstacle field's)
