@@ -28,6 +28,7 @@ from swarm_async.metrics import formation_metrics
 from swarm_async.report.loader import load_run
 from swarm_async.scenario import Scenario, parse_scenario
 from swarm_async.summary import RunSummary
+from swarm_async.sweep_rows import held_formation
 
 SAFETY = ("separation", "obstacle incursion")
 
@@ -45,7 +46,7 @@ def final_distance_error(run: Path, summary: RunSummary, scenario: Scenario) -> 
 
 def main(argv: list[str]) -> int:
     cells: dict[str, list[tuple[int, str, RunSummary, list[str]]]] = defaultdict(list)
-    finals: dict[str, list[tuple[float | None, float]]] = defaultdict(list)
+    finals: dict[str, list[tuple[float | None, bool]]] = defaultdict(list)  # error, held
     ranges: set[str] = set()
     for plan in (p for root in map(Path, argv) for p in root.glob("**/plan.json")):
         name = json.loads(plan.read_text())["header"]["scenario"]  # random-nA-B
@@ -60,8 +61,8 @@ def main(argv: list[str]) -> int:
             scenario = parse_scenario(json.loads((run / "scenario.json").read_text()), str(run))
             seed = int(run.name.rsplit("seed", 1)[1])
             cells[cell].append((seed, scenario.run.name, summary, verdict(summary, scenario)))
-            finals[cell].append((final_distance_error(run, summary, scenario),
-                                 scenario.formation.settle_threshold_m))
+            final = final_distance_error(run, summary, scenario)
+            finals[cell].append((final, held_formation(final, scenario)))
     print("| cell | runs | UAVs | safety failures | 95 % bound | liveness failures | 95 % bound "
           "| worst separation m | worst clearance m | fallback ticks | ended in formation "
           "| final distance error m (median / worst) |")
@@ -79,7 +80,7 @@ def main(argv: list[str]) -> int:
               f"{100 * clopper_pearson_upper(len(liveness), n):.2g} % | "
               f"{min(seps):.1f} | {min(clear):.1f} | "
               f"{sum(r[2].safety.fallback_ticks for r in runs)} | "
-              f"{sum(1 for e, limit in finals[cell] if e is not None and e <= limit)}/{n} | "
+              f"{sum(1 for _, held in finals[cell] if held)}/{n} | "
               f"{_median_worst([e for e, _ in finals[cell] if e is not None])} |")
         failing += [f"- {cell}, seed {s} (`{name}`): {', '.join(p)}" for s, name, _, p in sorted(runs, key=lambda r: r[:2]) if p]
     if failing:

@@ -22,7 +22,7 @@ from swarm_async.scenario import Scenario
 from swarm_async.summary import RunSummary
 
 __all__ = ["CONFIDENCE", "METRIC_COLUMNS", "RunFailures", "cell_statistics", "failures_of",
-           "row_columns", "row_of", "verdict"]
+           "held_formation", "row_columns", "row_of", "verdict"]
 
 #: the confidence of the per-cell upper bounds on failure rates
 CONFIDENCE = 0.95
@@ -50,6 +50,14 @@ class RunFailures:
     def liveness(self) -> bool:
         """A liveness failure: incomplete, never settled, or ticks without one tracker."""
         return self.incomplete or self.never_settled or self.tracker_gap_ticks > 0
+
+
+def held_formation(final_distance_error_m: float | None, scenario: Scenario) -> bool:
+    """Did a run end in formation: its worst edge-length error over the last settle-hold
+    seconds (``formation.max_distance_error_final_m``) within the scenario's
+    ``formation.settle_threshold_m`` (no figure: no)."""
+    return (final_distance_error_m is not None
+            and final_distance_error_m <= scenario.formation.settle_threshold_m)
 
 
 def failures_of(summary: RunSummary, scenario: Scenario) -> RunFailures:
@@ -141,8 +149,7 @@ def row_of(summary: RunSummary, scenario: Scenario, *, run: str, run_index: int,
     f = failures_of(summary, scenario)
     row: Row = {"run": run, "run_index": run_index, **cell, "seed": seed}
     row.update({name: get(summary) for name, _, get in METRIC_COLUMNS})
-    final = summary.formation.max_distance_error_final_m
-    row[HELD_COLUMN[0]] = final is not None and final <= scenario.formation.settle_threshold_m
+    row[HELD_COLUMN[0]] = held_formation(summary.formation.max_distance_error_final_m, scenario)
     row.update({"survived": not f.problems, "safety_failure": f.safety,
                 "liveness_failure": f.liveness, "separation_breach": f.separation_breach,
                 "incursion": f.incursion, "incomplete": f.incomplete,
