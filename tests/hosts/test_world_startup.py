@@ -18,7 +18,10 @@ from tests.hosts.conftest import Procs, wait_for
 from tests.hosts.test_loopback import start_router, uav_args, world_args
 from transport.memory import MemoryBus, MemoryTransport
 
-STARTUP_S = 4.0
+#: long enough for the UAV processes that do come to start (imports, the compiled kernels
+#: loaded, a Zenoh session) and join on a loaded two-core machine: at 4 s, UAVs 1 and 2
+#: once missed it under the suite's two workers and were named missing with UAV 3
+STARTUP_S = 10.0
 #: beyond the startup timeout: process start (imports), Zenoh session, writing the results
 #: folder, on a loaded two-core machine
 SLACK_S = 15.0
@@ -41,7 +44,7 @@ def test_a_world_missing_a_uav_exits_1_naming_it_and_the_refused_join(
     assert time.monotonic() - started < STARTUP_S + SLACK_S
     log = procs.log("world")
     assert code == 1, log
-    assert "error: UAV 3 did not join within 4 s (--startup-timeout)" in log, log
+    assert f"error: UAV 3 did not join within {STARTUP_S:g} s (--startup-timeout)" in log, log
     assert "joins refused: UAV 3: scenario hash" in log, log
     assert "Traceback" not in log
     assert procs.wait("uav-3", 30) == 2  # refused: exit 2, as before
