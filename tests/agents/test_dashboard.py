@@ -371,18 +371,19 @@ def test_keys_quit_pause_and_modes() -> None:
 
 async def test_pause_holds_a_realtime_run(tmp_path: Path) -> None:
     """``p`` (World.set_paused) holds the world at a tick boundary; resumed, the run ends
-    complete with every tick."""
-    sc = example1(duration_s=4.0, clock="realtime", speed=8.0)
+    complete with every tick. Forty ticks, so a world that is behind its schedule (a
+    loaded machine rushes the ticks it owes) cannot finish before the key is honoured."""
+    sc = example1(duration_s=20.0, clock="realtime", speed=8.0)
     async with asyncio.timeout(60), world_and_agents(sc, tmp_path, "pause") as (world, tasks):
         world_task = asyncio.create_task(world.run())
         view = Dashboard(world.snapshot, live=False, progress=False,
                          on_pause=world.set_paused)
-        while (snap := world.snapshot()) is None or snap.tick < 2:
+        while (snap := world.snapshot()) is None or snap.tick < 1:
             await asyncio.sleep(0.01)
         view.key("p")
         await asyncio.sleep(0.3)  # let the tick under way finish
         held = world.snapshot_now().tick
-        assert world.snapshot_now().paused is True
+        assert world.snapshot_now().paused is True and held < sc.run.ticks - 1
         await asyncio.sleep(1.0)  # 16 ticks at speed 8
         assert world.snapshot_now().tick == held
         view.key("p")
