@@ -35,6 +35,7 @@ from swarm_async.safety import (
     keepout_radius,
     prediction_staleness_s,
     staleness_radius,
+    step_margins,
 )
 from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.stage_clock import stage
@@ -393,6 +394,7 @@ class LocalController:
                 np.concatenate(blocks) if blocks else np.zeros((0, horizon, 2))
             ),
             "keepout_radii": np.concatenate(radii) if radii else np.array([]),
+            "keepout_step_margins": step_margins(safety, horizon, ts),
             "terminal_loiter": safety.terminal_loiter,
             "speed_saturation": True,
         }
@@ -565,8 +567,9 @@ class LocalController:
         # state bound, apart from the staleness hedge
         floor_radius = keepout_radius(self.scenario.mpc.separation_m, self.scenario.safety,
                                       self.scenario.mpc.limits, 0.0)
-        floor_only = compiled._replace(
-            keepout_radii=np.minimum(compiled.keepout_radii, floor_radius))
+        floor_only = compiled._replace(  # nor the tightening: a hedge, as the inflation is
+            keepout_radii=np.minimum(compiled.keepout_radii, floor_radius),
+            keepout_step_margins=np.zeros_like(compiled.keepout_step_margins))
         _, _, floor_total = evaluate_plans(floor_only, candidates)
         floor = np.maximum(floor_total - obstacle, 0.0)
         chosen = fallback_choice(obstacle, floor, separation, 2 if backup is not None else 0)

@@ -12,6 +12,13 @@ buy an intrusion:
   at constant speed and heading); for a stale prediction the distance grows by the
   staleness radius r(tau_j) (:func:`staleness_radius`, capped), up to the distance the UAV
   is from that prediction now (:func:`keepout_radius`);
+- **tightening** (``separation_tightening_mps`` = beta, off by default): the keep-out from
+  another UAV at step k, (k + 1) Ts ahead, is larger by beta (k + 1) Ts
+  (:func:`step_margins`), constraint tightening as in Richards and How's robust distributed
+  MPC. A plan feasible now then leaves room for the other UAVs to change their plans by up
+  to beta Ts at every step before the next tick, and two UAVs that converge start to keep
+  apart while a feasible way out still exists, instead of when neither has one (the squeeze
+  of the generated seeds 76, 152, 44, 234 and 242);
 - **terminal loiter**: the plan's end state must admit a loiter circle (a = 0, omega =
   +-omega_max, radius v_end / omega_max) on at least one side that keeps out of every known
   obstacle's keep-out disc. That circle is a trajectory of the same model, so if the plan
@@ -66,6 +73,12 @@ def staleness_radius(tau_s: float, limits: LimitsConfig, cap_m: float = np.inf) 
     tau = max(0.0, float(tau_s))
     growth = (limits.a_max + limits.v_max * limits.omega_max) * tau * tau
     return float(min(cap_m, 2.0 * limits.v_max * tau, growth))
+
+
+def step_margins(config: SafetyConfig, horizon: int, ts: float) -> Array:
+    """The tightening added to every keep-out from another UAV at each horizon step, m,
+    shape (horizon,): beta (k + 1) Ts for step k (beta = ``separation_tightening_mps``)."""
+    return config.separation_tightening_mps * ts * np.arange(1, horizon + 1, dtype=np.float64)
 
 
 def prediction_staleness_s(age_ticks: int, ts: float) -> float:

@@ -433,6 +433,12 @@ class SafetyConfig(Strict):
     uncertainty_max_m: NonNegFloat = Field(
         default=50.0, description="cap on the staleness radius r(age), m"
     )
+    separation_tightening_mps: Annotated[float, Field(ge=0.0, le=50.0)] = Field(
+        default=0.0,
+        description="constraint tightening: every keep-out from another UAV grows by this "
+        "much per second of lookahead (at step k, (k + 1) Ts ahead: + this x (k + 1) Ts), m/s; "
+        "room for the others to change their plans between ticks (0: off)",
+    )
     stale_yield: bool = Field(
         default=False,
         description="who yields: from a stale prediction of a UAV with a lower id, keep the "

@@ -31,7 +31,10 @@ hypot(1 -+ w / r, l / r) v_cruise (:func:`slot_speed_ratio`, :func:`arc_radius_f
 formation that would need an arc wider than MAX_ARC_RADIUS_M is not drawn), inside
 [v_min, v_max] with room to correct (:func:`flyable_problems` checks it and the tests check
 it on every draw). Pure: same seed,
-same scenario. MPC, PSO, trigger and safety settings are wedge5's (hard mode).
+same scenario. MPC, PSO and trigger settings are wedge5's; safety is hard mode with
+``separation_tightening_mps`` = :data:`SEPARATION_TIGHTENING_MPS` (since the sixth session: the
+keep-outs from other UAVs grow by 4 m per second of lookahead, which kept apart the squeezes
+of every generated breach examined, seeds 76, 152, 44, 234 and 242).
 """
 
 from __future__ import annotations
@@ -74,6 +77,8 @@ ARC_RADIUS_RANGE_M = (600.0, 1500.0)
 #: drawn for that N (as one too wide is not)
 MAX_ARC_RADIUS_M = 3000.0
 ARC_TURN_RANGE_DEG = (30.0, 150.0)
+#: the hard layer's constraint tightening on every draw, m/s (swarm_async.safety.step_margins)
+SEPARATION_TIGHTENING_MPS = 4.0
 MAX_OBSTACLES = 3
 
 
@@ -363,7 +368,7 @@ def generate_data(
         },
         "trigger": dict(EVENT_TRIGGER),
         "world": {"integrator": "rk4"},
-        "safety": {"mode": "hard"},
+        "safety": {"mode": "hard", "separation_tightening_mps": SEPARATION_TIGHTENING_MPS},
         "obstacles": {"items": []},
     }
     base = parse_scenario(data, f"<generated seed {seed}>")
@@ -454,7 +459,10 @@ def generated_toml(seed: int, **options: Any) -> str:
     )
     body = _scenario_part(data)
     text = scenario_toml(body, header)
-    lines = [text.rstrip("\n"), "", "[safety]", 'mode = "hard"', "", "[obstacles]", "items = ["]
+    safety = data["safety"]
+    lines = [text.rstrip("\n"), "", "[safety]", f'mode = "{safety["mode"]}"',
+             f"separation_tightening_mps = {safety['separation_tightening_mps']!r}", "",
+             "[obstacles]", "items = ["]
     lines += [
         f"  {{ id = {o['id']}, center_m = [{o['center_m'][0]!r}, {o['center_m'][1]!r}], "
         f"radius_m = {o['radius_m']!r}, safe_distance_m = {o['safe_distance_m']!r} }},"

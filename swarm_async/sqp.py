@@ -110,7 +110,7 @@ def _parameters(prob: KernelProblem, shape: _Shape, side: float) -> Array:
         prob.traffic_positions.reshape(-1), prob.obstacle_centers.reshape(-1),
         prob.obstacle_penalty_radii.reshape(-1), prob.obstacle_keepout_radii.reshape(-1),
         prob.keepout_positions.reshape(-1), prob.keepout_radii.reshape(-1),
-        np.array([side]),
+        prob.keepout_step_margins.reshape(-1), np.array([side]),
     ]
     return np.concatenate([np.asarray(p, dtype=float).reshape(-1) for p in parts])
 
@@ -121,14 +121,14 @@ def _build(shape: _Shape) -> _Nlp:
 
     n, J, K, O, M = shape.horizon, shape.neighbours, shape.traffic, shape.obstacles, shape.keepouts
     sizes = [len(_SCALARS), 4, 2, J * n * 2, J, J * n, J * n, n, n,
-             n * 2 if shape.tracking else 0, K * n * 2, O * 2, O, O, M * n * 2, M, 1]
+             n * 2 if shape.tracking else 0, K * n * 2, O * 2, O, O, M * n * 2, M, n, 1]
     p = ca.SX.sym("p", sum(sizes))
     chunks, at = [], 0
     for size in sizes:
         chunks.append(p[at:at + size])
         at += size
     (scal, x0, u_prev, nbr, dist_ref, rcos, rsin, hcos, hsin, track, traffic, centres,
-     pen_r, keep_r, keep_pos, keep_rad, side) = chunks
+     pen_r, keep_r, keep_pos, keep_rad, keep_margin, side) = chunks
     s = {name: scal[i] for i, name in enumerate(_SCALARS)}
     u = ca.SX.sym("u", n * 2)  # a_0, omega_0, a_1, ...
 
@@ -181,7 +181,8 @@ def _build(shape: _Shape) -> _Nlp:
             g.append(active * (d2 - (keep_r[o] + INNER_MARGIN_M) ** 2))
         for m in range(M):
             qx, qy = at2(keep_pos, m * n + k)
-            g.append((px - qx) ** 2 + (py - qy) ** 2 - (keep_rad[m] + INNER_MARGIN_M) ** 2)
+            g.append((px - qx) ** 2 + (py - qy) ** 2
+                     - (keep_rad[m] + keep_margin[k] + INNER_MARGIN_M) ** 2)
         if k == n - 1:
             for step in range(1, shape.lookahead + 1):
                 tau = s["ts"] * step

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from agents.runner import run_single_process
 from swarm_async.scenario import Scenario, load_scenario, with_overrides
-from swarm_async.scenario_gen import generate
+from swarm_async.scenario_gen import SEPARATION_TIGHTENING_MPS, generate
 from swarm_async.summary import RunSummary
 
 DELAY_TICKS = 2
@@ -102,3 +102,22 @@ async def test_a_fallback_keeps_out_of_a_uav_it_sees_before_a_stale_guess(tmp_pa
     assert summary.safety.fallback_ticks > 0  # the squeeze still happens
     assert summary.min_separation_m is not None
     assert summary.min_separation_m >= scenario.mpc.separation_m
+
+
+async def test_tightened_keepouts_keep_a_squeeze_at_an_obstacle_apart(tmp_path: Path) -> None:
+    """The worst generated breach (issue 18's sweep on the final generator, bursty 0.3, 2-tick
+    delay: seed 242, `gen242-tree14`): obstacle 1 stood on the tree's path; UAV 4, on the
+    axis, slowed to v_min towards it while UAV 7, on the south wing, turned left across its
+    front to take the north side with its slot. UAV 7 had no feasible plan from tick 128,
+    UAV 4 from 131, and with the keep-outs as they were (no tightening) the two came to
+    19.9 m at tick 141. The generator now draws ``separation_tightening_mps`` = 4 (every
+    keep-out from another UAV 4 m wider per second of lookahead): the two start keeping apart
+    while a feasible way out exists."""
+    scenario, summary = await _fly_draw_at_bursty_loss(242, "gen242-tree14", 75.0, tmp_path, 240)
+    assert scenario.safety.separation_tightening_mps == SEPARATION_TIGHTENING_MPS > 0.0
+    assert summary.complete
+    assert summary.min_separation_m is not None
+    assert summary.min_separation_m >= scenario.mpc.separation_m
+    assert summary.min_obstacle_clearance_m is not None
+    assert summary.min_obstacle_clearance_m >= 0.0
+    assert summary.ticks_without_single_tracker == 0
