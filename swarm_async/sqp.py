@@ -250,6 +250,15 @@ def symbolic_cost(problem: KernelProblem, controls: Array) -> float:
                           _parameters(problem, shape, 1.0)))
 
 
+def symbolic_constraints(problem: KernelProblem, controls: Array) -> Array:
+    """The constraint values IPOPT keeps >= 0, of a plan (Np, 2), with the loiter side +1
+    (one per obstacle and keep-out at each step, m^2, then the loiter's)."""
+    shape = _shape(problem)
+    nlp = _nlp(shape)
+    return np.asarray(nlp.constraints(np.asarray(controls, dtype=float).reshape(-1),
+                                      _parameters(problem, shape, 1.0))).reshape(-1)
+
+
 def _ipopt(nlp: _Nlp, problem: KernelProblem, shape: _Shape, guess: Array,
            high: Array) -> tuple[Array, int]:
     """One IPOPT solve from ``guess``: the plan (clipped to the box; the guess if IPOPT

@@ -4,6 +4,8 @@ with it. Skipped where casadi is not installed (the optional extra ``sqp``)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -15,7 +17,7 @@ if casadi_problem() is not None:
 from swarm_async.cost import LocalProblem
 from swarm_async.kernel import evaluate_plans, kernel_problem
 from swarm_async.scenario import LimitsConfig, WeightsConfig
-from swarm_async.sqp import solve_fhocp_sqp, symbolic_cost
+from swarm_async.sqp import solve_fhocp_sqp, symbolic_constraints, symbolic_cost
 from tests.core.test_kernel import random_problem
 
 
@@ -51,6 +53,28 @@ def test_it_keeps_the_hard_constraints_the_warm_start_breaks() -> None:
     result = solve_fhocp_sqp(problem, straight)
     assert result.feasible and result.violation == 0.0
     assert np.all(np.abs(result.best) <= [2.0, 0.25])
+    assert evaluate_plans(problem, result.best[None])[2][0] == 0.0
+
+
+def test_it_keeps_the_tightened_keepouts() -> None:
+    """A UAV holding station 80 m north of the straight line, kept 65 m away plus a
+    tightening of 4 m/s (2 m more per step): flying straight breaks only the tightened
+    radius; IPOPT's plan keeps it, as the kernel judges it."""
+    horizon = 10
+    margins = 4.0 * 0.5 * np.arange(1, horizon + 1)
+    problem = kernel_problem(replace(
+        _obstacle_ahead(), obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+        obstacle_keepout_radii=np.zeros(0),
+        keepout_positions=np.tile([[120.0, 80.0]], (horizon, 1))[None],
+        keepout_radii=np.array([65.0]), keepout_step_margins=margins))
+    straight = np.zeros((horizon, 2))
+    untightened = problem._replace(keepout_step_margins=np.zeros(horizon))
+    assert evaluate_plans(problem, straight[None])[2][0] > 0.0
+    assert evaluate_plans(untightened, straight[None])[2][0] == 0.0
+    assert symbolic_constraints(problem, straight).min() < 0.0  # IPOPT sees the margins
+    assert symbolic_constraints(untightened, straight).min() >= 0.0
+    result = solve_fhocp_sqp(problem, straight)
+    assert result.feasible
     assert evaluate_plans(problem, result.best[None])[2][0] == 0.0
 
 
