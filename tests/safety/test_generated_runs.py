@@ -54,6 +54,17 @@ async def _fly_draw_at_bursty_loss(seed: int, name: str, duration_s: float, tmp_
     return scenario, summary
 
 
+def assert_kept_apart_and_out(scenario: Scenario, summary: RunSummary) -> None:
+    """The run completed, kept ``mpc.separation_m`` between every two UAVs, out of every
+    obstacle's radius, and had one tracker at every tick."""
+    assert summary.complete
+    assert summary.min_separation_m is not None
+    assert summary.min_separation_m >= scenario.mpc.separation_m
+    assert summary.min_obstacle_clearance_m is not None
+    assert summary.min_obstacle_clearance_m >= 0.0
+    assert summary.ticks_without_single_tracker == 0
+
+
 async def test_a_burst_that_loses_every_confirm_leaves_no_tick_without_a_tracker(
         tmp_path: Path) -> None:
     """The smallest generated scenario that lost its tracker (issue 18's sweep, bursty 0.3,
@@ -78,12 +89,7 @@ async def test_a_ring_squeezed_against_an_obstacle_keeps_its_separation(tmp_path
     them, came to 58.3 m of it at tick 224. The plans' rollout now saturates the speed as
     the plant does."""
     scenario, summary = await _fly_draw_at_bursty_loss(64, "gen64-ring7", 115.0, tmp_path, 240)
-    assert summary.complete
-    assert summary.min_separation_m is not None
-    assert summary.min_separation_m >= scenario.mpc.separation_m
-    assert summary.min_obstacle_clearance_m is not None
-    assert summary.min_obstacle_clearance_m >= 0.0
-    assert summary.ticks_without_single_tracker == 0
+    assert_kept_apart_and_out(scenario, summary)
 
 
 async def test_a_fallback_keeps_out_of_a_uav_it_sees_before_a_stale_guess(tmp_path: Path) -> None:
@@ -115,9 +121,4 @@ async def test_tightened_keepouts_keep_a_squeeze_at_an_obstacle_apart(tmp_path: 
     while a feasible way out exists."""
     scenario, summary = await _fly_draw_at_bursty_loss(242, "gen242-tree14", 75.0, tmp_path, 240)
     assert scenario.safety.separation_tightening_mps == SEPARATION_TIGHTENING_MPS > 0.0
-    assert summary.complete
-    assert summary.min_separation_m is not None
-    assert summary.min_separation_m >= scenario.mpc.separation_m
-    assert summary.min_obstacle_clearance_m is not None
-    assert summary.min_obstacle_clearance_m >= 0.0
-    assert summary.ticks_without_single_tracker == 0
+    assert_kept_apart_and_out(scenario, summary)
