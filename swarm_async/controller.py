@@ -193,6 +193,7 @@ class LocalController:
     _speed_band: tuple[float, float] = field(init=False, repr=False)
     _steps: NDArray[np.int64] = field(init=False, repr=False)
     _float_steps: Array = field(init=False, repr=False)
+    _step_margins: Array = field(init=False, repr=False)  # safety.step_margins, m (one run's)
     _ts: float = field(init=False, repr=False)  # run.ts_s, read many times a tick
     _horizon: int = field(init=False, repr=False)  # mpc.horizon
 
@@ -209,6 +210,7 @@ class LocalController:
         self._ts, self._horizon = sc.run.ts_s, sc.mpc.horizon
         self._steps = np.arange(1, sc.mpc.horizon + 1)  # horizon steps 1 .. Np
         self._float_steps = self._steps.astype(np.float64)
+        self._step_margins = step_margins(sc.safety, sc.mpc.horizon, sc.run.ts_s)
         lim = sc.mpc.limits
         self._speed_band = (lim.v_min, lim.v_max) if self.hard else (-math.inf, math.inf)
         self.guidance_params = GuidanceParams(
@@ -394,7 +396,7 @@ class LocalController:
                 np.concatenate(blocks) if blocks else np.zeros((0, horizon, 2))
             ),
             "keepout_radii": np.concatenate(radii) if radii else np.array([]),
-            "keepout_step_margins": step_margins(safety, horizon, ts),
+            "keepout_step_margins": self._step_margins,
             "terminal_loiter": safety.terminal_loiter,
             "speed_saturation": True,
         }
