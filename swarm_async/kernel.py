@@ -432,6 +432,9 @@ def kernel_problem(problem: LocalProblem) -> KernelProblem:
     psi = problem.reference_headings
     ref_angle = psi[None, :] + problem.desired_bearings[:, None]  # (J, Np)
     n_obs = problem.obstacle_centers.shape[0]
+    margins = _or_zeros(problem.keepout_step_margins, (horizon,))
+    if margins.shape != (horizon,):  # the kernel reads one per step, unchecked
+        raise ValueError(f"keepout_step_margins must have shape ({horizon},), got {margins.shape}")
 
     def positions(value: Array | None) -> Array:
         if value is None or value.shape[0] == 0:
@@ -475,7 +478,7 @@ def kernel_problem(problem: LocalProblem) -> KernelProblem:
         obstacle_keepout_radii=_or_zeros(problem.obstacle_keepout_radii, (n_obs,)),
         keepout_positions=positions(problem.keepout_positions),
         keepout_radii=_or_zeros(problem.keepout_radii, (0,)),
-        keepout_step_margins=_or_zeros(problem.keepout_step_margins, (horizon,)),
+        keepout_step_margins=margins,
         terminal_loiter=bool(problem.terminal_loiter),
         speed_saturation=bool(problem.speed_saturation),
     )

@@ -141,6 +141,8 @@ def test_tightening_grows_each_keepout_by_beta_per_second_of_lookahead():
     assert by_hand > 0.0 and np.maximum(0.0, 90.0 - gaps).sum() == 0.0
     assert evaluate_plans(kernel_problem(tight), plan)[2][0] == pytest.approx(by_hand, rel=1e-12)
     assert evaluate_plans(kernel_problem(plain), plan)[2][0] == 0.0
+    with pytest.raises(ValueError, match="keepout_step_margins"):  # one per step, or none
+        kernel_problem(replace(plain, keepout_step_margins=margins[:-1]))
 
 
 def test_keepouts_out_of_reach_leave_the_search_and_change_no_number():
