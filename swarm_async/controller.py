@@ -35,7 +35,7 @@ from swarm_async.safety import (
     keepout_radius,
     prediction_staleness_s,
     staleness_radius,
-    step_margins,
+    step_floors,
 )
 from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.stage_clock import stage
@@ -193,7 +193,7 @@ class LocalController:
     _speed_band: tuple[float, float] = field(init=False, repr=False)
     _steps: NDArray[np.int64] = field(init=False, repr=False)
     _float_steps: Array = field(init=False, repr=False)
-    _step_margins: Array = field(init=False, repr=False)  # safety.step_margins, m (one run's)
+    _step_floors: Array = field(init=False, repr=False)  # safety.step_floors, m (one run's)
     _ts: float = field(init=False, repr=False)  # run.ts_s, read many times a tick
     _horizon: int = field(init=False, repr=False)  # mpc.horizon
 
@@ -210,7 +210,8 @@ class LocalController:
         self._ts, self._horizon = sc.run.ts_s, sc.mpc.horizon
         self._steps = np.arange(1, sc.mpc.horizon + 1)  # horizon steps 1 .. Np
         self._float_steps = self._steps.astype(np.float64)
-        self._step_margins = step_margins(sc.safety, sc.mpc.horizon, sc.run.ts_s)
+        self._step_floors = step_floors(sc.mpc.separation_m, sc.safety, sc.mpc.horizon,
+                                        sc.run.ts_s)
         lim = sc.mpc.limits
         self._speed_band = (lim.v_min, lim.v_max) if self.hard else (-math.inf, math.inf)
         self.guidance_params = GuidanceParams(
@@ -396,7 +397,7 @@ class LocalController:
                 np.concatenate(blocks) if blocks else np.zeros((0, horizon, 2))
             ),
             "keepout_radii": np.concatenate(radii) if radii else np.array([]),
-            "keepout_step_margins": self._step_margins,
+            "keepout_step_floors": self._step_floors,
             "terminal_loiter": safety.terminal_loiter,
             "speed_saturation": True,
         }
@@ -569,9 +570,9 @@ class LocalController:
         # state bound, apart from the staleness hedge
         floor_radius = keepout_radius(self.scenario.mpc.separation_m, self.scenario.safety,
                                       self.scenario.mpc.limits, 0.0)
-        floor_only = compiled._replace(  # nor the tightening: a hedge, as the inflation is
+        floor_only = compiled._replace(  # nor the tightened floors: a hedge, as the inflation is
             keepout_radii=np.minimum(compiled.keepout_radii, floor_radius),
-            keepout_step_margins=np.zeros_like(compiled.keepout_step_margins))
+            keepout_step_floors=np.zeros_like(compiled.keepout_step_floors))
         _, _, floor_total = evaluate_plans(floor_only, candidates)
         floor = np.maximum(floor_total - obstacle, 0.0)
         chosen = fallback_choice(obstacle, floor, separation, 2 if backup is not None else 0)

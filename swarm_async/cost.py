@@ -48,7 +48,7 @@ class LocalProblem:
     obstacle_keepout_radii: Array | None = None  # (O,) no plan point inside, m
     keepout_positions: Array | None = None  # (M, Np, 2) other UAVs, kept keepout_radii away
     keepout_radii: Array | None = None  # (M,) m
-    keepout_step_margins: Array | None = None  # (Np,) added to every keepout radius at step k, m
+    keepout_step_floors: Array | None = None  # (Np,) no keepout radius below this at step k, m
     terminal_loiter: bool = False  # the plan must end where a loiter circle is clear
     # the rollout holds the speed in [v_min, v_max] after every step, as the world's plant
     # does (hard mode: a plan is what the UAV flies, so the backup and the loiter are real)

@@ -92,7 +92,7 @@ class KernelProblem(NamedTuple):
     obstacle_keepout_radii: Array  # (O,) a plan point inside is a violation, m (0: none)
     keepout_positions: Array  # (M, Np, 2) other UAVs' predicted positions
     keepout_radii: Array  # (M,) distance to keep from each at every step, m
-    keepout_step_margins: Array  # (Np,) added to every keep-out radius at step k, m (tightening)
+    keepout_step_floors: Array  # (Np,) no keep-out radius below this at step k, m (tightening; 0: off)
     terminal_loiter: bool  # the plan must end where a loiter circle clears every obstacle
     speed_saturation: bool  # the rollout holds the speed in [v_min, v_max], as the plant does
 
@@ -263,12 +263,12 @@ def evaluate_plan(prob: KernelProblem, controls: Array, stage_out: Array) -> tup
             dist = distance_between(px, py, prob.obstacle_centers[o, 0], prob.obstacle_centers[o, 1])
             c += prob.w_obstacle * intrusion_term(dist, prob.obstacle_penalty_radii[o])
             violation += OBSTACLE_PRIORITY * keepout_violation(dist, prob.obstacle_keepout_radii[o])
-        margin = prob.keepout_step_margins[k]
+        step_floor = prob.keepout_step_floors[k]
         for m in range(n_keep):
             dist = distance_between(
                 px, py, prob.keepout_positions[m, k, 0], prob.keepout_positions[m, k, 1]
             )
-            violation += keepout_violation(dist, prob.keepout_radii[m] + margin)
+            violation += keepout_violation(dist, max(prob.keepout_radii[m], step_floor))
         if k == horizon - 1 and n_obs > 0 and prob.lookahead_steps > 0:
             # beyond the horizon: coast the end state, charged the obstacle penalty
             for step in range(1, prob.lookahead_steps + 1):
@@ -432,9 +432,10 @@ def kernel_problem(problem: LocalProblem) -> KernelProblem:
     psi = problem.reference_headings
     ref_angle = psi[None, :] + problem.desired_bearings[:, None]  # (J, Np)
     n_obs = problem.obstacle_centers.shape[0]
-    margins = _or_zeros(problem.keepout_step_margins, (horizon,))
-    if margins.shape != (horizon,):  # the kernel reads one per step, unchecked
-        raise ValueError(f"keepout_step_margins must have shape ({horizon},), got {margins.shape}")
+    step_floors = _or_zeros(problem.keepout_step_floors, (horizon,))
+    if step_floors.shape != (horizon,):  # the kernel reads one per step, unchecked
+        raise ValueError(
+            f"keepout_step_floors must have shape ({horizon},), got {step_floors.shape}")
 
     def positions(value: Array | None) -> Array:
         if value is None or value.shape[0] == 0:
@@ -478,7 +479,7 @@ def kernel_problem(problem: LocalProblem) -> KernelProblem:
         obstacle_keepout_radii=_or_zeros(problem.obstacle_keepout_radii, (n_obs,)),
         keepout_positions=positions(problem.keepout_positions),
         keepout_radii=_or_zeros(problem.keepout_radii, (0,)),
-        keepout_step_margins=margins,
+        keepout_step_floors=step_floors,
         terminal_loiter=bool(problem.terminal_loiter),
         speed_saturation=bool(problem.speed_saturation),
     )
@@ -510,8 +511,8 @@ _REACH_SLACK_M = 1e-3
 
 def within_reach(problem: KernelProblem) -> KernelProblem:
     """``problem`` without the keep-out rows no plan of the search can come near: those
-    whose position at every step is farther from the UAV now than its radius (with that
-    step's tightening margin) plus the
+    whose position at every step is farther from the UAV now than its radius (at least that
+    step's tightened floor) plus the
     farthest the UAV can have flown by then. The speed after step i is at most
     max(v, v_max) + a_max * i * ts (controls in the box, either rollout), so such a row adds
     exactly 0 m of violation to every plan: the search, its numbers and its result are the
@@ -525,7 +526,7 @@ def within_reach(problem: KernelProblem) -> KernelProblem:
     flown = np.cumsum(ts * (base + problem.a_max * ts * steps))  # after step i, m
     gaps = np.hypot(positions[:, :, 0] - problem.state[0], positions[:, :, 1] - problem.state[1])
     # NaN compares False: such a row is kept, as the kernel would see it
-    radii = problem.keepout_radii[:, None] + problem.keepout_step_margins[None, :]
+    radii = np.maximum(problem.keepout_radii[:, None], problem.keepout_step_floors[None, :])
     far = np.all(gaps - flown[None, :] > radii + _REACH_SLACK_M, axis=1)
     if not far.any():
         return problem
@@ -632,7 +633,7 @@ def warm_up() -> None:
         obstacle_penalty_radii=zeros(0), traffic_positions=zeros((0, horizon, 2)),
         previous_control=zeros(2), lookahead_steps=0, obstacle_keepout_radii=zeros(0),
         keepout_positions=zeros((0, horizon, 2)), keepout_radii=zeros(0),
-        keepout_step_margins=zeros(horizon), terminal_loiter=True,
+        keepout_step_floors=zeros(horizon), terminal_loiter=True,
         speed_saturation=True,
     )
     solve_fhocp(problem, PsoConfig(particles=2, iterations=1), np.random.default_rng(0))

@@ -13,9 +13,9 @@ buy an intrusion:
   staleness radius r(tau_j) (:func:`staleness_radius`, capped), up to the distance the UAV
   is from that prediction now (:func:`keepout_radius`);
 - **tightening** (``separation_tightening_mps`` = beta, off by default): the keep-out from
-  another UAV at step k, (k + 1) Ts ahead, is larger by beta (k + 1) Ts
-  (:func:`step_margins`), constraint tightening as in Richards and How's robust distributed
-  MPC. A plan feasible now then leaves room for the other UAVs to change their plans by up
+  another UAV at step k, (k + 1) Ts ahead, is at least the floor + beta (k + 1) Ts
+  (:func:`step_floors`; a stale prediction's larger inflated radius stays as it is),
+  constraint tightening as in Richards and How's robust distributed MPC. A plan feasible now then leaves room for the other UAVs to change their plans by up
   to beta Ts at every step before the next tick, and two UAVs that converge start to keep
   apart while a feasible way out still exists, instead of when neither has one (the squeeze
   of the generated seeds 76, 152, 44, 234 and 242);
@@ -75,10 +75,18 @@ def staleness_radius(tau_s: float, limits: LimitsConfig, cap_m: float = np.inf) 
     return float(min(cap_m, 2.0 * limits.v_max * tau, growth))
 
 
-def step_margins(config: SafetyConfig, horizon: int, ts: float) -> Array:
-    """The tightening added to every keep-out from another UAV at each horizon step, m,
-    shape (horizon,): beta (k + 1) Ts for step k (beta = ``separation_tightening_mps``)."""
-    return config.separation_tightening_mps * ts * np.arange(1, horizon + 1, dtype=np.float64)
+def step_floors(separation_m: float, config: SafetyConfig, horizon: int, ts: float) -> Array:
+    """The tightened floor of every keep-out from another UAV at each horizon step, m, shape
+    (horizon,): ``separation_m + separation_margin_m`` + beta (k + 1) Ts at step k (beta =
+    ``separation_tightening_mps``); zeros when beta is 0 (no floor beyond each radius's own).
+    A keep-out radius is the larger of its own (the staleness inflation included) and this
+    floor: both hedge the same thing, the other UAV leaving the plan we hold of it, so the
+    tightening a stale prediction's inflation already covers is not added on top."""
+    if config.separation_tightening_mps == 0.0:
+        return np.zeros(horizon)
+    floor = separation_m + config.separation_margin_m
+    return floor + config.separation_tightening_mps * ts * np.arange(1, horizon + 1,
+                                                                      dtype=np.float64)
 
 
 def prediction_staleness_s(age_ticks: int, ts: float) -> float:

@@ -435,9 +435,10 @@ class SafetyConfig(Strict):
     )
     separation_tightening_mps: Annotated[float, Field(ge=0.0, le=50.0)] = Field(
         default=0.0,
-        description="constraint tightening: every keep-out from another UAV grows by this "
-        "much per second of lookahead (at step k, (k + 1) Ts ahead: + this x (k + 1) Ts), m/s; "
-        "room for the others to change their plans between ticks (0: off)",
+        description="constraint tightening: no keep-out from another UAV below the floor "
+        "(separation_m + separation_margin_m) + this x the lookahead, (k + 1) Ts at step k, m/s; "
+        "room for the others to change their plans between ticks (a stale prediction's larger "
+        "inflated radius stays as it is; 0: off)",
     )
     stale_yield: bool = Field(
         default=False,

@@ -33,8 +33,8 @@ formation that would need an arc wider than MAX_ARC_RADIUS_M is not drawn), insi
 it on every draw). Pure: same seed,
 same scenario. MPC, PSO and trigger settings are wedge5's; safety is hard mode with
 ``separation_tightening_mps`` = :data:`SEPARATION_TIGHTENING_MPS` (since the sixth session: the
-keep-outs from other UAVs grow by 4 m per second of lookahead, which kept apart the squeezes
-of every generated breach examined, seeds 76, 152, 44, 234 and 242).
+keep-outs from other UAVs have a floor 4 m wider per second of lookahead, which kept apart the
+squeezes of every generated breach examined, seeds 76, 152, 44, 234 and 242).
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ ARC_RADIUS_RANGE_M = (600.0, 1500.0)
 #: drawn for that N (as one too wide is not)
 MAX_ARC_RADIUS_M = 3000.0
 ARC_TURN_RANGE_DEG = (30.0, 150.0)
-#: the hard layer's constraint tightening on every draw, m/s (swarm_async.safety.step_margins)
+#: the hard layer's constraint tightening on every draw, m/s (swarm_async.safety.step_floors)
 SEPARATION_TIGHTENING_MPS = 4.0
 MAX_OBSTACLES = 3
 

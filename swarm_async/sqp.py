@@ -110,7 +110,7 @@ def _parameters(prob: KernelProblem, shape: _Shape, side: float) -> Array:
         prob.traffic_positions.reshape(-1), prob.obstacle_centers.reshape(-1),
         prob.obstacle_penalty_radii.reshape(-1), prob.obstacle_keepout_radii.reshape(-1),
         prob.keepout_positions.reshape(-1), prob.keepout_radii.reshape(-1),
-        prob.keepout_step_margins.reshape(-1), np.array([side]),
+        prob.keepout_step_floors.reshape(-1), np.array([side]),
     ]
     return np.concatenate([np.asarray(p, dtype=float).reshape(-1) for p in parts])
 
@@ -128,7 +128,7 @@ def _build(shape: _Shape) -> _Nlp:
         chunks.append(p[at:at + size])
         at += size
     (scal, x0, u_prev, nbr, dist_ref, rcos, rsin, hcos, hsin, track, traffic, centres,
-     pen_r, keep_r, keep_pos, keep_rad, keep_margin, side) = chunks
+     pen_r, keep_r, keep_pos, keep_rad, keep_floor, side) = chunks
     s = {name: scal[i] for i, name in enumerate(_SCALARS)}
     u = ca.SX.sym("u", n * 2)  # a_0, omega_0, a_1, ...
 
@@ -182,7 +182,7 @@ def _build(shape: _Shape) -> _Nlp:
         for m in range(M):
             qx, qy = at2(keep_pos, m * n + k)
             g.append((px - qx) ** 2 + (py - qy) ** 2
-                     - (keep_rad[m] + keep_margin[k] + INNER_MARGIN_M) ** 2)
+                     - (ca.fmax(keep_rad[m], keep_floor[k]) + INNER_MARGIN_M) ** 2)
         if k == n - 1:
             for step in range(1, shape.lookahead + 1):
                 tau = s["ts"] * step

@@ -57,21 +57,21 @@ def test_it_keeps_the_hard_constraints_the_warm_start_breaks() -> None:
 
 
 def test_it_keeps_the_tightened_keepouts() -> None:
-    """A UAV holding station 80 m north of the straight line, kept 65 m away plus a
-    tightening of 4 m/s (2 m more per step): flying straight breaks only the tightened
-    radius; IPOPT's plan keeps it, as the kernel judges it."""
+    """A UAV holding station 80 m north of the straight line, kept 65 m away with the floor
+    tightened by 4 m/s (67 m at the first step, 2 m more each step): flying straight breaks
+    only the tightened floor; IPOPT's plan keeps it, as the kernel judges it."""
     horizon = 10
-    margins = 4.0 * 0.5 * np.arange(1, horizon + 1)
+    floors = 65.0 + 4.0 * 0.5 * np.arange(1, horizon + 1)
     problem = kernel_problem(replace(
         _obstacle_ahead(), obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
         obstacle_keepout_radii=np.zeros(0),
         keepout_positions=np.tile([[120.0, 80.0]], (horizon, 1))[None],
-        keepout_radii=np.array([65.0]), keepout_step_margins=margins))
+        keepout_radii=np.array([65.0]), keepout_step_floors=floors))
     straight = np.zeros((horizon, 2))
-    untightened = problem._replace(keepout_step_margins=np.zeros(horizon))
+    untightened = problem._replace(keepout_step_floors=np.zeros(horizon))
     assert evaluate_plans(problem, straight[None])[2][0] > 0.0
     assert evaluate_plans(untightened, straight[None])[2][0] == 0.0
-    assert symbolic_constraints(problem, straight).min() < 0.0  # IPOPT sees the margins
+    assert symbolic_constraints(problem, straight).min() < 0.0  # IPOPT sees the floors
     assert symbolic_constraints(untightened, straight).min() >= 0.0
     result = solve_fhocp_sqp(problem, straight)
     assert result.feasible

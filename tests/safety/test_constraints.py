@@ -33,7 +33,7 @@ from swarm_async.safety import (
     keepout_radius,
     prediction_staleness_s,
     staleness_radius,
-    step_margins,
+    step_floors,
 )
 from swarm_async.scenario import (
     LimitsConfig,
@@ -123,26 +123,31 @@ def test_separation_is_kept_from_another_uavs_prediction():
     assert straight > 0  # flying on would have come within 65 m
 
 
-def test_tightening_grows_each_keepout_by_beta_per_second_of_lookahead():
-    """``separation_tightening_mps`` = beta: at step k the keep-out radius is r + beta (k + 1)
-    Ts (safety.step_margins); the kernel's violation is that sum, by hand, and 0 margins give
-    the untightened numbers."""
+def test_tightening_raises_each_keepouts_floor_by_beta_per_second_of_lookahead():
+    """``separation_tightening_mps`` = beta: at step k no keep-out radius is below the floor
+    (separation_m + separation_margin_m = 65 m) + beta (k + 1) Ts (safety.step_floors); a
+    radius already above it (a stale prediction's inflation) stays as it is. The kernel's
+    violation is that, by hand."""
     beta = 4.0
-    margins = step_margins(SafetyConfig(separation_tightening_mps=beta), NP, TS)
-    assert np.allclose(margins, beta * TS * np.arange(1, NP + 1))
-    assert not step_margins(SafetyConfig(), NP, TS).any()  # off by default
-    # another UAV holding station 100 m north of our straight line
-    other = np.tile([[60.0, 100.0]], (NP, 1))[None]
-    plain = straight_problem(keepout_positions=other, keepout_radii=np.array([90.0]))
-    tight = replace(plain, keepout_step_margins=margins)
+    floors = step_floors(60.0, SafetyConfig(separation_tightening_mps=beta), NP, TS)
+    assert np.allclose(floors, 65.0 + beta * TS * np.arange(1, NP + 1))
+    assert not step_floors(60.0, SafetyConfig(), NP, TS).any()  # off by default
+    # two UAVs holding station 80 m north and 80 m south of our straight line: one kept at
+    # the floor (a fresh prediction), one at 90 m (an inflated stale one)
+    others = np.stack([np.tile([[110.0, 80.0]], (NP, 1)), np.tile([[110.0, -80.0]], (NP, 1))])
+    plain = straight_problem(keepout_positions=others, keepout_radii=np.array([65.0, 90.0]))
+    tight = replace(plain, keepout_step_floors=floors)
     plan = np.zeros((1, NP, 2))
-    gaps = np.hypot(*(rollout(plain.state, plan[0], TS)[:, :2] - other[0]).T)
-    by_hand = np.maximum(0.0, 90.0 + margins - gaps).sum()
-    assert by_hand > 0.0 and np.maximum(0.0, 90.0 - gaps).sum() == 0.0
-    assert evaluate_plans(kernel_problem(tight), plan)[2][0] == pytest.approx(by_hand, rel=1e-12)
-    assert evaluate_plans(kernel_problem(plain), plan)[2][0] == 0.0
-    with pytest.raises(ValueError, match="keepout_step_margins"):  # one per step, or none
-        kernel_problem(replace(plain, keepout_step_margins=margins[:-1]))
+    gaps = np.hypot(*(rollout(plain.state, plan[0], TS)[:, :2] - others[0]).T)  # same both
+    fresh = np.maximum(0.0, floors - gaps).sum()  # 65 m raised to 67 ... 85 m
+    stale = np.maximum(0.0, 90.0 - gaps).sum()  # above every floor: not raised
+    assert fresh > 0.0 and stale > 0.0 and np.maximum(0.0, 65.0 - gaps).sum() == 0.0
+    assert np.all(floors < 90.0)
+    assert evaluate_plans(kernel_problem(tight), plan)[2][0] == pytest.approx(fresh + stale,
+                                                                               rel=1e-12)
+    assert evaluate_plans(kernel_problem(plain), plan)[2][0] == pytest.approx(stale, rel=1e-12)
+    with pytest.raises(ValueError, match="keepout_step_floors"):  # one per step, or none
+        kernel_problem(replace(plain, keepout_step_floors=floors[:-1]))
 
 
 def test_keepouts_out_of_reach_leave_the_search_and_change_no_number():
@@ -161,7 +166,7 @@ def test_keepouts_out_of_reach_leave_the_search_and_change_no_number():
         hard = straight_problem(state=np.array([0.0, 0.0, speed, float(rng.uniform(-3, 3))]),
                                 keepout_positions=start + drift,
                                 keepout_radii=rng.uniform(60.0, 120.0, rows),
-                                keepout_step_margins=rng.uniform(0.0, 4.0) * TS
+                                keepout_step_floors=65.0 + rng.uniform(0.0, 8.0) * TS
                                 * np.arange(1, NP + 1) if trial % 3 else None,
                                 speed_saturation=bool(trial % 2))
         full = kernel_problem(hard)
@@ -189,13 +194,13 @@ def test_keepouts_out_of_reach_leave_the_search_and_change_no_number():
     edge = straight_problem(keepout_positions=np.full((1, NP, 2), [reach + 64.0, 0.0]),
                             keepout_radii=np.array([65.0]))
     assert within_reach(kernel_problem(edge)).keepout_radii.shape[0] == 1
-    # and one that only the last step's tightening margin brings within reach
-    margins = 2.0 * TS * np.arange(1, NP + 1)
+    # and one that only the last step's tightened floor brings within reach
+    floors = 65.0 + 2.0 * TS * np.arange(1, NP + 1)
     tightened = straight_problem(
-        keepout_positions=np.full((1, NP, 2), [reach + 65.0 + margins[-1] - 1.0, 0.0]),
-        keepout_radii=np.array([65.0]), keepout_step_margins=margins)
+        keepout_positions=np.full((1, NP, 2), [reach + floors[-1] - 1.0, 0.0]),
+        keepout_radii=np.array([65.0]), keepout_step_floors=floors)
     assert within_reach(kernel_problem(tightened)).keepout_radii.shape[0] == 1
-    assert within_reach(kernel_problem(replace(tightened, keepout_step_margins=None))
+    assert within_reach(kernel_problem(replace(tightened, keepout_step_floors=None))
                         ).keepout_radii.shape[0] == 0
 
 

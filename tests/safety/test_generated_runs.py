@@ -116,9 +116,9 @@ async def test_tightened_keepouts_keep_a_squeeze_at_an_obstacle_apart(tmp_path: 
     axis, slowed to v_min towards it while UAV 7, on the south wing, turned left across its
     front to take the north side with its slot. UAV 7 had no feasible plan from tick 128,
     UAV 4 from 131, and with the keep-outs as they were (no tightening) the two came to
-    19.9 m at tick 141. The generator now draws ``separation_tightening_mps`` = 4 (every
-    keep-out from another UAV 4 m wider per second of lookahead): the two start keeping apart
-    while a feasible way out exists."""
+    19.9 m at tick 141. The generator now draws ``separation_tightening_mps`` = 4 (no
+    keep-out from another UAV below its floor + 4 m per second of lookahead): the two start
+    keeping apart while a feasible way out exists (75.8 m)."""
     scenario, summary = await _fly_draw_at_bursty_loss(242, "gen242-tree14", 75.0, tmp_path, 240)
     assert scenario.safety.separation_tightening_mps == SEPARATION_TIGHTENING_MPS > 0.0
     assert_kept_apart_and_out(scenario, summary)
