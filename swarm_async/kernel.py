@@ -92,7 +92,7 @@ class KernelProblem(NamedTuple):
     obstacle_keepout_radii: Array  # (O,) a plan point inside is a violation, m (0: none)
     keepout_positions: Array  # (M, Np, 2) other UAVs' predicted positions
     keepout_radii: Array  # (M,) distance to keep from each at every step, m
-    keepout_step_floors: Array  # (Np,) no keep-out radius below this at step k, m (tightening; 0: off)
+    keepout_step_floors: Array  # (Np,) no keep-out radius below this at step k, m (0: off)
     terminal_loiter: bool  # the plan must end where a loiter circle clears every obstacle
     speed_saturation: bool  # the rollout holds the speed in [v_min, v_max], as the plant does
 
@@ -512,8 +512,7 @@ _REACH_SLACK_M = 1e-3
 def within_reach(problem: KernelProblem) -> KernelProblem:
     """``problem`` without the keep-out rows no plan of the search can come near: those
     whose position at every step is farther from the UAV now than its radius (at least that
-    step's tightened floor) plus the
-    farthest the UAV can have flown by then. The speed after step i is at most
+    step's tightened floor) plus the farthest the UAV can have flown by then. The speed after step i is at most
     max(v, v_max) + a_max * i * ts (controls in the box, either rollout), so such a row adds
     exactly 0 m of violation to every plan: the search, its numbers and its result are the
     same, with the work of the rows that cannot bind left out."""

@@ -15,10 +15,10 @@ buy an intrusion:
 - **tightening** (``separation_tightening_mps`` = beta, off by default): the keep-out from
   another UAV at step k, (k + 1) Ts ahead, is at least the floor + beta (k + 1) Ts
   (:func:`step_floors`; a stale prediction's larger inflated radius stays as it is),
-  constraint tightening as in Richards and How's robust distributed MPC. A plan feasible now then leaves room for the other UAVs to change their plans by up
-  to beta Ts at every step before the next tick, and two UAVs that converge start to keep
-  apart while a feasible way out still exists, instead of when neither has one (the squeeze
-  of the generated seeds 76, 152, 44, 234 and 242);
+  constraint tightening as in Richards and How's robust distributed MPC. A plan feasible
+  now then leaves the other UAVs room to change their plans before the next tick, and two
+  UAVs that converge start to keep apart while a feasible way out still exists, instead of
+  when neither has one (the squeeze of the generated seeds 76, 152, 44, 234 and 242);
 - **terminal loiter**: the plan's end state must admit a loiter circle (a = 0, omega =
   +-omega_max, radius v_end / omega_max) on at least one side that keeps out of every known
   obstacle's keep-out disc. That circle is a trajectory of the same model, so if the plan
