@@ -512,10 +512,11 @@ _REACH_SLACK_M = 1e-3
 def within_reach(problem: KernelProblem) -> KernelProblem:
     """``problem`` without the keep-out rows no plan of the search can come near: those
     whose position at every step is farther from the UAV now than its radius (at least that
-    step's tightened floor) plus the farthest the UAV can have flown by then. The speed after step i is at most
-    max(v, v_max) + a_max * i * ts (controls in the box, either rollout), so such a row adds
-    exactly 0 m of violation to every plan: the search, its numbers and its result are the
-    same, with the work of the rows that cannot bind left out."""
+    step's tightened floor) plus the farthest the UAV can have flown by then. The speed
+    after step i is at most max(v, v_max) + a_max * i * ts (controls in the box, either
+    rollout), so such a row adds exactly 0 m of violation to every plan: the search, its
+    numbers and its result are the same, with the work of the rows that cannot bind left
+    out."""
     positions = problem.keepout_positions
     if positions.shape[0] == 0:
         return problem
