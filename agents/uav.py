@@ -129,6 +129,7 @@ class UavAgent:
         self._arrival = asyncio.Event()
         self._seq = 0
         self._last_tick = -1  # newest tick answered
+        self._handled_tick = -1  # newest tick handled (a pause's ticks are not)
         self._pending_detections: list[int] = []
         self._detected_now: list[int] = []  # obstacles the world's state message showed
         self._pending_handovers: list[HandoverNote] = []
@@ -312,8 +313,12 @@ class UavAgent:
             return
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.scenario.clock.deadline_s / 2
-        # only wait for neighbours that kept pace last tick (a dead one is not waited for)
-        expected = [j for j, n in self.arrived.items() if n >= tick - 2]
+        # only wait for neighbours that kept pace up to the last tick this agent handled (a
+        # dead one is not waited for). After a pause that is the tick before it: a process
+        # woken by SIGCONT has not yet taken in the predictions queued while it was stopped,
+        # which an agent paused in one process took in as they came
+        since = tick - 1 if self._handled_tick < 0 else min(tick - 1, self._handled_tick)
+        expected = [j for j, n in self.arrived.items() if n >= since - 1]
         while any(self.arrived[j] < tick - 1 for j in expected):
             remaining = deadline - loop.time()
             if remaining <= 0:
@@ -327,6 +332,7 @@ class UavAgent:
     async def handle_tick(self, msg: StateMsg) -> None:
         tick = msg.tick
         await self._await_neighbours(tick)
+        self._handled_tick = tick
         with stage("receive_decode"):  # held neighbour messages released now
             self.transport.advance_to(tick)
         with stage("tick_observe"):
