@@ -76,6 +76,18 @@ def obstacle_of(info: ObstacleInfo) -> Obstacle:
                     safe_distance_m=info.safe_distance)
 
 
+def first_free_ticks(start: int, end: int, taken: list[tuple[int, int]]) -> tuple[int, int]:
+    """The first part of the ticks [start, end) that no interval [s, e) of ``taken`` covers
+    (empty when start >= end)."""
+    for s, e in sorted(taken):
+        if e <= start or s >= end:
+            continue
+        if s > start:
+            return start, s
+        start = e
+    return start, end
+
+
 @dataclass
 class Lease:
     info: LeaseInfo
@@ -347,6 +359,12 @@ class Coordination:
                 math.ceil((s_in + behind - self.lead_m - now_s) / (speed * self.ts)),
             )
             end = tick + math.ceil((s_out + behind - now_s) / (speed * self.ts))
+            # one tracker at a time: a lease to another holder that may still be taken
+            # keeps its ticks (generated seed 114: two detours' leases overlapped and both
+            # wings tracked for 27 ticks)
+            start, end = first_free_ticks(start, end, [
+                (l.info.start, l.info.end) for l in self.owned_leases.values()
+                if l.info.holder != holder and not l.abandoned and not l.revoked])
             if end - start < 2:
                 continue
             info = LeaseInfo(

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.coordination import Coordination
+from agents.coordination import Coordination, first_free_ticks
+from swarm_async.controller import NeighbourPrediction
 from swarm_async.scenario import load_scenario
 from transport.messages import ObstacleInfo, PredictionMsg
 
@@ -194,3 +195,37 @@ def test_an_ack_too_slow_for_the_owner_is_not_presumed_to_commit():
     roles, notes = fly(drop, delay=delay)
     assert all(roles_k == (True, False) for roles_k in roles)
     assert notes == []
+
+
+def test_free_ticks_are_the_first_part_of_an_interval_no_other_covers():
+    assert first_free_ticks(10, 20, []) == (10, 20)
+    assert first_free_ticks(10, 20, [(0, 10), (20, 30)]) == (10, 20)  # touching is free
+    assert first_free_ticks(10, 20, [(5, 14)]) == (14, 20)
+    assert first_free_ticks(10, 20, [(15, 30)]) == (10, 15)
+    assert first_free_ticks(10, 20, [(12, 14), (5, 11)]) == (11, 12)
+    start, end = first_free_ticks(10, 20, [(0, 25)])
+    assert start >= end
+
+
+def test_two_detours_close_together_are_leased_one_after_the_other():
+    """Generated seed 114 (a line abreast of 7, no loss): two obstacles on either side of
+    the path, 240 m apart, their detours' leases overlapped and two wings tracked for 27
+    ticks. Here Example III's second obstacle is moved to 400 m past the first, on the
+    other side: the owner offers the first detour to the left wing and the second to the
+    right wing, and the second lease starts where the first ends."""
+    first = SCENARIO.obstacles.items[0]
+    second = SCENARIO.obstacles.items[1].model_copy(
+        update={"center_m": (first.center_m[0] + 400.0, -90.0)})
+    owner = coordination(OWNER)
+    owner.learn_obstacles([ObstacleInfo(
+        id=o.id, center=tuple(o.center_m), radius=o.radius_m, safe_distance=o.safe_distance_m)
+        for o in (first, second)])
+    assert len(owner.detour_spans) == 2
+    horizon = SCENARIO.mpc.horizon
+    for uav, (dx, dy) in {1: (-106.0, 106.0), 3: (-106.0, -106.0)}.items():
+        flown = np.array([[dx + 12.5 * k, dy, 25.0, 0.0] for k in range(horizon + 1)])
+        owner.neighbours[uav] = NeighbourPrediction(uav, 0, flown)
+    owner.begin_tick(0, np.array([0.0, 0.0, 25.0, 0.0]))
+    leases = sorted((lease.info for lease in owner.owned_leases.values()), key=lambda l: l.start)
+    assert [(lease.obstacle, lease.holder) for lease in leases] == [(first.id, 1), (second.id, 3)]
+    assert leases[0].start < leases[0].end == leases[1].start < leases[1].end

@@ -40,14 +40,15 @@ async def test_a_generated_arrowhead_hears_every_uav_and_keeps_apart(tmp_path: P
 DRAWS = Path(__file__).parent / "generated"
 
 
-async def _fly_draw_at_bursty_loss(seed: int, name: str, duration_s: float, tmp_path: Path,
-                                   timeout_s: float) -> tuple[Scenario, RunSummary]:
+async def _fly_draw(seed: int, name: str, duration_s: float, tmp_path: Path,
+                                   timeout_s: float, loss: float = 0.3
+                                   ) -> tuple[Scenario, RunSummary]:
     """Generated seed ``seed`` (drawn as ``name``, kept in ``DRAWS``) flown in memory,
-    lockstep, in the sweep cell where it failed: bursty loss 0.3 (mean burst 5), a
+    lockstep, in the sweep cell where it failed: bursty loss ``loss`` (mean burst 5), a
     ``DELAY_TICKS`` delay."""
     drawn = load_scenario(DRAWS / f"{name}.toml")
     assert (drawn.run.name, drawn.run.seed) == (name, seed)
-    scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=0.3,
+    scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=loss,
                               burst_length=5.0, delay_ticks=DELAY_TICKS, duration_s=duration_s)
     async with asyncio.timeout(timeout_s):
         summary = (await run_single_process(scenario, tmp_path / "run")).summary
@@ -73,7 +74,7 @@ async def test_a_burst_that_loses_every_confirm_leaves_no_tick_without_a_tracker
     tick 107 and all 12 confirms (ticks 107-118) are lost in one burst. Before the presumed
     commit (agents/coordination.py) UAV 3 never took the role and ticks 119-121 had no
     tracker; now it takes it at 119 and every tick has exactly one."""
-    scenario, summary = await _fly_draw_at_bursty_loss(2, "gen2-v5", 62.0, tmp_path, 120)
+    scenario, summary = await _fly_draw(2, "gen2-v5", 62.0, tmp_path, 120)
     assert summary.complete
     assert summary.ticks_without_single_tracker == 0
     assert [(s.from_uav, s.to_uav) for s in summary.tracker_switches] == [(1, 3)]
@@ -88,7 +89,7 @@ async def test_a_ring_squeezed_against_an_obstacle_keeps_its_separation(tmp_path
     fell back for 16 ticks publishing predictions at 5-10 m/s, and UAV 5, planning against
     them, came to 58.3 m of it at tick 224. The plans' rollout now saturates the speed as
     the plant does."""
-    scenario, summary = await _fly_draw_at_bursty_loss(64, "gen64-ring7", 115.0, tmp_path, 240)
+    scenario, summary = await _fly_draw(64, "gen64-ring7", 115.0, tmp_path, 240)
     assert_kept_apart_and_out(scenario, summary)
 
 
@@ -103,7 +104,7 @@ async def test_a_fallback_keeps_out_of_a_uav_it_sees_before_a_stale_guess(tmp_pa
     tick 149, did the same, and the two came to 56.6 m at tick 155. The fallback now ranks
     the violation of the keep-outs' floor before their inflation
     (swarm_async.safety.fallback_choice)."""
-    scenario, summary = await _fly_draw_at_bursty_loss(55, "gen55-ring17", 80.0, tmp_path, 240)
+    scenario, summary = await _fly_draw(55, "gen55-ring17", 80.0, tmp_path, 240)
     assert summary.complete
     assert summary.safety.fallback_ticks > 0  # the squeeze still happens
     assert summary.min_separation_m is not None
@@ -119,6 +120,19 @@ async def test_tightened_keepouts_keep_a_squeeze_at_an_obstacle_apart(tmp_path: 
     19.9 m at tick 141. The generator now draws ``separation_tightening_mps`` = 4 (no
     keep-out from another UAV below its floor + 4 m per second of lookahead): the two start
     keeping apart while a feasible way out exists (75.8 m)."""
-    scenario, summary = await _fly_draw_at_bursty_loss(242, "gen242-tree14", 75.0, tmp_path, 240)
+    scenario, summary = await _fly_draw(242, "gen242-tree14", 75.0, tmp_path, 240)
     assert scenario.safety.separation_tightening_mps == SEPARATION_TIGHTENING_MPS > 0.0
     assert_kept_apart_and_out(scenario, summary)
+
+
+async def test_two_detours_close_together_never_make_two_trackers(tmp_path: Path) -> None:
+    """Two trackers with no loss (issue 18's sweep on the tightening, no loss, 2-tick delay:
+    seed 114, `gen114-line_abreast7`): obstacles 2 and 1 stand 240 m apart on the path. The
+    apex UAV 4 offered the first detour to UAV 5 for ticks [188, 224) and the second to UAV 3
+    from tick 197; both were committed, and UAVs 5 and 3 both tracked for ticks 197-223. The
+    default tracker now never leases ticks that another holder's lease may still take
+    (agents.coordination.first_free_ticks): UAV 3's lease starts at 224, where UAV 5's ends."""
+    scenario, summary = await _fly_draw(
+        114, "gen114-line_abreast7", 120.0, tmp_path, 180, loss=0.0)
+    assert_kept_apart_and_out(scenario, summary)
+    assert [(s.from_uav, s.to_uav) for s in summary.tracker_switches] == [(4, 5), (5, 3), (3, 4)]
