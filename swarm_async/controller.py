@@ -31,6 +31,7 @@ from swarm_async.safety import (
     backup_continuation,
     escape_manoeuvres,
     fallback_choice,
+    keepout_floor,
     keepout_radii,
     keepout_radius,
     prediction_staleness_s,
@@ -344,7 +345,7 @@ class LocalController:
             # every other UAV at this tick and over the horizon, aligned at once (states_at's
             # numbers); its gap now, and the reach test per age (staleness) of prediction
             predictions = [obs.others[j] for j in other_ids]
-            floor = keepout_radius(separation, safety, limits, 0.0)
+            floor = keepout_floor(separation, safety)
             ages_list = [obs.tick - p.tick for p in predictions]
             base = min(ages_list)
             limits_by_age = np.zeros(max(ages_list) - base + 1)
@@ -388,7 +389,7 @@ class LocalController:
             # a sensed UAV with no prediction here, or whose prediction is stale: its
             # measured state (exact now, whatever the network lost), extrapolated
             blocks.append(np.array(sensed_kept))
-            radii.append(np.full(len(sensed_kept), keepout_radius(separation, safety, limits, 0.0)))
+            radii.append(np.full(len(sensed_kept), keepout_floor(separation, safety)))
         return {
             "obstacle_keepout_radii": np.array(
                 [o.radius_m + safety.obstacle_margin_m for o in obs.obstacles]
@@ -568,8 +569,7 @@ class LocalController:
         separation = np.maximum(total - obstacle, 0.0)
         # the same keep-outs at the floor radius: what another UAV's plan and measured
         # state bound, apart from the staleness hedge
-        floor_radius = keepout_radius(self.scenario.mpc.separation_m, self.scenario.safety,
-                                      self.scenario.mpc.limits, 0.0)
+        floor_radius = keepout_floor(self.scenario.mpc.separation_m, self.scenario.safety)
         floor_only = compiled._replace(  # nor the tightened floors: a hedge, as the inflation is
             keepout_radii=np.minimum(compiled.keepout_radii, floor_radius),
             keepout_step_floors=np.zeros_like(compiled.keepout_step_floors))

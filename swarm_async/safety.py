@@ -75,6 +75,12 @@ def staleness_radius(tau_s: float, limits: LimitsConfig, cap_m: float = np.inf) 
     return float(min(cap_m, 2.0 * limits.v_max * tau, growth))
 
 
+def keepout_floor(separation_m: float, config: SafetyConfig) -> float:
+    """The least distance kept from another UAV's predicted position, m:
+    ``separation_m + separation_margin_m`` (every keep-out radius is at least this)."""
+    return separation_m + config.separation_margin_m
+
+
 def step_floors(separation_m: float, config: SafetyConfig, horizon: int, ts: float) -> Array:
     """The tightened floor of every keep-out from another UAV at each horizon step, m, shape
     (horizon,): ``separation_m + separation_margin_m`` + beta (k + 1) Ts at step k (beta =
@@ -84,7 +90,7 @@ def step_floors(separation_m: float, config: SafetyConfig, horizon: int, ts: flo
     tightening a stale prediction's inflation already covers is not added on top."""
     if config.separation_tightening_mps == 0.0:
         return np.zeros(horizon)
-    floor = separation_m + config.separation_margin_m
+    floor = keepout_floor(separation_m, config)
     return floor + config.separation_tightening_mps * ts * np.arange(1, horizon + 1,
                                                                       dtype=np.float64)
 
@@ -117,7 +123,7 @@ def keepout_radius(
     UAVs on stale plans the one with the higher id keeps them apart (and gets out of the
     way when it is already inside), the other does not swerve into the same gap.
     """
-    floor = separation_m + config.separation_margin_m
+    floor = keepout_floor(separation_m, config)
     if not config.stale_uncertainty:
         return floor
     if yields and config.stale_yield and staleness_s > 0.0:
@@ -140,7 +146,7 @@ def keepout_radii(
     ``yields`` to it or not; the same numbers as one call each (the radii that depend on the
     age alone computed once per age by :func:`keepout_radius` itself, the gap applied as it
     applies it; ``gaps_now_m`` finite)."""
-    floor = separation_m + config.separation_margin_m
+    floor = keepout_floor(separation_m, config)
     if not config.stale_uncertainty:
         return np.full(len(age_ticks), floor)
     ages = list(age_ticks)
