@@ -44,8 +44,10 @@ import numpy as np
 
 from swarm_async.controller import NeighbourPrediction
 from swarm_async.obstacles import (
+    DetourHeading,
     ObstacleGeometryError,
     apply_detours,
+    detour_headings,
     nearest_uav_to_line_of_travel,
 )
 from swarm_async.paths import VirtualPath
@@ -127,6 +129,7 @@ class Coordination:
     obstacles: dict[int, Obstacle] = field(default_factory=dict)
     path: VirtualPath = field(init=False)
     detour_spans: dict[int, tuple[float, float]] = field(default_factory=dict)  # id -> (s_in, s_out)
+    detour_heading_spans: tuple[DetourHeading, ...] = ()  # each detour and the path it cut
     path_problems: list[str] = field(default_factory=list)
     owned_leases: dict[int, Lease] = field(default_factory=dict)  # lease_id -> lease (owner side)
     held_leases: dict[int, Lease] = field(default_factory=dict)  # holder side
@@ -182,6 +185,7 @@ class Coordination:
             self.path_problems.append(str(exc))
             return
         self.detour_spans = {d.obstacle_id: (d.s_enter, d.s_arc_end) for d in detours}
+        self.detour_heading_spans = detour_headings(self.nominal_path, detours)
 
     def receive_prediction(self, msg: PredictionMsg) -> bool:
         """Keep the newest prediction per neighbour by (incarnation, sequence number): a

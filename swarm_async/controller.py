@@ -26,6 +26,7 @@ from swarm_async.kernel import (
     solve_fhocp_in_speed_band,
 )
 from swarm_async.model import extrapolate
+from swarm_async.obstacles import DetourHeading, nominal_headings
 from swarm_async.paths import VirtualPath
 from swarm_async.safety import (
     backup_continuation,
@@ -123,6 +124,8 @@ class Observation:
     others: Mapping[int, NeighbourPrediction] = field(default_factory=dict)
     new_obstacle: bool = False
     tracker_changed: bool = False
+    # the detours of ``path``, each with the path it cut (formation.heading_on_detour)
+    detours: Sequence[DetourHeading] = ()
 
 
 @dataclass(frozen=True)
@@ -211,6 +214,7 @@ class LocalController:
         self._ts, self._horizon = sc.run.ts_s, sc.mpc.horizon
         self._steps = np.arange(1, sc.mpc.horizon + 1)  # horizon steps 1 .. Np
         self._float_steps = self._steps.astype(np.float64)
+        self._nominal_on_detour = sc.formation.heading_on_detour == "nominal"
         self._step_floors = step_floors(sc.mpc.separation_m, sc.safety, sc.mpc.horizon,
                                         sc.run.ts_s)
         lim = sc.mpc.limits
@@ -254,12 +258,19 @@ class LocalController:
             )
             target = VirtualTarget(obs.target.s, guidance.target_speed, obs.tick)
         target_s = target.s + target.speed * ts * self._steps  # predict_target's, at once
-        target_positions, headings, _ = obs.path.evaluate(target_s)
+        target_positions, path_headings, _ = obs.path.evaluate(target_s)
         tracking = None
         if guidance is not None:
             # tracking_points' S* behind the target along the tangent of these headings
-            tangents = np.stack((np.cos(headings), np.sin(headings)), axis=-1)
+            tangents = np.stack((np.cos(path_headings), np.sin(path_headings)), axis=-1)
             tracking = target_positions - guidance.desired_distance * tangents
+        headings = path_headings
+        if self._nominal_on_detour and obs.detours:
+            # the formation's reference: the heading of the path each detour replaced, so
+            # the formation translates round the obstacle as one body (every slot at the
+            # tracker's velocity) instead of turning on the arc's tight radius
+            headings = nominal_headings(path_headings, np.asarray(target_s, dtype=np.float64),
+                                        obs.detours)
         if obs.obstacles:
             # the fields themselves, not the geometry's property names: this runs per solve
             centers = np.array([o.center_m for o in obs.obstacles], dtype=float)

@@ -372,3 +372,42 @@ def nearest_uav_to_line_of_travel(
     dist = np.abs(np.cos(psi) * rel[:, 1] - np.sin(psi) * rel[:, 0])
     best = float(dist.min())
     return next(i for i, d in zip(ids, dist) if d <= best + 1e-9)
+
+
+# ---------------------------------------------------------------------- headings on detours
+@dataclass(frozen=True)
+class DetourHeading:
+    """Where a detour replaced a part of the path: new-path arc lengths [s_enter, s_arc_end]
+    (m) stand for [s_enter, s_exit] of ``replaced`` (the path before this detour)."""
+
+    s_enter: float
+    s_arc_end: float
+    s_exit: float
+    replaced: VirtualPath
+
+
+def detour_headings(path: VirtualPath, detours: Sequence[Detour]) -> tuple[DetourHeading, ...]:
+    """The spans of ``apply_detours(path, ...)``'s detours, each with the path it cut."""
+    out = []
+    before = path
+    for d in detours:
+        out.append(DetourHeading(d.s_enter, d.s_arc_end, d.s_exit, before))
+        before = d.path
+    return tuple(out)
+
+
+def nominal_headings(headings: NDArray[np.float64], s: NDArray[np.float64],
+                     spans: Sequence[DetourHeading]) -> NDArray[np.float64]:
+    """``headings`` (rad, at new-path arc lengths ``s``, m) with every point on a detour arc
+    given the heading of the path the detour replaced, at the point of the cut part that
+    corresponds linearly to it."""
+    out = headings
+    for span in spans:
+        inside = (s >= span.s_enter) & (s <= span.s_arc_end)
+        if inside.any():
+            if out is headings:
+                out = headings.copy()
+            scale = (span.s_exit - span.s_enter) / max(span.s_arc_end - span.s_enter, 1e-9)
+            cut = span.s_enter + (s[inside] - span.s_enter) * scale
+            out[inside] = span.replaced.heading(cut)
+    return out

@@ -119,6 +119,12 @@ class FormationConfig(Strict):
     edges: list[EdgeConfig] = Field(min_length=1)
     settle_threshold_m: PositiveFloat = 20.0
     settle_hold_s: PositiveFloat = 10.0
+    heading_on_detour: Literal["path", "nominal"] = Field(
+        default="path",
+        description="the reference heading of the formation's bearings and heading term while "
+        "the virtual target is on an obstacle's detour arc: 'path' (the paper: the arc's, so "
+        "the formation turns with the arc) or 'nominal' (the heading of the path the detour "
+        "replaced, so the formation translates round the obstacle as one body)")
 
 
 class LimitsConfig(Strict):

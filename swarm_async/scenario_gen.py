@@ -79,6 +79,8 @@ MAX_ARC_RADIUS_M = 3000.0
 ARC_TURN_RANGE_DEG = (30.0, 150.0)
 #: the hard layer's constraint tightening on every draw, m/s (swarm_async.safety.step_floors)
 SEPARATION_TIGHTENING_MPS = 4.0
+#: the formation's reference heading on a detour arc on every draw (formation.heading_on_detour)
+HEADING_ON_DETOUR = "nominal"
 MAX_OBSTACLES = 3
 
 
@@ -359,7 +361,7 @@ def generate_data(
             "ts_s": 0.5,
         },
         "uavs": uavs,
-        "formation": {"edges": _edge_tables(slots, edges)},
+        "formation": {"edges": _edge_tables(slots, edges), "heading_on_detour": HEADING_ON_DETOUR},
         "mpc": mpc,
         "pso": dict(WEDGE5_PSO),
         "vtg": {

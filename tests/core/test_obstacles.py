@@ -15,7 +15,9 @@ from swarm_async.obstacles import (
     ObstacleGeometryError,
     apply_detours,
     circle_cuts,
+    detour_headings,
     nearest_uav_to_line_of_travel,
+    nominal_headings,
     path_clearance,
     plan_detour,
 )
@@ -430,3 +432,34 @@ def test_property_apply_detours_clears_all_circles(case: tuple[VirtualPath, list
     for ob in (a, b):
         assert path_clearance(new, ob.center_m)[0] >= ob.avoid_radius - 1e-6
     np.testing.assert_allclose(new.end, path.end, atol=1e-6)
+
+
+# ---------------------------------------------------------------------- headings on detours
+def test_on_a_detour_the_nominal_heading_is_the_replaced_paths(east_line: VirtualPath,
+                                                              example_i: VirtualPath) -> None:
+    """Two detours on a straight line east: on either arc the heading is the line's (0),
+    everywhere else the detoured path's own; on Example I's first arc the replaced path's
+    heading grows along the cut part as the arc's does."""
+    a, b = circle(2, (700.0, 40.0), 80.0, 20.0), circle(1, (300.0, -50.0), 60.0, 20.0)
+    path, detours = apply_detours(east_line, [a, b])
+    spans = detour_headings(east_line, detours)
+    assert [span.replaced for span in spans] == [east_line, detours[0].path]
+    s = np.linspace(0.0, path.length, 2001)
+    headings = path.heading(s)
+    nominal = nominal_headings(headings, s, spans)
+    on_arc = np.zeros(s.shape, dtype=bool)
+    for det in detours:
+        on_arc |= (s >= det.s_enter) & (s <= det.s_arc_end)
+    assert on_arc.any() and np.all(np.abs(headings[on_arc]) > 0.0)  # the arcs turn
+    np.testing.assert_allclose(nominal[on_arc], 0.0, atol=1e-12)
+    np.testing.assert_array_equal(nominal[~on_arc], headings[~on_arc])
+    assert nominal_headings(headings, s, ()) is headings  # no detour: the same array
+    # on a nominal arc (Example I's first turn, 1500 m .. 1500 + 500 pi / 2 m)
+    ob = circle(3, (1850.0, 150.0), 60.0, 20.0)  # on the arc, 45 deg into the turn
+    turned, (det,) = apply_detours(example_i, [ob])
+    span, = detour_headings(example_i, (det,))
+    inside = np.linspace(det.s_enter, det.s_arc_end, 50)
+    got = nominal_headings(turned.heading(inside), inside, (span,))
+    cut = np.linspace(det.s_enter, det.s_exit, 50)
+    np.testing.assert_allclose(got, example_i.heading(cut), atol=1e-12)
+    assert np.all(np.diff(got) > 0.0)  # the left turn of the path it replaced
