@@ -34,7 +34,10 @@ it on every draw). Pure: same seed,
 same scenario. MPC, PSO and trigger settings are wedge5's; safety is hard mode with
 ``separation_tightening_mps`` = :data:`SEPARATION_TIGHTENING_MPS` (since the sixth session: the
 keep-outs from other UAVs have a floor 4 m wider per second of lookahead, which kept apart the
-squeezes of every generated breach examined, seeds 76, 152, 44, 234 and 242).
+squeezes of every generated breach examined, seeds 76, 152, 44, 234 and 242), and the formation
+translates round an obstacle with its tracker instead of turning with the detour arc
+(``formation.heading_on_detour`` = :data:`HEADING_ON_DETOUR`, since the seventh session: seed
+169's squeeze, left by the tightening).
 """
 
 from __future__ import annotations
