@@ -1,7 +1,8 @@
 """The issue-18 table from the folders of ``bench/generated_safety.sh`` (or of its chunks).
 
 ``python bench/generated_table.py DIR [DIR ...]``: every run folder under DIR (``*/<cell>/<run>/``
-or ``<cell>/<run>/``) is judged by ``agents.sweep.verdict``; per cell (the cell's folder
+or ``<cell>/<run>/``) is judged by ``agents.sweep.verdict`` (a run its sweep was interrupted
+in, not recorded, is left out and named); per cell (the cell's folder
 name): runs, safety failures (separation breach, obstacle incursion) and liveness failures
 (incomplete, never settled, ticks without one tracker), the exact 95 % upper bound on each
 rate (Clopper-Pearson), worst separation and clearance, fallback ticks, and every failing
@@ -33,6 +34,20 @@ from swarm_async.sweep_rows import held_formation
 SAFETY = ("separation", "obstacle incursion")
 
 
+def interrupted(run: Path) -> bool:
+    """A run its sweep was stopped in (Ctrl-C, a kill): the sweep did not record it and its
+    ``--resume`` flies it again, so its folder is no run of the cell."""
+    events = run / "events.jsonl"
+    if not events.exists():
+        return False
+    lines = events.read_bytes()[-1000:].splitlines()
+    try:
+        last = json.loads(lines[-1]) if lines else {}
+    except ValueError:  # cut off mid-line by the kill
+        return True
+    return last.get("type") == "run_end" and last.get("reason") == "interrupted"
+
+
 def final_distance_error(run: Path, summary: RunSummary, scenario: Scenario) -> float | None:
     """The worst edge-length error over the run's last settle-hold seconds, m."""
     if summary.formation.max_distance_error_final_m is not None:
@@ -53,10 +68,14 @@ def main(argv: list[str]) -> int:
         if name.startswith("random-n"):
             low, high = name.removeprefix("random-n").split("-")
             ranges.add(f"--n-min {low} --n-max {high}")
+    left_out: list[str] = []
     for root in map(Path, argv):
         for summary_file in sorted(root.glob("**/summary.json")):
             run = summary_file.parent
             cell = run.parent.name
+            if interrupted(run):
+                left_out.append(f"{cell}/{run.name}")
+                continue
             summary = RunSummary.read(summary_file)
             scenario = parse_scenario(json.loads((run / "scenario.json").read_text()), str(run))
             seed = int(run.name.rsplit("seed", 1)[1])
@@ -83,6 +102,9 @@ def main(argv: list[str]) -> int:
               f"{sum(1 for _, held in finals[cell] if held)}/{n} | "
               f"{_median_worst([e for e, _ in finals[cell] if e is not None])} |")
         failing += [f"- {cell}, seed {s} (`{name}`): {', '.join(p)}" for s, name, _, p in sorted(runs, key=lambda r: r[:2]) if p]
+    if left_out:
+        print(f"\n{len(left_out)} interrupted run(s) left out (their sweep's --resume flies them "
+              f"again): {', '.join(left_out)}")
     if failing:
         drawn = " or ".join(f"`{r}`" for r in sorted(ranges)) or "the sweep's `--n-range`"
         print(f"\nFailing runs (replay: `swarm-async run SWEEP/RUN/scenario.json`, the run as "
