@@ -209,7 +209,7 @@ class RunTelemetry:
         if tracker_s is None:  # no single tracker known this tick: keep the last target
             tracker_s = self.history_target_s[-1] if self.history_target_s else 0.0
         self.history_target_s.append(tracker_s)
-        self.history_psi.append(float(self.path.heading(tracker_s)))
+        self.history_psi.append(self.scene.reference_heading(tracker_s))
         ts = self.sc.run.ts_s
         if tick % max(1, int(round(MESSAGE_EVENT_PERIOD_S / ts))) == 0:
             for i in self.ids:

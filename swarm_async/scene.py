@@ -13,7 +13,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm_async.build import nominal_path
-from swarm_async.obstacles import ObstacleGeometryError, apply_detours
+from swarm_async.obstacles import (
+    DetourHeading,
+    ObstacleGeometryError,
+    apply_detours,
+    detour_headings,
+    nominal_headings,
+)
 from swarm_async.paths import VirtualPath
 from swarm_async.scenario import Obstacle, Scenario
 
@@ -43,16 +49,31 @@ class Scene:
     edges: tuple[SceneEdge, ...]
     ts_s: float
     path: VirtualPath  # the same path, for positions and headings by arc length
+    # the formation's reference heading on a detour arc is the replaced path's
+    # (formation.heading_on_detour = "nominal"): each detour with the path it cut
+    nominal_on_detours: tuple[DetourHeading, ...] = ()
+
+    def reference_heading(self, s: float) -> float:
+        """The formation's reference heading psi at arc length ``s`` of the path flown, rad
+        (the path's own, or on a detour the replaced path's when the formation keeps it)."""
+        psi = self.path.heading(np.array([s], dtype=np.float64))
+        if self.nominal_on_detours:
+            psi = nominal_headings(psi, np.array([s], dtype=np.float64), self.nominal_on_detours)
+        return float(psi[0])
 
 
 def scene_of(scenario: Scenario, spacing_m: float = 5.0) -> Scene:
     """The scene of ``scenario``; the path is sampled every ``spacing_m`` (m)."""
     obs = scenario.obstacles.items
-    path = nominal_path(scenario)
+    path = nominal = nominal_path(scenario)
+    spans: tuple[DetourHeading, ...] = ()
     try:
-        path, _ = apply_detours(path, obs)
+        path, detours = apply_detours(nominal, obs)
     except ObstacleGeometryError:
         pass  # the world flies the nominal path then, so do we
+    else:
+        if scenario.formation.heading_on_detour == "nominal":
+            spans = detour_headings(nominal, detours)
     return Scene(
         name=scenario.run.name,
         uav_ids=tuple(scenario.uav_ids),
@@ -64,6 +85,7 @@ def scene_of(scenario: Scenario, spacing_m: float = 5.0) -> Scene:
         ),
         ts_s=scenario.run.ts_s,
         path=path,
+        nominal_on_detours=spans,
     )
 
 
