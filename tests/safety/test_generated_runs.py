@@ -40,12 +40,11 @@ async def test_a_generated_arrowhead_hears_every_uav_and_keeps_apart(tmp_path: P
 DRAWS = Path(__file__).parent / "generated"
 
 
-async def _fly_draw(seed: int, name: str, duration_s: float, tmp_path: Path,
-                                   timeout_s: float, loss: float = 0.3
-                                   ) -> tuple[Scenario, RunSummary]:
+async def _fly_draw(seed: int, name: str, duration_s: float, tmp_path: Path, timeout_s: float,
+                   loss: float = 0.3) -> tuple[Scenario, RunSummary]:
     """Generated seed ``seed`` (drawn as ``name``, kept in ``DRAWS``) flown in memory,
-    lockstep, in the sweep cell where it failed: bursty loss ``loss`` (mean burst 5), a
-    ``DELAY_TICKS`` delay."""
+    lockstep, in the sweep cell where it failed: bursty loss ``loss`` (mean burst 5; 0: no
+    loss), a ``DELAY_TICKS`` delay."""
     drawn = load_scenario(DRAWS / f"{name}.toml")
     assert (drawn.run.name, drawn.run.seed) == (name, seed)
     scenario = with_overrides(drawn, transport="memory", clock="lockstep", loss=loss,
