@@ -141,14 +141,14 @@ async def test_a_formation_translates_round_an_obstacle_instead_of_turning_with_
         tmp_path: Path) -> None:
     """The squeeze the tightening left (issue 18's sweep on it, bursty 0.3, 2-tick delay:
     seed 169, `gen169-tree19`): UAV 1, apex and tracker, flew the detour arc round obstacle 1
-    (radius R + dR = 148 m) and the tree, 19 UAVs up to 450 m wide, turned with the arc's
-    heading: the slot of UAV 9, abeam on the inner side, swung back, UAV 9 slowed to v_min
-    while UAV 1 sped up to 29.8 m/s turning into it, neither had a feasible plan from ticks
-    211-212, and they came to 56.4 m at tick 225. A slot w to the side of a tracker on a
-    148 m arc must fly (1 -+ w / 148) times its speed, which no slot of a wide formation
-    can. The generator now draws ``formation.heading_on_detour = "nominal"``: on a detour
-    the formation keeps the heading of the path the detour replaced and translates with its
-    tracker (88.4 m over 160 s)."""
+    (radius R + dR = 148 m) and the tree of 19 UAVs, its slots up to 444 m to the side of
+    the apex, turned with the arc's heading: the slot of UAV 9, abeam on the inner side,
+    swung back, UAV 9 slowed to v_min while UAV 1 sped up to 29.8 m/s turning into it,
+    neither had a feasible plan from ticks 211-212, and they came to 56.4 m at tick 225. A
+    slot w to the side of a tracker on a 148 m arc must fly (1 -+ w / 148) times its speed,
+    which no slot of a wide formation can. The generator now draws
+    ``formation.heading_on_detour = "nominal"``: on a detour the formation keeps the heading
+    of the path the detour replaced and translates with its tracker (88.4 m over 160 s)."""
     scenario, summary = await _fly_draw(169, "gen169-tree19", 115.0, tmp_path, 240)
     assert scenario.formation.heading_on_detour == HEADING_ON_DETOUR == "nominal"
     assert_kept_apart_and_out(scenario, summary)
