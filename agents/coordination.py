@@ -128,8 +128,7 @@ class Coordination:
     other_order: dict[int, tuple[int, int]] = field(default_factory=dict)
     obstacles: dict[int, Obstacle] = field(default_factory=dict)
     path: VirtualPath = field(init=False)
-    detour_spans: dict[int, tuple[float, float]] = field(default_factory=dict)  # id -> (s_in, s_out)
-    detour_heading_spans: tuple[DetourHeading, ...] = ()  # each detour and the path it cut
+    detours: tuple[DetourHeading, ...] = ()  # each detour of ``path`` and the path it cut
     path_problems: list[str] = field(default_factory=list)
     owned_leases: dict[int, Lease] = field(default_factory=dict)  # lease_id -> lease (owner side)
     held_leases: dict[int, Lease] = field(default_factory=dict)  # holder side
@@ -184,8 +183,13 @@ class Coordination:
             # obstacle penalty in every UAV's cost still applies
             self.path_problems.append(str(exc))
             return
-        self.detour_spans = {d.obstacle_id: (d.s_enter, d.s_arc_end) for d in detours}
-        self.detour_heading_spans = detour_headings(self.nominal_path, detours)
+        self.detours = detour_headings(self.nominal_path, detours)
+
+    @property
+    def detour_spans(self) -> dict[int, tuple[float, float]]:
+        """Obstacle id -> where its detour arc lies on ``path`` (s_enter, s_arc_end), m."""
+        return {span.detour.obstacle_id: (span.detour.s_enter, span.detour.s_arc_end)
+                for span in self.detours}
 
     def receive_prediction(self, msg: PredictionMsg) -> bool:
         """Keep the newest prediction per neighbour by (incarnation, sequence number): a

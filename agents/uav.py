@@ -378,7 +378,7 @@ class UavAgent:
                      **lost_traffic},
             new_obstacle=bool(new_obstacles),
             tracker_changed=changed,
-            detours=self.coord.detour_heading_spans,
+            detours=self.coord.detours,
         )
         self._detected_now = detected
         return obs

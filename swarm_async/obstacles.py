@@ -377,23 +377,17 @@ def nearest_uav_to_line_of_travel(
 # ---------------------------------------------------------------------- headings on detours
 @dataclass(frozen=True)
 class DetourHeading:
-    """Where a detour replaced a part of the path: new-path arc lengths [s_enter, s_arc_end]
-    (m) stand for [s_enter, s_exit] of ``replaced`` (the path before this detour)."""
+    """A detour and the path it cut: its new-path arc lengths [s_enter, s_arc_end] (m) stand
+    for [s_enter, s_exit] of ``replaced`` (the path before this detour)."""
 
-    s_enter: float
-    s_arc_end: float
-    s_exit: float
+    detour: Detour
     replaced: VirtualPath
 
 
 def detour_headings(path: VirtualPath, detours: Sequence[Detour]) -> tuple[DetourHeading, ...]:
-    """The spans of ``apply_detours(path, ...)``'s detours, each with the path it cut."""
-    out = []
-    before = path
-    for d in detours:
-        out.append(DetourHeading(d.s_enter, d.s_arc_end, d.s_exit, before))
-        before = d.path
-    return tuple(out)
+    """The detours of ``apply_detours(path, ...)``, each with the path it cut."""
+    befores = (path, *(d.path for d in detours[:-1]))
+    return tuple(DetourHeading(d, before) for d, before in zip(detours, befores))
 
 
 def nominal_headings(headings: NDArray[np.float64], s: NDArray[np.float64],
@@ -403,11 +397,11 @@ def nominal_headings(headings: NDArray[np.float64], s: NDArray[np.float64],
     corresponds linearly to it."""
     out = headings
     for span in spans:
-        inside = (s >= span.s_enter) & (s <= span.s_arc_end)
+        d = span.detour
+        inside = d.on_arc(s)
         if inside.any():
             if out is headings:
                 out = headings.copy()
-            scale = (span.s_exit - span.s_enter) / max(span.s_arc_end - span.s_enter, 1e-9)
-            cut = span.s_enter + (s[inside] - span.s_enter) * scale
-            out[inside] = span.replaced.heading(cut)
+            scale = (d.s_exit - d.s_enter) / max(d.s_arc_end - d.s_enter, 1e-9)
+            out[inside] = span.replaced.heading(d.s_enter + (s[inside] - d.s_enter) * scale)
     return out

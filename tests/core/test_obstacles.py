@@ -447,9 +447,7 @@ def test_on_a_detour_the_nominal_heading_is_the_replaced_paths(east_line: Virtua
     s = np.linspace(0.0, path.length, 2001)
     headings = path.heading(s)
     nominal = nominal_headings(headings, s, spans)
-    on_arc = np.zeros(s.shape, dtype=bool)
-    for det in detours:
-        on_arc |= (s >= det.s_enter) & (s <= det.s_arc_end)
+    on_arc = np.any([det.on_arc(s) for det in detours], axis=0)
     assert on_arc.any() and np.all(np.abs(headings[on_arc]) > 0.0)  # the arcs turn
     np.testing.assert_allclose(nominal[on_arc], 0.0, atol=1e-12)
     np.testing.assert_array_equal(nominal[~on_arc], headings[~on_arc])

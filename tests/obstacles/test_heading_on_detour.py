@@ -68,9 +68,7 @@ def test_the_worlds_shape_error_measures_against_the_same_heading() -> None:
     path_scene, nominal_scene = scene_of(with_heading("path")), scene_of(with_heading("nominal"))
     _, detours = apply_detours(nominal_path(EX3), EX3.obstacles.items)
     s_all = np.linspace(0.0, path_scene.path.length, 400)
-    on_arc = np.zeros(s_all.shape, dtype=bool)
-    for det in detours:
-        on_arc |= (s_all >= det.s_enter) & (s_all <= det.s_arc_end)
+    on_arc = np.any([det.on_arc(s_all) for det in detours], axis=0)
     path_psi = np.array([path_scene.reference_heading(float(s)) for s in s_all])
     nominal_psi = np.array([nominal_scene.reference_heading(float(s)) for s in s_all])
     np.testing.assert_allclose(path_psi, path_scene.path.heading(s_all), atol=1e-12)
