@@ -164,8 +164,8 @@ def positions_of(out: Path) -> list[tuple[str, str, str, str]]:
 async def test_forging_client_and_an_impostor_against_launch_change_nothing(
         tmp_path: Path, clean_flight: Path) -> None:
     """Against ``launch`` at once: the forging client, and an impostor that asks to join as
-    UAV 1 (a new incarnation would supersede the real agent) with a key of its own, then
-    declares UAV 1's incarnation 3 liveliness token. Nothing answers the join, the token is
+    UAV 1 (a new incarnation would supersede the real agent) with a key of its own, after
+    declaring UAV 1's incarnation 3 liveliness token. Nothing answers the join, the token is
     not admitted, nothing forged is used."""
     sc = scenario_on(free_port_range(2))
     async with asyncio.timeout(150):
@@ -180,13 +180,15 @@ async def test_forging_client_and_an_impostor_against_launch_change_nothing(
             while not world_ids:
                 await asyncio.sleep(0.05)
             run_id = world_ids[0]
+            # the token first, then the joins for 0.6 s: the world is seen about 1.4 s
+            # before the run ends, and what comes after its end is not counted
+            await intruder.declare_liveliness(liveliness_key(run_id, agent_role(1, 3)))
             foreign = CountingPublisher(intruder, Signer(RunKey.generate()))
             joins.append(foreign)
             try:
-                await request_join(foreign, sc, 1, run_id, timeout_s=1.0)
+                await request_join(foreign, sc, 1, run_id, timeout_s=0.6)
             except JoinError as exc:
                 refused.append(str(exc))
-            await intruder.declare_liveliness(liveliness_key(run_id, agent_role(1, 3)))
 
         def on_world(k: str, alive: bool) -> None:
             if alive and not world_ids:
@@ -208,7 +210,7 @@ async def test_forging_client_and_an_impostor_against_launch_change_nothing(
     assert not [e for e in events if e["type"] in ("agent_rejoined", "agent_lost", "join_refused")]
     world_drops = [e for e in events if e["type"] == "rejected" and e["uav"] == 0]
     assert {e["reason"] for e in world_drops} == {"unauthenticated"}
-    # every join request it sent (one every 0.2 s for the second it tried), and the token
+    # every join request it sent (one every 0.2 s for the 0.6 s it tried), and the token
     sent_joins = sum(joins[0].published.values())
     assert sent_joins >= 2 and set(joins[0].published) == {join_key(world_ids[0], 1)}
     assert outcome.summary.world_rejected >= sent_joins + 1
