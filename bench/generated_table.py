@@ -6,7 +6,8 @@ in, not recorded, is left out and named); per cell (the cell's folder
 name): runs, safety failures (separation breach, obstacle incursion) and liveness failures
 (incomplete, never settled, ticks without one tracker), the exact 95 % upper bound on each
 rate (Clopper-Pearson), worst separation and clearance, fallback ticks, and every failing
-seed with its drawn scenario's name; and how many runs ended in formation (every edge
+seed with its drawn scenario's name (a run with ticks without one tracker also says how
+many trackers those ticks had, from its ``trajectory.csv``: two, or none); and how many runs ended in formation (every edge
 within the settle threshold of its length over the last settle-hold seconds, the summary's
 ``formation.max_distance_error_final_m``; for a run recorded before that figure existed it
 is computed from the run's ``trajectory.csv`` by the same function) with the median and
@@ -16,6 +17,7 @@ then lost its shape for good as settled.
 
 from __future__ import annotations
 
+import csv
 import json
 import sys
 from collections import defaultdict
@@ -46,6 +48,17 @@ def interrupted(run: Path) -> bool:
     except ValueError:  # cut off mid-line by the kill
         return True
     return last.get("type") == "run_end" and last.get("reason") == "interrupted"
+
+
+def trackers_on_gap_ticks(run: Path) -> list[int]:
+    """How many UAVs flew as tracker on the ticks of ``run`` without exactly one (each count
+    once, ascending), from its ``trajectory.csv``: the live UAVs' ``tracker`` flags."""
+    per_tick: dict[int, int] = defaultdict(int)
+    with (run / "trajectory.csv").open(newline="") as f:
+        for row in csv.DictReader(f):
+            if row["agent_alive"] == "1":
+                per_tick[int(row["tick"])] += int(row["tracker"])
+    return sorted({n for n in per_tick.values() if n != 1})
 
 
 def final_distance_error(run: Path, summary: RunSummary, scenario: Scenario) -> float | None:
@@ -79,7 +92,12 @@ def main(argv: list[str]) -> int:
             summary = RunSummary.read(summary_file)
             scenario = parse_scenario(json.loads((run / "scenario.json").read_text()), str(run))
             seed = int(run.name.rsplit("seed", 1)[1])
-            cells[cell].append((seed, scenario.run.name, summary, verdict(summary, scenario)))
+            problems = verdict(summary, scenario)
+            if summary.ticks_without_single_tracker:
+                counts = "/".join(map(str, trackers_on_gap_ticks(run)))
+                problems = [f"{p} ({counts} trackers)" if "without one tracker" in p else p
+                            for p in problems]
+            cells[cell].append((seed, scenario.run.name, summary, problems))
             final = final_distance_error(run, summary, scenario)
             finals[cell].append((final, held_formation(final, scenario)))
     print("| cell | runs | UAVs | safety failures | 95 % bound | liveness failures | 95 % bound "
