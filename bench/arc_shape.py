@@ -1,6 +1,7 @@
 """How well a generated formation keeps its shape on the path's arcs, and what that depends
-on: each seed's draw flown as drawn, with the speed term's weight cut 100-fold, and with the
-time-triggered E1 (a solve every tick), no loss, lockstep, in memory.
+on: each seed's draw flown as drawn, with the speed term's weight cut 100-fold, with the
+bearing (angle) term's weight cut 10-fold, and with the time-triggered E1 (a solve every
+tick), no loss, lockstep, in memory.
 
 ``python bench/arc_shape.py --seeds 35,9,128 [--duration 160] [--json]`` prints, per seed
 and variant, the worst edge-length error (m) over the ticks the tracker is on an arc (median
@@ -25,6 +26,7 @@ from pathlib import Path
 VARIANTS = {  # name -> (sed-like replacement in the TOML, extra run options)
     "as drawn": (None, []),
     "speed weight / 100": (("speed = 2.0\n", "speed = 0.02\n"), []),
+    "bearing weight / 10": (("angle = 30000.0\n", "angle = 3000.0\n"), []),
     "E1 (every tick)": (None, ["--trigger", "E1"]),
 }
 SETTLE_TICKS = 22  # the first 11 s at Ts = 0.5 s: the formation gathering, not holding

@@ -19,7 +19,8 @@ def test_arc_shape_reports_each_variant_on_arcs_and_lines() -> None:
                           cwd=ROOT, timeout=300, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)["23"]
-    assert set(result) == {"as drawn", "speed weight / 100", "E1 (every tick)"}
+    assert set(result) == {"as drawn", "speed weight / 100", "bearing weight / 10",
+                           "E1 (every tick)"}
     for figures in result.values():
         assert figures["arc_median_m"] is not None and figures["line_median_m"] is not None
         assert 0 <= figures["arc_median_m"] <= figures["arc_worst_m"]
