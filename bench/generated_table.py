@@ -7,8 +7,9 @@ name): runs, safety failures (separation breach, obstacle incursion) and livenes
 (incomplete, never settled, ticks without one tracker), the exact 95 % upper bound on each
 rate (Clopper-Pearson), worst separation and clearance, fallback ticks, and every failing
 seed with its drawn scenario's name (a run with ticks without one tracker also says how
-many trackers those ticks had, from its ``trajectory.csv``: two, or none); and how many runs ended in formation (every edge
-within the settle threshold of its length over the last settle-hold seconds, the summary's
+many trackers those ticks had, from its ``trajectory.csv``: two, or none); and how many
+runs ended in formation (every edge within the settle threshold of its length over the last
+settle-hold seconds, the summary's
 ``formation.max_distance_error_final_m``; for a run recorded before that figure existed it
 is computed from the run's ``trajectory.csv`` by the same function) with the median and
 worst of that final error: beside the verdict, which counts a run that settled once and
