@@ -12,81 +12,77 @@ and the drawn scenario's edges. Asserts nothing.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
-import statistics
-import subprocess
-import sys
 import tempfile
-import tomllib
-from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
-VARIANTS = {  # name -> (sed-like replacement in the TOML, extra run options)
-    "as drawn": (None, []),
-    "speed weight / 100": (("speed = 2.0\n", "speed = 0.02\n"), []),
-    "bearing weight / 10": (("angle = 30000.0\n", "angle = 3000.0\n"), []),
-    "E1 (every tick)": (None, ["--trigger", "E1"]),
+import numpy as np
+
+from agents.batch import BatchRun, fly
+from swarm_async.metrics import formation_metrics
+from swarm_async.report.loader import load_run
+from swarm_async.scenario import Scenario, with_overrides
+from swarm_async.scenario_gen import generate
+
+
+def _weights(**scale: float) -> Callable[[Scenario], Scenario]:
+    """The scenario with some ``[mpc.weights]`` multiplied by the given factors."""
+    def change(sc: Scenario) -> Scenario:
+        weights = sc.mpc.weights.model_copy(
+            update={k: getattr(sc.mpc.weights, k) * f for k, f in scale.items()})
+        return sc.model_copy(update={"mpc": sc.mpc.model_copy(update={"weights": weights})})
+    return change
+
+
+VARIANTS: dict[str, Callable[[Scenario], Scenario]] = {
+    "as drawn": lambda sc: sc,
+    "speed weight / 100": _weights(speed=0.01),
+    "bearing weight / 10": _weights(angle=0.1),
+    "E1 (every tick)": lambda sc: with_overrides(sc, trigger=["E1"]),
 }
 SETTLE_TICKS = 22  # the first 11 s at Ts = 0.5 s: the formation gathering, not holding
 
 
-def edge_errors(run: Path, edges: list[dict]) -> tuple[list[float], list[float]]:
+def edge_errors(run: Path, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """The worst edge-length error (m) at each tick with the tracker on an arc, and at each
-    tick on a line after :data:`SETTLE_TICKS`."""
-    positions: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
-    on_arc: dict[int, bool] = {}
-    with (run / "trajectory.csv").open(newline="") as f:
-        for row in csv.DictReader(f):
-            tick = int(row["tick"])
-            positions[tick][int(row["uav"])] = (float(row["px"]), float(row["py"]))
-            if row["tracker"] == "1":
-                on_arc[tick] = row["on_arc"] == "1"
-
-    def worst(tick: int) -> float:
-        p = positions[tick]
-        return max(abs(math.dist(p[e["a"]], p[e["b"]]) - e["distance_m"]) for e in edges)
-
-    arc = [worst(t) for t in positions if on_arc.get(t)]
-    line = [worst(t) for t in positions if t > SETTLE_TICKS and on_arc.get(t) is False]
-    return arc, line
+    tick on a line after :data:`SETTLE_TICKS` (``formation_metrics``' distance errors)."""
+    data = load_run(run)
+    positions = {i: np.column_stack([u.px, u.py]) for i, u in data.uavs.items()}
+    worst = formation_metrics(data.t, positions, np.zeros(len(data.t)),
+                              scenario.formation.edges).distance_errors.max(axis=1)
+    tracker = np.column_stack([u.tracker == 1 for u in data.uavs.values()])
+    on_arc = np.column_stack([u.on_arc == 1 for u in data.uavs.values()])
+    has_tracker = tracker.any(axis=1)
+    arc = (tracker & on_arc).any(axis=1)
+    line = has_tracker & ~arc & (data.ticks > SETTLE_TICKS)
+    return worst[arc], worst[line]
 
 
-def fly(seed: int, duration: float, work: Path) -> dict[str, dict[str, float | None]]:
-    drawn = work / f"gen{seed}.toml"
-    subprocess.run([sys.executable, "-m", "swarm_async.cli", "generate", "--seed", str(seed),
-                    "--n-min", "3", "--n-max", "20", "--out", str(drawn)],
-                   check=True, capture_output=True)
-    text = drawn.read_text()
-    edges = tomllib.loads(text)["formation"]["edges"]
+def fly_variants(seed: int, duration: float, work: Path) -> dict[str, dict[str, float | None]]:
+    drawn = with_overrides(generate(seed, n_min=3, n_max=20), transport="memory",
+                           clock="lockstep", loss=0.0, duration_s=duration)
     out: dict[str, dict[str, float | None]] = {}
-    for k, (name, (replace, options)) in enumerate(VARIANTS.items()):
-        scenario = work / f"gen{seed}-{k}.toml"
-        if replace is not None:
-            assert replace[0] in text, replace[0]
-        scenario.write_text(text.replace(*replace) if replace else text)
+    for k, (name, change) in enumerate(VARIANTS.items()):
+        scenario = change(drawn)
         run = work / f"run{seed}-{k}"
-        subprocess.run([sys.executable, "-m", "swarm_async.cli", "run", str(scenario),
-                        "--transport", "memory", "--clock", "lockstep", "--no-dashboard",
-                        "--loss", "0", "--duration", str(duration), *options, "--out", str(run)],
-                       check=True, capture_output=True)
-        arc, line = edge_errors(run, edges)
-        out[name] = {"arc_median_m": statistics.median(arc) if arc else None,
-                     "arc_worst_m": max(arc) if arc else None,
-                     "line_median_m": statistics.median(line) if line else None}
+        fly(BatchRun(scenario, run))
+        arc, line = edge_errors(run, scenario)
+        out[name] = {"arc_median_m": float(np.median(arc)) if len(arc) else None,
+                     "arc_worst_m": float(arc.max()) if len(arc) else None,
+                     "line_median_m": float(np.median(line)) if len(line) else None}
     return out
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("--seeds", default="35,9,128,187,212", help="comma-separated seeds")
     parser.add_argument("--duration", type=float, default=160.0, help="simulated s")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
-        results = {seed: fly(seed, args.duration, Path(tmp)) for seed in seeds}
+        results = {seed: fly_variants(seed, args.duration, Path(tmp)) for seed in seeds}
     if args.json:
         print(json.dumps({str(k): v for k, v in results.items()}))
         return 0
