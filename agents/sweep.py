@@ -261,11 +261,16 @@ class _Progress:
         self.progress.stop()
 
 
-def merge(folders: list[Path], out_dir: Path) -> dict[str, Any]:
+def merge(folders: list[Path], out_dir: Path, *, partial: bool = False) -> dict[str, Any]:
     """Join the shard folders of one sweep (``--shard I/N`` for every I of one N) into
     ``out_dir``: the rows of every run once and the sweep.json / sweep.md that the
     unsharded sweep writes. :class:`SweepError` when the folders are not all the shards of
-    one sweep or a run is missing."""
+    one sweep or a run is missing.
+
+    ``partial``: join what the folders hold so far (shards missing, or interrupted ones),
+    the result marked incomplete; ``out_dir`` is then the whole sweep's folder with those
+    rows, compacted, which ``sweep --resume`` finishes (one folder: a sweep interrupted
+    with thousands of run files, packed into one Parquet file to keep or ship)."""
     if not folders:
         raise SweepError("sweep-merge needs at least one sweep folder")
     plans = []
@@ -285,7 +290,7 @@ def merge(folders: list[Path], out_dir: Path) -> dict[str, Any]:
                          + ", ".join(str(s) for s in shards))
     count = counts.pop()
     have = sorted(s.index for s in shards)
-    if have != list(range(1, count + 1)):
+    if have != list(range(1, count + 1)) and not (partial and len(set(have)) == len(have)):
         missing = sorted(set(range(1, count + 1)) - set(have))
         twice = sorted({i for i in have if have.count(i) > 1})
         raise SweepError("sweep-merge: " + "; ".join(
@@ -302,10 +307,11 @@ def merge(folders: list[Path], out_dir: Path) -> dict[str, Any]:
         except RowStoreError as exc:
             raise SweepError(f"sweep-merge: {exc}") from None
     missing_runs = [r.name for r in runs if r.name not in rows]
-    if missing_runs:
+    if missing_runs and not partial:
         raise SweepError(f"sweep-merge: {len(missing_runs)} of {len(runs)} runs have no row "
-                         f"(e.g. {missing_runs[0]}): finish the shards with --resume first")
-    merged = [rows[r.name] for r in runs]
+                         f"(e.g. {missing_runs[0]}): finish the shards with --resume first, "
+                         "or join what they hold with --partial")
+    merged = [rows[r.name] for r in runs if r.name in rows]
     fmt = "parquet" if all(p.get("rows_format") == "parquet" for p in plans) else "jsonl"
     store = RowStore(out_dir, _columns(grid), fmt)
     if RowStore.has_rows(out_dir):
@@ -313,6 +319,8 @@ def merge(folders: list[Path], out_dir: Path) -> dict[str, Any]:
     write_rows(out_dir, merged, store.columns, fmt)
     write_plan(out_dir, {**plans[0], "shard": str(WHOLE), "rows_format": fmt})
     result = result_of(header, grid, merged)
+    if missing_runs:
+        result["incomplete"] = {"runs_recorded": len(merged), "runs_planned": len(runs)}
     _write_result(out_dir, result)
     return result
 
@@ -521,7 +529,7 @@ def _rows_note(out_dir: Path) -> str:
 
 def merge_command(args: argparse.Namespace) -> int:
     try:
-        result = merge(args.folders, args.out)
+        result = merge(args.folders, args.out, partial=args.partial)
     except (SweepError, RowStoreError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

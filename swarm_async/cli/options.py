@@ -295,6 +295,10 @@ def add_sweep_merge_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("folders", type=Path, nargs="+", metavar="DIR",
                    help="the folders of every shard of one sweep (--shard I/N for I = 1..N)")
     p.add_argument("--out", type=Path, required=True, help="the folder of the joined sweep")
+    p.add_argument("--partial", action="store_true",
+                   help="join what the folders hold so far (shards missing or interrupted): "
+                        "the result is marked incomplete and `sweep --resume` on --out "
+                        "finishes it")
 
 
 def _names(text: str) -> list[str]:

@@ -84,6 +84,35 @@ def test_three_shards_merged_equal_the_unsharded_sweep(whole: Path, scenario_fil
     assert not (tmp_path / "partial").exists() and not (tmp_path / "mixed").exists()
 
 
+def test_partial_join_is_marked_incomplete_and_resume_finishes_it(
+        whole: Path, scenario_file: Path, tmp_path: Path) -> None:
+    parts = []
+    for i in (1, 3):  # shard 2/3 never flown
+        grid_sweep(scenario_file, tmp_path / f"shard{i}", shard=Shard(i, 3))
+        parts.append(tmp_path / f"shard{i}")
+    held = {r["run"] for p in parts for r in RowStore.read_folder(p)}
+    packed = tmp_path / "packed"
+    r = subprocess.run([str(CLI), "sweep-merge", *map(str, parts), "--partial", "--out",
+                        str(packed)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    result = json.loads((packed / "sweep.json").read_text())
+    planned = len(LOSSES) * len(DELAYS) * len(SEEDS)
+    assert result["incomplete"] == {"runs_recorded": len(held), "runs_planned": planned}
+    assert len(held) < planned
+    assert f"**Incomplete:** {len(held)} of {planned}" in (packed / "sweep.md").read_text()
+    assert [f.name for f in (packed / "rows").iterdir()] == ["part-0.parquet"]  # one file
+    assert {r["run"] for r in RowStore.read_folder(packed)} == held
+    # the packed folder is the whole sweep's, so --resume flies only the runs it lacks
+    finished = grid_sweep(scenario_file, packed, resume=True)
+    flown = {d.name for d in packed.iterdir() if d.is_dir() and d.name != "rows"}
+    assert flown == {r["run"] for r in RowStore.read_folder(whole)} - held
+    assert "incomplete" not in finished
+    assert (packed / "sweep.json").read_text() == (whole / "sweep.json").read_text()
+    assert machine_free(RowStore.read_folder(packed)) == machine_free(RowStore.read_folder(whole))
+    with pytest.raises(SweepError, match="given twice"):
+        merge([parts[0], parts[0]], tmp_path / "twice", partial=True)
+
+
 def test_resume_after_sigint_loses_and_repeats_no_run(whole: Path, scenario_file: Path,
                                                       tmp_path: Path) -> None:
     out = tmp_path / "sweep"
