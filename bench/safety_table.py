@@ -56,6 +56,10 @@ def main(paths: list[Path]) -> None:
         runs = sorted({c["runs"] for c in result["cells"]})
         print(f"\n**{obstacles}, {loss_model} loss** "
               f"({'/'.join(map(str, runs))} runs per cell)\n")
+        if result.get("incomplete"):
+            done, planned = result["incomplete"]["runs_recorded"], result["incomplete"]["runs_planned"]
+            print(f"*Incomplete: {done} of the sweep's {planned} runs recorded; a cell not "
+                  "listed is not flown yet (`--resume` goes on).*\n")
         print("| safety | loss | delay ticks | survived | safety failures (incursions / "
               "separation breaches) | safety 95 % bound | liveness failures "
               "| worst clearance m (seed) | worst separation m (seed) | settle s (mean / worst) "
