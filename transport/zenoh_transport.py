@@ -24,6 +24,13 @@ the settings below replace its own):
   after ~2 ms (a put issued right after ``open()`` was still heard 200/200 times without it);
 * ``transport/shared_memory/enabled = false`` (plain TCP on loopback; no /dev/shm use).
 
+Subscriptions: one Zenoh subscriber per key expression per transport, shared by every
+subscription to it (the agents of a process share the process's session, and each
+subscribes to every other UAV's prediction key), its callback run on the Zenoh thread that
+received the sample (``indirect=False``; zenoh-python's default is a Python thread per
+subscriber): the sample is copied once, each subscription's checks run there, and the
+subscriptions that keep it get it in one post to the loop (:class:`_SharedSubscriber`).
+
 Wire format: the payload bytes as given; ``sent_tick`` as the sample attachment, 8 bytes
 little-endian signed (no attachment when None).
 
@@ -65,6 +72,7 @@ event loop then waits for: under a flood the work per message is what starves th
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 import logging
 import socket
@@ -290,12 +298,119 @@ class _ZenohHandle:
         self._on_close(self)
 
 
+def _on_zenoh_thread(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
+    """``callback`` as a handler that runs on the Zenoh thread that received the sample
+    (``indirect=False``). Given a plain callable, zenoh-python starts a Python thread per
+    subscriber and feeds it through a channel: with a few subscriptions per agent and
+    hundreds of agents per process that is thousands of threads (a 1,000-UAV ``launch`` ran
+    out of them: "can't start new thread"), each sample woken on its own. Our callbacks only
+    copy the bytes out and post them to the loop (:func:`_post`), and a put releases the GIL
+    while it waits (zenoh-python's ``wait``), so taking the GIL on Zenoh's thread cannot
+    deadlock a loop that is publishing."""
+    return zenoh.handlers.Callback(callback, indirect=False)
+
+
 def _post(loop: asyncio.AbstractEventLoop, fn: Callable[..., None], *args: Any) -> None:
     """Hand ``fn(*args)`` to ``loop`` from a foreign thread; drop it if the loop is closed."""
     try:
         loop.call_soon_threadsafe(fn, *args)
     except RuntimeError:
         pass
+
+
+class _Member:
+    """One subscription of a shared subscriber: its handle, callback and checks."""
+
+    __slots__ = ("handle", "callback", "screen", "prescreen")
+
+    def __init__(self, handle: _ZenohHandle, callback: DeliveryCallback,
+                 screen: Screen | None, prescreen: Prescreen | None) -> None:
+        self.handle = handle
+        self.callback = callback
+        self.screen = screen
+        self.prescreen = prescreen
+
+
+class _SharedSubscriber:
+    """The one Zenoh subscriber of a transport for one key expression (and loop), shared by
+    every subscription to it: the agents of a process each subscribe to every other UAV's
+    prediction key, and one Zenoh subscriber each made N - 1 of them per agent (with 500
+    agents in a process, 500 copies of every sample taken through the binding and 500
+    posts to the loop). Each sample is now copied and its key and tick read once, each
+    member's ``prescreen`` and ``screen`` run (in subscription order, the cheap checks first,
+    as for one subscriber), and the members that keep it get it in one post to the loop,
+    in subscription order."""
+
+    __slots__ = ("transport", "key_expr", "loop", "entity", "members")
+
+    def __init__(self, transport: ZenohTransport, key_expr: str,
+                 loop: asyncio.AbstractEventLoop) -> None:
+        self.transport = transport
+        self.key_expr = key_expr
+        self.loop = loop
+        self.entity: Any = None  # zenoh.Subscriber
+        # replaced whole on the loop, read whole on Zenoh's thread: no lock needed
+        self.members: tuple[_Member, ...] = ()
+
+    def add(self, member: _Member) -> None:
+        self.members = (*self.members, member)
+
+    def remove(self, member: _Member) -> bool:
+        """Take ``member`` out; True when none is left."""
+        self.members = tuple(m for m in self.members if m is not member)
+        return not self.members
+
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        """On a Zenoh thread: copy, check, post once (never raises into Zenoh)."""
+        members = self.members
+        try:
+            payload = sample.payload.to_bytes()
+        except Exception:
+            _log.exception("dropping undecodable sample")
+            return
+        keep = [m for m in members if m.prescreen is None or _checked(m.prescreen, payload)]
+        if not keep:
+            return
+        try:
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            key = str(sample.key_expr)
+            att = sample.attachment
+            sent_tick = None if att is None else decode_tick(att.to_bytes())
+        except Exception:
+            _log.exception("dropping undecodable sample")
+            return
+        keep = [m for m in keep if m.screen is None or _checked(m.screen, key, payload, sent_tick)]
+        if keep:
+            _post(self.loop, self.deliver, keep, Delivery(key, payload, sent_tick))
+
+    def deliver(self, members: list[_Member], delivery: Delivery) -> None:
+        """On the loop: each member still open gets ``delivery``, in order; one whose callback
+        raises is reported to the loop's exception handler (as a callback posted on its own
+        would be) and the rest still get it."""
+        delivered = self.transport._delivered
+        for m in members:
+            if m.handle.closed:
+                continue
+            try:
+                m.callback(delivery)
+                delivered(delivery)
+            except (SystemExit, KeyboardInterrupt):
+                raise
+            except BaseException as exc:
+                self.loop.call_exception_handler({
+                    "message": f"Exception in a delivery callback on {delivery.key!r}",
+                    "exception": exc,
+                })
+
+
+def _checked(check: Callable[..., bool], *args: Any) -> bool:
+    """A member's check on a Zenoh thread; one that raises refuses the sample (logged)."""
+    try:
+        return bool(check(*args))
+    except Exception:
+        _log.exception("dropping undecodable sample")
+        return False
 
 
 # --------------------------------------------------------------------------- transport
@@ -320,6 +435,7 @@ class ZenohTransport(Transport):
         )
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._handles: dict[int, _ZenohHandle] = {}
+        self._shared: dict[tuple[str, asyncio.AbstractEventLoop], _SharedSubscriber] = {}
         self._close_task: asyncio.Future[None] | None = None
 
     @classmethod
@@ -408,38 +524,37 @@ class ZenohTransport(Transport):
         self._check_open(f"subscribe to {key_expr!r}")
         validate_key_expr(key_expr)
         loop = asyncio.get_running_loop()
+        shared = self._shared.get((key_expr, loop))
+        fresh = shared is None
+        if shared is None:
+            shared = _SharedSubscriber(self, key_expr, loop)
         handle = self._new_handle()
-        put = zenoh.SampleKind.PUT
-
-        def deliver(delivery: Delivery) -> None:  # on the loop
-            if not handle.closed:
-                callback(delivery)
-                self._delivered(delivery)
-
-        def on_sample(sample: zenoh.Sample) -> None:  # on a Zenoh thread: copy, check, post
+        member = _Member(handle, callback, screen, prescreen)
+        if fresh:
             try:
-                payload = sample.payload.to_bytes()
-                if prescreen is not None and not prescreen(payload):
-                    return
-                if sample.kind != put:
-                    return
-                key = str(sample.key_expr)
-                att = sample.attachment
-                sent_tick = None if att is None else decode_tick(att.to_bytes())
-                if screen is not None and not screen(key, payload, sent_tick):
-                    return
-                delivery = Delivery(key, payload, sent_tick)
-            except Exception:  # never let an exception escape into Zenoh
-                _log.exception("dropping undecodable sample")
-                return
-            _post(loop, deliver, delivery)
-
-        try:
-            handle._entity = self._session.declare_subscriber(key_expr, on_sample)
-        except BaseException:
-            handle.close()
-            raise
+                shared.entity = self._session.declare_subscriber(
+                    key_expr, _on_zenoh_thread(shared.on_sample))
+            except BaseException:
+                handle.close()
+                raise
+            self._shared[key_expr, loop] = shared
+        shared.add(member)
+        handle._on_close = functools.partial(self._forget_member, shared, member)
         return handle
+
+    def _forget_member(self, shared: _SharedSubscriber, member: _Member,
+                       handle: _ZenohHandle) -> None:
+        """A subscription closed: out of its shared subscriber, which is undeclared with
+        its last member."""
+        self._handles.pop(id(handle), None)
+        if shared.remove(member):
+            self._shared.pop((shared.key_expr, shared.loop), None)
+            entity, shared.entity = shared.entity, None
+            if entity is not None:
+                try:
+                    entity.undeclare()
+                except zenoh.ZError:  # already undeclared / session closed
+                    pass
 
     # -- liveliness -------------------------------------------------------------------
 
@@ -479,7 +594,7 @@ class ZenohTransport(Transport):
 
         try:
             handle._entity = self._session.liveliness().declare_subscriber(
-                key_expr, on_sample, history=True
+                key_expr, _on_zenoh_thread(on_sample), history=True
             )
         except BaseException:
             handle.close()

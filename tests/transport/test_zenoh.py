@@ -153,6 +153,41 @@ async def test_pubsub_with_sent_tick(pair: tuple[ZenohTransport, ZenohTransport]
         assert threads == {threading.get_ident()}  # callbacks on the loop thread
 
 
+async def test_subscriptions_to_one_key_share_one_subscriber_and_start_no_thread(
+    pair: tuple[ZenohTransport, ZenohTransport],
+) -> None:
+    """A process of many agents subscribes to every other UAV's key once per agent: each
+    subscription used to be a Zenoh subscriber of its own, and zenoh-python starts a Python
+    thread for each (a 1,000-UAV launch ran out of threads)."""
+    a, b = pair
+    async with asyncio.timeout(20):
+        keys = [prediction_key(RUN, j) for j in range(1, 41)]
+        threads_before = threading.active_count()
+        got: dict[int, list[bytes]] = {n: [] for n in range(3)}
+        subs = []
+        for key in keys:  # three agents, each on all 40 keys: 120 subscriptions
+            for n in range(3):
+                subs.append(await a.subscribe(
+                    key, lambda d, n=n: got[n].append(d.payload) if d.payload != PROBE else None))
+        assert threading.active_count() - threads_before < 5, "a thread per subscription"
+        assert len(a._shared) == len(keys)  # one Zenoh subscriber per key, not per subscription
+        await wait_live(b, a, keys[-1])
+        await b.publish(keys[0], b"first")
+        await collect_until(lambda: all(got[n] == [b"first"] for n in range(3)))
+        subs[1].close()  # agent 1's subscription to keys[0]: the others keep theirs
+        await b.publish(keys[0], b"second")
+        await collect_until(lambda: got[0] == got[2] == [b"first", b"second"])
+        await asyncio.sleep(0.05)
+        assert got[1] == [b"first"]
+        for sub in subs:
+            sub.close()
+        assert a._shared == {}  # each undeclared with its last subscription
+        await asyncio.sleep(0.05)
+        await b.publish(keys[0], b"third")
+        await asyncio.sleep(0.1)
+        assert got[0] == [b"first", b"second"]
+
+
 async def test_wildcard_subscription_and_publisher_cache(
     pair: tuple[ZenohTransport, ZenohTransport],
 ) -> None:
