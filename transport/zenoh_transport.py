@@ -524,13 +524,12 @@ class ZenohTransport(Transport):
         self._check_open(f"subscribe to {key_expr!r}")
         validate_key_expr(key_expr)
         loop = asyncio.get_running_loop()
-        shared = self._shared.get((key_expr, loop))
-        fresh = shared is None
-        if shared is None:
-            shared = _SharedSubscriber(self, key_expr, loop)
         handle = self._new_handle()
         member = _Member(handle, callback, screen, prescreen)
-        if fresh:
+        shared = self._shared.get((key_expr, loop))
+        if shared is None:
+            shared = _SharedSubscriber(self, key_expr, loop)
+            shared.add(member)  # before the declaration: a sample right after it is kept
             try:
                 shared.entity = self._session.declare_subscriber(
                     key_expr, _on_zenoh_thread(shared.on_sample))
@@ -538,7 +537,8 @@ class ZenohTransport(Transport):
                 handle.close()
                 raise
             self._shared[key_expr, loop] = shared
-        shared.add(member)
+        else:
+            shared.add(member)
         handle._on_close = functools.partial(self._forget_member, shared, member)
         return handle
 
