@@ -290,12 +290,17 @@ class _ZenohHandle:
             return
         self.closed = True
         entity, self._entity = self._entity, None
-        if entity is not None:
-            try:
-                entity.undeclare()
-            except zenoh.ZError:  # already undeclared / session closed
-                pass
+        _undeclare(entity)
         self._on_close(self)
+
+
+def _undeclare(entity: Any) -> None:
+    """Undeclare a Zenoh subscriber or token (None: nothing to do)."""
+    if entity is not None:
+        try:
+            entity.undeclare()
+        except zenoh.ZError:  # already undeclared / session closed
+            pass
 
 
 def _on_zenoh_thread(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
@@ -550,11 +555,7 @@ class ZenohTransport(Transport):
         if shared.remove(member):
             self._shared.pop((shared.key_expr, shared.loop), None)
             entity, shared.entity = shared.entity, None
-            if entity is not None:
-                try:
-                    entity.undeclare()
-                except zenoh.ZError:  # already undeclared / session closed
-                    pass
+            _undeclare(entity)
 
     # -- liveliness -------------------------------------------------------------------
 
