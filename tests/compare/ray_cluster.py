@@ -7,6 +7,7 @@ its process group, and whatever names its temp dir), never ``ray stop``."""
 from __future__ import annotations
 
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -78,6 +79,9 @@ class LocalRayCluster:
         self.log = self.temp_dir / "ray-start.log"
         self.proc: subprocess.Popen[bytes] | None = None
         self.address = ""
+        self.token_file = self.temp_dir / "auth_token"
+        #: what a driver of this cluster needs in its environment besides ``RAY_ADDRESS``
+        self.env = {"RAY_AUTH_TOKEN_PATH": str(self.token_file)}
 
     def __enter__(self) -> LocalRayCluster:
         try:
@@ -109,6 +113,12 @@ class LocalRayCluster:
                "--disable-usage-stats"]
         env = dict(os.environ)
         env.pop("RAY_ADDRESS", None)
+        # Ray >= 2.5x turns token authentication on by default, and `ray start` refuses to
+        # start without a token: one of this cluster's own, which its drivers are given too
+        # (:attr:`env`)
+        self.token_file.write_text(secrets.token_hex(32))
+        self.token_file.chmod(0o600)
+        env.update(self.env)
         with open(self.log, "wb") as log:
             self.proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                                          start_new_session=True)

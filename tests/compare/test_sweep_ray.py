@@ -46,7 +46,9 @@ def ray_cluster() -> Iterator[LocalRayCluster]:
     import ray
 
     try:
-        with LocalRayCluster(num_cpus=2) as cluster:
+        with LocalRayCluster(num_cpus=2) as cluster, pytest.MonkeyPatch.context() as mp:
+            for name, value in cluster.env.items():  # its token, for this process's drivers
+                mp.setenv(name, value)
             try:
                 yield cluster
             finally:
