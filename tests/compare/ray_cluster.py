@@ -113,7 +113,7 @@ class LocalRayCluster:
                "--disable-usage-stats"]
         env = dict(os.environ)
         env.pop("RAY_ADDRESS", None)
-        # Ray >= 2.5x turns token authentication on by default, and `ray start` refuses to
+        # Ray 2.61 turns token authentication on by default, and `ray start` refuses to
         # start without a token: one of this cluster's own, which its drivers are given too
         # (:attr:`env`)
         self.token_file.write_text(secrets.token_hex(32))
