@@ -10,6 +10,11 @@ import pytest
 from tests.agents.conftest import EXAMPLE1, example1, run_in_memory
 
 FLIGHT_S = 8.0  # simulated seconds of every attack test (16 ticks of Example I)
+# The forger is a process the lockstep run does not wait for: its copies answering the last
+# few predictions can reach a receiver after the receiver's last tick, when nothing counts
+# them any more. Unloaded, one round of 15 arrives late; in a loaded CI run (other tests
+# beside it on two cores) three did. A receiver counts the copies of every other round.
+LATE_ROUNDS = 4
 
 
 @pytest.fixture(scope="session")

@@ -14,7 +14,7 @@ but not the run key.
 * ``python -m tests.security.intruder forge --connect E`` runs the :class:`Forger` as a
   client of the router at ``E`` until SIGTERM (prints ``subscribed``, then its counts);
 * ``python -m tests.security.intruder flood --connect E --key K --seconds S [--rate R]
-  [--envelope]``
+  [--envelope] [--progress FILE]``
   runs the flood in a process of its own (so it does not share the run's interpreter):
   it prints ``ready`` once started, connects as a client as soon as the router listens,
   floods and prints ``{"sent": n, "seconds": s}``.
@@ -24,10 +24,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import hashlib
 import json
 import sys
 import time
+from pathlib import Path
+from typing import IO
 
 import numpy as np
 
@@ -110,13 +113,16 @@ def _prediction_of(payload: bytes, key: str) -> PredictionMsg | None:
 
 
 async def flood(transport: Transport, key: str, seconds: float, *, rate: float,
-                tick: int = 0, size: int = 200, envelope: bool = False) -> int:
+                tick: int = 0, size: int = 200, envelope: bool = False,
+                progress: IO[str] | None = None) -> int:
     """Publish ``rate`` messages a second on ``key`` for ``seconds`` (in bursts of 100,
     paced by the clock); each burst carries a sender tick one more than the last (so a
     per-tick bound is not enough by itself). ``size`` bytes of zeros, or with ``envelope``
     envelopes of that size sealed with a key of the flooder's own (the version, size and
     sender of a genuine one: only its tag fails), each with a counter of its own so that no
-    two are the same bytes. Returns the number published."""
+    two are the same bytes. With ``progress``, a line ``<time.monotonic()> <published so
+    far>`` after each burst (flushed), so that an observer can tell how many went out in a
+    window of its own. Returns the number published."""
     loop = asyncio.get_running_loop()
     payload = bytes(size)
     if envelope:
@@ -136,6 +142,9 @@ async def flood(transport: Transport, key: str, seconds: float, *, rate: float,
             await transport.publish(key, payload, sent_tick=tick)
         sent += 100
         tick += 1
+        if progress is not None:
+            progress.write(f"{time.monotonic():.6f} {sent}\n")
+            progress.flush()
     return sent
 
 
@@ -147,8 +156,9 @@ async def _flood_main(args: argparse.Namespace) -> None:
     try:
         await asyncio.sleep(args.delay)
         start = time.monotonic()
-        sent = await flood(session, args.key, args.seconds, rate=args.rate,
-                           envelope=args.envelope)
+        with open(args.progress, "w") if args.progress else contextlib.nullcontext() as log:
+            sent = await flood(session, args.key, args.seconds, rate=args.rate,
+                               envelope=args.envelope, progress=log)
         print(json.dumps({"sent": sent, "seconds": time.monotonic() - start}), flush=True)
     finally:
         await session.close()
@@ -184,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--seconds", type=float, required=True)
     f.add_argument("--rate", type=float, default=12_000.0, help="messages a second")
     f.add_argument("--delay", type=float, default=0.0, help="wait before flooding, s")
+    f.add_argument("--progress", type=Path, help="file for a line per burst: time, published")
     f.add_argument("--envelope", action="store_true",
                    help="well-formed envelopes under another key instead of zeros")
     args = p.parse_args(argv)

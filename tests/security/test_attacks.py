@@ -12,6 +12,7 @@ import csv
 import json
 import subprocess
 import sys
+import time
 from collections import Counter
 from collections.abc import Awaitable, Callable
 from pathlib import Path
@@ -26,7 +27,7 @@ from agents.runner import RunOutcome, run_single_process
 from swarm_async.scenario import Scenario
 from tests.agents.conftest import EXAMPLE1, cli_env, events_of, example1, without_columns
 from tests.agents.test_zenoh_runs import free_port_range, with_base_port
-from tests.security.conftest import FLIGHT_S
+from tests.security.conftest import FLIGHT_S, LATE_ROUNDS
 from tests.security.intruder import Forger
 from transport.auth import AuthenticatedTransport, RunKey, Signer
 from transport.base import Transport
@@ -120,7 +121,7 @@ async def test_forging_client_against_a_zenoh_run_changes_nothing(
         if uav != victim:
             # every forged copy heard before its last answer: 4 a round, the last two
             # rounds (answered after the final ticks) maybe not
-            assert 4 * (forger.rounds - 2) <= rejected[uav] <= forger.published, (uav, rejected)
+            assert 4 * (forger.rounds - LATE_ROUNDS) <= rejected[uav] <= forger.published, (uav, rejected)
         else:
             assert rejected[uav] == 0, (uav, rejected)
     reasons = transport_reasons(tmp_path / "attacked")
@@ -217,38 +218,55 @@ async def test_forging_client_and_an_impostor_against_launch_change_nothing(
     rejected = rejected_by_uav(tmp_path / "attacked")
     for uav in sc.uav_ids:
         if uav != 1:
-            assert 4 * (forger.rounds - 2) <= rejected[uav] <= forger.published, (uav, rejected)
+            assert 4 * (forger.rounds - LATE_ROUNDS) <= rejected[uav] <= forger.published, (uav, rejected)
     assert set(transport_reasons(tmp_path / "attacked")) == {"unauthenticated", "replay"}
+
+
+def flood_put_between(progress: Path, start: float, end: float) -> int:
+    """How many messages the flooder's progress file says it put between the monotonic
+    times ``start`` and ``end`` (its last line before each)."""
+    def put_by(t: float) -> int:
+        return max((n for stamp, n in lines if stamp <= t), default=0)
+
+    lines = [(float(a), int(b)) for a, b in
+             (line.split() for line in progress.read_text().splitlines() if line)]
+    return put_by(end) - put_by(start)
 
 
 async def test_a_flood_on_a_uav_key_is_dropped_and_changes_nothing(
         tmp_path: Path, clean_flight: Path) -> None:
     """20,000 messages a second, from a process of its own, on UAV 1's prediction key
-    through the whole flight: each neighbour of UAV 1 drops more than 10,000 a second of
-    the run's wall time before decoding anything, and flies as it does without them."""
+    through the whole flight: each neighbour of UAV 1 drops (before decoding anything) at
+    least 5,000, and at least half of what the flooder put during the flight's wall time
+    (its own count, by the clock both processes share: a loaded machine slows the flooder,
+    and ``block`` congestion control slows it to what the run takes in), and flies as it
+    does without them."""
     sc = scenario_on(free_port_range(len(example1().uav_ids) + 1))
     run_id = "flood-run"
     async with asyncio.timeout(120):
         flooder = subprocess.Popen(
             [sys.executable, "-m", "tests.security.intruder", "flood",
              "--connect", loopback_endpoint(sc.transport.base_port),
-             "--key", prediction_key(run_id, 1), "--seconds", "30", "--rate", "20000"],
+             "--key", prediction_key(run_id, 1), "--seconds", "30", "--rate", "20000",
+             "--progress", str(tmp_path / "flood.txt")],
             stdout=subprocess.PIPE, text=True, env=cli_env())
         try:
             # started: it connects within 0.1 s of the run's router listening, before tick 0
             assert await asyncio.to_thread(flooder.stdout.readline) == "ready\n"
             outcome = await run_single_process(sc, tmp_path / "attacked", EXAMPLE1,
                                                run_id=run_id)
+            returned = time.monotonic()
         finally:
             flooder.kill()
             flooder.wait()
     assert not outcome.interrupted
     assert_same_flight(clean_flight, tmp_path / "attacked")
     rejected = rejected_by_uav(tmp_path / "attacked")
-    wall_s = outcome.summary.wall_time_s
+    flight_s = outcome.summary.wall_time_s
+    put = flood_put_between(tmp_path / "flood.txt", returned - flight_s, returned)
     for uav in sc.uav_ids:  # every UAV hears every other's predictions
         if uav != 1:
-            assert rejected[uav] / wall_s >= 10_000, (uav, rejected[uav], wall_s)
+            assert rejected[uav] >= max(5_000, put / 2), (uav, rejected[uav], put, flight_s)
         else:
             assert rejected[uav] == 0
     assert set(transport_reasons(tmp_path / "attacked")) == {"unauthenticated"}

@@ -18,7 +18,7 @@ from tests.agents.conftest import CLI, EXAMPLE1, cli_env, summary_of, without_co
 from tests.hosts.conftest import wait_for
 from tests.hosts.test_namespaces import PORT, finish, hosts, log  # noqa: F401 (fixture)
 from tests.hosts.netns import NamespaceHosts
-from tests.security.conftest import FLIGHT_S
+from tests.security.conftest import FLIGHT_S, LATE_ROUNDS
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -63,7 +63,8 @@ def test_a_forging_client_on_a_three_host_network_changes_nothing(
         clean_flight / "trajectory.csv", "msg_rejected")
     for uav, u in s.uavs.items():
         if uav != "1":
-            assert 4 * (counts["rounds"] - 2) <= u.messages.rejected <= counts["published"], (
+            rounds = counts["rounds"]
+            assert 4 * (rounds - LATE_ROUNDS) <= u.messages.rejected <= counts["published"], (
                 uav, u.messages, counts)
         else:
             assert u.messages.rejected == 0
