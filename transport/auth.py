@@ -22,7 +22,7 @@ order, before anything above it sees a byte of the payload:
 
 A message failing a check is dropped and counted by reason (:meth:`rejected_counts`);
 nothing else happens (no exception, no log line per message, nothing decoded). Checks 1-2
-need no state: over Zenoh they run on Zenoh's receive thread
+need no state: over Zenoh they run on the subscriber's receive thread
 (:meth:`~transport.base.Transport.subscribe_screened`), so what fails them never reaches
 the event loop; size and version byte (:meth:`AuthenticatedTransport.prescreen`) before the
 sample's key or tick is even read, so junk costs a copy and a comparison and only a

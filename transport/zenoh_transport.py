@@ -26,10 +26,12 @@ the settings below replace its own):
 
 Subscriptions: one Zenoh subscriber per key expression per transport, shared by every
 subscription to it (the agents of a process share the process's session, and each
-subscribes to every other UAV's prediction key), its callback run on the Zenoh thread that
-received the sample (``indirect=False``; zenoh-python's default is a Python thread per
-subscriber): the sample is copied once, each subscription's checks run there, and the
+subscribes to every other UAV's prediction key), its callback run on a thread of that
+subscriber's own (zenoh-python's ``indirect`` callback, fed by a channel from Zenoh's
+receive thread): the sample is copied once, each subscription's checks run there, and the
 subscriptions that keep it get it in one post to the loop (:class:`_SharedSubscriber`).
+A process has a thread per key expression, not per subscription (:func:`_subscriber_thread`
+says why not none).
 
 Wire format: the payload bytes as given; ``sent_tick`` as the sample attachment, 8 bytes
 little-endian signed (no attachment when None).
@@ -58,7 +60,7 @@ or use liveliness as the readiness signal: declare your subscriptions first and 
 last; a peer that sees the token over a direct link has already received the subscription
 declarations (declarations travel in order on one link), so its next put is heard.
 
-Threading: Zenoh invokes callbacks on its own threads. The callbacks here only copy bytes out
+Threading: Zenoh invokes callbacks on threads of its own. The callbacks here only copy bytes out
 (``sample.payload.to_bytes()``), run the subscription's checks if it has them
 (:meth:`ZenohTransport.subscribe_screened`: the authenticating layer's size and version
 byte on the bare payload first, then its tag, so a flood of forgeries never reaches the
@@ -303,16 +305,24 @@ def _undeclare(entity: Any) -> None:
             pass
 
 
-def _on_zenoh_thread(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
-    """``callback`` as a handler that runs on the Zenoh thread that received the sample
-    (``indirect=False``). Given a plain callable, zenoh-python starts a Python thread per
-    subscriber and feeds it through a channel: with a few subscriptions per agent and
-    hundreds of agents per process that is thousands of threads (a 1,000-UAV ``launch`` ran
-    out of them: "can't start new thread"), each sample woken on its own. Our callbacks only
-    copy the bytes out and post them to the loop (:func:`_post`), and a put releases the GIL
-    while it waits (zenoh-python's ``wait``), so taking the GIL on Zenoh's thread cannot
-    deadlock a loop that is publishing."""
-    return zenoh.handlers.Callback(callback, indirect=False)
+def _subscriber_thread(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
+    """``callback`` as a handler run on a Python thread of the subscriber's own, fed through
+    a channel by Zenoh's receive thread (``indirect=True``, zenoh-python's default).
+
+    Not on Zenoh's receive thread (``indirect=False``), although that starts no thread: a
+    callback there takes the interpreter lock on the thread that reads the link, so while
+    the loop holds the lock nothing else on that link is read, and a flood on one key holds
+    up every other key's samples behind it. Measured in realtime
+    (``bench/attack_realtime.py --duration 60 --speed 2``, Example I, 120 deadlines per
+    UAV, the same loaded machine back to back): under 20,000 messages a second on UAV 1's
+    key, 10-75 ticks missed over the three UAVs in each of five flights on Zenoh's thread
+    (up to 46 of one UAV's 120), against none in two flights here and none in two of the
+    code before the subscribers were shared (docs/security.md). The threads are one per key
+    expression of a process, since a subscriber is shared by every subscription to its key
+    expression: with a subscriber per subscription, a 1,000-UAV ``launch`` asked for half a
+    million and died ("can't start new thread"); shared, it has about 1,000 per process and
+    completes."""
+    return zenoh.handlers.Callback(callback, indirect=True)
 
 
 def _post(loop: asyncio.AbstractEventLoop, fn: Callable[..., None], *args: Any) -> None:
@@ -354,7 +364,7 @@ class _SharedSubscriber:
         self.key_expr = key_expr
         self.loop = loop
         self.entity: Any = None  # zenoh.Subscriber
-        # replaced whole on the loop, read whole on Zenoh's thread: no lock needed
+        # replaced whole on the loop, read whole on the subscriber's thread: no lock needed
         self.members: tuple[_Member, ...] = ()
 
     def add(self, member: _Member) -> None:
@@ -366,7 +376,7 @@ class _SharedSubscriber:
         return not self.members
 
     def on_sample(self, sample: zenoh.Sample) -> None:
-        """On a Zenoh thread: copy, check, post once (never raises into Zenoh)."""
+        """On the subscriber's thread: copy, check, post once (never raises into Zenoh)."""
         members = self.members
         try:
             payload = sample.payload.to_bytes()
@@ -410,7 +420,8 @@ class _SharedSubscriber:
 
 
 def _checked(check: Callable[..., bool], *args: Any) -> bool:
-    """A member's check on a Zenoh thread; one that raises refuses the sample (logged)."""
+    """A member's check on the subscriber's thread; one that raises refuses the sample
+    (logged)."""
     try:
         return bool(check(*args))
     except Exception:
@@ -517,7 +528,7 @@ class ZenohTransport(Transport):
     async def subscribe_screened(self, key_expr: str, callback: DeliveryCallback,
                                  screen: Screen | None,
                                  prescreen: Prescreen | None = None) -> Subscription:
-        """:meth:`subscribe` with ``prescreen`` and ``screen`` run on the Zenoh thread,
+        """:meth:`subscribe` with ``prescreen`` and ``screen`` run on the subscriber's thread,
         before anything is posted to the loop: a delivery they refuse never reaches the loop.
 
         Cheapest first (a flood pays only for what it gets through): the payload is copied
@@ -537,7 +548,7 @@ class ZenohTransport(Transport):
             shared.add(member)  # before the declaration: a sample right after it is kept
             try:
                 shared.entity = self._session.declare_subscriber(
-                    key_expr, _on_zenoh_thread(shared.on_sample))
+                    key_expr, _subscriber_thread(shared.on_sample))
             except BaseException:
                 handle.close()
                 raise
@@ -584,7 +595,7 @@ class ZenohTransport(Transport):
             if not handle.closed:
                 callback(key, alive)
 
-        def on_sample(sample: zenoh.Sample) -> None:  # on a Zenoh thread
+        def on_sample(sample: zenoh.Sample) -> None:  # on the subscriber's thread
             try:
                 key = str(sample.key_expr)
                 alive = sample.kind == zenoh.SampleKind.PUT
@@ -595,7 +606,7 @@ class ZenohTransport(Transport):
 
         try:
             handle._entity = self._session.liveliness().declare_subscriber(
-                key_expr, _on_zenoh_thread(on_sample), history=True
+                key_expr, _subscriber_thread(on_sample), history=True
             )
         except BaseException:
             handle.close()

@@ -153,12 +153,12 @@ async def test_pubsub_with_sent_tick(pair: tuple[ZenohTransport, ZenohTransport]
         assert threads == {threading.get_ident()}  # callbacks on the loop thread
 
 
-async def test_subscriptions_to_one_key_share_one_subscriber_and_start_no_thread(
+async def test_subscriptions_to_one_key_share_one_subscriber_and_one_thread(
     pair: tuple[ZenohTransport, ZenohTransport],
 ) -> None:
     """A process of many agents subscribes to every other UAV's key once per agent: each
-    subscription used to be a Zenoh subscriber of its own, and zenoh-python starts a Python
-    thread for each (a 1,000-UAV launch ran out of threads)."""
+    subscription used to be a Zenoh subscriber of its own, with a Python thread of its own
+    (a 1,000-UAV launch ran out of threads); now a thread per key, not per subscription."""
     a, b = pair
     async with asyncio.timeout(20):
         keys = [prediction_key(RUN, j) for j in range(1, 41)]
@@ -169,7 +169,8 @@ async def test_subscriptions_to_one_key_share_one_subscriber_and_start_no_thread
             for n in range(3):
                 subs.append(await a.subscribe(
                     key, lambda d, n=n: got[n].append(d.payload) if d.payload != PROBE else None))
-        assert threading.active_count() - threads_before < 5, "a thread per subscription"
+        started = threading.active_count() - threads_before
+        assert len(keys) <= started < len(keys) + 5, f"{started} threads for {len(keys)} keys"
         assert len(a._shared) == len(keys)  # one Zenoh subscriber per key, not per subscription
         await wait_live(b, a, keys[-1])
         await b.publish(keys[0], b"first")
