@@ -245,8 +245,9 @@ def render(bench_dir: Path = BENCH_DIR) -> str:
 def measure(name: str, bench_dir: Path = BENCH_DIR) -> None:
     """Run bench ``name`` with ``--json`` and keep its output in ``bench_dir/NAME.json``."""
     cmd = [*COMMANDS[name], "--json"]
-    if cmd[0] == "python":
-        cmd[0] = sys.executable
+    if cmd[0] == "sudo" and os.geteuid() == 0:  # root already (and sudo may not be there)
+        cmd = cmd[1:]
+    cmd = [sys.executable if part == "python" else part for part in cmd]
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=True)
     result = json.loads(done.stdout)
     path = bench_dir / f"{name}.json"
