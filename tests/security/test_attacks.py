@@ -119,9 +119,10 @@ async def test_forging_client_against_a_zenoh_run_changes_nothing(
     rejected = rejected_by_uav(tmp_path / "attacked")
     for uav in sc.uav_ids:  # every UAV hears every other's predictions
         if uav != victim:
-            # every forged copy heard before its last answer: 4 a round, the last two
-            # rounds (answered after the final ticks) maybe not
-            assert 4 * (forger.rounds - LATE_ROUNDS) <= rejected[uav] <= forger.published, (uav, rejected)
+            # every forged copy heard before its last answer: 4 a round, the last rounds
+            # (answered after the final ticks, LATE_ROUNDS) maybe not
+            low = 4 * (forger.rounds - LATE_ROUNDS)
+            assert low <= rejected[uav] <= forger.published, (uav, rejected)
         else:
             assert rejected[uav] == 0, (uav, rejected)
     reasons = transport_reasons(tmp_path / "attacked")
@@ -218,7 +219,8 @@ async def test_forging_client_and_an_impostor_against_launch_change_nothing(
     rejected = rejected_by_uav(tmp_path / "attacked")
     for uav in sc.uav_ids:
         if uav != 1:
-            assert 4 * (forger.rounds - LATE_ROUNDS) <= rejected[uav] <= forger.published, (uav, rejected)
+            low = 4 * (forger.rounds - LATE_ROUNDS)
+            assert low <= rejected[uav] <= forger.published, (uav, rejected)
     assert set(transport_reasons(tmp_path / "attacked")) == {"unauthenticated", "replay"}
 
 
