@@ -189,6 +189,36 @@ async def test_subscriptions_to_one_key_share_one_subscriber_and_one_thread(
         assert got[0] == [b"first", b"second"]
 
 
+async def test_each_key_is_screened_on_a_thread_of_its_own_not_the_links(
+    pair: tuple[ZenohTransport, ZenohTransport],
+) -> None:
+    """The screens of two keys heard over one link run on two threads, neither the loop's
+    nor the one that reads the link: a screen waiting for the interpreter lock there held up
+    every other key behind a flood on one (missed realtime deadlines; docs/security.md)."""
+    a, b = pair
+    async with asyncio.timeout(10):
+        keys = [prediction_key(RUN, 7), prediction_key(RUN, 8)]
+        screened: dict[str, set[int]] = {key: set() for key in keys}
+        heard: list[str] = []
+
+        def screen(key: str, payload: bytes, sent_tick: int | None) -> bool:
+            screened[key].add(threading.get_ident())
+            return True
+
+        for key in keys:
+            await a.subscribe_screened(key, lambda d: d.payload != PROBE and heard.append(d.key),
+                                       screen)
+            await wait_live(b, a, key)
+        for _ in range(5):
+            for key in keys:
+                await b.publish(key, b"x")
+        await collect_until(lambda: len(heard) >= 10)
+        first, second = (screened[key] for key in keys)
+        assert len(first) == len(second) == 1, screened  # one thread per key
+        assert first != second
+        assert threading.get_ident() not in first | second  # not on the loop
+
+
 async def test_wildcard_subscription_and_publisher_cache(
     pair: tuple[ZenohTransport, ZenohTransport],
 ) -> None:
