@@ -1,7 +1,8 @@
 """The safety evidence shipped in docs/evidence/safety (bench/safety_evidence.sh's sweeps,
 packed with ``sweep-merge --partial``): each folder is that script's sweep of the scenario
 as shipped (so ``--resume`` on a copy goes on flying it), its sweep.json is its rows' own
-table, and docs/results.md shows the tables bench/safety_table.py prints from it."""
+table, and docs/results.md shows the tables bench/safety_table.py prints from it. The same
+for docs/evidence/harshest-hard-1000, the harshest hard cell at 1,000 seeds."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ EVIDENCE = ROOT / "docs" / "evidence" / "safety"
 SCENARIO = ROOT / "scenarios" / "paper_example3_obstacles.toml"
 SWEEPS = ("scenario-bernoulli", "scenario-bursty", "random3-bernoulli", "random3-bursty")
 FOLDERS = sorted(p for p in EVIDENCE.iterdir() if p.is_dir()) if EVIDENCE.is_dir() else []
+HARSHEST = ROOT / "docs" / "evidence" / "harshest-hard-1000"
 
 
 def test_evidence_is_shipped() -> None:
@@ -59,3 +61,21 @@ def test_results_md_shows_the_shipped_tables() -> None:
     results = (ROOT / "docs" / "results.md").read_text().splitlines()
     missing = [line for line in table_lines if line not in results]
     assert not missing, f"docs/results.md lacks {len(missing)} lines, e.g. {missing[0]!r}"
+
+
+def test_harshest_cell_is_its_sweep_at_1000_seeds_and_results_md_shows_it() -> None:
+    plan = read_plan(HARSHEST)
+    grid = SweepGrid.model_validate(plan["grid"])
+    assert plan["digest"] == plan_digest([load_scenario(SCENARIO)], grid)
+    assert (grid.random_obstacles, grid.burst_length, grid.losses, grid.delays) == (3, 5.0, [0.5], [4])
+    assert grid.seeds == list(range(1, 1001)) and grid.safety_modes == ["hard"]
+    rows = RowStore.read_folder(HARSHEST)
+    assert sorted(r["run"] for r in rows) == sorted(r.name for r in grid_runs(grid))  # all 1,000
+    assert all(r["missed_ticks"] == 0 for r in rows)
+    assert json.loads((HARSHEST / "sweep.json").read_text()) == result_of(plan["header"], grid, rows)
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "safety_table.py"), str(HARSHEST)],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    table_lines = [line for line in out.stdout.splitlines() if line.startswith("| ")]
+    results = (ROOT / "docs" / "results.md").read_text().splitlines()
+    assert table_lines and all(line in results for line in table_lines)
