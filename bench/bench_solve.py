@@ -26,11 +26,13 @@ Run: ``python bench/bench_solve.py [--problems 200] [--seed 1] [--json]``. Asser
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import math
 import platform
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
@@ -225,9 +227,12 @@ def main() -> None:
         .solve(cfg, numpy_rng, warms[k]).cost
     )
     try:
-        t_pyswarms, c_pyswarms = timed(
-            lambda k: pyswarms_solve(problems[k], cfg, args.seed + k, warms[k])
-        )
+        # pyswarms' Reporter opens ./report.log for a file handler on the root logger at
+        # each optimiser: in a scratch folder, not wherever the bench is run from
+        with tempfile.TemporaryDirectory() as scratch, contextlib.chdir(scratch):
+            t_pyswarms, c_pyswarms = timed(
+                lambda k: pyswarms_solve(problems[k], cfg, args.seed + k, warms[k])
+            )
     except ImportError:
         t_pyswarms, c_pyswarms = None, None
     from swarm_async.sqp import casadi_problem

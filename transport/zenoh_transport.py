@@ -309,19 +309,13 @@ def _subscriber_thread(callback: Callable[[zenoh.Sample], None]) -> zenoh.handle
     """``callback`` as a handler run on a Python thread of the subscriber's own, fed through
     a channel by Zenoh's receive thread (``indirect=True``, zenoh-python's default).
 
-    Not on Zenoh's receive thread (``indirect=False``), although that starts no thread: a
-    callback there takes the interpreter lock on the thread that reads the link, so while
-    the loop holds the lock nothing else on that link is read, and a flood on one key holds
-    up every other key's samples behind it. Measured in realtime
-    (``bench/attack_realtime.py --duration 60 --speed 2``, Example I, 120 deadlines per
-    UAV, the same loaded machine back to back): under 20,000 messages a second on UAV 1's
-    key, 10-75 ticks missed over the three UAVs in each of five flights on Zenoh's thread
-    (up to 46 of one UAV's 120), against none in two flights here and none in two of the
-    code before the subscribers were shared (docs/security.md). The threads are one per key
-    expression of a process, since a subscriber is shared by every subscription to its key
-    expression: with a subscriber per subscription, a 1,000-UAV ``launch`` asked for half a
-    million and died ("can't start new thread"); shared, it has about 1,000 per process and
-    completes."""
+    Not on Zenoh's receive thread (``indirect=False``, no thread at all): a callback there
+    waits for the interpreter lock on the thread that reads the link, so a flood on one key
+    holds up every other key's samples behind it, and realtime runs missed deadlines under
+    floods that cost them none here (docs/security.md, "A regression, found and fixed").
+    A subscriber is shared by every subscription to its key expression, so a process has a
+    thread per key expression: about 1,000 in a 1,000-UAV ``launch``, where a subscriber
+    per subscription asked for half a million ("can't start new thread")."""
     return zenoh.handlers.Callback(callback, indirect=True)
 
 

@@ -31,16 +31,15 @@ def test_evidence_is_shipped() -> None:
     assert {p.name for p in FOLDERS} <= set(SWEEPS)
 
 
-@pytest.mark.parametrize("folder", FOLDERS, ids=[p.name for p in FOLDERS])
-def test_folder_is_the_scripts_sweep_and_its_table_is_its_rows(folder: Path) -> None:
+def shipped_sweep(folder: Path) -> tuple[SweepGrid, list[dict]]:
+    """``folder``'s grid and rows, after checking that it is a sweep of the scenario as
+    shipped, that no run missed a deadline (so each row is its seed's run) and that its
+    sweep.json is its rows' own table (marked incomplete when runs are missing)."""
     plan = read_plan(folder)
     grid = SweepGrid.model_validate(plan["grid"])
     assert plan["digest"] == plan_digest([load_scenario(SCENARIO)], grid), (
         f"{folder} was flown on another {SCENARIO.name} (or Scenario model): re-fly it, or, "
         "if bench/same_logs.sh shows the runs unchanged, re-pack it")
-    assert (grid.random_obstacles == 3) == folder.name.startswith("random3")
-    assert (grid.burst_length is not None) == folder.name.endswith("bursty")
-    assert grid.seeds == list(range(1, 101)) and grid.safety_modes == ["hard", "soft"]
     rows = RowStore.read_folder(folder)
     planned = [r.name for r in grid_runs(grid)]
     assert rows and {r["run"] for r in rows} <= set(planned)
@@ -50,32 +49,37 @@ def test_folder_is_the_scripts_sweep_and_its_table_is_its_rows(folder: Path) -> 
     if len(rows) < len(planned):
         expected["incomplete"] = {"runs_recorded": len(rows), "runs_planned": len(planned)}
     assert result == expected
+    return grid, rows
 
 
-def test_results_md_shows_the_shipped_tables() -> None:
-    out = subprocess.run([sys.executable, str(ROOT / "bench" / "safety_table.py"), str(EVIDENCE)],
+def assert_results_md_shows_tables_of(folder: Path, least_lines: int) -> None:
+    """docs/results.md has every table line ``bench/safety_table.py folder`` prints (more
+    than ``least_lines`` of them)."""
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "safety_table.py"), str(folder)],
                          capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     table_lines = [line for line in out.stdout.splitlines() if line.startswith("| ")]
-    assert len(table_lines) > 10
+    assert len(table_lines) > least_lines
     results = (ROOT / "docs" / "results.md").read_text().splitlines()
     missing = [line for line in table_lines if line not in results]
     assert not missing, f"docs/results.md lacks {len(missing)} lines, e.g. {missing[0]!r}"
 
 
+@pytest.mark.parametrize("folder", FOLDERS, ids=[p.name for p in FOLDERS])
+def test_folder_is_the_scripts_sweep_and_its_table_is_its_rows(folder: Path) -> None:
+    grid, _ = shipped_sweep(folder)
+    assert (grid.random_obstacles == 3) == folder.name.startswith("random3")
+    assert (grid.burst_length is not None) == folder.name.endswith("bursty")
+    assert grid.seeds == list(range(1, 101)) and grid.safety_modes == ["hard", "soft"]
+
+
+def test_results_md_shows_the_shipped_tables() -> None:
+    assert_results_md_shows_tables_of(EVIDENCE, 10)
+
+
 def test_harshest_cell_is_its_sweep_at_1000_seeds_and_results_md_shows_it() -> None:
-    plan = read_plan(HARSHEST)
-    grid = SweepGrid.model_validate(plan["grid"])
-    assert plan["digest"] == plan_digest([load_scenario(SCENARIO)], grid)
+    grid, rows = shipped_sweep(HARSHEST)
     assert (grid.random_obstacles, grid.burst_length, grid.losses, grid.delays) == (3, 5.0, [0.5], [4])
     assert grid.seeds == list(range(1, 1001)) and grid.safety_modes == ["hard"]
-    rows = RowStore.read_folder(HARSHEST)
-    assert sorted(r["run"] for r in rows) == sorted(r.name for r in grid_runs(grid))  # all 1,000
-    assert all(r["missed_ticks"] == 0 for r in rows)
-    assert json.loads((HARSHEST / "sweep.json").read_text()) == result_of(plan["header"], grid, rows)
-    out = subprocess.run([sys.executable, str(ROOT / "bench" / "safety_table.py"), str(HARSHEST)],
-                         capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert out.returncode == 0, out.stderr
-    table_lines = [line for line in out.stdout.splitlines() if line.startswith("| ")]
-    results = (ROOT / "docs" / "results.md").read_text().splitlines()
-    assert table_lines and all(line in results for line in table_lines)
+    assert len(rows) == 1000  # complete
+    assert_results_md_shows_tables_of(HARSHEST, 3)
