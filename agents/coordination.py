@@ -229,13 +229,17 @@ class Coordination:
         """Keep the newest prediction of a UAV that is no neighbour, for separation only
         (its target, leases and obstacles are not taken: those are the neighbours'
         business); False if stale."""
-        order = (msg.incarnation, msg.seq)
-        if order <= self.other_order.get(msg.sender, (-1, -1)):
+        return self.receive_other(NeighbourPrediction(msg.sender, msg.tick, _states_array(msg)),
+                                  (msg.incarnation, msg.seq))
+
+    def receive_other(self, prediction: NeighbourPrediction, order: tuple[int, int]) -> bool:
+        """:meth:`receive_other_prediction` of a message already made into ``prediction``
+        (shared by every receiver of a process), its ``(incarnation, seq)`` ``order``."""
+        sender = prediction.uav
+        if order <= self.other_order.get(sender, (-1, -1)):
             return False
-        self.other_order[msg.sender] = order
-        self.others[msg.sender] = NeighbourPrediction(
-            msg.sender, msg.tick, _states_array(msg)
-        )
+        self.other_order[sender] = order
+        self.others[sender] = prediction
         return True
 
     def _consider_target(self, info: TargetInfo) -> None:

@@ -57,6 +57,7 @@ from transport.auth import Signer
 from transport.base import Transport
 from transport.impairments import ImpairedTransport
 from transport.keys import validate_run_id
+from transport.receipt_hub import ReceiptHub
 
 __all__ = [
     "DEFAULT_ROUTER_LISTEN",
@@ -209,6 +210,7 @@ async def start_uav_incarnation(
     executor: concurrent.futures.Executor | None = None,
     startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
     signer: Signer | None = None,
+    hub: ReceiptHub | None = None,
 ) -> UavIncarnation:
     """Join UAV ``uav`` to the run (the world's :class:`~agents.join.JoinDesk` must be
     listening on ``session``'s network) and start its agent as a task.
@@ -217,6 +219,7 @@ async def start_uav_incarnation(
     incarnation was stopped (or killed with its process) gets the next one and rejoins at
     the world's current tick. ``session`` is shared, never closed here (each incarnation
     has its own impairment layer over it, and its own authenticating layer with ``signer``).
+    ``hub``: this process's shared receipt of the UAVs' messages (:mod:`transport.receipt_hub`).
     Raises :class:`~agents.join.JoinError`."""
     link = secured(session, signer, scenario, close_inner=False)
     try:
@@ -227,7 +230,7 @@ async def start_uav_incarnation(
         raise
     impaired = agent_transport(link, impairment_policy(scenario), uav,
                                FaultSchedule.of(scenario), run_id,
-                               close_inner=link is not session)
+                               close_inner=link is not session, hub=hub)
     agent = make_agent(scenario, uav, impaired, run_id, executor,
                        incarnation=welcome.incarnation, join_target=welcome.target)
     task = asyncio.create_task(agent.run(), name=f"uav-{uav}-{welcome.incarnation}")
@@ -284,6 +287,11 @@ async def serve_uavs(
                                         startup_timeout_s=startup_timeout_s)
     ids = [i for i in ids if i not in faulted]
     executor = solver_pool_for(max(1, len(ids)))
+    policy = impairment_policy(scenario)
+    hub = None
+    if len(ids) > 1 and ReceiptHub.serves(policy):
+        # no link impaired: each message taken in (and checked) once for this process's agents
+        hub = ReceiptHub(secured(session, signer, scenario, close_inner=False), policy)
     running: list[UavIncarnation] = []
     stopper = asyncio.create_task((stop or asyncio.Event()).wait())
     gone = asyncio.Event()
@@ -298,7 +306,8 @@ async def serve_uavs(
         if processes is not None:
             await processes.start(session)
         joins = [start_uav_incarnation(scenario, i, session, run_id, executor=executor,
-                                       startup_timeout_s=startup_timeout_s, signer=signer)
+                                       startup_timeout_s=startup_timeout_s, signer=signer,
+                                       hub=hub)
                  for i in ids]
         results = await asyncio.gather(*joins, return_exceptions=True)
         running += [r for r in results if isinstance(r, UavIncarnation)]
@@ -347,6 +356,10 @@ async def serve_uavs(
         stopper.cancel()
         for r in running:
             await r.stop()
+        if hub is not None:
+            await hub.close()
+            if hub.inner is not session:  # its authenticating layer, not the shared session
+                await hub.inner.close()
         if processes is not None:
             await processes.close()
         executor.shutdown(wait=True, cancel_futures=True)

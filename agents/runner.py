@@ -44,6 +44,7 @@ from transport.auth import RunKey, Signer
 from transport.base import Transport
 from transport.memory import MemoryBus, MemoryTransport
 from transport.messages import TargetInfo
+from transport.receipt_hub import ReceiptHub
 
 __all__ = [
     "RunOutcome",
@@ -133,9 +134,20 @@ async def run_single_process(
     if authenticate or (authenticate is None and kind == "zenoh"):
         signer = Signer(run_key or RunKey.generate())
     async with AsyncExitStack() as stack:
+        if kind == "memory" and bus is None:
+            bus = MemoryBus()
         world_t, agent_inner = await _open_sessions(scenario, ports, bus, stack, signer,
                                                     zenoh_config)
-        transports = {i: agent_transport(agent_inner[i], policy, i, schedule, run_id) for i in ids}
+        hub = None
+        if kind == "memory" and ReceiptHub.serves(policy):
+            # no link impaired: each message is taken in once for every agent of the bus
+            assert bus is not None
+            hub_inner = secured(MemoryTransport(bus), signer, scenario)
+            stack.push_async_callback(hub_inner.close)
+            hub = ReceiptHub(hub_inner, policy)
+            stack.push_async_callback(hub.close)
+        transports = {i: agent_transport(agent_inner[i], policy, i, schedule, run_id, hub=hub)
+                      for i in ids}
         for t in transports.values():
             stack.push_async_callback(t.close)
         world = await stack.enter_async_context(world_of(
@@ -149,7 +161,8 @@ async def run_single_process(
         if schedule.of_kind("restart"):
 
             def reincarnate(i: int, incarnation: int, target: TargetInfo | None) -> UavAgent:
-                t = agent_transport(agent_inner[i], policy, i, schedule, run_id, close_inner=False)
+                t = agent_transport(agent_inner[i], policy, i, schedule, run_id,
+                                    close_inner=False, hub=hub)
                 stack.push_async_callback(t.close)
                 return make_agent(scenario, i, t, run_id, executor, plays_faults=schedule,
                                   incarnation=incarnation, join_target=target)

@@ -12,13 +12,14 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from pydantic import ValidationError
 
 from agents.coordination import Coordination
+from agents.receipts import heard
 from agents.roles import agent_role
 from swarm_async.build import agent_rng
 from swarm_async.controller import Decision, Observation
@@ -56,8 +57,8 @@ from transport.messages import (
     StateMsg,
     TargetInfo,
     TrafficCountsWire,
+    Wire,
     decode,
-    decode_broadcast,
     encode,
     encode_prediction,
     encode_validated,
@@ -127,6 +128,7 @@ class UavAgent:
         self.arrived: dict[int, int] = {j: -1 for j in [*self.neighbour_ids, *self.other_ids]}
         self._states: asyncio.Queue[StateMsg | ByeMsg] = asyncio.Queue()
         self._arrival = asyncio.Event()
+        self._waiting = False  # in the lockstep wait: an arrival sets _arrival
         self._seq = 0
         self._last_tick = -1  # newest tick answered
         self._handled_tick = -1  # newest tick handled (a pause's ticks are not)
@@ -193,7 +195,8 @@ class UavAgent:
         if newest is not None and sent_tick is not None:
             if sent_tick > newest:
                 self.arrived[sender] = sent_tick
-            self._arrival.set()
+            if self._waiting:  # else nobody waits (the wait clears the event first)
+                self._arrival.set()
 
     def _count(
         self, msg: PredictionMsg | HeartbeatMsg | RequestMsg | IdleMsg, direction: str, size: int
@@ -205,39 +208,44 @@ class UavAgent:
         self.traffic[messages] += 1
         self.traffic[payload_bytes] += size
 
-    def _on_prediction(self, delivery: Delivery) -> None:
-        """Everything a neighbour broadcasts: predictions, and with ``on_event`` also
-        heartbeats, requests and lockstep markers (swarm_async/publish.py)."""
+    def _on_predictions(self, deliveries: Sequence[Delivery]) -> None:
+        """Everything the other UAVs broadcast: predictions, and with ``on_event`` also
+        heartbeats, requests and lockstep markers (swarm_async/publish.py), a tick's worth
+        at a time (the transport's batches), in the order they were released."""
         with stage("receive_decode"):
-            self._receive_broadcast(delivery)
+            run_id, max_bytes, horizon = self.run_id, self.max_bytes, self._horizon
+            others, counters, traffic = self._other_set, self.counters, self.traffic
+            receive_other = self.coord.receive_other
+            for delivery in deliveries:
+                said = heard(delivery, run_id, max_bytes, horizon)
+                msg = said.message
+                if msg is None:
+                    assert said.rejected is not None
+                    self._reject(said.rejected)
+                    continue
+                prediction = said.prediction
+                if prediction is not None and prediction.uav in others:
+                    # the common case (N - 1 - neighbours of them per tick): another UAV's
+                    # prediction, what _receive_broadcast does for it, without its calls
+                    if self._last_tick - prediction.tick > horizon:
+                        counters.aged += 1  # _note_aged's
+                    traffic["predictions_received"] += 1
+                    traffic["prediction_bytes_received"] += len(delivery.payload)
+                    if receive_other(prediction, said.order):  # type: ignore[arg-type]
+                        counters.received += 1
+                    else:
+                        counters.stale += 1
+                    continue
+                self._receive_broadcast(msg, len(delivery.payload))
 
-    def _receive_broadcast(self, delivery: Delivery) -> None:
-        try:
-            msg = decode_broadcast(
-                delivery.payload, key=delivery.key, run_id=self.run_id,
-                max_bytes=self.max_bytes, horizon=self._horizon,
-            )
-        except MessageRejected as exc:
-            self._reject(exc)
-            return
-        if type(msg) is PredictionMsg and msg.sender in self._other_set:
-            # the common case (N - 1 - neighbours of them per tick): another UAV's prediction,
-            # what the general path below does for it, without its calls
-            if self._last_tick - msg.tick > self._horizon:
-                self.counters.aged += 1  # _note_aged's
-            self.traffic["predictions_received"] += 1
-            self.traffic["prediction_bytes_received"] += len(delivery.payload)
-            if self.coord.receive_other_prediction(msg):
-                self.counters.received += 1
-            else:
-                self.counters.stale += 1
-            return
+    def _receive_broadcast(self, msg: Wire, size: int) -> None:
+        """One decoded broadcast of a neighbour (or another UAV's, not a prediction)."""
         assert isinstance(msg, (PredictionMsg, HeartbeatMsg, RequestMsg, IdleMsg))
         if isinstance(msg, PredictionMsg):
             self._note_aged(msg)
         if msg.sender in self._other_set:
             # not a neighbour: its prediction keeps the two apart, nothing else is used
-            self._count(msg, "received", len(delivery.payload))
+            self._count(msg, "received", size)
             if isinstance(msg, PredictionMsg):
                 # received and used (for separation), like a neighbour's: ``received`` and
                 # ``dropped`` both count every UAV heard
@@ -249,7 +257,7 @@ class UavAgent:
         if msg.sender not in self._neighbour_set:
             self._reject(MessageRejected("sender-mismatch", f"UAV {msg.sender} is no neighbour"))
             return
-        self._count(msg, "received", len(delivery.payload))
+        self._count(msg, "received", size)
         if not isinstance(msg, IdleMsg) and any(r.uav == self.uav for r in msg.requests):
             self._requested = True
         if isinstance(msg, HeartbeatMsg):
@@ -280,8 +288,9 @@ class UavAgent:
         subs = [await t.subscribe(world_state_key(self.run_id, self.uav), self._on_state)]
         subs.append(await t.subscribe(world_key(self.run_id, "bye"), self._on_state))
         t.watch_arrivals(self._on_neighbour_arrival)
-        for j in [*self.neighbour_ids, *self.other_ids]:
-            subs.append(await t.subscribe(prediction_key(self.run_id, j), self._on_prediction))
+        subs.append(await t.subscribe_batches(
+            [prediction_key(self.run_id, j) for j in [*self.neighbour_ids, *self.other_ids]],
+            self._on_predictions))
         role = agent_role(self.uav, self.incarnation)
         token = await t.declare_liveliness(liveliness_key(self.run_id, role))
         self.ready.set()
@@ -324,10 +333,13 @@ class UavAgent:
             if remaining <= 0:
                 return
             self._arrival.clear()
+            self._waiting = True
             try:
                 await asyncio.wait_for(self._arrival.wait(), remaining)
             except TimeoutError:
                 return
+            finally:
+                self._waiting = False
 
     async def handle_tick(self, msg: StateMsg) -> None:
         tick = msg.tick

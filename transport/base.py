@@ -26,6 +26,9 @@ exact for a transport that delivers every message at once and loses none (memory
   message from each sender is lost (a radio model's output). Default: ignored.
 * the drops of a checking layer, :meth:`Transport.rejected_counts` (by reason; see
   :mod:`transport.auth`). Default: none.
+* batches, :meth:`Transport.subscribe_batches` -- several key expressions, one callback given
+  the deliveries released together (a tick's neighbour messages) in one call. Default: one
+  call per delivery.
 
 An agent calls them on whatever transport it holds and never asks which one it is.
 """
@@ -34,7 +37,7 @@ from __future__ import annotations
 
 import asyncio
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
@@ -43,6 +46,7 @@ from transport.keys import sender_of
 
 __all__ = [
     "ArrivalCallback",
+    "BatchCallback",
     "Delivery",
     "LinkCounters",
     "Subscription",
@@ -75,6 +79,10 @@ class Delivery:
 
 DeliveryCallback = Callable[[Delivery], None]
 """Called once per received message, on the subscribing loop's thread."""
+
+BatchCallback = Callable[[Sequence[Delivery]], None]
+"""Called with deliveries in the order a :class:`DeliveryCallback` would have been given them,
+several at a time (:meth:`Transport.subscribe_batches`); never with an empty sequence."""
 
 LivelinessCallback = Callable[[str, bool], None]
 """Called with ``(token_key, alive)`` on the subscribing loop's thread."""
@@ -122,6 +130,19 @@ class Subscription(Protocol):
     def close(self) -> None:
         """Stop receiving (subscription) or withdraw the token (liveliness)."""
         ...
+
+
+class _Subscriptions:
+    """Several subscriptions closed as one (:meth:`Transport.subscribe_batches`)."""
+
+    __slots__ = ("_subs",)
+
+    def __init__(self, subs: list[Subscription]) -> None:
+        self._subs = subs
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.close()
 
 
 class TransportClosedError(RuntimeError):
@@ -176,6 +197,21 @@ class Transport(ABC):
                 callback(delivery)
 
         return await self.subscribe(key_expr, screened)
+
+    async def subscribe_batches(
+        self, key_exprs: Sequence[str], callback: BatchCallback
+    ) -> Subscription:
+        """:meth:`subscribe` to every key expression of ``key_exprs`` with one callback that
+        may be given several deliveries at once, in the order and on the thread one call per
+        delivery would have had: a transport that releases messages together (the
+        impairment layer's tick gate) hands them over in one call, which saves a call chain
+        per message when a UAV hears hundreds. ``close()`` on the result closes every one.
+        Default: one call per delivery."""
+
+        def each(delivery: Delivery) -> None:
+            callback((delivery,))
+
+        return _Subscriptions([await self.subscribe(k, each) for k in key_exprs])
 
     @abstractmethod
     async def declare_liveliness(self, key: str) -> Subscription:

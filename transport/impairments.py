@@ -61,17 +61,19 @@ import functools
 import heapq
 import math
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Union
 
 import numpy as np
 
-from transport.base import Delivery, DeliveryCallback, LivelinessCallback, Subscription, Transport
+from transport.base import BatchCallback, Delivery, DeliveryCallback, LivelinessCallback
+from transport.base import Subscription, Transport
 from transport.base import LinkCounters
 from transport.capacity import SenderQueue
 from transport.keys import sender_of
+from transport.receipt_hub import HubReceiver, ReceiptHub
 
 __all__ = [
     "BernoulliLoss",
@@ -300,6 +302,26 @@ class ImpairmentPolicy:
                     release, moved = w.end_tick, True
         return release
 
+    @functools.cached_property
+    def only_delays(self) -> bool:
+        """True if no link is impaired (no loss, jitter, reordering, duplicates, window,
+        link-quality input or sender capacity): every message is only delayed."""
+        return not (self.windows or self.link_quality or self.capacity_bytes_per_tick is not None
+                    or self.default.draws_matter
+                    or any(imp.draws_matter for imp in self.overrides.values()))
+
+    @functools.cached_property
+    def uniform_delay_ticks(self) -> int | None:
+        """The delay of every link, ticks (None: an override gives a link another)."""
+        delay = self.default.delay_ticks
+        if any(imp.delay_ticks != delay for imp in self.overrides.values()):
+            return None
+        return delay
+
+    def delay_ticks(self, sender: int, receiver: int) -> int:
+        """The fixed delay of link ``sender -> receiver``, ticks."""
+        return self.link(sender, receiver).delay_ticks
+
     def link(self, sender: int, receiver: int) -> LinkImpairment:
         """The impairment of the directed link ``sender -> receiver``."""
         return self.overrides.get((sender, receiver), self.default)
@@ -334,7 +356,7 @@ class _Link:
     """Messages whose uniforms are drawn in one call."""
 
     __slots__ = ("impairment", "rng", "bad", "counters", "_uniforms", "_next",
-                 "radio_rng", "_radio", "_radio_next")
+                 "radio_rng", "_radio", "_radio_next", "plain_release")
 
     def __init__(self, impairment: LinkImpairment, rng: np.random.Generator | None) -> None:
         """``rng`` None: a link whose draws do not matter (:attr:`LinkImpairment.draws_matter`
@@ -348,6 +370,8 @@ class _Link:
         self.radio_rng: np.random.Generator | None = None
         self._radio: list[float] = []
         self._radio_next = 0
+        # release - sent tick of every message of an unimpaired link (None: impaired)
+        self.plain_release = 1 + impairment.delay_ticks if rng is None else None
 
     def radio_uniform(self) -> float:
         """The next link-quality uniform (from ``radio_rng``, drawn ``BLOCK`` at a time)."""
@@ -388,22 +412,40 @@ class _Link:
 
 
 class _ImpairedSubscription:
-    """Subscription handle of :class:`ImpairedTransport`."""
+    """Subscription handle of :class:`ImpairedTransport`: one key expression's, or several
+    with one batch callback (:meth:`ImpairedTransport.subscribe_batches`; ``callback`` then
+    hands it one delivery at a time)."""
 
-    __slots__ = ("callback", "closed", "inner", "_owner")
+    __slots__ = ("callback", "batch", "closed", "inner", "on_close", "_owner")
 
-    def __init__(self, callback: DeliveryCallback, owner: dict[int, _ImpairedSubscription]) -> None:
+    def __init__(self, callback: DeliveryCallback, owner: dict[int, _ImpairedSubscription],
+                 batch: BatchCallback | None = None) -> None:
         self.callback = callback
+        self.batch = batch
         self.closed = False
-        self.inner: Subscription | None = None
+        self.inner: list[Subscription] = []
+        self.on_close: Callable[[], None] | None = None  # a hub registration's leave
         self._owner = owner
 
     def close(self) -> None:
         if not self.closed:
             self.closed = True
             self._owner.pop(id(self), None)
-            if self.inner is not None:
-                self.inner.close()
+            for inner in self.inner:
+                inner.close()
+            if self.on_close is not None:
+                self.on_close()
+
+
+def _hand_over(sub: _ImpairedSubscription, batch: list[Delivery],
+               first_error: BaseException | None) -> BaseException | None:
+    """Give ``batch`` to ``sub``'s batch callback; the first exception so far, kept."""
+    assert sub.batch is not None
+    try:
+        sub.batch(batch)
+    except Exception as exc:
+        return first_error if first_error is not None else exc
+    return first_error
 
 
 # --------------------------------------------------------------------------- transport
@@ -431,8 +473,18 @@ class ImpairedTransport(Transport):
         receiver: int,
         *,
         close_inner: bool = True,
+        hub: ReceiptHub | None = None,
     ) -> None:
+        """``hub``: the process's shared receipt (:mod:`transport.receipt_hub`), which then
+        takes in what :meth:`subscribe_batches` asks for; only for a policy it serves."""
         _check_uav("receiver", receiver)
+        if hub is not None and not hub.serves(policy):
+            raise ValueError("this ReceiptHub cannot serve the policy: a link is impaired")
+        self._hub = hub
+        # the hub's registrations of this receiver's batch subscriptions (open ones), and
+        # every one ever made (their counts stay, as a closed subscription's links' do)
+        self._hub_receivers: list[tuple[HubReceiver, _ImpairedSubscription]] = []
+        self._hub_counted: list[HubReceiver] = []
         self._inner = inner
         self._policy = policy
         self._receiver = int(receiver)
@@ -456,6 +508,9 @@ class ImpairedTransport(Transport):
         self._side_settled = [0, 0, 0, 0]
         self._side_query_tick = 0
         self._late = 0  # copies delivered late, over every link
+        # no window and no sender side: an unimpaired link's message is only delayed
+        self._plain = (not policy.windows and not policy.link_quality
+                       and policy.capacity_bytes_per_tick is None)
 
     # -- introspection ----------------------------------------------------------------
 
@@ -480,15 +535,27 @@ class ImpairedTransport(Transport):
     @property
     def pending(self) -> int:
         """Number of held copies not yet released."""
-        return sum(1 for held in self._held.values() for item in held if not item[1].closed)
+        own = sum(1 for held in self._held.values() for item in held if not item[1].closed)
+        hub = self._hub
+        return own + sum(sum(hub.pending(r).values()) for r, _ in self._hub_receivers
+                         if hub is not None)
 
     def link_counters(self) -> dict[int, LinkCounters]:
         """Snapshot ``sender -> LinkCounters`` of every link that has seen traffic."""
-        return {s: dataclasses.replace(link.counters) for s, link in sorted(self._links.items())}
+        counters = {s: dataclasses.replace(link.counters) for s, link in self._links.items()}
+        for r in self._hub_counted:  # the hub's copies: none lost, none duplicated
+            assert self._hub is not None
+            waiting = self._hub.pending(r) if not r.closed else r.held_at_close
+            for sender in {*r.delivered, *waiting}:
+                c = counters.setdefault(sender, LinkCounters())
+                c.delivered += r.delivered.get(sender, 0)
+                c.late += r.late.get(sender, 0)
+                c.arrived += r.delivered.get(sender, 0) + waiting.get(sender, 0)
+        return dict(sorted(counters.items()))
 
     def late_count(self) -> int:
         """Copies delivered late over every link, kept as they happen (no snapshot)."""
-        return self._late
+        return self._late + sum(sum(r.late.values()) for r in self._hub_counted)
 
     @property
     def counters(self) -> dict[int, LinkCounters]:
@@ -610,13 +677,18 @@ class ImpairedTransport(Transport):
             return
         link = self._links.get(sender) or self._link(sender)
         link.counters.arrived += 1
-        policy = self._policy
-        if (link.rng is None and delivery.sent_tick is not None and not policy.windows
-                and not policy.link_quality and policy.capacity_bytes_per_tick is None):
+        if self._plain and link.plain_release is not None and delivery.sent_tick is not None:
             # the common case (N - 1 per UAV-tick): an unimpaired link, no window, no
-            # sender side: what the general path below does, without its calls
-            self._place(sender, link, sub, delivery,
-                        delivery.sent_tick + 1 + link.impairment.delay_ticks)
+            # sender side: what the general path below does (its _place too), without calls
+            release = delivery.sent_tick + link.plain_release
+            if self._now is not None and release <= self._now:
+                self._place(sender, link, sub, delivery, release)
+            else:
+                held = self._held.get(release)
+                if held is None:
+                    held = self._held[release] = []
+                    heapq.heappush(self._release_ticks, release)
+                held.append((sender, sub, delivery))
             for watcher in self._arrival_watchers:
                 watcher(sender, delivery.sent_tick)
             return
@@ -670,8 +742,9 @@ class ImpairedTransport(Transport):
         """Set the current tick and release held copies with release tick ``<= tick``.
 
         Released in ``(release tick, arrival order)`` order, synchronously, on the calling
-        (loop) thread. Ticks must not go backwards (ValueError). If callbacks raise, every
-        released copy is still delivered and the first exception is re-raised at the end.
+        (loop) thread; consecutive copies for one :meth:`subscribe_batches` subscription in
+        one call. Ticks must not go backwards (ValueError). If callbacks raise, every
+        released copy is still handed over and the first exception is re-raised at the end.
         """
         if isinstance(tick, bool) or not isinstance(tick, (int, np.integer)):
             raise ValueError(f"tick must be an int, got {tick!r}")
@@ -679,18 +752,38 @@ class ImpairedTransport(Transport):
             raise ValueError(f"tick went backwards: {tick} < current tick {self._now}")
         self._now = int(tick)
         first_error: BaseException | None = None
+        if self._hub is not None:  # the hub's copies first, one batch per subscription
+            for receiver, hub_sub in list(self._hub_receivers):
+                taken = self._hub.take(receiver, self._now)
+                if taken and not hub_sub.closed:
+                    first_error = _hand_over(hub_sub, [d for _, d in taken], first_error)
         # a copy placed by a callback meanwhile is due after ``tick`` or delivered at once
         # (its release point gone by), so no list due now grows while it is released
+        links = self._links
+        # consecutive copies of one batch subscription go to it in one call
+        batch_sub: _ImpairedSubscription | None = None
+        batch: list[Delivery] = []
         while self._release_ticks and self._release_ticks[0] <= tick:
             for sender, sub, delivery in self._held.pop(heapq.heappop(self._release_ticks)):
                 if sub.closed:
                     continue
-                self._links[sender].counters.delivered += 1
+                links[sender].counters.delivered += 1
+                if sub is batch_sub:
+                    batch.append(delivery)
+                    continue
+                if batch_sub is not None:
+                    first_error = _hand_over(batch_sub, batch, first_error)
+                    batch_sub, batch = None, []
+                if sub.batch is not None:
+                    batch_sub, batch = sub, [delivery]
+                    continue
                 try:
                     sub.callback(delivery)
                 except Exception as exc:  # deliver the rest, then report
                     if first_error is None:
                         first_error = exc
+        if batch_sub is not None:
+            first_error = _hand_over(batch_sub, batch, first_error)
         if first_error is not None:
             raise first_error
 
@@ -705,8 +798,54 @@ class ImpairedTransport(Transport):
         """Subscribe on the inner transport with impairment applied to UAV-sent keys."""
         self._check_open(f"subscribe to {key_expr!r}")
         sub = _ImpairedSubscription(callback, self._subs)
-        sub.inner = await self._inner.subscribe(key_expr, functools.partial(self._on_arrival, sub))
+        sub.inner.append(
+            await self._inner.subscribe(key_expr, functools.partial(self._on_arrival, sub)))
         self._subs[id(sub)] = sub
+        return sub
+
+    async def subscribe_batches(
+        self, key_exprs: Sequence[str], callback: BatchCallback
+    ) -> Subscription:
+        """:meth:`subscribe` to each of ``key_exprs``, impaired the same way; the copies one
+        :meth:`advance_to` releases are handed to ``callback`` in one call (those delivered
+        at once, late or passed through, one at a time)."""
+        self._check_open(f"subscribe to {list(key_exprs)!r}")
+
+        def each(delivery: Delivery) -> None:
+            callback((delivery,))
+
+        sub = _ImpairedSubscription(each, self._subs, callback)
+        self._subs[id(sub)] = sub
+        senders = [sender_of(k) if "*" not in k else None for k in key_exprs]
+        if self._hub is not None and all(j is not None and j != self._receiver for j in senders):
+            # other UAVs' keys, taken in once for the process; this transport only takes its
+            # copies out (a wildcard, a world key or its own key: its own subscription below)
+            receiver = HubReceiver(self._receiver, frozenset(key_exprs), self, each)
+            receiver.now = self._now
+            pair = (receiver, sub)
+            self._hub_receivers.append(pair)
+            self._hub_counted.append(receiver)
+            hub = self._hub
+
+            def leave() -> None:
+                hub.unregister(receiver)
+                if pair in self._hub_receivers:
+                    self._hub_receivers.remove(pair)
+
+            sub.on_close = leave
+            try:
+                await hub.register(receiver)
+            except BaseException:
+                sub.close()
+                raise
+            return sub
+        arrived = functools.partial(self._on_arrival, sub)
+        try:
+            for key_expr in key_exprs:
+                sub.inner.append(await self._inner.subscribe(key_expr, arrived))
+        except BaseException:
+            sub.close()
+            raise
         return sub
 
     async def declare_liveliness(self, key: str) -> Subscription:

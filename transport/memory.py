@@ -79,22 +79,24 @@ class _MemMatcher(_MemHandle):
 
 
 class _MemSubscription(_MemMatcher):
-    """A data subscription; ``delivered`` is told after each delivery (arrival notices)."""
+    """A data subscription of transport ``owner``, whose arrival watchers are told after each
+    delivery (:meth:`Transport._delivered`)."""
 
-    __slots__ = ("callback", "delivered")
+    __slots__ = ("callback", "owner")
 
-    def __init__(self, key_expr: str, callback: DeliveryCallback, delivered: DeliveryCallback,
+    def __init__(self, key_expr: str, callback: DeliveryCallback, owner: Transport,
                  schedule: Callable[..., None], on_close: Callable[[Self], None],
                  loop: asyncio.AbstractEventLoop | None = None) -> None:
         super().__init__(key_expr, schedule, on_close, loop)
         self.callback = callback
-        self.delivered = delivered
+        self.owner = owner
 
     def deliver(self, delivery: Delivery) -> None:
         """Run on the subscriber's loop; drops deliveries that arrive after close()."""
         if not self.closed:
             self.callback(delivery)
-            self.delivered(delivery)
+            if self.owner._arrival_watchers:
+                self.owner._delivered(delivery)
 
 
 class _MemLivelinessSubscription(_MemMatcher):
@@ -118,7 +120,10 @@ def _deliver_all(targets: tuple[_MemSubscription, ...], delivery: Delivery) -> N
     callback's would be, and the rest still get it."""
     for sub in targets:
         try:
-            sub.deliver(delivery)
+            if not sub.closed:  # sub.deliver's, without its call (N - 1 per publish)
+                sub.callback(delivery)
+                if sub.owner._arrival_watchers:
+                    sub.owner._delivered(delivery)
         except (SystemExit, KeyboardInterrupt):
             raise
         except BaseException as exc:
@@ -292,7 +297,7 @@ class MemoryTransport(Transport):
             self._forget(s)
 
         # validates key_expr (ValueError) before anything is registered
-        sub = _MemSubscription(key_expr, callback, self._delivered, schedule, on_close, loop)
+        sub = _MemSubscription(key_expr, callback, self, schedule, on_close, loop)
         self._owned[id(sub)] = sub
         self._bus._add_sub(sub)
         return sub

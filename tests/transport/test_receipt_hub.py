@@ -1,0 +1,164 @@
+"""The receipt hub: one receipt per process of what each receiver's impaired transport would
+have taken in itself, and the same copies, notices and counts at every receiver."""
+
+from __future__ import annotations
+
+import asyncio
+import random
+from collections.abc import Sequence
+
+import pytest
+
+from transport import (
+    BernoulliLoss,
+    Delivery,
+    ImpairedTransport,
+    ImpairmentPolicy,
+    LinkImpairment,
+    MemoryBus,
+    MemoryTransport,
+    prediction_key,
+)
+from transport.impairments import LinkWindow
+from transport.receipt_hub import ReceiptHub
+
+RUN = "hub"
+UAVS = range(5)
+
+Seen = list[tuple[str, object, int | None]]  # ("copy", (key, payload), tick) / ("arrival", ...)
+
+
+async def drain() -> None:
+    for _ in range(3):
+        await asyncio.sleep(0)
+
+
+class Receiver:
+    """One UAV's impaired transport on the bus, with a log of what it was given."""
+
+    def __init__(self, bus: MemoryBus, policy: ImpairmentPolicy, uav: int,
+                 hub: ReceiptHub | None) -> None:
+        self.uav = uav
+        self.transport = ImpairedTransport(MemoryTransport(bus), policy, uav, hub=hub)
+        self.seen: Seen = []
+        self.batches: list[int] = []
+        self.transport.watch_arrivals(
+            lambda sender, tick: self.seen.append(("arrival", sender, tick)))
+
+    async def subscribe(self) -> None:
+        keys = [prediction_key(RUN, j) for j in UAVS if j != self.uav]
+        self.sub = await self.transport.subscribe_batches(keys, self.on_batch)
+
+    def on_batch(self, deliveries: Sequence[Delivery]) -> None:
+        assert deliveries, "never an empty batch"
+        self.batches.append(len(deliveries))
+        now = self.transport.current_tick
+        self.seen += [("copy", (d.key, d.payload), now) for d in deliveries]
+
+
+def plain_policy(delay: int = 0, overrides: dict | None = None) -> ImpairmentPolicy:
+    return ImpairmentPolicy(seed=7, default=LinkImpairment(delay_ticks=delay),
+                            overrides=overrides or {})
+
+
+async def fly(policy: ImpairmentPolicy, seed: int) -> tuple[list[Receiver], list[Receiver], int]:
+    """A random schedule of publishes (some without a tick, some late), tick gates at
+    different paces, a receiver subscribing late and one closing early, flown at once by
+    receivers with the hub and receivers without it on one bus."""
+    rng = random.Random(seed)
+    bus = MemoryBus()
+    hub = ReceiptHub(MemoryTransport(bus), policy)
+    with_hub = [Receiver(bus, policy, i, hub) for i in UAVS]
+    alone = [Receiver(bus, policy, i, None) for i in UAVS]
+    for r in with_hub[:-1] + alone[:-1]:
+        await r.subscribe()
+    publishers = {j: MemoryTransport(bus) for j in UAVS}
+    ticks = {i: -1 for i in UAVS}
+    sent = 0
+    for step in range(120):
+        if step == 30:  # the last UAV subscribes late (nothing on its way: see the hub's
+            await drain()  # docstring, and the restarts of a lockstep run)
+            await with_hub[-1].subscribe()
+            await alone[-1].subscribe()
+        if step == 80:  # UAV 0 leaves
+            with_hub[0].sub.close()
+            alone[0].sub.close()
+        action = rng.random()
+        if action < 0.55:
+            j = rng.choice(list(UAVS))
+            tick = None if rng.random() < 0.05 else max(0, ticks[j] + rng.randint(-2, 1))
+            await publishers[j].publish(prediction_key(RUN, j), f"m{sent}".encode(),
+                                        sent_tick=tick)
+            sent += 1
+        elif action < 0.9:
+            i = rng.choice(list(UAVS))
+            ticks[i] += rng.choice((1, 1, 1, 2))
+            await drain()
+            with_hub[i].transport.advance_to(ticks[i])
+            alone[i].transport.advance_to(ticks[i])
+        else:
+            await drain()
+    await drain()
+    return with_hub, alone, sent
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("policy", [plain_policy(), plain_policy(2),
+                                    plain_policy(1, {(1, 2): LinkImpairment(delay_ticks=3)})],
+                         ids=["no delay", "delay 2", "a link with its own delay"])
+async def test_each_receiver_gets_from_the_hub_what_its_own_transport_gives_it(
+        policy: ImpairmentPolicy, seed: int) -> None:
+    async with asyncio.timeout(20):
+        with_hub, alone, sent = await fly(policy, seed)
+    assert sent > 30
+    copies = 0
+    for hubbed, own in zip(with_hub, alone):
+        assert hubbed.seen == own.seen, f"UAV {own.uav}"
+        assert hubbed.transport.link_counters() == own.transport.link_counters()
+        assert hubbed.transport.late_count() == own.transport.late_count()
+        assert hubbed.transport.pending == own.transport.pending
+        copies += sum(1 for kind, *_ in own.seen if kind == "copy")
+    assert copies > 50  # the schedule delivered something worth comparing
+
+
+async def test_a_tick_gate_hands_over_its_copies_in_one_batch() -> None:
+    async with asyncio.timeout(10):
+        bus = MemoryBus()
+        policy = plain_policy()
+        hub = ReceiptHub(MemoryTransport(bus), policy)
+        receiver = Receiver(bus, policy, 0, hub)
+        await receiver.subscribe()
+        for j in (1, 2, 3, 4):
+            await MemoryTransport(bus).publish(prediction_key(RUN, j), b"x", sent_tick=0)
+        await drain()
+        receiver.transport.advance_to(0)
+        receiver.transport.advance_to(1)
+    assert receiver.batches == [4]
+
+
+async def test_the_hub_takes_each_message_in_once_for_every_receiver() -> None:
+    async with asyncio.timeout(10):
+        bus = MemoryBus()
+        policy = plain_policy()
+        hub = ReceiptHub(MemoryTransport(bus), policy)
+        receivers = [Receiver(bus, policy, i, hub) for i in UAVS]
+        for r in receivers:
+            await r.subscribe()
+        # one subscription per key on the bus, not one per receiver and key
+        assert len(bus._subs) == len(UAVS)
+        for r in receivers:
+            await r.transport.close()
+        assert len(bus._subs) == 0
+
+
+@pytest.mark.parametrize("policy", [
+    ImpairmentPolicy(seed=1, default=LinkImpairment(loss=BernoulliLoss(0.1))),
+    ImpairmentPolicy(seed=1, overrides={(0, 1): LinkImpairment(jitter_ticks=1)}),
+    ImpairmentPolicy(seed=1, windows=(LinkWindow(0, 5, frozenset({(0, 1)})),)),
+    ImpairmentPolicy(seed=1, link_quality=True),
+    ImpairmentPolicy(seed=1, capacity_bytes_per_tick=1000.0),
+], ids=["loss", "jitter on a link", "a window", "link quality", "capacity"])
+def test_a_hub_refuses_a_policy_with_an_impaired_link(policy: ImpairmentPolicy) -> None:
+    assert not ReceiptHub.serves(policy)
+    with pytest.raises(ValueError, match="impaired"):
+        ReceiptHub(MemoryTransport(MemoryBus()), policy)

@@ -1,0 +1,265 @@
+"""One receipt of each UAV message per process, shared by the receivers of that process.
+
+Every UAV hears every other UAV, so on a bus inside one process (the memory transport) a
+prediction published once reaches N - 1 receivers, and each receiver's
+:class:`~transport.impairments.ImpairedTransport` used to take it in on its own: a
+subscription per sender per receiver (N^2 of them), and per receipt a placement in that
+receiver's held queue and a release from it -- the same work N - 1 times.
+
+When no link of the run is impaired (:attr:`ReceiptHub.serves` of the policy: no loss,
+jitter, reordering, duplicates, windows, link-quality input or sender capacity) a message's
+fate is the same at every receiver: held until ``sent_tick + 1 + delay_ticks``. A
+:class:`ReceiptHub` then takes each message in once for the whole process: one subscription
+per key (on its own inner transport, checked once if that is an authenticating one), one
+entry per message in a queue by release tick. Each receiver's impaired transport registers
+its :meth:`~transport.impairments.ImpairedTransport.subscribe_batches` keys with the hub and,
+at each tick gate, takes from the hub's queue the copies due for it, in the order the
+receiver's own queue would have released them (release tick, then arrival).
+
+What a receiver is told is what its own impaired transport would have told it, message for
+message: the arrival notices (:meth:`~transport.base.Transport.watch_arrivals`) at arrival,
+the copies at their release tick, a copy whose release tick the receiver has already passed
+delivered at once and counted late, nothing from before it subscribed. One difference:
+a receiver gets what reaches the hub after it registers, where its own subscription on the
+memory bus gets what was published after it subscribed (the bus routes at publish); they
+differ only for a message published before and still on its way when a receiver subscribes.
+In a lockstep run nothing is on its way then (agents subscribe before tick 0, and a
+restarted one before the world sends the tick it rejoins at, when every message of the
+previous tick has been delivered). Moves bytes only.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections.abc import Callable
+from typing import Protocol
+
+from transport.base import Delivery, Subscription, Transport
+from transport.keys import sender_of
+
+__all__ = ["LinkDelays", "ReceiptHub", "HubReceiver"]
+
+
+class LinkDelays(Protocol):
+    """What a hub needs of the run's impairment policy
+    (:class:`~transport.impairments.ImpairmentPolicy` is one)."""
+
+    @property
+    def only_delays(self) -> bool:
+        """True if no link is impaired: every message is only delayed."""
+        ...
+
+    @property
+    def uniform_delay_ticks(self) -> int | None:
+        """The delay of every link, ticks (None: links differ)."""
+        ...
+
+    def delay_ticks(self, sender: int, receiver: int) -> int:
+        """The delay of link ``sender -> receiver``, ticks."""
+        ...
+
+
+class HubReceiver:
+    """One receiver's registration (one :meth:`ImpairedTransport.subscribe_batches`): its
+    keys, the first arrival it may get (``since``), its tick gate, and what to call."""
+
+    __slots__ = ("receiver", "keys", "since", "now", "deliver_now", "owner", "closed",
+                 "delivered", "late", "held_at_close")
+
+    def __init__(self, receiver: int, keys: frozenset[str], owner: Transport,
+                 deliver_now: Callable[[Delivery], None]) -> None:
+        self.receiver = receiver
+        self.keys = keys
+        self.since = 0  # arrival number of the first message this receiver may get
+        self.now: int | None = None  # the receiver's last tick gate
+        self.owner = owner  # the receiver's transport: its arrival watchers are told
+        self.deliver_now = deliver_now  # a late copy, handed over at once
+        self.closed = False
+        self.delivered: dict[int, int] = {}  # sender -> copies handed over
+        self.late: dict[int, int] = {}  # sender -> of them, delivered late
+        self.held_at_close: dict[int, int] = {}  # sender -> copies still queued at close
+
+
+class ReceiptHub:
+    """The shared receipt of one process's UAV messages (see the module docstring).
+
+    ``inner``: the transport the hub subscribes through (on the receivers' bus);
+    ``policy``: the run's impairment policy, which :meth:`serves` must accept.
+    """
+
+    def __init__(self, inner: Transport, policy: LinkDelays) -> None:
+        if not self.serves(policy):
+            raise ValueError("a ReceiptHub serves only a policy with no impaired link")
+        self._inner = inner
+        self._policy = policy
+        self._arrivals = 0  # messages taken in so far (their arrival numbers)
+        # per release tick, in arrival order: (arrival number, key, sender, delivery, the
+        # one receiver it is for or None: every receiver listening on its key)
+        self._due: dict[int, list[tuple[int, str, int, Delivery, HubReceiver | None]]] = {}
+        self._takes = 0  # tick gates since the queue was last trimmed
+        self._release_ticks: list[int] = []  # the ticks of _due, ascending
+        self._subs: dict[str, Subscription] = {}  # key -> the hub's one subscription
+        self._by_key: dict[str, list[HubReceiver]] = {}
+        self._receivers: list[HubReceiver] = []
+        self._latest_now: int | None = None  # the most advanced receiver's tick gate
+
+    @staticmethod
+    def serves(policy: LinkDelays) -> bool:
+        """True if no link of ``policy`` is impaired: every message is only delayed."""
+        return policy.only_delays
+
+    @property
+    def inner(self) -> Transport:
+        return self._inner
+
+    async def register(self, receiver: HubReceiver) -> None:
+        """Deliver the messages on ``receiver.keys`` arriving from now on to ``receiver``
+        (whose tick gate is ``receiver.now``: a copy due by then is delivered at once)."""
+        receiver.since = self._arrivals
+        if receiver.now is not None and (self._latest_now is None
+                                         or receiver.now > self._latest_now):
+            self._latest_now = receiver.now
+        self._receivers.append(receiver)
+        for key in receiver.keys:
+            self._by_key.setdefault(key, []).append(receiver)
+            if key not in self._subs:
+                self._subs[key] = await self._inner.subscribe(key, self._on_arrival)
+
+    def unregister(self, receiver: HubReceiver) -> None:
+        """Stop delivering to ``receiver``; a key nobody wants any more is unsubscribed."""
+        if receiver.closed:
+            return
+        receiver.held_at_close = self.pending(receiver)
+        receiver.closed = True
+        self._receivers.remove(receiver)
+        for key in receiver.keys:
+            listeners = self._by_key.get(key, [])
+            if receiver in listeners:
+                listeners.remove(receiver)
+            if not listeners:
+                self._by_key.pop(key, None)
+                sub = self._subs.pop(key, None)
+                if sub is not None:
+                    sub.close()
+        self._forget_released()
+
+    def _on_arrival(self, delivery: Delivery) -> None:
+        """The hub's subscription callback (loop thread): queue the message once, tell each
+        listening receiver of its arrival, hand it at once to one already past its release."""
+        sender = sender_of(delivery.key)
+        listeners = self._by_key.get(delivery.key)
+        if sender is None or not listeners:
+            return
+        sent = delivery.sent_tick
+        if sent is None:  # no sender tick: each receiver's own "now" is the base
+            for receiver in listeners:
+                base = receiver.now if receiver.now is not None else 0
+                self._queue_one(receiver, sender, delivery, base)
+            return
+        number = self._arrivals
+        self._arrivals += 1
+        delay = self._policy.uniform_delay_ticks
+        if delay is None:  # per-link delays: each receiver its own release
+            for receiver in listeners:
+                own = sent + 1 + self._policy.delay_ticks(sender, receiver.receiver)
+                self._place(receiver, number, delivery, sender, own)
+            return
+        release = sent + 1 + delay
+        latest = self._latest_now
+        if latest is not None and release <= latest:  # some receiver is already past it
+            for receiver in listeners:
+                self._place(receiver, number, delivery, sender, release)
+            return
+        due = self._due.get(release)
+        if due is None:
+            due = self._due[release] = []
+            bisect.insort(self._release_ticks, release)
+        due.append((number, delivery.key, sender, delivery, None))
+        for receiver in listeners:
+            for watcher in receiver.owner._arrival_watchers:
+                watcher(sender, sent)
+
+    def _queue_one(self, receiver: HubReceiver, sender: int, delivery: Delivery,
+                   base: int) -> None:
+        """A message without a sender tick: placed for ``receiver`` alone."""
+        number = self._arrivals
+        self._arrivals += 1
+        release = base + 1 + self._policy.delay_ticks(sender, receiver.receiver)
+        self._place(receiver, number, delivery, sender, release)
+
+    def _place(self, receiver: HubReceiver, number: int, delivery: Delivery, sender: int,
+               release: int) -> None:
+        """One receiver's copy: at once (late) if its gate is past ``release``, else queued
+        for it alone (its key in the entry names it)."""
+        if receiver.now is not None and release <= receiver.now:
+            receiver.late[sender] = receiver.late.get(sender, 0) + 1
+            receiver.delivered[sender] = receiver.delivered.get(sender, 0) + 1
+            receiver.deliver_now(delivery)
+        else:
+            due = self._due.get(release)
+            if due is None:
+                due = self._due[release] = []
+                bisect.insort(self._release_ticks, release)
+            due.append((number, delivery.key, sender, delivery, receiver))
+        for watcher in receiver.owner._arrival_watchers:
+            watcher(sender, delivery.sent_tick)
+
+    def take(self, receiver: HubReceiver, tick: int) -> list[tuple[int, Delivery]]:
+        """The copies due for ``receiver`` at its tick gate ``tick`` (release tick <= tick,
+        not taken before), in release order: ``(sender, delivery)``."""
+        previous = receiver.now
+        receiver.now = tick
+        if self._latest_now is None or tick > self._latest_now:
+            self._latest_now = tick
+        ticks = self._release_ticks
+        start = 0 if previous is None else bisect.bisect_right(ticks, previous)
+        stop = bisect.bisect_right(ticks, tick)
+        out: list[tuple[int, Delivery]] = []
+        keys, since, delivered = receiver.keys, receiver.since, receiver.delivered
+        for release in ticks[start:stop]:
+            for number, key, sender, delivery, target in self._due[release]:
+                if number >= since and (target is receiver if target is not None
+                                        else key in keys):
+                    out.append((sender, delivery))
+                    delivered[sender] = delivered.get(sender, 0) + 1
+        self._takes += 1
+        if self._takes >= len(self._receivers):  # about once a round of every receiver
+            self._forget_released()
+        return out
+
+    def pending(self, receiver: HubReceiver) -> dict[int, int]:
+        """Copies queued for ``receiver`` and not yet taken, per sender."""
+        ticks = self._release_ticks
+        start = 0 if receiver.now is None else bisect.bisect_right(ticks, receiver.now)
+        counts: dict[int, int] = {}
+        for release in ticks[start:]:
+            for number, key, sender, delivery, target in self._due[release]:
+                if number >= receiver.since and (target is receiver if target is not None
+                                                 else key in receiver.keys):
+                    counts[sender] = counts.get(sender, 0) + 1
+        return counts
+
+    def _forget_released(self) -> None:
+        """Drop the queue's ticks every receiver has passed."""
+        self._takes = 0
+        if not self._receivers:
+            self._due.clear()
+            self._release_ticks.clear()
+            return
+        gates = [r.now for r in self._receivers if r.now is not None]
+        if len(gates) < len(self._receivers):
+            return
+        oldest = min(gates)
+        cut = bisect.bisect_right(self._release_ticks, oldest)
+        if cut:
+            for release in self._release_ticks[:cut]:
+                del self._due[release]
+            del self._release_ticks[:cut]
+
+    async def close(self) -> None:
+        """Close the hub's subscriptions (not its inner transport)."""
+        for sub in self._subs.values():
+            sub.close()
+        self._subs.clear()
+        self._by_key.clear()
+
