@@ -291,7 +291,8 @@ async def serve_uavs(
     hub = None
     if len(ids) > 1 and ReceiptHub.serves(policy):
         # no link impaired: each message taken in (and checked) once for this process's agents
-        hub = ReceiptHub(secured(session, signer, scenario, close_inner=False), policy)
+        hub = ReceiptHub(session, policy, checked=None if signer is None else (
+            lambda t: secured(t, signer, scenario, close_inner=False)))
     running: list[UavIncarnation] = []
     stopper = asyncio.create_task((stop or asyncio.Event()).wait())
     gone = asyncio.Event()
@@ -357,9 +358,7 @@ async def serve_uavs(
         for r in running:
             await r.stop()
         if hub is not None:
-            await hub.close()
-            if hub.inner is not session:  # its authenticating layer, not the shared session
-                await hub.inner.close()
+            await hub.close()  # its checking layers, never the shared session
         if processes is not None:
             await processes.close()
         executor.shutdown(wait=True, cancel_futures=True)

@@ -142,9 +142,10 @@ async def run_single_process(
         if kind == "memory" and ReceiptHub.serves(policy):
             # no link impaired: each message is taken in once for every agent of the bus
             assert bus is not None
-            hub_inner = secured(MemoryTransport(bus), signer, scenario)
+            hub_inner = MemoryTransport(bus)
             stack.push_async_callback(hub_inner.close)
-            hub = ReceiptHub(hub_inner, policy)
+            hub = ReceiptHub(hub_inner, policy, checked=None if signer is None else (
+                lambda t: secured(t, signer, scenario, close_inner=False)))
             stack.push_async_callback(hub.close)
         transports = {i: agent_transport(agent_inner[i], policy, i, schedule, run_id, hub=hub)
                       for i in ids}

@@ -67,7 +67,7 @@ import struct
 import threading
 import time
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -309,6 +309,7 @@ class AuthenticatedTransport(Transport):
         self._subs: dict[int, _AuthSubscription] = {}
         self.rejected: Counter[str] = Counter()  # by reason; written by receive threads too
         self._lock = threading.Lock()
+        self._rejection_watchers: tuple[Callable[[str], None], ...] = ()
         self.accepted = 0
 
     @property
@@ -358,6 +359,8 @@ class AuthenticatedTransport(Transport):
     def _count(self, reason: str) -> None:
         with self._lock:
             self.rejected[reason] += 1
+        for watcher in self._rejection_watchers:
+            watcher(reason)
 
     def admit(self, key: str, data: bytes, sent_tick: int | None,
               seen: dict[str, _KeyState]) -> bytes | None:
@@ -381,8 +384,7 @@ class AuthenticatedTransport(Transport):
         elif not self._within_rate(state, sent_tick):
             reason = "rate"
         if reason is not None:
-            with self._lock:
-                self.rejected[reason] += 1
+            self._count(reason)
             return None
         state.epoch, state.counter = epoch, counter
         self.accepted += 1
@@ -471,6 +473,10 @@ class AuthenticatedTransport(Transport):
         """Messages this layer dropped, by reason (cumulative)."""
         with self._lock:
             return dict(self.rejected)
+
+    def watch_rejections(self, callback: Callable[[str], None]) -> None:
+        """``callback(reason)`` at every drop (on the thread that checked the message)."""
+        self._rejection_watchers = (*self._rejection_watchers, callback)
 
     def link_counters(self) -> dict[int, LinkCounters]:
         return self._inner.link_counters()

@@ -286,6 +286,12 @@ class Transport(ABC):
         none."""
         return {}
 
+    def watch_rejections(self, callback: Callable[[str], None]) -> None:
+        """Call ``callback(reason)`` for every message a checking layer drops, as it counts
+        it in :meth:`rejected_counts` -- on whatever thread checked it (a receive thread
+        over Zenoh), so ``callback`` must be thread-safe. Default: this transport drops
+        nothing, so it is never called."""
+
     def _tell_arrival(self, sender: int, sent_tick: int | None) -> None:
         """Tell every :meth:`watch_arrivals` callback of one arrival."""
         for watcher in self._arrival_watchers:

@@ -563,8 +563,21 @@ class ImpairedTransport(Transport):
         return self.link_counters()
 
     def rejected_counts(self) -> dict[str, int]:
-        """The inner transport's (this layer rejects nothing)."""
-        return self._inner.rejected_counts()
+        """The inner transport's (this layer rejects nothing), and what the hub's checking
+        layers dropped on the keys it takes in for this receiver."""
+        counts = self._inner.rejected_counts()
+        hub = self._hub
+        if hub is None or not self._hub_counted:
+            return counts
+        for receiver in self._hub_counted:
+            seen, cached = receiver.rejected_cache
+            if not receiver.closed and seen != hub.rejections_seen:  # a drop since (rare)
+                seen = hub.rejections_seen
+                cached = hub.rejected_counts(receiver)
+                receiver.rejected_cache = (seen, cached)
+            for reason, n in cached.items():
+                counts[reason] = counts.get(reason, 0) + n
+        return counts
 
     def lost_sent_before(self, tick: int) -> int:
         """Copies lost of the messages sent before ``tick``, over every link. Unlike

@@ -31,6 +31,8 @@ previous tick has been delivered). Moves bytes only.
 from __future__ import annotations
 
 import bisect
+import functools
+import threading
 from collections.abc import Callable
 from typing import Protocol
 
@@ -64,7 +66,7 @@ class HubReceiver:
     keys, the first arrival it may get (``since``), its tick gate, and what to call."""
 
     __slots__ = ("receiver", "keys", "since", "now", "deliver_now", "owner", "closed",
-                 "delivered", "late", "held_at_close")
+                 "delivered", "late", "held_at_close", "rejected_before", "rejected_cache")
 
     def __init__(self, receiver: int, keys: frozenset[str], owner: Transport,
                  deliver_now: Callable[[Delivery], None]) -> None:
@@ -78,6 +80,9 @@ class HubReceiver:
         self.delivered: dict[int, int] = {}  # sender -> copies handed over
         self.late: dict[int, int] = {}  # sender -> of them, delivered late
         self.held_at_close: dict[int, int] = {}  # sender -> copies still queued at close
+        # key -> reason -> drops on it before it registered; and (drops seen, its counts)
+        self.rejected_before: dict[str, dict[str, int]] = {}
+        self.rejected_cache: tuple[int, dict[str, int]] = (0, {})
 
 
 class ReceiptHub:
@@ -87,11 +92,21 @@ class ReceiptHub:
     ``policy``: the run's impairment policy, which :meth:`serves` must accept.
     """
 
-    def __init__(self, inner: Transport, policy: LinkDelays) -> None:
+    def __init__(self, inner: Transport, policy: LinkDelays, *,
+                 checked: Callable[[Transport], Transport] | None = None) -> None:
+        """``checked``: the checking layer each key's subscription goes through, made per
+        key over ``inner`` (an authenticating one: what it drops on a key is counted for
+        every receiver of that key, as each receiver's own layer counted it)."""
         if not self.serves(policy):
             raise ValueError("a ReceiptHub serves only a policy with no impaired link")
         self._inner = inner
         self._policy = policy
+        self._checked = checked
+        self._key_layers: list[Transport] = []  # the per-key checking layers made
+        # drops by the checking layers, per key and reason (written on receive threads)
+        self._rejected: dict[str, dict[str, int]] = {}
+        self._rejected_lock = threading.Lock()
+        self.rejections_seen = 0  # counted drops so far: a receiver's cache is fresh while equal
         self._arrivals = 0  # messages taken in so far (their arrival numbers)
         # per release tick, in arrival order: (arrival number, key, sender, delivery, the
         # one receiver it is for or None: every receiver listening on its key)
@@ -120,16 +135,45 @@ class ReceiptHub:
                                          or receiver.now > self._latest_now):
             self._latest_now = receiver.now
         self._receivers.append(receiver)
+        with self._rejected_lock:  # what was dropped before it came is not its own
+            receiver.rejected_before = {key: dict(self._rejected[key])
+                                        for key in receiver.keys if key in self._rejected}
         for key in receiver.keys:
             self._by_key.setdefault(key, []).append(receiver)
             if key not in self._subs:
-                self._subs[key] = await self._inner.subscribe(key, self._on_arrival)
+                layer = self._inner
+                if self._checked is not None:
+                    layer = self._checked(self._inner)
+                    self._key_layers.append(layer)
+                    layer.watch_rejections(functools.partial(self._on_rejected, key))
+                self._subs[key] = await layer.subscribe(key, self._on_arrival)
+
+    def _on_rejected(self, key: str, reason: str) -> None:
+        """A checking layer dropped a message on ``key`` (any thread)."""
+        with self._rejected_lock:
+            counts = self._rejected.setdefault(key, {})
+            counts[reason] = counts.get(reason, 0) + 1
+            self.rejections_seen += 1
+
+    def rejected_counts(self, receiver: HubReceiver) -> dict[str, int]:
+        """What the checking layers dropped on ``receiver``'s keys since it registered, by
+        reason (what its own checking layer would have counted)."""
+        totals: dict[str, int] = {}
+        with self._rejected_lock:
+            for key, counts in self._rejected.items():
+                if key in receiver.keys:
+                    before = receiver.rejected_before.get(key, {})
+                    for reason, n in counts.items():
+                        if n > before.get(reason, 0):
+                            totals[reason] = totals.get(reason, 0) + n - before.get(reason, 0)
+        return totals
 
     def unregister(self, receiver: HubReceiver) -> None:
         """Stop delivering to ``receiver``; a key nobody wants any more is unsubscribed."""
         if receiver.closed:
             return
         receiver.held_at_close = self.pending(receiver)
+        receiver.rejected_cache = (-1, self.rejected_counts(receiver))  # no more after
         receiver.closed = True
         self._receivers.remove(receiver)
         for key in receiver.keys:
@@ -257,9 +301,13 @@ class ReceiptHub:
             del self._release_ticks[:cut]
 
     async def close(self) -> None:
-        """Close the hub's subscriptions (not its inner transport)."""
+        """Close the hub's subscriptions and per-key checking layers (not its inner
+        transport)."""
         for sub in self._subs.values():
             sub.close()
         self._subs.clear()
         self._by_key.clear()
+        for layer in self._key_layers:
+            await layer.close()
+        self._key_layers.clear()
 

@@ -19,6 +19,8 @@ from transport import (
     MemoryTransport,
     prediction_key,
 )
+from transport.auth import AuthenticatedTransport, RunKey, Signer
+from transport.base import Transport
 from transport.impairments import LinkWindow
 from transport.receipt_hub import ReceiptHub
 
@@ -162,3 +164,40 @@ def test_a_hub_refuses_a_policy_with_an_impaired_link(policy: ImpairmentPolicy) 
     assert not ReceiptHub.serves(policy)
     with pytest.raises(ValueError, match="impaired"):
         ReceiptHub(MemoryTransport(MemoryBus()), policy)
+
+
+async def test_what_the_hubs_checks_drop_is_counted_for_each_receiver_as_its_own() -> None:
+    async with asyncio.timeout(10):
+        bus = MemoryBus()
+        policy = plain_policy()
+        signer = Signer(RunKey.generate())
+
+        def checked(t: Transport) -> Transport:
+            return AuthenticatedTransport(t, signer, close_inner=False)
+
+        hub = ReceiptHub(MemoryTransport(bus), policy, checked=checked)
+        with_hub = ImpairedTransport(MemoryTransport(bus), policy, 0, hub=hub)
+        alone = ImpairedTransport(AuthenticatedTransport(MemoryTransport(bus), signer),
+                                  policy, 0)
+        got: dict[str, list[bytes]] = {"hub": [], "alone": []}
+        keys = [prediction_key(RUN, j) for j in (1, 2)]
+        await with_hub.subscribe_batches(keys, lambda b: got["hub"].extend(d.payload for d in b))
+        await alone.subscribe_batches(keys, lambda b: got["alone"].extend(d.payload for d in b))
+        sealed = AuthenticatedTransport(MemoryTransport(bus), signer)
+        forger = MemoryTransport(bus)
+        for tick in range(3):
+            await sealed.publish(keys[0], b"real %d" % tick, sent_tick=tick)
+            await forger.publish(keys[1], b"forged", sent_tick=tick)  # no envelope
+            await forger.publish(keys[1], b"\x02" + bytes(60), sent_tick=tick)  # a wrong tag
+            await drain()
+            with_hub.advance_to(tick + 1)
+            alone.advance_to(tick + 1)
+        late = ImpairedTransport(MemoryTransport(bus), policy, 3, hub=hub)
+        await late.subscribe_batches(keys, lambda b: None)  # drops before it came are not its
+        assert got["hub"] == got["alone"] == [b"real 0", b"real 1", b"real 2"]
+        assert with_hub.rejected_counts() == alone.rejected_counts() == {"unauthenticated": 6}
+        assert late.rejected_counts() == {}
+        await forger.publish(keys[1], b"forged", sent_tick=5)
+        await drain()
+        assert late.rejected_counts() == {"unauthenticated": 1}
+        assert with_hub.rejected_counts() == alone.rejected_counts() == {"unauthenticated": 7}
