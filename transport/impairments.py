@@ -545,12 +545,11 @@ class ImpairedTransport(Transport):
         counters = {s: dataclasses.replace(link.counters) for s, link in self._links.items()}
         for r in self._hub_counted:  # the hub's copies: none lost, none duplicated
             assert self._hub is not None
-            waiting = self._hub.pending(r) if not r.closed else r.held_at_close
-            for sender in {*r.delivered, *waiting}:
+            for sender, (arrived, delivered, late) in self._hub.link_counts(r).items():
                 c = counters.setdefault(sender, LinkCounters())
-                c.delivered += r.delivered.get(sender, 0)
-                c.late += r.late.get(sender, 0)
-                c.arrived += r.delivered.get(sender, 0) + waiting.get(sender, 0)
+                c.arrived += arrived
+                c.delivered += delivered
+                c.late += late
         return dict(sorted(counters.items()))
 
     def late_count(self) -> int:
@@ -769,7 +768,7 @@ class ImpairedTransport(Transport):
             for receiver, hub_sub in list(self._hub_receivers):
                 taken = self._hub.take(receiver, self._now)
                 if taken and not hub_sub.closed:
-                    first_error = _hand_over(hub_sub, [d for _, d in taken], first_error)
+                    first_error = _hand_over(hub_sub, taken, first_error)
         # a copy placed by a callback meanwhile is due after ``tick`` or delivered at once
         # (its release point gone by), so no list due now grows while it is released
         links = self._links

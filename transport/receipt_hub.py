@@ -66,7 +66,8 @@ class HubReceiver:
     keys, the first arrival it may get (``since``), its tick gate, and what to call."""
 
     __slots__ = ("receiver", "keys", "since", "now", "deliver_now", "owner", "closed",
-                 "delivered", "late", "held_at_close", "rejected_before", "rejected_cache")
+                 "late", "held_at_close", "arrived_before", "arrived_at_close",
+                 "rejected_before", "rejected_cache")
 
     def __init__(self, receiver: int, keys: frozenset[str], owner: Transport,
                  deliver_now: Callable[[Delivery], None]) -> None:
@@ -77,8 +78,10 @@ class HubReceiver:
         self.owner = owner  # the receiver's transport: its arrival watchers are told
         self.deliver_now = deliver_now  # a late copy, handed over at once
         self.closed = False
-        self.delivered: dict[int, int] = {}  # sender -> copies handed over
-        self.late: dict[int, int] = {}  # sender -> of them, delivered late
+        self.late: dict[int, int] = {}  # sender -> copies delivered late
+        # key -> messages that had reached the hub on it when this receiver came / left
+        self.arrived_before: dict[str, int] = {}
+        self.arrived_at_close: dict[str, int] | None = None
         self.held_at_close: dict[int, int] = {}  # sender -> copies still queued at close
         # key -> reason -> drops on it before it registered; and (drops seen, its counts)
         self.rejected_before: dict[str, dict[str, int]] = {}
@@ -112,6 +115,7 @@ class ReceiptHub:
         # one receiver it is for or None: every receiver listening on its key)
         self._due: dict[int, list[tuple[int, str, int, Delivery, HubReceiver | None]]] = {}
         self._takes = 0  # tick gates since the queue was last trimmed
+        self._key_arrivals: dict[str, int] = {}  # key -> messages taken in on it
         self._release_ticks: list[int] = []  # the ticks of _due, ascending
         self._subs: dict[str, Subscription] = {}  # key -> the hub's one subscription
         self._by_key: dict[str, list[HubReceiver]] = {}
@@ -131,6 +135,7 @@ class ReceiptHub:
         """Deliver the messages on ``receiver.keys`` arriving from now on to ``receiver``
         (whose tick gate is ``receiver.now``: a copy due by then is delivered at once)."""
         receiver.since = self._arrivals
+        receiver.arrived_before = {key: self._key_arrivals.get(key, 0) for key in receiver.keys}
         if receiver.now is not None and (self._latest_now is None
                                          or receiver.now > self._latest_now):
             self._latest_now = receiver.now
@@ -173,6 +178,7 @@ class ReceiptHub:
         if receiver.closed:
             return
         receiver.held_at_close = self.pending(receiver)
+        receiver.arrived_at_close = {key: self._key_arrivals.get(key, 0) for key in receiver.keys}
         receiver.rejected_cache = (-1, self.rejected_counts(receiver))  # no more after
         receiver.closed = True
         self._receivers.remove(receiver)
@@ -194,6 +200,7 @@ class ReceiptHub:
         listeners = self._by_key.get(delivery.key)
         if sender is None or not listeners:
             return
+        self._key_arrivals[delivery.key] = self._key_arrivals.get(delivery.key, 0) + 1
         sent = delivery.sent_tick
         if sent is None:  # no sender tick: each receiver's own "now" is the base
             for receiver in listeners:
@@ -237,7 +244,6 @@ class ReceiptHub:
         for it alone (its key in the entry names it)."""
         if receiver.now is not None and release <= receiver.now:
             receiver.late[sender] = receiver.late.get(sender, 0) + 1
-            receiver.delivered[sender] = receiver.delivered.get(sender, 0) + 1
             receiver.deliver_now(delivery)
         else:
             due = self._due.get(release)
@@ -248,9 +254,9 @@ class ReceiptHub:
         for watcher in receiver.owner._arrival_watchers:
             watcher(sender, delivery.sent_tick)
 
-    def take(self, receiver: HubReceiver, tick: int) -> list[tuple[int, Delivery]]:
+    def take(self, receiver: HubReceiver, tick: int) -> list[Delivery]:
         """The copies due for ``receiver`` at its tick gate ``tick`` (release tick <= tick,
-        not taken before), in release order: ``(sender, delivery)``."""
+        not taken before), in release order."""
         previous = receiver.now
         receiver.now = tick
         if self._latest_now is None or tick > self._latest_now:
@@ -258,18 +264,34 @@ class ReceiptHub:
         ticks = self._release_ticks
         start = 0 if previous is None else bisect.bisect_right(ticks, previous)
         stop = bisect.bisect_right(ticks, tick)
-        out: list[tuple[int, Delivery]] = []
-        keys, since, delivered = receiver.keys, receiver.since, receiver.delivered
+        out: list[Delivery] = []
+        keys, since = receiver.keys, receiver.since
         for release in ticks[start:stop]:
-            for number, key, sender, delivery, target in self._due[release]:
-                if number >= since and (target is receiver if target is not None
-                                        else key in keys):
-                    out.append((sender, delivery))
-                    delivered[sender] = delivered.get(sender, 0) + 1
+            out += [delivery for number, key, _, delivery, target in self._due[release]
+                    if number >= since and (target is receiver if target is not None
+                                            else key in keys)]
         self._takes += 1
         if self._takes >= len(self._receivers):  # about once a round of every receiver
             self._forget_released()
         return out
+
+    def link_counts(self, receiver: HubReceiver) -> dict[int, tuple[int, int, int]]:
+        """Per sender: ``(arrived, delivered, late)`` copies of ``receiver`` (none is lost:
+        delivered = arrived - still queued)."""
+        now = receiver.arrived_at_close
+        if now is None:
+            now = {key: self._key_arrivals.get(key, 0) for key in receiver.keys}
+        waiting = receiver.held_at_close if receiver.closed else self.pending(receiver)
+        counts: dict[int, tuple[int, int, int]] = {}
+        for key, total in now.items():
+            arrived = total - receiver.arrived_before.get(key, 0)
+            sender = sender_of(key)
+            if arrived and sender is not None:
+                a, d, late = counts.get(sender, (0, 0, 0))
+                counts[sender] = (a + arrived, d, late)
+        for sender, (a, _, _) in list(counts.items()):
+            counts[sender] = (a, a - waiting.get(sender, 0), receiver.late.get(sender, 0))
+        return counts
 
     def pending(self, receiver: HubReceiver) -> dict[int, int]:
         """Copies queued for ``receiver`` and not yet taken, per sender."""
