@@ -118,8 +118,9 @@ class ReceiptHub:
         self._key_arrivals: dict[str, int] = {}  # key -> messages taken in on it
         self._release_ticks: list[int] = []  # the ticks of _due, ascending
         self._subs: dict[str, Subscription] = {}  # key -> the hub's one subscription
-        self._by_key: dict[str, list[HubReceiver]] = {}
-        self._receivers: list[HubReceiver] = []
+        # key -> its receivers (by id, in registration order: a dict leaves one in O(1))
+        self._by_key: dict[str, dict[int, HubReceiver]] = {}
+        self._receivers: dict[int, HubReceiver] = {}
         self._latest_now: int | None = None  # the most advanced receiver's tick gate
 
     @staticmethod
@@ -139,12 +140,12 @@ class ReceiptHub:
         if receiver.now is not None and (self._latest_now is None
                                          or receiver.now > self._latest_now):
             self._latest_now = receiver.now
-        self._receivers.append(receiver)
+        self._receivers[id(receiver)] = receiver
         with self._rejected_lock:  # what was dropped before it came is not its own
             receiver.rejected_before = {key: dict(self._rejected[key])
                                         for key in receiver.keys if key in self._rejected}
         for key in receiver.keys:
-            self._by_key.setdefault(key, []).append(receiver)
+            self._by_key.setdefault(key, {})[id(receiver)] = receiver
             if key not in self._subs:
                 layer = self._inner
                 if self._checked is not None:
@@ -181,11 +182,10 @@ class ReceiptHub:
         receiver.arrived_at_close = {key: self._key_arrivals.get(key, 0) for key in receiver.keys}
         receiver.rejected_cache = (-1, self.rejected_counts(receiver))  # no more after
         receiver.closed = True
-        self._receivers.remove(receiver)
+        del self._receivers[id(receiver)]
         for key in receiver.keys:
-            listeners = self._by_key.get(key, [])
-            if receiver in listeners:
-                listeners.remove(receiver)
+            listeners = self._by_key.get(key, {})
+            listeners.pop(id(receiver), None)
             if not listeners:
                 self._by_key.pop(key, None)
                 sub = self._subs.pop(key, None)
@@ -197,9 +197,10 @@ class ReceiptHub:
         """The hub's subscription callback (loop thread): queue the message once, tell each
         listening receiver of its arrival, hand it at once to one already past its release."""
         sender = sender_of(delivery.key)
-        listeners = self._by_key.get(delivery.key)
-        if sender is None or not listeners:
+        by_id = self._by_key.get(delivery.key)
+        if sender is None or not by_id:
             return
+        listeners = by_id.values()
         self._key_arrivals[delivery.key] = self._key_arrivals.get(delivery.key, 0) + 1
         sent = delivery.sent_tick
         if sent is None:  # no sender tick: each receiver's own "now" is the base
@@ -312,7 +313,7 @@ class ReceiptHub:
             self._due.clear()
             self._release_ticks.clear()
             return
-        gates = [r.now for r in self._receivers if r.now is not None]
+        gates = [r.now for r in self._receivers.values() if r.now is not None]
         if len(gates) < len(self._receivers):
             return
         oldest = min(gates)
