@@ -178,8 +178,7 @@ class RunTelemetry:
         counters = last.counters if last is not None else None
         solved = answer is not None and answer.solved
         # Python floats (numpy's float64 are written the same, slower)
-        vt_xy = (self.path.position(target.s).tolist() if target is not None
-                 else (None, None))
+        vt_xy = (self.path.at(target.s)[:2] if target is not None else (None, None))
         px, py, v, theta = state.tolist()
         a, omega = control.tolist()
         return UavTick(

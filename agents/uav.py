@@ -417,7 +417,7 @@ class UavAgent:
             solve_ms=decision.solve_ms,
             tracker=is_tracker,
             target=target,
-            on_arc=bool(self.coord.path.is_arc(shown_target.s)),
+            on_arc=self.coord.path.at(shown_target.s)[3],
             distance_to_target=None if guidance is None else guidance.distance,
             desired_distance=None if guidance is None else guidance.desired_distance,
             counters=counters,

@@ -80,7 +80,10 @@ def advance_true_state(
     [v_min, v_max]."""
     lim = scenario.mpc.limits
     wcfg = scenario.world
-    u = np.clip(control, [-lim.a_max, -lim.omega_max], [lim.a_max, lim.omega_max]).astype(float)
+    # numpy.clip's arithmetic on the two numbers (NaN kept), without its arrays
+    a, omega = np.asarray(control, dtype=np.float64).tolist()
+    u = np.array([min(max(a, -lim.a_max), lim.a_max),
+                  min(max(omega, -lim.omega_max), lim.omega_max)])
     if wcfg.accel_noise_std > 0 or wcfg.turn_noise_std > 0:
         u = u + rng.normal(0.0, [wcfg.accel_noise_std, wcfg.turn_noise_std])
     ts = scenario.run.ts_s
@@ -90,5 +93,5 @@ def advance_true_state(
         nxt = euler_step(state, u, ts)
     if wind_mps is not None:
         nxt[:2] += ts * np.asarray(wind_mps, dtype=float)
-    nxt[2] = np.clip(nxt[2], lim.v_min, lim.v_max)
+    nxt[2] = min(max(float(nxt[2]), lim.v_min), lim.v_max)  # numpy.clip's, on one number
     return nxt

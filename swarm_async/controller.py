@@ -200,6 +200,17 @@ class LocalController:
     _step_floors: Array = field(init=False, repr=False)  # safety.step_floors, m (one run's)
     _ts: float = field(init=False, repr=False)  # run.ts_s, read many times a tick
     _horizon: int = field(init=False, repr=False)  # mpc.horizon
+    _edge_ids: tuple[int, ...] = field(init=False, repr=False)  # sorted(edges)
+    #: the partners' desired distances and bearings (m, rad) by the tuple of partners heard
+    _edge_arrays: dict[tuple[int, ...], tuple[Array, Array]] = field(init=False, repr=False)
+    #: the obstacles of the last tick and their arrays (centres (O, 2) m, penalty radii (O,)
+    #: m, keep-out radii (O,) m): a tick with the very same obstacle objects reuses them
+    _obstacle_arrays: tuple[tuple[Obstacle, ...], Array, Array, Array] | None = field(
+        init=False, repr=False)
+    _lookahead_steps: int = field(init=False, repr=False)  # mpc.obstacle_lookahead_s, in ticks
+    #: (age in ticks, reach m) -> :meth:`_age_keepouts` of another UAV's prediction
+    _age_keepout_table: dict[tuple[int, float], tuple[float, float, float, bool]] = field(
+        init=False, repr=False)
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -222,6 +233,11 @@ class LocalController:
         self.guidance_params = GuidanceParams(
             sc.vtg.t_h_line_s, sc.vtg.t_h_arc_s, sc.vtg.k_v, lim.v_min, lim.v_max
         )
+        self._edge_ids = tuple(sorted(self.edges))
+        self._edge_arrays = {}
+        self._obstacle_arrays = None
+        self._age_keepout_table = {}
+        self._lookahead_steps = int(round(sc.mpc.obstacle_lookahead_s / sc.run.ts_s))
 
     @property
     def horizon(self) -> int:
@@ -242,12 +258,12 @@ class LocalController:
         """:meth:`build_problem`, and each partner's position at ``obs.tick`` (what the
         triggers' distance errors read: aligned once, with the horizon)."""
         sc = self.scenario
-        horizon, ts = self.horizon, self.ts
-        ids = [j for j in sorted(self.edges) if j in obs.neighbours]
+        horizon, ts = self._horizon, self._ts
+        neighbours = obs.neighbours
+        ids = [j for j in self._edge_ids if j in neighbours]
         with stage("neighbour_alignment"):
             # ticks tick .. tick + Np of every partner at once: row 0 now, then the horizon
-            aligned = align_neighbours([obs.neighbours[j] for j in ids], obs.tick,
-                                       horizon + 1, ts)
+            aligned = align_neighbours([neighbours[j] for j in ids], obs.tick, horizon + 1, ts)
             neighbour_positions = np.ascontiguousarray(aligned[:, 1:])
             now = {j: aligned[index, 0] for index, j in enumerate(ids)}
         guidance = None
@@ -262,8 +278,12 @@ class LocalController:
         tracking = None
         if guidance is not None:
             # tracking_points' S* behind the target along the tangent of these headings
-            tangents = np.stack((np.cos(path_headings), np.sin(path_headings)), axis=-1)
-            tracking = target_positions - guidance.desired_distance * tangents
+            # (target_positions - S* (cos psi, sin psi), column by column)
+            tracking = np.empty_like(target_positions)
+            tracking[:, 0] = target_positions[:, 0] - guidance.desired_distance * np.cos(
+                path_headings)
+            tracking[:, 1] = target_positions[:, 1] - guidance.desired_distance * np.sin(
+                path_headings)
         headings = path_headings
         if self._nominal_on_detour and obs.detours:
             # the formation's reference: the heading of the path each detour replaced, so
@@ -271,12 +291,7 @@ class LocalController:
             # tracker's velocity) instead of turning on the arc's tight radius
             headings = nominal_headings(path_headings, np.asarray(target_s, dtype=np.float64),
                                         obs.detours)
-        if obs.obstacles:
-            # the fields themselves, not the geometry's property names: this runs per solve
-            centers = np.array([o.center_m for o in obs.obstacles], dtype=float)
-            radii = np.array([o.radius_m + 0.5 * o.safe_distance_m for o in obs.obstacles])
-        else:
-            centers, radii = np.zeros((0, 2)), np.zeros(0)
+        centers, radii, keepout_obstacle_radii = self._obstacle_fields(obs.obstacles)
         traffic_ids = sorted(obs.traffic)
         sensed: dict[int, Array] = {}
         if traffic_ids:  # every sensed UAV coasted over the horizon at once (model.extrapolate's)
@@ -289,27 +304,60 @@ class LocalController:
         traffic = np.stack(others) if others else None
         hard: dict[str, object] = {}
         if self.hard:
-            hard = self._hard_constraints(obs, ids, neighbour_positions, sensed, centers, now)
+            hard = self._hard_constraints(obs, ids, neighbour_positions, sensed, centers, now,
+                                          aligned[:, 0], keepout_obstacle_radii)
+        desired_distances, desired_bearings = self._partner_arrays(ids)
+        mpc = sc.mpc
         problem = LocalProblem(
             state=np.asarray(obs.state, dtype=float),
             ts=ts,
-            limits=sc.mpc.limits,
-            weights=sc.mpc.weights,
-            v_cruise=sc.mpc.v_cruise_mps,
-            separation=sc.mpc.separation_m * sc.mpc.separation_buffer,
+            limits=mpc.limits,
+            weights=mpc.weights,
+            v_cruise=mpc.v_cruise_mps,
+            separation=mpc.separation_m * mpc.separation_buffer,
             neighbour_positions=neighbour_positions,
-            desired_distances=np.array([self.edges[j][0] for j in ids]),
-            desired_bearings=np.array([self.edges[j][1] for j in ids]),
+            desired_distances=desired_distances,
+            desired_bearings=desired_bearings,
             reference_headings=headings,
             tracking_points=tracking,
             obstacle_centers=centers,
             obstacle_radii=radii,
             traffic_positions=traffic,
             previous_control=self.last_control,
-            obstacle_lookahead_steps=int(round(sc.mpc.obstacle_lookahead_s / ts)),
+            obstacle_lookahead_steps=self._lookahead_steps,
             **hard,  # type: ignore[arg-type]
         )
         return problem, guidance, now
+
+    def _partner_arrays(self, ids: list[int]) -> tuple[Array, Array]:
+        """The desired distances (m) and bearings (rad) of the partners ``ids``, in that
+        order: made once per set of partners heard (shared, not to be written)."""
+        key = tuple(ids)
+        arrays = self._edge_arrays.get(key)
+        if arrays is None:
+            arrays = self._edge_arrays[key] = (np.array([self.edges[j][0] for j in ids]),
+                                               np.array([self.edges[j][1] for j in ids]))
+        return arrays
+
+    def _obstacle_fields(self, obstacles: Sequence[Obstacle]) -> tuple[Array, Array, Array]:
+        """The obstacles' centres (O, 2) m, penalty radii (radius + half the safe distance,
+        (O,) m) and hard keep-out radii (radius + ``safety.obstacle_margin_m``, (O,) m):
+        made again only when the obstacles are not the very objects of the last call
+        (shared, not to be written)."""
+        cached = self._obstacle_arrays
+        if (cached is not None and len(cached[0]) == len(obstacles)
+                and all(a is b for a, b in zip(cached[0], obstacles))):
+            return cached[1], cached[2], cached[3]
+        margin = self.scenario.safety.obstacle_margin_m
+        if obstacles:
+            # the fields themselves, not the geometry's property names
+            centers = np.array([o.center_m for o in obstacles], dtype=float)
+            radii = np.array([o.radius_m + 0.5 * o.safe_distance_m for o in obstacles])
+        else:
+            centers, radii = np.zeros((0, 2)), np.zeros(0)
+        keepout = np.array([o.radius_m + margin for o in obstacles]).reshape(centers.shape[0])
+        self._obstacle_arrays = (tuple(obstacles), centers, radii, keepout)
+        return centers, radii, keepout
 
     def _hard_constraints(
         self,
@@ -319,9 +367,13 @@ class LocalController:
         sensed: Mapping[int, Array],
         centers: Array,
         partners_now: Mapping[int, Array] | None = None,
+        partners_at_tick: Array | None = None,
+        obstacle_keepout_radii: Array | None = None,
     ) -> dict[str, object]:
         """The hard constraints of ``safety.mode = "hard"`` (see swarm_async.safety);
-        ``partners_now``: the partners' positions at this tick, when already aligned."""
+        ``partners_now``: the partners' positions at this tick, when already aligned
+        (``partners_at_tick``: the same as rows (J, 2) in the order of ``ids``);
+        ``obstacle_keepout_radii``: the obstacles' keep-out radii, m, when already made."""
         sc = self.scenario
         safety, limits = sc.safety, sc.mpc.limits
         ts, horizon, separation = self._ts, self._horizon, sc.mpc.separation_m
@@ -334,7 +386,9 @@ class LocalController:
         radii: list[Array] = []
         if ids:
             ages = [obs.tick - obs.neighbours[j].tick for j in ids]
-            if partners_now is not None and all(j in partners_now for j in ids):
+            if partners_at_tick is not None:
+                at_tick = partners_at_tick
+            elif partners_now is not None and all(j in partners_now for j in ids):
                 at_tick = np.array([partners_now[j] for j in ids])
             else:
                 at_tick = np.array([
@@ -345,7 +399,7 @@ class LocalController:
             blocks.append(neighbour_positions)
             radii.append(keepout_radii(separation, safety, limits, ages,
                                        np.hypot(offsets[:, 0], offsets[:, 1]),
-                                       np.array(ids) < self.uav, ts))
+                                       np.array([j < self.uav for j in ids]), ts))
         # an other UAV's prediction (its intent) only while that plan still reaches this
         # tick (expired: it says nothing of where the UAV is or means to go; its sensed
         # state, within traffic range, is kept below)
@@ -359,18 +413,16 @@ class LocalController:
             floor = keepout_floor(separation, safety)
             ages_list = [obs.tick - p.tick for p in predictions]
             base = min(ages_list)
-            limits_by_age = np.zeros(max(ages_list) - base + 1)
-            inflated, yielded = np.zeros_like(limits_by_age), np.zeros_like(limits_by_age)
-            yield_ages = np.zeros(limits_by_age.shape[0], dtype=np.bool_)
-            for age in set(ages_list):  # what depends on the age alone, once per age
-                staleness = prediction_staleness_s(age, ts)
-                tube = max(safety.uncertainty_max_m, staleness_radius(staleness + ts, limits))
-                limits_by_age[age - base] = reach + floor + tube
-                inflated[age - base] = keepout_radius(separation, safety, limits, staleness)
-                yielded[age - base] = keepout_radius(separation, safety, limits, staleness,
-                                                     yields=True, ts=ts)
-                yield_ages[age - base] = (safety.stale_uncertainty and safety.stale_yield
-                                          and staleness > 0.0)
+            # what depends on the age alone (once per age and run): the reach limit, the
+            # inflated and the yielded radius, whether that age yields; zeros for the ages
+            # between that no prediction has
+            present = set(ages_list)
+            by_age = [self._age_keepouts(age, reach) if age in present else (0.0, 0.0, 0.0, False)
+                      for age in range(base, max(ages_list) + 1)]
+            limits_by_age = np.array([row[0] for row in by_age], dtype=np.float64)
+            inflated = np.array([row[1] for row in by_age], dtype=np.float64)
+            yielded = np.array([row[2] for row in by_age], dtype=np.float64)
+            yield_ages = np.array([row[3] for row in by_age], dtype=np.bool_)
             rows = predictions[0].states.shape
             if all(p.states.shape == rows for p in predictions):
                 # the alignment, gaps, reach test and keepout_radius of each at once, compiled
@@ -401,10 +453,12 @@ class LocalController:
             # measured state (exact now, whatever the network lost), extrapolated
             blocks.append(np.array(sensed_kept))
             radii.append(np.full(len(sensed_kept), keepout_floor(separation, safety)))
-        return {
-            "obstacle_keepout_radii": np.array(
+        if obstacle_keepout_radii is None:
+            obstacle_keepout_radii = np.array(
                 [o.radius_m + safety.obstacle_margin_m for o in obs.obstacles]
-            ).reshape(centers.shape[0]),
+            ).reshape(centers.shape[0])
+        return {
+            "obstacle_keepout_radii": obstacle_keepout_radii,
             "keepout_positions": (
                 np.concatenate(blocks) if blocks else np.zeros((0, horizon, 2))
             ),
@@ -413,6 +467,28 @@ class LocalController:
             "terminal_loiter": safety.terminal_loiter,
             "speed_saturation": True,
         }
+
+    def _age_keepouts(self, age: int, reach: float) -> tuple[float, float, float, bool]:
+        """Of another UAV's prediction ``age`` ticks old: the gap beyond which it cannot
+        bind (``reach`` m, the keep-out floor and the uncertainty tube of its staleness), its
+        inflated and its yielded :func:`~swarm_async.safety.keepout_radius` (m) and whether
+        a UAV yields at that age; made once per age (the run's constants only)."""
+        key = (age, reach)
+        cached = self._age_keepout_table.get(key)
+        if cached is not None:
+            return cached
+        sc = self.scenario
+        safety, limits, ts = sc.safety, sc.mpc.limits, self._ts
+        separation = sc.mpc.separation_m
+        staleness = prediction_staleness_s(age, ts)
+        tube = max(safety.uncertainty_max_m, staleness_radius(staleness + ts, limits))
+        cached = self._age_keepout_table[key] = (
+            reach + keepout_floor(separation, safety) + tube,
+            keepout_radius(separation, safety, limits, staleness),
+            keepout_radius(separation, safety, limits, staleness, yields=True, ts=ts),
+            bool(safety.stale_uncertainty and safety.stale_yield and staleness > 0.0),
+        )
+        return cached
 
     def distance_errors(self, obs: Observation, now: Mapping[int, Array] | None = None) -> Array:
         """| |p_i - p_j| - d_ij | per known neighbour at this tick, m; ``now``: the

@@ -425,9 +425,47 @@ def _or_zeros(value: Array | None, empty_shape: tuple[int, ...]) -> Array:
     return np.ascontiguousarray(value, dtype=np.float64)
 
 
+#: the scalar fields of a KernelProblem that come from the (frozen) limits and weights
+#: alone, by ``(id(limits), id(weights))``: (limits, weights, fields); the objects are kept
+#: so an id is not reused while its entry lives
+_CONFIG_FIELDS: dict[tuple[int, int], tuple[object, object, dict[str, float]]] = {}
+#: at most this many (limits, weights) pairs kept (a sweep's scenarios), then started afresh
+_CONFIG_FIELDS_SIZE = 64
+
+
+def _config_fields(problem: LocalProblem) -> dict[str, float]:
+    """The KernelProblem fields read from ``problem.limits`` and ``problem.weights`` (frozen
+    configs), converted once per pair of configs instead of once per tick."""
+    lim, w = problem.limits, problem.weights
+    key = (id(lim), id(w))
+    entry = _CONFIG_FIELDS.get(key)
+    if entry is not None and entry[0] is lim and entry[1] is w:
+        return entry[2]
+    fields = {
+        "a_max": float(lim.a_max), "omega_max": float(lim.omega_max),
+        "v_min": float(lim.v_min), "v_max": float(lim.v_max),
+        "w_distance": float(w.distance), "w_angle": float(w.angle),
+        "w_tracking": float(w.tracking), "w_speed": float(w.speed),
+        "w_heading": float(w.heading), "w_effort": float(w.effort),
+        "w_smoothness": float(w.smoothness), "w_speed_band": float(w.speed_band),
+        "w_separation": float(w.separation), "w_obstacle": float(w.obstacle),
+    }
+    if len(_CONFIG_FIELDS) >= _CONFIG_FIELDS_SIZE:
+        _CONFIG_FIELDS.clear()
+    _CONFIG_FIELDS[key] = (lim, w, fields)
+    return fields
+
+
+def _contiguous(value: Array) -> Array:
+    """``value`` itself when it is already a C-contiguous float64 array, else a copy that is
+    (``numpy.ascontiguousarray``'s result, without its call on the common case)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.flags.c_contiguous:
+        return value
+    return np.ascontiguousarray(value, dtype=np.float64)
+
+
 def kernel_problem(problem: LocalProblem) -> KernelProblem:
     """Flatten a :class:`~swarm_async.cost.LocalProblem` for the kernel."""
-    w, lim = problem.weights, problem.limits
     horizon = problem.horizon
     psi = problem.reference_headings
     ref_angle = psi[None, :] + problem.desired_bearings[:, None]  # (J, Np)
@@ -440,48 +478,36 @@ def kernel_problem(problem: LocalProblem) -> KernelProblem:
     def positions(value: Array | None) -> Array:
         if value is None or value.shape[0] == 0:
             return np.zeros((0, horizon, 2))
-        return np.ascontiguousarray(value, dtype=np.float64)
+        return _contiguous(value)
+
+    def or_zeros(value: Array | None, empty_shape: tuple[int, ...]) -> Array:
+        return np.zeros(empty_shape) if value is None else _contiguous(value)
 
     return KernelProblem(
-        state=np.ascontiguousarray(problem.state, dtype=np.float64),
+        state=_contiguous(problem.state),
         ts=float(problem.ts),
-        a_max=float(lim.a_max),
-        omega_max=float(lim.omega_max),
-        v_min=float(lim.v_min),
-        v_max=float(lim.v_max),
         v_cruise=float(problem.v_cruise),
-        w_distance=float(w.distance),
-        w_angle=float(w.angle),
-        w_tracking=float(w.tracking),
-        w_speed=float(w.speed),
-        w_heading=float(w.heading),
-        w_effort=float(w.effort),
-        w_smoothness=float(w.smoothness),
-        w_speed_band=float(w.speed_band),
-        w_separation=float(w.separation),
-        w_obstacle=float(w.obstacle),
         separation_soft=float(problem.separation),
         neighbour_positions=positions(problem.neighbour_positions),
-        desired_distances=np.ascontiguousarray(problem.desired_distances, dtype=np.float64),
+        desired_distances=_contiguous(problem.desired_distances),
         reference_cos=np.ascontiguousarray(np.cos(ref_angle)),
         reference_sin=np.ascontiguousarray(np.sin(ref_angle)),
-        reference_headings=np.ascontiguousarray(psi, dtype=np.float64),
+        reference_headings=_contiguous(psi),
         reference_heading_cos=np.cos(psi),
         reference_heading_sin=np.sin(psi),
-        tracking_points=_or_zeros(problem.tracking_points, (0, 2)),
-        obstacle_centers=np.ascontiguousarray(problem.obstacle_centers, dtype=np.float64).reshape(
-            n_obs, 2
-        ),
-        obstacle_penalty_radii=np.ascontiguousarray(problem.obstacle_radii, dtype=np.float64),
+        tracking_points=or_zeros(problem.tracking_points, (0, 2)),
+        obstacle_centers=_contiguous(problem.obstacle_centers).reshape(n_obs, 2),
+        obstacle_penalty_radii=_contiguous(problem.obstacle_radii),
         traffic_positions=positions(problem.traffic_positions),
-        previous_control=_or_zeros(problem.previous_control, (2,)),
+        previous_control=or_zeros(problem.previous_control, (2,)),
         lookahead_steps=int(problem.obstacle_lookahead_steps),
-        obstacle_keepout_radii=_or_zeros(problem.obstacle_keepout_radii, (n_obs,)),
+        obstacle_keepout_radii=or_zeros(problem.obstacle_keepout_radii, (n_obs,)),
         keepout_positions=positions(problem.keepout_positions),
-        keepout_radii=_or_zeros(problem.keepout_radii, (0,)),
+        keepout_radii=or_zeros(problem.keepout_radii, (0,)),
         keepout_step_floors=step_floors,
         terminal_loiter=bool(problem.terminal_loiter),
         speed_saturation=bool(problem.speed_saturation),
+        **_config_fields(problem),
     )
 
 
@@ -509,6 +535,10 @@ _NO_WARM = np.zeros((0, 2))
 _REACH_SLACK_M = 1e-3
 
 
+#: step indices 0 .. n-1 as float64 by n (:func:`within_reach`), read-only
+_STEP_INDICES: dict[int, Array] = {}
+
+
 def within_reach(problem: KernelProblem) -> KernelProblem:
     """``problem`` without the keep-out rows no plan of the search can come near: those
     whose position at every step is farther from the UAV now than its radius (at least that
@@ -522,7 +552,11 @@ def within_reach(problem: KernelProblem) -> KernelProblem:
         return problem
     ts = problem.ts
     base = max(abs(float(problem.state[2])), problem.v_max)
-    steps = np.arange(positions.shape[1], dtype=np.float64)
+    steps = _STEP_INDICES.get(positions.shape[1])
+    if steps is None:  # the horizon's step indices 0 .. Np-1, made once per horizon
+        steps = np.arange(positions.shape[1], dtype=np.float64)
+        steps.flags.writeable = False
+        _STEP_INDICES[positions.shape[1]] = steps
     flown = np.cumsum(ts * (base + problem.a_max * ts * steps))  # after step i, m
     gaps = np.hypot(positions[:, :, 0] - problem.state[0], positions[:, :, 1] - problem.state[1])
     # NaN compares False: such a row is kept, as the kernel would see it
@@ -664,5 +698,6 @@ def _warm_up_tick_path() -> None:
                        np.zeros(1, dtype=np.bool_), 1.0)
     rollout_from(state, np.zeros((2, 2)), 0.5, 10.0, 30.0)
     rk4_step(state, np.zeros(2), 0.5, 4)
-    VirtualPath.from_pieces((0.0, 0.0), 0.0, [("line", 10.0), ("arc", 5.0, 1.0)]).evaluate(
-        np.array([-1.0, 3.0, 12.0, 30.0]))
+    path = VirtualPath.from_pieces((0.0, 0.0), 0.0, [("line", 10.0), ("arc", 5.0, 1.0)])
+    path.evaluate(np.array([-1.0, 3.0, 12.0, 30.0]))
+    path.at(12.0)

@@ -241,33 +241,54 @@ def _evaluate_path(
     starts = table[:, _START_S]
     length = ends[0]
     for i in range(s.shape[0]):
-        si = s[i]
-        k = _segment_of(starts, si)
-        u = si - table[k, _START_S]
-        arc = table[k, _KIND] == 1.0
-        if si < 0.0:
-            positions[i, 0] = ends[1] + si * math.cos(ends[3])
-            positions[i, 1] = ends[2] + si * math.sin(ends[3])
-        elif si > length:
-            positions[i, 0] = ends[4] + (si - length) * math.cos(ends[6])
-            positions[i, 1] = ends[5] + (si - length) * math.sin(ends[6])
-        elif arc:
-            angle = table[k, _ANGLE0] + table[k, _TURN] * u / table[k, _RADIUS]
-            positions[i, 0] = table[k, _CX] + table[k, _RADIUS] * math.cos(angle)
-            positions[i, 1] = table[k, _CY] + table[k, _RADIUS] * math.sin(angle)
-        else:
-            positions[i, 0] = table[k, _X0] + u * math.cos(table[k, _HEADING])
-            positions[i, 1] = table[k, _Y0] + u * math.sin(table[k, _HEADING])
-        on_arc[i] = arc and 0.0 <= si <= length
-        # the heading is constant beyond the ends: evaluated at s clipped to [0, length]
-        sc = min(max(si, 0.0), length)
-        kc = _segment_of(starts, sc)
-        uc = sc - table[kc, _START_S]
-        if table[kc, _KIND] == 1.0:
-            headings[i] = (table[kc, _HEADING] + table[kc, _TURN] * uc / table[kc, _RADIUS]
-                           + table[kc, _OFFSET])
-        else:
-            headings[i] = table[kc, _HEADING] + table[kc, _OFFSET]
+        x, y, heading, arc = _point_on_path(table, ends, starts, length, s[i])
+        positions[i, 0] = x
+        positions[i, 1] = y
+        headings[i] = heading
+        on_arc[i] = arc
+
+
+@njit(cache=True)
+def _evaluate_path_at(table: NDArray[np.float64], ends: NDArray[np.float64],
+                      s: float) -> tuple[float, float, float, bool]:
+    """:func:`_evaluate_path` at one arc length ``s`` (m): x, y (m), the unwrapped heading
+    (rad) and the on-arc flag, the same numbers."""
+    return _point_on_path(table, ends, table[:, _START_S], ends[0], s)
+
+
+@njit(cache=True, inline="always")
+def _point_on_path(table: NDArray[np.float64], ends: NDArray[np.float64],
+                   starts: NDArray[np.float64], length: float,
+                   si: float) -> tuple[float, float, float, bool]:
+    """Position x, y (m), unwrapped heading (rad) and on-arc flag at arc length ``si``
+    (m): the arithmetic of :func:`_evaluate_path` for one point."""
+    k = _segment_of(starts, si)
+    u = si - table[k, _START_S]
+    arc = table[k, _KIND] == 1.0
+    if si < 0.0:
+        x = ends[1] + si * math.cos(ends[3])
+        y = ends[2] + si * math.sin(ends[3])
+    elif si > length:
+        x = ends[4] + (si - length) * math.cos(ends[6])
+        y = ends[5] + (si - length) * math.sin(ends[6])
+    elif arc:
+        angle = table[k, _ANGLE0] + table[k, _TURN] * u / table[k, _RADIUS]
+        x = table[k, _CX] + table[k, _RADIUS] * math.cos(angle)
+        y = table[k, _CY] + table[k, _RADIUS] * math.sin(angle)
+    else:
+        x = table[k, _X0] + u * math.cos(table[k, _HEADING])
+        y = table[k, _Y0] + u * math.sin(table[k, _HEADING])
+    on_arc = arc and 0.0 <= si <= length
+    # the heading is constant beyond the ends: evaluated at s clipped to [0, length]
+    sc = min(max(si, 0.0), length)
+    kc = _segment_of(starts, sc)
+    uc = sc - table[kc, _START_S]
+    if table[kc, _KIND] == 1.0:
+        heading = (table[kc, _HEADING] + table[kc, _TURN] * uc / table[kc, _RADIUS]
+                   + table[kc, _OFFSET])
+    else:
+        heading = table[kc, _HEADING] + table[kc, _OFFSET]
+    return x, y, heading, on_arc
 
 
 @dataclass(frozen=True)
@@ -452,6 +473,13 @@ class VirtualPath:
         _evaluate_path(table, ends, flat, positions, headings, on_arc)
         return (positions.reshape(s_arr.shape + (2,)), headings.reshape(s_arr.shape),
                 on_arc.reshape(s_arr.shape))
+
+    def at(self, s: float) -> tuple[float, float, float, bool]:
+        """Position x, y (m), heading (rad, unwrapped) and on-arc flag at one arc length
+        ``s`` (m), as Python values: :meth:`evaluate`'s numbers for a scalar, without its
+        arrays (a few microseconds less a call on the tick path)."""
+        table, ends = self.table
+        return _evaluate_path_at(table, ends, float(s))
 
     def position(self, s: ArrayLike) -> NDArray[np.float64]:
         """Position (m) at arc length ``s``; shape ``s.shape + (2,)``.

@@ -149,20 +149,27 @@ def keepout_radii(
     floor = keepout_floor(separation_m, config)
     if not config.stale_uncertainty:
         return np.full(len(age_ticks), floor)
-    ages = list(age_ticks)
-    staleness = {age: prediction_staleness_s(age, ts) for age in set(ages)}
-    # max(floor, min(inflated, gap)): the inflated radius is keepout_radius without a gap
-    inflated_by_age = {age: keepout_radius(separation_m, config, limits, s)
-                       for age, s in staleness.items()}
-    inflated = np.array([inflated_by_age[age] for age in ages])
-    radii: Array = np.maximum(floor, np.minimum(inflated, gaps_now_m))
-    if config.stale_yield:  # a stale prediction of a UAV yielded to: its own radius, no gap
-        yielded_by_age = {age: keepout_radius(separation_m, config, limits, s, yields=True, ts=ts)
-                          for age, s in staleness.items()}
-        yielded = np.array([yielded_by_age[age] for age in ages])
-        stale = np.array([staleness[age] > 0.0 for age in ages], dtype=bool) & yields
-        radii = np.where(stale, yielded, radii)
-    return radii
+    # one UAV at a time in Python floats (a few per tick: numpy's per-call work would
+    # outweigh the arithmetic), each age's radii computed once
+    by_age: dict[int, tuple[float, float, bool]] = {}
+    radii: list[float] = []
+    for age, gap, yielded_to in zip(age_ticks, np.asarray(gaps_now_m, dtype=np.float64).tolist(),
+                                    np.asarray(yields, dtype=np.bool_).tolist()):
+        of_age = by_age.get(age)
+        if of_age is None:
+            staleness = prediction_staleness_s(age, ts)
+            # max(floor, min(inflated, gap)): the inflated radius is keepout_radius without a gap
+            inflated = keepout_radius(separation_m, config, limits, staleness)
+            yielded = (keepout_radius(separation_m, config, limits, staleness, yields=True,
+                                      ts=ts) if config.stale_yield else inflated)
+            of_age = by_age[age] = (inflated, yielded, staleness > 0.0)
+        inflated, yielded, stale = of_age
+        if config.stale_yield and stale and yielded_to:
+            # a stale prediction of a UAV yielded to: its own radius, no gap
+            radii.append(yielded)
+        else:
+            radii.append(max(floor, min(inflated, gap)))
+    return np.array(radii, dtype=np.float64)
 
 
 #: a fallback candidate must beat the committed backup's separation violation by this, m

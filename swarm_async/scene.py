@@ -56,6 +56,8 @@ class Scene:
     def reference_heading(self, s: float) -> float:
         """The formation's reference heading psi at arc length ``s`` of the path flown, rad
         (the path's own, or on a detour the replaced path's when the formation keeps it)."""
+        if not self.nominal_on_detours:  # the path's own: one point, no arrays
+            return self.path.at(s)[2]
         psi = self.path.heading(np.array([s], dtype=np.float64))
         if self.nominal_on_detours:
             psi = nominal_headings(psi, np.array([s], dtype=np.float64), self.nominal_on_detours)

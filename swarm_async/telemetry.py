@@ -122,8 +122,26 @@ def format_cell(value: CellValue) -> str:
 
 
 def row_cells(row: UavTick, declared: tuple[Column, ...] | None = None) -> list[str]:
-    """The CSV cells of ``row``, one per column."""
-    return [format_cell(c.source(row)) for c in (declared if declared is not None else columns())]
+    """The CSV cells of ``row``, one per column: :func:`format_cell` of each value, its
+    common cases (float, None, flag, int, text) written out here (one call per row, not two
+    per cell)."""
+    cells: list[str] = []
+    append = cells.append
+    for column in (declared if declared is not None else columns()):
+        value = column.source(row)
+        kind = type(value)
+        if kind is float:  # format_number's, inlined (-1e-3 < x < 1e-3 is abs(x) < 1e-3)
+            append(f"{value:.6g}" if -1e-3 < value < 1e-3  # type: ignore[operator]
+                   else f"{value:.6f}".rstrip("0").rstrip("."))
+        elif value is None:
+            append("")
+        elif kind is bool:
+            append("1" if value else "0")
+        elif kind is int or kind is str:
+            append(str(value))
+        else:  # a float subclass (numpy's float64) or anything else
+            append(format_cell(value))
+    return cells
 
 
 def parse_cell(text: str) -> float:

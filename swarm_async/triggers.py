@@ -7,7 +7,10 @@ conditions fired (all of them are evaluated, so the log says every reason).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,7 +49,7 @@ def state_error(state: Array, predicted: Array, speed_weight: float, heading_wei
     dp = np.hypot(state[PX] - predicted[PX], state[PY] - predicted[PY])
     dv = speed_weight * (state[V] - predicted[V])
     dth = heading_weight * float(wrap_angle(state[THETA] - predicted[THETA]))
-    return float(np.sqrt(dp**2 + dv**2 + dth**2))
+    return math.sqrt(dp**2 + dv**2 + dth**2)  # numpy.sqrt's (IEEE sqrt), on one number
 
 
 def e1_every_instant(ctx: TriggerContext, cfg: TriggerConfig, n_max: int) -> bool:
@@ -66,7 +69,11 @@ def e2_state_error(ctx: TriggerContext, cfg: TriggerConfig, n_max: int) -> bool:
 
 
 def e3_distance_error(ctx: TriggerContext, cfg: TriggerConfig, n_max: int) -> bool:
-    return bool(ctx.distance_errors.size) and float(np.max(ctx.distance_errors)) > cfg.eps_p_m
+    # numpy.max's verdict on a few numbers in Python: a NaN among them makes the maximum NaN,
+    # which exceeds nothing
+    errors = ctx.distance_errors.tolist()
+    return (bool(errors) and all(e == e for e in errors)
+            and max(errors) > cfg.eps_p_m)
 
 
 def e4_cost_growth(ctx: TriggerContext, cfg: TriggerConfig, n_max: int) -> bool:
@@ -111,15 +118,21 @@ class TriggerSet:
     n_max: int
     safety_check: bool = False  # hard safety mode: E8 is always evaluated
 
-    @property
+    @cached_property
     def names(self) -> tuple[str, ...]:
         names = tuple(self.config.conditions)
         if self.safety_check and "E8" not in names:
             names += ("E8",)
         return names
 
+    @cached_property
+    def _predicates(self) -> tuple[tuple[str, Callable[[TriggerContext, TriggerConfig, int], bool]], ...]:
+        """(name, predicate) of every condition evaluated, in order (looked up once)."""
+        return tuple((n, PREDICATES[n]) for n in self.names)
+
     def evaluate(self, ctx: TriggerContext) -> tuple[str, ...]:
-        fired = tuple(n for n in self.names if PREDICATES[n](ctx, self.config, self.n_max))
+        config, n_max = self.config, self.n_max
+        fired = tuple([n for n, predicate in self._predicates if predicate(ctx, config, n_max)])
         if ctx.stored_plan_age is None and not fired:
             return ("init",)  # no plan yet: the first instant always solves
         return fired

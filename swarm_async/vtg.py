@@ -65,19 +65,23 @@ def guidance_law(
     params: GuidanceParams,
 ) -> GuidanceStep:
     """Evaluate S, S* and the new V_T for the tracker."""
-    target_position = path.position(target.s)
-    offset = target_position - tracker_position
-    tangent = path.tangent(target.s)
+    # one evaluation of the path at the target: position, heading, on-arc flag (the numbers
+    # of path.position, path.tangent and path.is_arc)
+    x, y, psi, on_arc = path.at(target.s)
+    offset = np.array([x - float(tracker_position[0]), y - float(tracker_position[1])])
+    tangent = np.array([np.cos(psi), np.sin(psi)])
     along = float(np.dot(offset, tangent))
     across = abs(float(offset[0] * tangent[1] - offset[1] * tangent[0]))
     # the Euclidean distance while the target is ahead (the paper's S); behind the tracker
     # (a handover can leave it there) S decreases on through zero, continuously, so the law
     # moves the target ahead instead of slowing target and tracker down to v_min together
     distance = float(np.hypot(max(along, 0.0), across)) - max(-along, 0.0)
-    t_h = time_headway(path, target.s, params)
+    t_h = params.t_h_arc if on_arc else params.t_h_line  # time_headway's
     desired = tracker_speed * t_h
-    speed = float(np.clip(tracker_speed + params.k_v * (desired - distance), params.v_min, params.v_max))
-    return GuidanceStep(distance, desired, speed, bool(path.is_arc(target.s)))
+    # numpy.clip's arithmetic on one number (NaN kept)
+    speed = min(max(tracker_speed + params.k_v * (desired - distance), params.v_min),
+                params.v_max)
+    return GuidanceStep(distance, desired, float(speed), on_arc)
 
 
 def anchored_target(

@@ -490,9 +490,28 @@ def decode_frame(payload: bytes, key: str) -> PredictionMsg:
                                          offset=body).reshape(rows, 4))
     except ValueError as exc:
         raise MessageRejected("malformed", f"states: {exc} on {key}") from None
-    fields = {name: getattr(header, name) for name in PredictionHeader.model_fields}
-    return PredictionMsg.model_construct(  # every field validated above
-        _fields_set=header.model_fields_set | {"states"}, **fields, states=states)
+    fields = dict(header.__dict__)  # every field of the header, validated above
+    fields["states"] = states
+    return _constructed_prediction(fields, header.model_fields_set | {"states"})
+
+
+def _constructed_prediction(fields: dict[str, Any], fields_set: set[str]) -> PredictionMsg:
+    """``PredictionMsg.model_construct(_fields_set=fields_set, **fields)`` for ``fields``
+    naming every field (validated already): the instance state model_construct sets (no
+    post-init, private attributes nor extras on this model), without its loop over the
+    fields' aliases and defaults."""
+    message = PredictionMsg.__new__(PredictionMsg)
+    _set_attribute(message, "__dict__", fields)
+    _set_attribute(message, "__pydantic_fields_set__", fields_set)
+    _set_attribute(message, "__pydantic_extra__", None)
+    _set_attribute(message, "__pydantic_private__", None)
+    return message
+
+
+_set_attribute = object.__setattr__
+# what _constructed_prediction leaves out must not be there
+assert not PredictionMsg.__pydantic_post_init__ and not PredictionMsg.__private_attributes__
+assert PredictionMsg.model_config.get("extra") != "allow"
 
 
 #: decoded prediction frames kept (:func:`decoded_frame`): a few ticks of a 1,000-UAV swarm

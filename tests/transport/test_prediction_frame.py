@@ -23,6 +23,7 @@ from transport.messages import (
     TargetInfo,
     decode,
     decode_broadcast,
+    decode_frame,
     encode,
     encode_json,
     encode_prediction,
@@ -185,3 +186,21 @@ def test_a_frame_built_from_the_header_and_the_array_is_the_messages_frame() -> 
     for bad in (STATES[:, :3], np.zeros((0, 4)), np.where(np.eye(HORIZON + 1, 4) > 0, np.nan, 1.0)):
         with pytest.raises(ValueError):
             encode_prediction(header, bad)
+
+
+def test_a_decoded_frame_is_the_model_construct_of_its_header() -> None:
+    """decode_frame builds the message as model_construct did (fields, fields set, no
+    extras nor private attributes, the same JSON)."""
+    header = PredictionHeader(run_id="r", sender=2, tick=3, seq=4, tracker=True,
+                              target=TargetInfo(s=1.0, speed=2.0, tick=3, owner=2, epoch=0))
+    states = np.random.default_rng(7).normal(size=(11, 4))
+    message = decode_frame(encode_prediction(header, states), "k")
+    parsed = PredictionHeader.model_validate_json(header.model_dump_json())
+    reference = PredictionMsg.model_construct(
+        _fields_set=parsed.model_fields_set | {"states"},
+        **{name: getattr(parsed, name) for name in PredictionHeader.model_fields},
+        states=message.states)
+    assert message == reference
+    assert message.model_fields_set == reference.model_fields_set
+    assert message.__pydantic_extra__ is None and message.__pydantic_private__ is None
+    assert message.model_dump_json() == reference.model_dump_json()
