@@ -11,7 +11,7 @@ paces ticks at Ts / speed and applies a late agent's stored plan.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,6 +41,7 @@ from transport.messages import (
     ByeMsg,
     ControlMsg,
     MessageRejected,
+    ObstacleInfo,
     StateMsg,
     TargetInfo,
     TrafficInfo,
@@ -66,7 +67,8 @@ class UavRecord:
 
     last: ControlMsg | None = None
     plan_tick: int = -1
-    plan: np.ndarray | None = None
+    #: its newest plan as the message holds it (rows (a, omega)), converted when flown
+    plan: Sequence[tuple[float, float]] | None = None
     alive: bool = False
     ever_alive: bool = False  # joined once: a later join is a rejoin
     tracker_claim: bool = False
@@ -445,14 +447,19 @@ class World:
                 info = traffic_infos[j] = TrafficInfo(uav=j, state=vec4(self.states[j]))
             return info
 
+        seen_by: dict[int, list[ObstacleInfo]] = {}
+        if infos:
+            # an obstacle is seen when its edge is within the UAV's detection range: every
+            # UAV's gaps at once (the same numbers as one UAV at a time)
+            here = np.array([self.states[i][:2] for i in self.ids])
+            offset = centres[None, :, :] - here[:, None, :]
+            detection = np.array([self._detection_m[i] for i in self.ids])
+            within = np.hypot(offset[..., 0], offset[..., 1]) - radii <= detection[:, None]
+            seen_by = {i: [] for i in self.ids}
+            for row, m in zip(*(index.tolist() for index in np.nonzero(within))):
+                seen_by[self.ids[row]].append(infos[m])
         for i in self.ids:
-            state = self.states[i]
-            # an obstacle is seen when its edge is within the UAV's detection range
-            seen = []
-            if infos:
-                offset = centres - state[:2]
-                within = np.hypot(offset[:, 0], offset[:, 1]) - radii <= self._detection_m[i]
-                seen = [infos[m] for m in np.flatnonzero(within).tolist()]
+            seen = seen_by.get(i, [])
             traffic = [sensed_info(j) for j in sensed[i]]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=vec4(measured[i]), obstacles=seen, traffic=traffic,
@@ -476,11 +483,12 @@ class World:
         pos = np.array([self.states[i][:2] for i in self.ids])
         d = np.hypot(pos[None, :, 0] - pos[:, None, 0], pos[None, :, 1] - pos[:, None, 1])
         near = d <= self.sc.mpc.traffic_range_m
-        return {
-            i: [self.ids[c] for c in np.flatnonzero(near[r])
-                if self.ids[c] != i]
-            for r, i in enumerate(self.ids)
-        }
+        ids = self.ids
+        sensed: dict[int, list[int]] = {i: [] for i in ids}
+        for r, c in zip(*(index.tolist() for index in np.nonzero(near))):  # row-major order
+            if r != c:
+                sensed[ids[r]].append(ids[c])
+        return sensed
 
     def _apply(self, k: int) -> None:
         """Apply the answers of tick ``k`` (a UAV that did not answer flies its stored
@@ -496,14 +504,14 @@ class World:
             if msg is not None:
                 rec.last = msg
                 rec.plan_tick = k
-                rec.plan = np.asarray(msg.plan, dtype=float)
+                rec.plan = msg.plan
                 rec.tracker_claim = msg.tracker
                 control = np.asarray(msg.control, dtype=float)
                 self.telemetry.answer(k, i, msg)
             else:
                 age = k - rec.plan_tick
                 if rec.plan is not None and age < len(rec.plan):
-                    control = rec.plan[age]
+                    control = np.asarray(rec.plan[age], dtype=float)
                 else:
                     control = np.zeros(2)
                 self.telemetry.missed(k, i)

@@ -208,8 +208,10 @@ class LocalController:
     _obstacle_arrays: tuple[tuple[Obstacle, ...], Array, Array, Array] | None = field(
         init=False, repr=False)
     _lookahead_steps: int = field(init=False, repr=False)  # mpc.obstacle_lookahead_s, in ticks
-    #: (age in ticks, reach m) -> :meth:`_age_keepouts` of another UAV's prediction
-    _age_keepout_table: dict[tuple[int, float], tuple[float, float, float, bool]] = field(
+    #: :meth:`_age_keepout_rows`: (reach limit m, inflated m, yielded m, yields) by age
+    _age_keepout_lists: tuple[list[float], list[float], list[float], list[bool]] = field(
+        init=False, repr=False)
+    _age_keepout_arrays: tuple[Array, Array, Array, NDArray[np.bool_]] = field(
         init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -236,7 +238,8 @@ class LocalController:
         self._edge_ids = tuple(sorted(self.edges))
         self._edge_arrays = {}
         self._obstacle_arrays = None
-        self._age_keepout_table = {}
+        self._age_keepout_lists = ([], [], [], [])
+        self._age_keepout_rows(0)
         self._lookahead_steps = int(round(sc.mpc.obstacle_lookahead_s / sc.run.ts_s))
 
     @property
@@ -301,7 +304,7 @@ class LocalController:
             sensed = {j: coasted[index] for index, j in enumerate(traffic_ids)}
         # the separation penalty acts on sensed non-neighbours (neighbours: their predictions)
         others = [sensed[j] for j in sensed if j not in self.edges]
-        traffic = np.stack(others) if others else None
+        traffic = np.array(others) if others else None  # numpy.stack's array
         hard: dict[str, object] = {}
         if self.hard:
             hard = self._hard_constraints(obs, ids, neighbour_positions, sensed, centers, now,
@@ -397,13 +400,22 @@ class LocalController:
                     for j in ids])
             offsets = at_tick - here
             blocks.append(neighbour_positions)
-            radii.append(keepout_radii(separation, safety, limits, ages,
-                                       np.hypot(offsets[:, 0], offsets[:, 1]),
-                                       np.array([j < self.uav for j in ids]), ts))
+            # keepout_radii's numbers, from the per-age table (a partner's radius is the
+            # yielded one when this UAV yields to it at that age, else the inflated one
+            # limited to the gap now, never below the floor)
+            floor = keepout_floor(separation, safety)
+            limits_by_age, inflated, yielded, yield_ages = self._age_keepout_rows(max(ages))
+            partner_radii = []
+            for age, gap, j in zip(ages, np.hypot(offsets[:, 0], offsets[:, 1]).tolist(), ids):
+                row = max(age, 0)  # a prediction from a later tick: staleness 0, as age 0
+                if j < self.uav and yield_ages[row]:
+                    partner_radii.append(yielded[row])
+                else:
+                    partner_radii.append(max(floor, min(inflated[row], gap)))
+            radii.append(np.array(partner_radii, dtype=np.float64))
         # an other UAV's prediction (its intent) only while that plan still reaches this
         # tick (expired: it says nothing of where the UAV is or means to go; its sensed
         # state, within traffic range, is kept below)
-        reach = 2.0 * limits.v_max * horizon * ts
         other_ids = [j for j in sorted(obs.others)
                      if j not in self.edges and obs.others[j].reaches(obs.tick)]
         if other_ids:
@@ -412,26 +424,24 @@ class LocalController:
             predictions = [obs.others[j] for j in other_ids]
             floor = keepout_floor(separation, safety)
             ages_list = [obs.tick - p.tick for p in predictions]
-            base = min(ages_list)
-            # what depends on the age alone (once per age and run): the reach limit, the
-            # inflated and the yielded radius, whether that age yields; zeros for the ages
-            # between that no prediction has
-            present = set(ages_list)
-            by_age = [self._age_keepouts(age, reach) if age in present else (0.0, 0.0, 0.0, False)
-                      for age in range(base, max(ages_list) + 1)]
-            limits_by_age = np.array([row[0] for row in by_age], dtype=np.float64)
-            inflated = np.array([row[1] for row in by_age], dtype=np.float64)
-            yielded = np.array([row[2] for row in by_age], dtype=np.float64)
-            yield_ages = np.array([row[3] for row in by_age], dtype=np.bool_)
+            # what depends on the age alone (the reach limit, the inflated and the yielded
+            # radius, whether that age yields), indexed by the age itself
+            self._age_keepout_rows(max(ages_list))
             rows = predictions[0].states.shape
             if all(p.states.shape == rows for p in predictions):
                 # the alignment, gaps, reach test and keepout_radius of each at once, compiled
+                table = self._age_keepout_arrays
+                base = min(ages_list)
+                if base < 0:  # predictions from later ticks: rows from age base on, as age 0
+                    rows_from = np.maximum(np.arange(base, max(ages_list) + 1), 0)
+                    table = (table[0][rows_from], table[1][rows_from], table[2][rows_from],
+                             table[3][rows_from])
                 positions, kept_radii = reachable_keepouts(
                     np.array([p.states for p in predictions], dtype=np.float64),
                     np.array([p.tick for p in predictions], dtype=np.int64),
                     np.array(other_ids) < self.uav, int(obs.tick), horizon + 1, float(ts),
-                    np.ascontiguousarray(here, dtype=np.float64), base, limits_by_age,
-                    inflated, yielded, yield_ages, float(floor))
+                    np.ascontiguousarray(here, dtype=np.float64), min(base, 0), table[0],
+                    table[1], table[2], table[3], float(floor))
                 if kept_radii.shape[0]:
                     blocks.append(positions)
                     radii.append(kept_radii)
@@ -439,7 +449,7 @@ class LocalController:
                 others_aligned = align_neighbours(predictions, obs.tick, horizon + 1, ts)
                 offsets = others_aligned[:, 0] - here
                 gaps = np.hypot(offsets[:, 0], offsets[:, 1])
-                beyond = gaps > limits_by_age[np.array(ages_list) - base]
+                beyond = gaps > self._age_keepout_arrays[0][np.maximum(np.array(ages_list), 0)]
                 near = np.flatnonzero(~beyond)
                 if near.shape[0]:
                     blocks.append(others_aligned[near, 1:])
@@ -468,27 +478,37 @@ class LocalController:
             "speed_saturation": True,
         }
 
-    def _age_keepouts(self, age: int, reach: float) -> tuple[float, float, float, bool]:
-        """Of another UAV's prediction ``age`` ticks old: the gap beyond which it cannot
-        bind (``reach`` m, the keep-out floor and the uncertainty tube of its staleness), its
-        inflated and its yielded :func:`~swarm_async.safety.keepout_radius` (m) and whether
-        a UAV yields at that age; made once per age (the run's constants only)."""
-        key = (age, reach)
-        cached = self._age_keepout_table.get(key)
-        if cached is not None:
-            return cached
+    def _age_keepout_rows(self, oldest: int) -> tuple[list[float], list[float], list[float],
+                                                       list[bool]]:
+        """The per-age keep-out table of another UAV's prediction, for ages 0 ..
+        at least ``oldest`` ticks (grown when a prediction is older than any before), as
+        lists indexed by the age: the gap beyond which it cannot bind (the reach within the
+        horizon, the keep-out floor and the uncertainty tube of its staleness, m), its
+        inflated and its yielded :func:`~swarm_async.safety.keepout_radius` (m), and whether
+        a UAV yields at that age. The run's constants only: made once per age, not per tick
+        (:attr:`_age_keepout_arrays`: the same as arrays, for the compiled keep-out pass)."""
+        rows = self._age_keepout_lists
+        if oldest < len(rows[0]):
+            return rows
         sc = self.scenario
         safety, limits, ts = sc.safety, sc.mpc.limits, self._ts
         separation = sc.mpc.separation_m
-        staleness = prediction_staleness_s(age, ts)
-        tube = max(safety.uncertainty_max_m, staleness_radius(staleness + ts, limits))
-        cached = self._age_keepout_table[key] = (
-            reach + keepout_floor(separation, safety) + tube,
-            keepout_radius(separation, safety, limits, staleness),
-            keepout_radius(separation, safety, limits, staleness, yields=True, ts=ts),
-            bool(safety.stale_uncertainty and safety.stale_yield and staleness > 0.0),
-        )
-        return cached
+        reach = 2.0 * limits.v_max * self._horizon * ts
+        floor = keepout_floor(separation, safety)
+        for age in range(len(rows[0]), max(2 * oldest, 16) + 1):
+            staleness = prediction_staleness_s(age, ts)
+            tube = max(safety.uncertainty_max_m, staleness_radius(staleness + ts, limits))
+            rows[0].append(reach + floor + tube)
+            rows[1].append(keepout_radius(separation, safety, limits, staleness))
+            rows[2].append(keepout_radius(separation, safety, limits, staleness, yields=True,
+                                          ts=ts))
+            rows[3].append(bool(safety.stale_uncertainty and safety.stale_yield
+                                and staleness > 0.0))
+        self._age_keepout_arrays = (np.array(rows[0], dtype=np.float64),
+                                    np.array(rows[1], dtype=np.float64),
+                                    np.array(rows[2], dtype=np.float64),
+                                    np.array(rows[3], dtype=np.bool_))
+        return rows
 
     def distance_errors(self, obs: Observation, now: Mapping[int, Array] | None = None) -> Array:
         """| |p_i - p_j| - d_ij | per known neighbour at this tick, m; ``now``: the

@@ -81,7 +81,7 @@ class StateRows:
             raise ValueError(f"states must have shape (rows, 4), got {array.shape}")
         if array.shape[0] > MAX_STATE_ROWS:
             raise ValueError(f"at most {MAX_STATE_ROWS} state rows, got {array.shape[0]}")
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise ValueError("states must be finite (no NaN or infinity)")
         array.flags.writeable = False
         self.array: NDArray[np.float64] = array
@@ -435,7 +435,7 @@ def encode_prediction(header: PredictionHeader, states: NDArray[np.float64]) -> 
         raise ValueError(f"states must have shape (rows, 4), got {array.shape}")
     if not 1 <= array.shape[0] <= MAX_STATE_ROWS:
         raise ValueError(f"1 to {MAX_STATE_ROWS} state rows, got {array.shape[0]}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError("states must be finite (no NaN or infinity)")
     text = header.model_dump_json().encode("utf-8")
     return b"".join((

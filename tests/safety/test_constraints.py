@@ -609,3 +609,39 @@ def test_a_fallback_ranks_the_floor_of_the_keepouts_before_their_staleness_infla
     # among candidates that are not the backup no tie is given
     assert fallback_choice(np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.5, 0.4]),
                            np.array([0.0, 3.0, 9.0]), 0) == 0
+
+
+@pytest.mark.parametrize("safety", [dict(), dict(stale_yield=False), dict(stale_uncertainty=False),
+                                    dict(uncertainty_max_m=15.0)])
+def test_the_per_age_keepout_table_holds_keepout_radius_of_each_age(safety: dict) -> None:
+    """The controller's per-age table (made once per run) holds, for every age, what the
+    per-tick code computed: the reach limit, keepout_radius inflated and yielded, and
+    whether that age yields; a partner's radius from it is keepout_radii's."""
+    base = load_scenario(ROOT / "scenarios" / "paper_example3_obstacles.toml")
+    sc = base.model_copy(update={"safety": base.safety.model_copy(update=safety)})
+    ctrl = LocalController(2, sc, np.random.default_rng(1))
+    config, limits, ts = sc.safety, sc.mpc.limits, sc.run.ts_s
+    separation = sc.mpc.separation_m
+    reach_limits, inflated, yielded, yields = ctrl._age_keepout_rows(40)
+    assert len(reach_limits) > 40
+    floor = separation + config.separation_margin_m
+    reach = 2.0 * limits.v_max * sc.mpc.horizon * ts
+    for age in range(41):
+        staleness = prediction_staleness_s(age, ts)
+        tube = max(config.uncertainty_max_m, staleness_radius(staleness + ts, limits))
+        assert reach_limits[age] == reach + floor + tube
+        assert inflated[age] == keepout_radius(separation, config, limits, staleness)
+        assert yielded[age] == keepout_radius(separation, config, limits, staleness,
+                                              yields=True, ts=ts)
+        assert yields[age] == (config.stale_uncertainty and config.stale_yield
+                               and staleness > 0.0)
+    rng = np.random.default_rng(2)
+    for _ in range(100):
+        ages = rng.integers(-1, 12, 3).tolist()
+        gaps = rng.uniform(0.0, 150.0, 3)
+        lower = rng.random(3) < 0.5
+        from_table = [yielded[max(a, 0)] if low and yields[max(a, 0)]
+                      else max(floor, min(inflated[max(a, 0)], g))
+                      for a, g, low in zip(ages, gaps.tolist(), lower.tolist())]
+        assert from_table == keepout_radii(separation, config, limits, ages, gaps, lower,
+                                           ts).tolist()
