@@ -49,7 +49,7 @@ from transport.messages import (
     LinkCounts,
     MessageCountsWire,
     MessageRejected,
-    PredictionHeader,
+    prediction_header,
     PredictionMsg,
     RequestInfo,
     RequestMsg,
@@ -499,7 +499,8 @@ class UavAgent:
         if choice.kind == "prediction":
             # the frame straight from the states array behind the validated header (the
             # bytes of encode(PredictionMsg(...)))
-            payload = encode_prediction(PredictionHeader(
+            # (its parts this agent's validated models: not validated again, prediction_header)
+            payload = encode_prediction(prediction_header(
                 run_id=run_id, sender=me, tick=tick, seq=self._seq,
                 tracker=is_tracker, target=target, obstacles=self.coord.obstacle_infos(),
                 leases=leases, requests=requests, incarnation=self.incarnation,

@@ -444,6 +444,60 @@ def encode_prediction(header: PredictionHeader, states: NDArray[np.float64]) -> 
     ))
 
 
+def _is_count(value: object, least: int) -> bool:
+    """Whether ``value`` is an int (not a bool) of at least ``least``."""
+    return type(value) is int and value >= least
+
+
+def prediction_header(
+    *,
+    run_id: str,
+    sender: int,
+    tick: int,
+    seq: int,
+    tracker: bool,
+    target: TargetInfo | None,
+    obstacles: list[ObstacleInfo],
+    leases: list[LeaseInfo],
+    requests: list[RequestInfo],
+    incarnation: int,
+) -> PredictionHeader:
+    """``PredictionHeader(...)`` of these fields, for a sender holding its parts validated
+    (the target, obstacles, leases and requests as the models themselves): when every
+    value is of the exact type and within the bounds validation would accept and return
+    unchanged, the header is built without validating again (the instance state
+    model_construct sets: the same fields, fields set and JSON); anything else is validated
+    as always (ValidationError). Its receivers validate the frame's header as any."""
+    if (type(run_id) is str and _is_count(sender, 1) and _is_count(tick, 0)
+            and _is_count(seq, 0) and type(tracker) is bool and _is_count(incarnation, 0)
+            and (target is None or type(target) is TargetInfo)
+            and type(obstacles) is list and all(type(o) is ObstacleInfo for o in obstacles)
+            and type(leases) is list and all(type(item) is LeaseInfo for item in leases)
+            and type(requests) is list and all(type(r) is RequestInfo for r in requests)):
+        header = PredictionHeader.__new__(PredictionHeader)
+        _set_attribute(header, "__dict__", {
+            "v": 1, "kind": "prediction", "run_id": run_id, "sender": sender, "seq": seq,
+            "tick": tick, "tracker": tracker, "target": target, "obstacles": list(obstacles),
+            "leases": list(leases), "incarnation": incarnation, "requests": list(requests)})
+        _set_attribute(header, "__pydantic_fields_set__", set(_HEADER_FIELDS_GIVEN))
+        _set_attribute(header, "__pydantic_extra__", None)
+        _set_attribute(header, "__pydantic_private__", None)
+        return header
+    return PredictionHeader(run_id=run_id, sender=sender, tick=tick, seq=seq, tracker=tracker,
+                            target=target, obstacles=obstacles, leases=leases,
+                            requests=requests, incarnation=incarnation)
+
+
+#: the fields :func:`prediction_header` is given (its header's fields set)
+_HEADER_FIELDS_GIVEN = frozenset(("run_id", "sender", "tick", "seq", "tracker", "target",
+                                  "obstacles", "leases", "requests", "incarnation"))
+# the instance state prediction_header sets is all there is: every field, in order
+assert list(PredictionHeader.model_fields) == [
+    "v", "kind", "run_id", "sender", "seq", "tick", "tracker", "target", "obstacles", "leases",
+    "incarnation", "requests"]
+assert not PredictionHeader.__pydantic_post_init__ and not PredictionHeader.__private_attributes__
+
+
 def is_frame(payload: bytes) -> bool:
     return payload[:4] == FRAME_MAGIC
 

@@ -204,3 +204,38 @@ def test_a_decoded_frame_is_the_model_construct_of_its_header() -> None:
     assert message.model_fields_set == reference.model_fields_set
     assert message.__pydantic_extra__ is None and message.__pydantic_private__ is None
     assert message.model_dump_json() == reference.model_dump_json()
+
+
+def test_a_header_of_validated_parts_is_the_validated_header() -> None:
+    """prediction_header builds, from validated parts, the header validation builds (same
+    fields, fields set and JSON), and validates anything else as always."""
+    from pydantic import ValidationError
+
+    from transport.messages import ObstacleInfo, RequestInfo, prediction_header
+
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        fields = dict(
+            run_id="run-" + str(int(rng.integers(100))), sender=int(rng.integers(1, 9)),
+            tick=int(rng.integers(0, 500)), seq=int(rng.integers(0, 500)),
+            tracker=bool(rng.random() < 0.5),
+            target=None if rng.random() < 0.3 else TargetInfo(
+                s=float(rng.normal(0, 1e3)), speed=float(rng.uniform(0, 40)),
+                tick=int(rng.integers(0, 9)), owner=1, epoch=int(rng.integers(0, 3))),
+            obstacles=[ObstacleInfo(id=i, center=(float(rng.normal()), 3.0), radius=10.0,
+                                    safe_distance=5.0) for i in range(1, int(rng.integers(0, 4)) + 1)],
+            leases=[LeaseInfo(lease_id=1, owner=1, holder=2, start=3, end=9, phase="offer")]
+            if rng.random() < 0.3 else [],
+            requests=[RequestInfo(uav=2, seq=int(rng.integers(0, 9)))] if rng.random() < 0.3 else [],
+            incarnation=int(rng.integers(0, 3)))
+        built, validated = prediction_header(**fields), PredictionHeader(**fields)
+        assert built == validated and built.__dict__ == validated.__dict__
+        assert list(built.__dict__) == list(validated.__dict__)
+        assert built.model_fields_set == validated.model_fields_set
+        assert built.model_dump_json() == validated.model_dump_json()
+    # not of the exact types (a numpy bool, a negative seq): validated, as always
+    odd = dict(run_id="r", sender=1, tick=0, seq=0, tracker=np.bool_(True), target=None,
+               obstacles=[], leases=[], requests=[], incarnation=0)
+    assert prediction_header(**odd) == PredictionHeader(**odd)
+    with pytest.raises(ValidationError):
+        prediction_header(**{**odd, "seq": -1})
