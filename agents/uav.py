@@ -50,7 +50,7 @@ from transport.messages import (
     LinkCounts,
     MessageCountsWire,
     MessageRejected,
-    PredictionHeader,
+    prediction_header,
     PredictionMsg,
     RequestInfo,
     RequestMsg,
@@ -429,7 +429,7 @@ class UavAgent:
             solve_ms=decision.solve_ms,
             tracker=is_tracker,
             target=target,
-            on_arc=bool(self.coord.path.is_arc(shown_target.s)),
+            on_arc=self.coord.path.at(shown_target.s)[3],
             distance_to_target=None if guidance is None else guidance.distance,
             desired_distance=None if guidance is None else guidance.desired_distance,
             counters=counters,
@@ -511,7 +511,8 @@ class UavAgent:
         if choice.kind == "prediction":
             # the frame straight from the states array behind the validated header (the
             # bytes of encode(PredictionMsg(...)))
-            payload = encode_prediction(PredictionHeader(
+            # (its parts this agent's validated models: not validated again, prediction_header)
+            payload = encode_prediction(prediction_header(
                 run_id=run_id, sender=me, tick=tick, seq=self._seq,
                 tracker=is_tracker, target=target, obstacles=self.coord.obstacle_infos(),
                 leases=leases, requests=requests, incarnation=self.incarnation,

@@ -81,7 +81,7 @@ class StateRows:
             raise ValueError(f"states must have shape (rows, 4), got {array.shape}")
         if array.shape[0] > MAX_STATE_ROWS:
             raise ValueError(f"at most {MAX_STATE_ROWS} state rows, got {array.shape[0]}")
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise ValueError("states must be finite (no NaN or infinity)")
         array.flags.writeable = False
         self.array: NDArray[np.float64] = array
@@ -435,13 +435,67 @@ def encode_prediction(header: PredictionHeader, states: NDArray[np.float64]) -> 
         raise ValueError(f"states must have shape (rows, 4), got {array.shape}")
     if not 1 <= array.shape[0] <= MAX_STATE_ROWS:
         raise ValueError(f"1 to {MAX_STATE_ROWS} state rows, got {array.shape[0]}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError("states must be finite (no NaN or infinity)")
     text = header.model_dump_json().encode("utf-8")
     return b"".join((
         _FRAME_HEAD.pack(FRAME_MAGIC, FRAME_VERSION, array.shape[0], len(text)),
         text, array.astype("<f8", copy=False).tobytes(),
     ))
+
+
+def _is_count(value: object, least: int) -> bool:
+    """Whether ``value`` is an int (not a bool) of at least ``least``."""
+    return type(value) is int and value >= least
+
+
+def prediction_header(
+    *,
+    run_id: str,
+    sender: int,
+    tick: int,
+    seq: int,
+    tracker: bool,
+    target: TargetInfo | None,
+    obstacles: list[ObstacleInfo],
+    leases: list[LeaseInfo],
+    requests: list[RequestInfo],
+    incarnation: int,
+) -> PredictionHeader:
+    """``PredictionHeader(...)`` of these fields, for a sender holding its parts validated
+    (the target, obstacles, leases and requests as the models themselves): when every
+    value is of the exact type and within the bounds validation would accept and return
+    unchanged, the header is built without validating again (the instance state
+    model_construct sets: the same fields, fields set and JSON); anything else is validated
+    as always (ValidationError). Its receivers validate the frame's header as any."""
+    if (type(run_id) is str and _is_count(sender, 1) and _is_count(tick, 0)
+            and _is_count(seq, 0) and type(tracker) is bool and _is_count(incarnation, 0)
+            and (target is None or type(target) is TargetInfo)
+            and type(obstacles) is list and all(type(o) is ObstacleInfo for o in obstacles)
+            and type(leases) is list and all(type(item) is LeaseInfo for item in leases)
+            and type(requests) is list and all(type(r) is RequestInfo for r in requests)):
+        header = PredictionHeader.__new__(PredictionHeader)
+        _set_attribute(header, "__dict__", {
+            "v": 1, "kind": "prediction", "run_id": run_id, "sender": sender, "seq": seq,
+            "tick": tick, "tracker": tracker, "target": target, "obstacles": list(obstacles),
+            "leases": list(leases), "incarnation": incarnation, "requests": list(requests)})
+        _set_attribute(header, "__pydantic_fields_set__", set(_HEADER_FIELDS_GIVEN))
+        _set_attribute(header, "__pydantic_extra__", None)
+        _set_attribute(header, "__pydantic_private__", None)
+        return header
+    return PredictionHeader(run_id=run_id, sender=sender, tick=tick, seq=seq, tracker=tracker,
+                            target=target, obstacles=obstacles, leases=leases,
+                            requests=requests, incarnation=incarnation)
+
+
+#: the fields :func:`prediction_header` is given (its header's fields set)
+_HEADER_FIELDS_GIVEN = frozenset(("run_id", "sender", "tick", "seq", "tracker", "target",
+                                  "obstacles", "leases", "requests", "incarnation"))
+# the instance state prediction_header sets is all there is: every field, in order
+assert list(PredictionHeader.model_fields) == [
+    "v", "kind", "run_id", "sender", "seq", "tick", "tracker", "target", "obstacles", "leases",
+    "incarnation", "requests"]
+assert not PredictionHeader.__pydantic_post_init__ and not PredictionHeader.__private_attributes__
 
 
 def is_frame(payload: bytes) -> bool:
@@ -490,9 +544,28 @@ def decode_frame(payload: bytes, key: str) -> PredictionMsg:
                                          offset=body).reshape(rows, 4))
     except ValueError as exc:
         raise MessageRejected("malformed", f"states: {exc} on {key}") from None
-    fields = {name: getattr(header, name) for name in PredictionHeader.model_fields}
-    return PredictionMsg.model_construct(  # every field validated above
-        _fields_set=header.model_fields_set | {"states"}, **fields, states=states)
+    fields = dict(header.__dict__)  # every field of the header, validated above
+    fields["states"] = states
+    return _constructed_prediction(fields, header.model_fields_set | {"states"})
+
+
+def _constructed_prediction(fields: dict[str, Any], fields_set: set[str]) -> PredictionMsg:
+    """``PredictionMsg.model_construct(_fields_set=fields_set, **fields)`` for ``fields``
+    naming every field (validated already): the instance state model_construct sets (no
+    post-init, private attributes nor extras on this model), without its loop over the
+    fields' aliases and defaults."""
+    message = PredictionMsg.__new__(PredictionMsg)
+    _set_attribute(message, "__dict__", fields)
+    _set_attribute(message, "__pydantic_fields_set__", fields_set)
+    _set_attribute(message, "__pydantic_extra__", None)
+    _set_attribute(message, "__pydantic_private__", None)
+    return message
+
+
+_set_attribute = object.__setattr__
+# what _constructed_prediction leaves out must not be there
+assert not PredictionMsg.__pydantic_post_init__ and not PredictionMsg.__private_attributes__
+assert PredictionMsg.model_config.get("extra") != "allow"
 
 
 #: decoded prediction frames kept (:func:`decoded_frame`): a few ticks of a 1,000-UAV swarm
