@@ -416,19 +416,36 @@ class LocalController:
         # an other UAV's prediction (its intent) only while that plan still reaches this
         # tick (expired: it says nothing of where the UAV is or means to go; its sensed
         # state, within traffic range, is kept below)
-        other_ids = [j for j in sorted(obs.others)
-                     if j not in self.edges and obs.others[j].reaches(obs.tick)]
+        # (N - 1 - partners of them per UAV-tick: NeighbourPrediction.reaches, the ages and
+        # the shape test in one pass)
+        tick, edges, heard = obs.tick, self.edges, obs.others
+        other_ids: list[int] = []
+        predictions: list[NeighbourPrediction] = []
+        ages_list: list[int] = []
+        rows: tuple[int, ...] | None = None
+        same_shape = True
+        for j in sorted(heard):
+            if j in edges:
+                continue
+            prediction = heard[j]
+            shape = prediction.states.shape
+            age = tick - prediction.tick
+            if age < shape[0]:  # prediction.reaches(tick)
+                other_ids.append(j)
+                predictions.append(prediction)
+                ages_list.append(age)
+                if rows is None:
+                    rows = shape
+                elif shape != rows:
+                    same_shape = False
         if other_ids:
             # every other UAV at this tick and over the horizon, aligned at once (states_at's
             # numbers); its gap now, and the reach test per age (staleness) of prediction
-            predictions = [obs.others[j] for j in other_ids]
             floor = keepout_floor(separation, safety)
-            ages_list = [obs.tick - p.tick for p in predictions]
             # what depends on the age alone (the reach limit, the inflated and the yielded
             # radius, whether that age yields), indexed by the age itself
             self._age_keepout_rows(max(ages_list))
-            rows = predictions[0].states.shape
-            if all(p.states.shape == rows for p in predictions):
+            if same_shape:
                 # the alignment, gaps, reach test and keepout_radius of each at once, compiled
                 table = self._age_keepout_arrays
                 base = min(ages_list)
@@ -438,7 +455,7 @@ class LocalController:
                              table[3][rows_from])
                 positions, kept_radii = reachable_keepouts(
                     np.array([p.states for p in predictions], dtype=np.float64),
-                    np.array([p.tick for p in predictions], dtype=np.int64),
+                    tick - np.array(ages_list, dtype=np.int64),  # each prediction's tick
                     np.array(other_ids) < self.uav, int(obs.tick), horizon + 1, float(ts),
                     np.ascontiguousarray(here, dtype=np.float64), min(base, 0), table[0],
                     table[1], table[2], table[3], float(floor))
