@@ -45,8 +45,12 @@ from transport.messages import (MessageRejected, PredictionMsg, StateRows, decod
 class Forger:
     """Forges the victim's predictions (module docstring) on ``transport``."""
 
-    def __init__(self, transport: Transport, *, victim: int = 1, target: int = 2) -> None:
+    def __init__(self, transport: Transport, *, victim: int = 1, target: int = 2,
+                 progress: IO[str] | None = None) -> None:
+        """``progress``: a line ``<time.monotonic()> <rounds so far>`` after each round
+        (flushed), so that an observer can tell how many it answered by a time of its own."""
         self.transport = transport
+        self.progress = progress
         self.victim = victim
         self.target = target
         self.target_state: tuple[float, ...] | None = None
@@ -91,6 +95,9 @@ class Forger:
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
         self.published += len(copies)
+        if self.progress is not None:
+            self.progress.write(f"{time.monotonic():.6f} {self.rounds}\n")
+            self.progress.flush()
 
     async def drain(self) -> None:
         await asyncio.gather(*self._tasks, return_exceptions=True)
@@ -171,11 +178,12 @@ async def _forge_main(args: argparse.Namespace) -> None:
     stop = stop_on_signals()
     session = await open_client(args.connect, 30.0)
     try:
-        forger = Forger(session, victim=args.victim, target=args.target)
-        await forger.start()
-        print("subscribed", flush=True)
-        await stop.wait()
-        await forger.drain()
+        with open(args.progress, "w") if args.progress else contextlib.nullcontext() as log:
+            forger = Forger(session, victim=args.victim, target=args.target, progress=log)
+            await forger.start()
+            print("subscribed", flush=True)
+            await stop.wait()
+            await forger.drain()
         print(json.dumps({"rounds": forger.rounds, "published": forger.published}), flush=True)
     finally:
         await session.close()
@@ -188,6 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--connect", action="append", required=True)
     g.add_argument("--victim", type=int, default=1)
     g.add_argument("--target", type=int, default=2)
+    g.add_argument("--progress", type=Path, help="file for a line per round: time, rounds")
     f = sub.add_parser("flood")
     f.add_argument("--connect", action="append", required=True)
     f.add_argument("--key", required=True)

@@ -112,6 +112,7 @@ async def test_forging_client_against_a_zenoh_run_changes_nothing(
     async with asyncio.timeout(120):
         attacked = await attacked_run(sc, tmp_path / "attacked", forge)
     assert forger is not None
+    in_flight = forger.rounds  # answered while the run flew (it answers more after)
     assert not attacked.interrupted
     assert forger.rounds >= sc.run.ticks - 3, "the forger heard too little to test anything"
     assert_same_flight(clean_flight, tmp_path / "attacked")
@@ -121,7 +122,7 @@ async def test_forging_client_against_a_zenoh_run_changes_nothing(
         if uav != victim:
             # every forged copy heard before its last answer: 4 a round, the last rounds
             # (answered after the final ticks, LATE_ROUNDS) maybe not
-            low = 4 * (forger.rounds - LATE_ROUNDS)
+            low = 4 * (in_flight - LATE_ROUNDS)
             assert low <= rejected[uav] <= forger.published, (uav, rejected)
         else:
             assert rejected[uav] == 0, (uav, rejected)
@@ -200,6 +201,7 @@ async def test_forging_client_and_an_impostor_against_launch_change_nothing(
             await intruder.subscribe_liveliness("swarm/*/alive/world", on_world)
             task = asyncio.create_task(impostor())
             outcome = await launch(sc, tmp_path / "attacked", EXAMPLE1)
+            in_flight = forger.rounds  # answered while the run flew (it answers more after)
             await task
             await forger.drain()
         finally:
@@ -219,8 +221,8 @@ async def test_forging_client_and_an_impostor_against_launch_change_nothing(
     rejected = rejected_by_uav(tmp_path / "attacked")
     for uav in sc.uav_ids:
         if uav != 1:
-            low = 4 * (forger.rounds - LATE_ROUNDS)
-            assert low <= rejected[uav] <= forger.published, (uav, rejected)
+            low = 4 * (in_flight - LATE_ROUNDS)
+            assert low <= rejected[uav] <= forger.published, (uav, rejected, in_flight)
     assert set(transport_reasons(tmp_path / "attacked")) == {"unauthenticated", "replay"}
 
 

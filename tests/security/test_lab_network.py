@@ -10,6 +10,7 @@ import json
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -18,7 +19,7 @@ from tests.agents.conftest import CLI, EXAMPLE1, cli_env, summary_of, without_co
 from tests.hosts.conftest import wait_for
 from tests.hosts.test_namespaces import PORT, finish, hosts, log  # noqa: F401 (fixture)
 from tests.hosts.netns import NamespaceHosts
-from tests.security.conftest import FLIGHT_S, LATE_ROUNDS
+from tests.security.conftest import FLIGHT_S, LATE_ROUNDS, forger_rounds_by
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -41,8 +42,9 @@ def test_a_forging_client_on_a_three_host_network_changes_nothing(
         return hosts.popen(k, cmd, log=logs / f"{name}.log", env=env, cwd=logs)
 
     start(0, "router", [str(CLI), "router", "--listen", router])
+    progress = logs / "forger.progress"
     intruder = start(2, "intruder", [sys.executable, "-m", "tests.security.intruder", "forge",
-                                     "--connect", router])
+                                     "--connect", router, "--progress", str(progress)])
     wait_for("the intruder", lambda: "subscribed" in log(logs, "intruder"), 60)
     out = tmp_path / "hosts"
     world = start(0, "world", [str(CLI), "world", str(EXAMPLE1), "--connect", router, "--out",
@@ -52,6 +54,7 @@ def test_a_forging_client_on_a_three_host_network_changes_nothing(
             start(2, "uav-b", [str(CLI), "uav", str(EXAMPLE1), "--connect", router,
                                "--ids", "3", *opts])]
     assert finish(world, 120, logs, "world") == 0, log(logs, "world")
+    world_done = time.monotonic()  # the same clock as the forger's, on every namespace host
     for proc, name in zip(uavs, ("uav-a", "uav-b")):
         assert finish(proc, 30, logs, name) == 0, log(logs, name)
     intruder.send_signal(signal.SIGTERM)
@@ -61,10 +64,10 @@ def test_a_forging_client_on_a_three_host_network_changes_nothing(
     assert counts["rounds"] >= s.ticks - 3, counts
     assert without_columns(out / "trajectory.csv", "msg_rejected") == without_columns(
         clean_flight / "trajectory.csv", "msg_rejected")
+    in_flight = forger_rounds_by(progress, world_done)  # answered while the run flew
     for uav, u in s.uavs.items():
         if uav != "1":
-            rounds = counts["rounds"]
-            assert 4 * (rounds - LATE_ROUNDS) <= u.messages.rejected <= counts["published"], (
-                uav, u.messages, counts)
+            assert 4 * (in_flight - LATE_ROUNDS) <= u.messages.rejected <= counts["published"], (
+                uav, u.messages, counts, in_flight)
         else:
             assert u.messages.rejected == 0
