@@ -118,6 +118,7 @@ class ReceiptHub:
         self._key_arrivals: dict[str, int] = {}  # key -> messages taken in on it
         self._release_ticks: list[int] = []  # the ticks of _due, ascending
         self._subs: dict[str, Subscription] = {}  # key -> the hub's one subscription
+        self._subscribing: set[str] = set()  # keys whose subscription is being declared
         # key -> its receivers (by id, in registration order: a dict leaves one in O(1))
         self._by_key: dict[str, dict[int, HubReceiver]] = {}
         self._receivers: dict[int, HubReceiver] = {}
@@ -144,15 +145,25 @@ class ReceiptHub:
         with self._rejected_lock:  # what was dropped before it came is not its own
             receiver.rejected_before = {key: dict(self._rejected[key])
                                         for key in receiver.keys if key in self._rejected}
+        # every key taken for this receiver before the first await: a receiver registering
+        # meanwhile (agents of a process start together) neither subscribes a key again
+        # nor misses one
+        new_keys = []
         for key in receiver.keys:
             self._by_key.setdefault(key, {})[id(receiver)] = receiver
-            if key not in self._subs:
-                layer = self._inner
-                if self._checked is not None:
-                    layer = self._checked(self._inner)
-                    self._key_layers.append(layer)
-                    layer.watch_rejections(functools.partial(self._on_rejected, key))
+            if key not in self._subs and key not in self._subscribing:
+                self._subscribing.add(key)
+                new_keys.append(key)
+        for key in new_keys:
+            layer = self._inner
+            if self._checked is not None:
+                layer = self._checked(self._inner)
+                self._key_layers.append(layer)
+                layer.watch_rejections(functools.partial(self._on_rejected, key))
+            try:
                 self._subs[key] = await layer.subscribe(key, self._on_arrival)
+            finally:
+                self._subscribing.discard(key)
 
     def _on_rejected(self, key: str, reason: str) -> None:
         """A checking layer dropped a message on ``key`` (any thread)."""

@@ -201,3 +201,26 @@ async def test_what_the_hubs_checks_drop_is_counted_for_each_receiver_as_its_own
         await drain()
         assert late.rejected_counts() == {"unauthenticated": 1}
         assert with_hub.rejected_counts() == alone.rejected_counts() == {"unauthenticated": 7}
+
+
+class _SlowSubscribe(MemoryTransport):
+    """A memory transport whose subscribe yields to the loop first, as a Zenoh one does."""
+
+    async def subscribe(self, key_expr, callback):  # type: ignore[no-untyped-def, override]
+        await asyncio.sleep(0)
+        return await super().subscribe(key_expr, callback)
+
+
+async def test_receivers_registering_at_once_share_one_subscription_per_key() -> None:
+    async with asyncio.timeout(10):
+        bus = MemoryBus()
+        policy = plain_policy()
+        hub = ReceiptHub(_SlowSubscribe(bus), policy)
+        receivers = [Receiver(bus, policy, i, hub) for i in UAVS]
+        await asyncio.gather(*(r.subscribe() for r in receivers))
+        assert len(bus._subs) == len(UAVS)  # not one per receiver that raced for a key
+        await MemoryTransport(bus).publish(prediction_key(RUN, 1), b"once", sent_tick=0)
+        await drain()
+        for r in receivers:
+            r.transport.advance_to(1)
+    assert [r.batches for r in receivers] == [[1], [], [1], [1], [1]]
