@@ -19,10 +19,10 @@ import numpy as np
 from pydantic import ValidationError
 
 from agents.coordination import Coordination
-from agents.receipts import heard
+from agents.receipts import Board, ReleaseDigest, board_of, heard
 from agents.roles import agent_role
 from swarm_async.build import agent_rng
-from swarm_async.controller import Decision, Observation
+from swarm_async.controller import Decision, Observation, OthersTable
 from swarm_async.controllers import make_controller
 from swarm_async.publish import (
     LastPublished,
@@ -63,6 +63,7 @@ from transport.messages import (
     encode_prediction,
     encode_validated,
 )
+from transport.receipt_hub import ReleasedBatch
 
 #: TrafficCountsWire field prefix of each kind of message a UAV broadcasts
 _TRAFFIC_NAME: dict[type, str] = {PredictionMsg: "prediction", HeartbeatMsg: "heartbeat", RequestMsg: "request",
@@ -119,6 +120,12 @@ class UavAgent:
         self.other_ids = [j for j in scenario.uav_ids if j != uav and j not in self.neighbour_ids]
         self._other_set = frozenset(self.other_ids)
         self._neighbour_set = frozenset(self.neighbour_ids)
+        # the UAVs whose predictions are not this UAV's others: itself and its neighbours
+        self._not_others = (self.uav, *self.neighbour_ids)
+        # the index of the next release of the process's board this agent takes (None: it
+        # has taken something else, so the board's verdicts are not its own)
+        self._board_next: int | None = 0
+        self._board: Board | None = None  # the board of the releases it takes
         self.coord = Coordination.of(scenario, uav)
         if join_target is not None:
             self.coord._consider_target(join_target)
@@ -213,6 +220,87 @@ class UavAgent:
         heartbeats, requests and lockstep markers (swarm_async/publish.py), a tick's worth
         at a time (the transport's batches), in the order they were released."""
         with stage("receive_decode"):
+            digest = self._board_digest(deliveries)
+            if digest is not None and digest.only_predictions:
+                self._take_digest(deliveries, digest)
+                return
+            self._receive_each(deliveries)
+
+    def _board_digest(self, deliveries: Sequence[Delivery]) -> ReleaseDigest | None:
+        """The process's digest of ``deliveries`` when this agent holds what the board held
+        before it (agents.receipts.Board; then the digest's verdicts are this agent's),
+        None otherwise (and from then on)."""
+        expected = self._board_next
+        if expected is None:
+            return None
+        release = deliveries.release if isinstance(deliveries, ReleasedBatch) else None
+        board = None if release is None else board_of(release, self.run_id, self.max_bytes,
+                                                       self._horizon)
+        digest = None if board is None or release is None else board.digest(release)
+        if digest is None or board is None or release is None:
+            self._board_next = None
+            return None
+        # this agent's batch is the release less the copies on its own key (it listens to
+        # every other UAV), and it took the board's releases before, or only ones of its own
+        if (len(deliveries) != len(release.deliveries) - digest.on_key.get(self.uav, 0)
+                or (expected != digest.index
+                    and not board.skipped_only(expected, digest.index, self.uav))):
+            self._board_next = None
+            return None
+        self._board_next = digest.index + 1
+        self._board = board
+        return digest
+
+    def _others_table(self) -> OthersTable | None:
+        """The others as the board's table, when what this agent holds is what the board
+        holds now (it took the board's last release), else None."""
+        board = self._board
+        if board is None or self._board_next is None or self._board_next != board.taken:
+            return None
+        return board.table(self._not_others)
+
+    def _take_digest(self, deliveries: Sequence[Delivery], digest: ReleaseDigest) -> None:
+        """:meth:`_receive_each` of a release of checked predictions only, from the board's
+        digest: the other UAVs' newest predictions taken in at once, counted as each would
+        have been; the neighbours' (and nothing of this UAV's own) one by one."""
+        coord, counters, traffic = self.coord, self.counters, self.traffic
+        by_sender = digest.by_sender
+        count, newer, payload_bytes = digest.count, digest.newer, digest.payload_bytes
+        limit = self._last_tick - self._horizon  # a tick below it: aged (_note_aged's)
+        aged = digest.aged(limit)
+        excluded = [j for j in self._not_others if j in by_sender]
+        for j in excluded:
+            items = by_sender[j]
+            count -= items.count
+            newer -= items.newer
+            payload_bytes -= items.payload_bytes
+            aged -= sum(1 for t in items.ticks if t < limit)
+        coord.others.update(digest.newest_predictions)
+        coord.other_order.update(digest.newest_orders)
+        for j in excluded:
+            if j in digest.newest_orders:  # never one of this UAV's others
+                del coord.others[j]
+                del coord.other_order[j]
+        counters.aged += aged
+        traffic["predictions_received"] += count
+        traffic["prediction_bytes_received"] += payload_bytes
+        counters.received += newer
+        counters.stale += count - newer
+        assert isinstance(deliveries, ReleasedBatch)
+        release = deliveries.release
+        run_id, max_bytes, horizon = self.run_id, self.max_bytes, self._horizon
+        for j in excluded:
+            if j == self.uav:
+                continue
+            for position in by_sender[j].positions:  # a neighbour's, as _receive_each would
+                delivery = release.deliveries[position]
+                said = heard(delivery, run_id, max_bytes, horizon)
+                assert said.message is not None
+                self._receive_broadcast(said.message, len(delivery.payload))
+
+    def _receive_each(self, deliveries: Sequence[Delivery]) -> None:
+        """:meth:`_on_predictions` one delivery at a time."""
+        if True:
             run_id, max_bytes, horizon = self.run_id, self.max_bytes, self._horizon
             others, counters, traffic = self._other_set, self.counters, self.traffic
             receive_other = self.coord.receive_other
@@ -386,6 +474,7 @@ class UavAgent:
             is_tracker=is_tracker,
             obstacles=tuple(self.coord.obstacles.values()),
             others=dict(self.coord.others),
+            others_table=self._others_table(),
             traffic={**{t.uav: np.asarray(t.state, dtype=float) for t in msg.traffic},
                      **lost_traffic},
             new_obstacle=bool(new_obstacles),

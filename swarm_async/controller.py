@@ -109,6 +109,19 @@ class StoredPlan:
 
 
 @dataclass(frozen=True)
+class OthersTable:
+    """Every UAV's newest prediction as arrays: ``ids`` (K,) ascending, each prediction's
+    tick ``ticks`` (K,) and its states ``states`` (K, M, 4), all of one length M; the UAV
+    that reads it skips the ids in ``exclude`` (its own and its neighbours': what are not its
+    others). Read only (shared by the UAVs of a process)."""
+
+    ids: NDArray[np.int64]
+    ticks: NDArray[np.int64]
+    states: Array
+    exclude: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
 class Observation:
     """What UAV ``uav`` knows at tick ``tick``."""
 
@@ -126,6 +139,9 @@ class Observation:
     tracker_changed: bool = False
     # the detours of ``path``, each with the path it cut (formation.heading_on_detour)
     detours: Sequence[DetourHeading] = ()
+    # ``others`` as arrays, when the receiving side has them: the same predictions (the
+    # table's ids less its ``exclude``); None: read ``others``
+    others_table: OthersTable | None = None
 
 
 @dataclass(frozen=True)
@@ -419,6 +435,35 @@ class LocalController:
         # (N - 1 - partners of them per UAV-tick: NeighbourPrediction.reaches, the ages and
         # the shape test in one pass)
         tick, edges, heard = obs.tick, self.edges, obs.others
+        others_table = obs.others_table
+        if others_table is not None:
+            # the same selection from the arrays: no edge, none excluded, still reaching
+            ages_all = tick - others_table.ticks
+            chosen = ages_all < others_table.states.shape[1]
+            for j in (*others_table.exclude, *self._edge_ids):
+                position = int(np.searchsorted(others_table.ids, j))
+                if position < others_table.ids.shape[0] and others_table.ids[position] == j:
+                    chosen[position] = False
+            picked = np.flatnonzero(chosen)
+            if picked.shape[0]:
+                picked_ages = ages_all[picked]
+                floor = keepout_floor(separation, safety)
+                self._age_keepout_rows(int(picked_ages.max()))
+                arrays = self._age_keepout_arrays
+                base = int(picked_ages.min())
+                if base < 0:  # predictions from later ticks: rows from age base on, as age 0
+                    rows_from = np.maximum(np.arange(base, int(picked_ages.max()) + 1), 0)
+                    arrays = (arrays[0][rows_from], arrays[1][rows_from], arrays[2][rows_from],
+                              arrays[3][rows_from])
+                positions, kept_radii = reachable_keepouts(
+                    others_table.states[picked], others_table.ticks[picked], others_table.ids[picked] < self.uav,
+                    int(obs.tick), horizon + 1, float(ts),
+                    np.ascontiguousarray(here, dtype=np.float64), min(base, 0), arrays[0],
+                    arrays[1], arrays[2], arrays[3], float(floor))
+                if kept_radii.shape[0]:
+                    blocks.append(positions)
+                    radii.append(kept_radii)
+            heard = {}  # taken from the table
         other_ids: list[int] = []
         predictions: list[NeighbourPrediction] = []
         ages_list: list[int] = []

@@ -68,10 +68,13 @@ def guidance_law(
     # one evaluation of the path at the target: position, heading, on-arc flag (the numbers
     # of path.position, path.tangent and path.is_arc)
     x, y, psi, on_arc = path.at(target.s)
-    offset = np.array([x - float(tracker_position[0]), y - float(tracker_position[1])])
-    tangent = np.array([np.cos(psi), np.sin(psi)])
-    along = float(np.dot(offset, tangent))
-    across = abs(float(offset[0] * tangent[1] - offset[1] * tangent[0]))
+    # plain arithmetic on the numbers numpy.dot and the cross product take (numpy.dot
+    # releases the GIL, and on a loop thread beside busy solver threads getting it back
+    # cost ~1.6 ms a call)
+    offset_x, offset_y = x - float(tracker_position[0]), y - float(tracker_position[1])
+    tangent_x, tangent_y = float(np.cos(psi)), float(np.sin(psi))
+    along = offset_x * tangent_x + offset_y * tangent_y
+    across = abs(offset_x * tangent_y - offset_y * tangent_x)
     # the Euclidean distance while the target is ahead (the paper's S); behind the tracker
     # (a handover can leave it there) S decreases on through zero, continuously, so the law
     # moves the target ahead instead of slowing target and tracker down to v_min together

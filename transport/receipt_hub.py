@@ -26,6 +26,11 @@ differ only for a message published before and still on its way when a receiver 
 In a lockstep run nothing is on its way then (agents subscribe before tick 0, and a
 restarted one before the world sends the tick it rejoins at, when every message of the
 previous tick has been delivered). Moves bytes only.
+
+A take that releases one tick of copies, all of them for every receiver on their keys, is
+handed over as a :class:`ReleasedBatch`: the receiver's copies, and the
+:class:`SharedRelease` they come from (the same object at every receiver of the process),
+so that a consumer may work out once per process what the copies of a tick say together.
 """
 
 from __future__ import annotations
@@ -39,7 +44,30 @@ from typing import Protocol
 from transport.base import Delivery, Subscription, Transport
 from transport.keys import sender_of
 
-__all__ = ["LinkDelays", "ReceiptHub", "HubReceiver"]
+__all__ = ["LinkDelays", "ReceiptHub", "HubReceiver", "ReleasedBatch", "SharedRelease"]
+
+
+class SharedRelease:
+    """The copies a hub released at tick ``tick`` for every receiver listening on their
+    keys, in release order: one object, shared by every receiver of the hub (``stream``)
+    that takes them. A receiver's batch holds those of them on its keys."""
+
+    __slots__ = ("stream", "tick", "deliveries", "__weakref__")
+
+    def __init__(self, stream: object, tick: int, deliveries: tuple[Delivery, ...]) -> None:
+        self.stream = stream
+        self.tick = tick
+        self.deliveries = deliveries
+
+
+class ReleasedBatch(list[Delivery]):
+    """A receiver's copies of one :class:`SharedRelease` (those on its keys, in order)."""
+
+    __slots__ = ("release",)
+
+    def __init__(self, deliveries: list[Delivery], release: SharedRelease) -> None:
+        super().__init__(deliveries)
+        self.release = release
 
 
 class LinkDelays(Protocol):
@@ -123,6 +151,9 @@ class ReceiptHub:
         self._by_key: dict[str, dict[int, HubReceiver]] = {}
         self._receivers: dict[int, HubReceiver] = {}
         self._latest_now: int | None = None  # the most advanced receiver's tick gate
+        # release tick -> (its copies as first taken, entries then) or None: not shared (a
+        # copy for one receiver alone in it, or one added after it was first taken)
+        self._shared: dict[int, tuple[SharedRelease, int] | None] = {}
 
     @staticmethod
     def serves(policy: LinkDelays) -> bool:
@@ -282,10 +313,31 @@ class ReceiptHub:
             out += [delivery for number, key, _, delivery, target in self._due[release]
                     if number >= since and (target is receiver if target is not None
                                             else key in keys)]
+        if stop - start == 1 and out:  # one tick's copies: shared, if all are for everyone
+            shared = self._shared_release(ticks[start])
+            if shared is not None and since <= self._due[ticks[start]][0][0]:
+                out = ReleasedBatch(out, shared)
         self._takes += 1
         if self._takes >= len(self._receivers):  # about once a round of every receiver
             self._forget_released()
         return out
+
+    def _shared_release(self, release: int) -> SharedRelease | None:
+        """The copies due at ``release`` as one :class:`SharedRelease`, made at its first
+        take; None if one is for a single receiver or was queued after that take."""
+        entries = self._due[release]
+        if release in self._shared:
+            known = self._shared[release]
+            if known is None or known[1] == len(entries):
+                return None if known is None else known[0]
+            self._shared[release] = None
+            return None
+        if any(target is not None for *_, target in entries):
+            self._shared[release] = None
+            return None
+        shared = SharedRelease(self, release, tuple(entry[3] for entry in entries))
+        self._shared[release] = (shared, len(entries))
+        return shared
 
     def link_counts(self, receiver: HubReceiver) -> dict[int, tuple[int, int, int]]:
         """Per sender: ``(arrived, delivered, late)`` copies of ``receiver`` (none is lost:
@@ -322,6 +374,7 @@ class ReceiptHub:
         self._takes = 0
         if not self._receivers:
             self._due.clear()
+            self._shared.clear()
             self._release_ticks.clear()
             return
         gates = [r.now for r in self._receivers.values() if r.now is not None]
@@ -332,6 +385,7 @@ class ReceiptHub:
         if cut:
             for release in self._release_ticks[:cut]:
                 del self._due[release]
+                self._shared.pop(release, None)
             del self._release_ticks[:cut]
 
     async def close(self) -> None:

@@ -22,7 +22,7 @@ from transport import (
 from transport.auth import AuthenticatedTransport, RunKey, Signer
 from transport.base import Transport
 from transport.impairments import LinkWindow
-from transport.receipt_hub import ReceiptHub
+from transport.receipt_hub import ReceiptHub, ReleasedBatch
 
 RUN = "hub"
 UAVS = range(5)
@@ -136,6 +136,40 @@ async def test_a_tick_gate_hands_over_its_copies_in_one_batch() -> None:
         receiver.transport.advance_to(0)
         receiver.transport.advance_to(1)
     assert receiver.batches == [4]
+
+
+async def test_a_ticks_copies_for_everyone_come_as_one_release_shared_by_every_receiver(
+) -> None:
+    async with asyncio.timeout(10):
+        bus = MemoryBus()
+        policy = plain_policy()
+        hub = ReceiptHub(MemoryTransport(bus), policy)
+        got: dict[int, list[Sequence[Delivery]]] = {i: [] for i in (0, 1)}
+        transports = {i: ImpairedTransport(MemoryTransport(bus), policy, i, hub=hub)
+                      for i in (0, 1)}
+        for i, t in transports.items():
+            t.advance_to(0)
+            await t.subscribe_batches([prediction_key(RUN, j) for j in UAVS if j != i],
+                                      got[i].append)
+        for j in UAVS:
+            await MemoryTransport(bus).publish(prediction_key(RUN, j), bytes([j]), sent_tick=0)
+        await drain()
+        for t in transports.values():
+            t.advance_to(1)
+        # a copy due at a tick a receiver has passed: placed for each receiver alone
+        transports[0].advance_to(3)
+        await MemoryTransport(bus).publish(prediction_key(RUN, 4), b"late", sent_tick=1)
+        await drain()
+        transports[1].advance_to(3)
+    first = {i: batches[0] for i, batches in got.items()}
+    assert all(isinstance(b, ReleasedBatch) for b in first.values())
+    shared = first[0].release  # type: ignore[attr-defined]
+    assert first[1].release is shared  # type: ignore[attr-defined]
+    assert [d.payload for d in shared.deliveries] == [bytes([j]) for j in UAVS]
+    assert [d.payload for d in first[0]] == [bytes([j]) for j in UAVS if j != 0]
+    assert [d.payload for d in first[1]] == [bytes([j]) for j in UAVS if j != 1]
+    late = [b for batches in got.values() for b in batches[1:]]
+    assert late and not any(isinstance(b, ReleasedBatch) for b in late)
 
 
 async def test_the_hub_takes_each_message_in_once_for_every_receiver() -> None:
