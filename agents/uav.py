@@ -12,7 +12,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,6 +133,8 @@ class UavAgent:
         self.rejections: list[str] = []
         # newest tick whose prediction reached this host from each UAV (pre-impairment)
         self.arrived: dict[int, int] = {j: -1 for j in [*self.neighbour_ids, *self.other_ids]}
+        self._heard_keys = [prediction_key(self.run_id, j) for j in self.arrived]
+        self._arrivals_view: Mapping[str, int] | None = None  # the process's, when shared
         self._states: asyncio.Queue[StateMsg | ByeMsg] = asyncio.Queue()
         self._arrival = asyncio.Event()
         self._waiting = False  # in the lockstep wait: an arrival sets _arrival
@@ -379,6 +381,9 @@ class UavAgent:
         subs.append(await t.subscribe_batches(
             [prediction_key(self.run_id, j) for j in [*self.neighbour_ids, *self.other_ids]],
             self._on_predictions))
+        # the process's table of the newest arrivals, when it keeps one for this agent:
+        # read at the lockstep wait instead of a notice per arrival here
+        self._arrivals_view = t.shared_arrivals()
         role = agent_role(self.uav, self.incarnation)
         token = await t.declare_liveliness(liveliness_key(self.run_id, role))
         self.ready.set()
@@ -415,6 +420,26 @@ class UavAgent:
         # woken by SIGCONT has not yet taken in the predictions queued while it was stopped,
         # which an agent paused in one process took in as they came
         since = tick - 1 if self._handled_tick < 0 else min(tick - 1, self._handled_tick)
+        view = self._arrivals_view
+        if view is not None:  # the same test on the process's table (key -> newest)
+            newest = view.get
+            expected_keys = [k for k in self._heard_keys if newest(k, -1) >= since - 1]
+            if not any(newest(k, -1) < tick - 1 for k in expected_keys):
+                return
+            self.transport.nudge_on_arrival(self._arrival.set)
+            try:
+                while any(newest(k, -1) < tick - 1 for k in expected_keys):
+                    remaining = deadline - loop.time()
+                    if remaining <= 0:
+                        return
+                    self._arrival.clear()
+                    try:
+                        await asyncio.wait_for(self._arrival.wait(), remaining)
+                    except TimeoutError:
+                        return
+            finally:
+                self.transport.nudge_on_arrival(None)
+            return
         expected = [j for j, n in self.arrived.items() if n >= since - 1]
         while any(self.arrived[j] < tick - 1 for j in expected):
             remaining = deadline - loop.time()

@@ -253,6 +253,20 @@ class Transport(ABC):
         held or delivered. Default: right after each delivery (arrival is delivery)."""
         self._arrival_watchers = (*self._arrival_watchers, callback)
 
+    def shared_arrivals(self) -> Mapping[str, int] | None:
+        """Instead of :meth:`watch_arrivals` notices from now on: a live, read-only view of
+        ``key -> newest sent tick`` of the messages that reached this endpoint on the UAV
+        keys it subscribed (the newest its watchers would have been told of; it may hold
+        other keys too), when the
+        transport keeps one shared by several receivers; its watchers are then no longer
+        called (:meth:`nudge_on_arrival` tells of new arrivals). None: it keeps none, the
+        watchers go on being called. Default: None."""
+        return None
+
+    def nudge_on_arrival(self, callback: Callable[[], None] | None) -> None:
+        """With :meth:`shared_arrivals`: call ``callback()`` at each arrival from now on
+        (None: stop). Default: nothing (no view, so nothing to tell)."""
+
     def link_counters(self) -> dict[int, LinkCounters]:
         """Snapshot ``sender -> LinkCounters`` of the links this receiver counts. Default:
         none (a plain transport counts nothing per link)."""

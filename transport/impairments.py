@@ -485,6 +485,9 @@ class ImpairedTransport(Transport):
         # every one ever made (their counts stay, as a closed subscription's links' do)
         self._hub_receivers: list[tuple[HubReceiver, _ImpairedSubscription]] = []
         self._hub_counted: list[HubReceiver] = []
+        # own subscriptions that may take in other UAVs' keys (their arrivals told here)
+        self._own_uav_subscriptions = 0
+        self._view_receivers: list[HubReceiver] = []  # those reading the hub's view
         self._inner = inner
         self._policy = policy
         self._receiver = int(receiver)
@@ -560,6 +563,34 @@ class ImpairedTransport(Transport):
     def counters(self) -> dict[int, LinkCounters]:
         """:meth:`link_counters` as a property."""
         return self.link_counters()
+
+    def _note_own_subscription(self, key_exprs: Sequence[str]) -> None:
+        """Count a subscription of its own that may take in another UAV's key (a wildcard,
+        or another UAV's key): its arrivals are told to the watchers here, not the hub."""
+        if any("*" in k or sender_of(k) not in (None, self._receiver) for k in key_exprs):
+            self._own_uav_subscriptions += 1
+
+    def shared_arrivals(self) -> Mapping[str, int] | None:
+        """The hub's arrivals view (:meth:`Transport.shared_arrivals`) when every UAV key
+        this transport listens to goes through the hub and each registration came before
+        anything arrived on its keys; else None."""
+        hub, pairs = self._hub, self._hub_receivers
+        if hub is None or not pairs or self._own_uav_subscriptions:
+            return None
+        receivers = [receiver for receiver, _ in pairs]
+        if not all(hub.can_share_arrivals(r) for r in receivers):
+            return None
+        view = None
+        for receiver in receivers:
+            view = hub.arrivals_view(receiver)
+        self._view_receivers = receivers
+        return view
+
+    def nudge_on_arrival(self, callback: Callable[[], None] | None) -> None:
+        """With :meth:`shared_arrivals`: ``callback()`` at each arrival on its keys."""
+        if self._hub is not None:
+            for receiver in self._view_receivers:
+                self._hub.set_nudge(receiver, callback)
 
     def rejected_counts(self) -> dict[str, int]:
         """The inner transport's (this layer rejects nothing), and what the hub's checking
@@ -810,6 +841,7 @@ class ImpairedTransport(Transport):
         """Subscribe on the inner transport with impairment applied to UAV-sent keys."""
         self._check_open(f"subscribe to {key_expr!r}")
         sub = _ImpairedSubscription(callback, self._subs)
+        self._note_own_subscription([key_expr])
         sub.inner.append(
             await self._inner.subscribe(key_expr, functools.partial(self._on_arrival, sub)))
         self._subs[id(sub)] = sub
@@ -852,6 +884,7 @@ class ImpairedTransport(Transport):
                 raise
             return sub
         arrived = functools.partial(self._on_arrival, sub)
+        self._note_own_subscription(key_exprs)
         try:
             for key_expr in key_exprs:
                 sub.inner.append(await self._inner.subscribe(key_expr, arrived))

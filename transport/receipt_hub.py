@@ -38,7 +38,8 @@ from __future__ import annotations
 import bisect
 import functools
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
 from typing import Protocol
 
 from transport.base import Delivery, Subscription, Transport
@@ -95,7 +96,7 @@ class HubReceiver:
 
     __slots__ = ("receiver", "keys", "since", "now", "deliver_now", "owner", "closed",
                  "late", "held_at_close", "arrived_before", "arrived_at_close",
-                 "rejected_before", "rejected_cache")
+                 "rejected_before", "rejected_cache", "view_only", "nudge")
 
     def __init__(self, receiver: int, keys: frozenset[str], owner: Transport,
                  deliver_now: Callable[[Delivery], None]) -> None:
@@ -114,6 +115,10 @@ class HubReceiver:
         # key -> reason -> drops on it before it registered; and (drops seen, its counts)
         self.rejected_before: dict[str, dict[str, int]] = {}
         self.rejected_cache: tuple[int, dict[str, int]] = (0, {})
+        # its owner reads the hub's arrivals view (ReceiptHub.arrivals_view) instead of
+        # being told of each arrival; ``nudge``: what to call at an arrival meanwhile
+        self.view_only = False
+        self.nudge: Callable[[], None] | None = None
 
 
 class ReceiptHub:
@@ -154,6 +159,11 @@ class ReceiptHub:
         # release tick -> (its copies as first taken, entries then) or None: not shared (a
         # copy for one receiver alone in it, or one added after it was first taken)
         self._shared: dict[int, tuple[SharedRelease, int] | None] = {}
+        # key -> the newest sent tick that reached the hub on it (arrivals_view), and the
+        # view-only receivers with a nudge set (by id)
+        self._newest_sent: dict[str, int] = {}
+        self._view = MappingProxyType(self._newest_sent)
+        self._nudged: dict[int, HubReceiver] = {}
 
     @staticmethod
     def serves(policy: LinkDelays) -> bool:
@@ -196,6 +206,29 @@ class ReceiptHub:
             finally:
                 self._subscribing.discard(key)
 
+    @staticmethod
+    def can_share_arrivals(receiver: HubReceiver) -> bool:
+        """True if ``receiver`` came before anything arrived on its keys: what reached the
+        hub on them since has reached it (:meth:`arrivals_view`)."""
+        return not receiver.closed and not any(receiver.arrived_before.values())
+
+    def arrivals_view(self, receiver: HubReceiver) -> Mapping[str, int]:
+        """For a receiver that :meth:`can_share_arrivals`: the live view ``key -> newest sent
+        tick`` of every arrival on the hub's keys; from now on ``receiver``'s owner is no
+        longer told of each arrival (:meth:`set_nudge` instead)."""
+        if not self.can_share_arrivals(receiver):
+            raise ValueError("this receiver came after arrivals on its keys")
+        receiver.view_only = True
+        return self._view
+
+    def set_nudge(self, receiver: HubReceiver, nudge: Callable[[], None] | None) -> None:
+        """Call ``nudge()`` at each arrival on ``receiver``'s keys (None: stop)."""
+        receiver.nudge = nudge
+        if nudge is None:
+            self._nudged.pop(id(receiver), None)
+        else:
+            self._nudged[id(receiver)] = receiver
+
     def _on_rejected(self, key: str, reason: str) -> None:
         """A checking layer dropped a message on ``key`` (any thread)."""
         with self._rejected_lock:
@@ -225,6 +258,7 @@ class ReceiptHub:
         receiver.rejected_cache = (-1, self.rejected_counts(receiver))  # no more after
         receiver.closed = True
         del self._receivers[id(receiver)]
+        self._nudged.pop(id(receiver), None)
         for key in receiver.keys:
             listeners = self._by_key.get(key, {})
             listeners.pop(id(receiver), None)
@@ -245,6 +279,14 @@ class ReceiptHub:
         listeners = by_id.values()
         self._key_arrivals[delivery.key] = self._key_arrivals.get(delivery.key, 0) + 1
         sent = delivery.sent_tick
+        if sent is not None:
+            newest = self._newest_sent.get(delivery.key)
+            if newest is None or sent > newest:
+                self._newest_sent[delivery.key] = sent
+            if self._nudged:
+                for receiver in list(self._nudged.values()):
+                    if delivery.key in receiver.keys and receiver.nudge is not None:
+                        receiver.nudge()
         if sent is None:  # no sender tick: each receiver's own "now" is the base
             for receiver in listeners:
                 base = receiver.now if receiver.now is not None else 0
@@ -270,8 +312,9 @@ class ReceiptHub:
             bisect.insort(self._release_ticks, release)
         due.append((number, delivery.key, sender, delivery, None))
         for receiver in listeners:
-            for watcher in receiver.owner._arrival_watchers:
-                watcher(sender, sent)
+            if not receiver.view_only:
+                for watcher in receiver.owner._arrival_watchers:
+                    watcher(sender, sent)
 
     def _queue_one(self, receiver: HubReceiver, sender: int, delivery: Delivery,
                    base: int) -> None:
@@ -294,8 +337,9 @@ class ReceiptHub:
                 due = self._due[release] = []
                 bisect.insort(self._release_ticks, release)
             due.append((number, delivery.key, sender, delivery, receiver))
-        for watcher in receiver.owner._arrival_watchers:
-            watcher(sender, delivery.sent_tick)
+        if not receiver.view_only:
+            for watcher in receiver.owner._arrival_watchers:
+                watcher(sender, delivery.sent_tick)
 
     def take(self, receiver: HubReceiver, tick: int) -> list[Delivery]:
         """The copies due for ``receiver`` at its tick gate ``tick`` (release tick <= tick,

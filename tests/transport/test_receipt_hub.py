@@ -172,6 +172,49 @@ async def test_a_ticks_copies_for_everyone_come_as_one_release_shared_by_every_r
     assert late and not any(isinstance(b, ReleasedBatch) for b in late)
 
 
+@pytest.mark.parametrize("seed", range(6))
+async def test_the_hubs_arrivals_view_holds_the_newest_each_receiver_was_told_of(
+        seed: int) -> None:
+    """A receiver reading the hub's view of the newest arrivals (instead of a notice per
+    arrival) reads what its own transport's notices said; a nudge at each arrival; a
+    receiver that came after arrivals on its keys gets no view."""
+    rng = random.Random(seed)
+    async with asyncio.timeout(10):
+        bus = MemoryBus()
+        policy = plain_policy(1, {(1, 0): LinkImpairment(delay_ticks=3)})
+        hub = ReceiptHub(MemoryTransport(bus), policy)
+        hubbed, own = Receiver(bus, policy, 0, hub), Receiver(bus, policy, 0, None)
+        for r in (hubbed, own):
+            await r.subscribe()
+        view = hubbed.transport.shared_arrivals()
+        assert view is not None and own.transport.shared_arrivals() is None
+        nudges: list[int] = []
+        hubbed.transport.nudge_on_arrival(lambda: nudges.append(1))
+        ticked = 0
+        for _ in range(60):
+            j = rng.choice([1, 2, 3, 4])
+            tick = None if rng.random() < 0.1 else rng.randint(0, 20)
+            await MemoryTransport(bus).publish(prediction_key(RUN, j), b"x", sent_tick=tick)
+            ticked += tick is not None
+            if rng.random() < 0.3:
+                await drain()
+                now = hubbed.transport.current_tick
+                for r in (hubbed, own):
+                    r.transport.advance_to(0 if now is None else now + 1)
+        await drain()
+        late = Receiver(bus, policy, 4, hub)
+        await late.subscribe()
+    told: dict[str, int] = {}
+    for kind, sender, tick in own.seen:
+        if kind == "arrival" and tick is not None:
+            key = prediction_key(RUN, sender)  # type: ignore[arg-type]
+            told[key] = max(told.get(key, -1), tick)  # type: ignore[arg-type]
+    assert told and dict(view) == told
+    assert not any(kind == "arrival" for kind, *_ in hubbed.seen)  # read, not told
+    assert len(nudges) == ticked
+    assert late.transport.shared_arrivals() is None
+
+
 async def test_the_hub_takes_each_message_in_once_for_every_receiver() -> None:
     async with asyncio.timeout(10):
         bus = MemoryBus()
