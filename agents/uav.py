@@ -10,8 +10,10 @@ whatever the transport: in-memory, or Zenoh in one process or many.
 from __future__ import annotations
 
 import asyncio
+import bisect
 import concurrent.futures
 import dataclasses
+import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -423,9 +425,13 @@ class UavAgent:
         view = self._arrivals_view
         if view is not None:  # the same test on the process's table (key -> newest)
             newest = view.get
-            expected_keys = [k for k in self._heard_keys if newest(k, -1) >= since - 1]
-            if not any(newest(k, -1) < tick - 1 for k in expected_keys):
+            # nothing to wait for unless some newest lies in [since - 1, tick - 1): found in
+            # the sorted newest ticks (C loops; the common case at every tick)
+            values = sorted(map(newest, self._heard_keys, itertools.repeat(-1)))
+            first = bisect.bisect_left(values, since - 1)
+            if first == len(values) or values[first] >= tick - 1:
                 return
+            expected_keys = [k for k in self._heard_keys if newest(k, -1) >= since - 1]
             self.transport.nudge_on_arrival(self._arrival.set)
             try:
                 while any(newest(k, -1) < tick - 1 for k in expected_keys):

@@ -11,6 +11,7 @@ paces ticks at Ts / speed and applies a late agent's stored plan.
 from __future__ import annotations
 
 import asyncio
+import itertools
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -135,6 +136,7 @@ class World:
         self.telemetry = RunTelemetry(scenario, recorder, self.scene, run_id=run_id,
                                       transport_name=transport_name, deployment=deployment)
         self._controls: dict[int, ControlMsg] = {}
+        self._answered_upto = 0  # self.ids[:it] have answered this tick (_all_answered)
         self._answered = asyncio.Event()
         self._alive_changed = asyncio.Event()
         self.tick = 0
@@ -183,9 +185,17 @@ class World:
     def _all_answered(self) -> bool:
         """Every live agent has sent its control for the current tick (one the fault
         schedule has down, killed or paused, is not waited for)."""
+        # the ids before _answered_upto have sent theirs this tick (what stays true): not
+        # asked again at each control (N of them a tick)
+        ids, controls = self.ids, self._controls
+        upto = self._answered_upto
+        while upto < len(ids) and ids[upto] in controls:
+            upto += 1
+        self._answered_upto = upto
         return all(
-            i in self._controls or not self.records[i].alive or self.faults.down(i, self.tick)
-            for i in self.ids
+            i in controls or not self.records[i].alive
+            or self.faults.down(i, self.tick)
+            for i in itertools.islice(ids, upto, None)
         )
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
@@ -401,6 +411,7 @@ class World:
         ts = sc.run.ts_s
         self.count_transport_rejections()
         self._controls = {}
+        self._answered_upto = 0
         self._answered.clear()
         with stage("world_serve"):
             await self._send_states(k)

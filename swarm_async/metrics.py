@@ -6,6 +6,7 @@ world, the reference loop and the report compute the same numbers the same way.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from itertools import combinations
@@ -66,6 +67,25 @@ def settle_time(times: Array, worst_error: Array, threshold: float, hold: float)
     return None
 
 
+def min_pair_separation(positions: Mapping[int, Array]) -> float:
+    """The least distance (m) between any two UAVs at any tick, from their per-tick
+    positions (T, 2) (inf for fewer than two): each UAV against every later one at once."""
+    ids = sorted(positions)
+    if len(ids) < 2:
+        return float("inf")
+    lengths = {positions[i].shape for i in ids}
+    if len(lengths) != 1:  # tracks of different lengths: pair by pair, as numpy pairs them
+        return float(min(np.hypot(*(positions[a] - positions[b]).T).min()
+                         for a, b in combinations(ids, 2)))
+    stacked = np.stack([positions[i] for i in ids])  # (N, T, 2)
+    least = math.inf
+    for k in range(len(ids) - 1):
+        # hypot of (a - b) for b after a: the numbers of each pair's np.hypot, in a block
+        rel = stacked[k] - stacked[k + 1:]
+        least = min(least, float(np.hypot(rel[..., 0], rel[..., 1]).min()))
+    return least
+
+
 def formation_metrics(
     times: Array,
     positions: Mapping[int, Array],
@@ -102,10 +122,7 @@ def formation_metrics(
     final = times >= times[-1] - hold + 1e-9 if len(times) else np.zeros(0, dtype=bool)
     final_max_s = float(shape_errors[final].max()) if final.any() else None
     final_max_d = float(distance_errors[final].max()) if final.any() else None
-    separations = [
-        np.hypot(*(positions[a] - positions[b]).T) for a, b in combinations(sorted(positions), 2)
-    ]
-    min_sep = float(min(s.min() for s in separations)) if separations else float("inf")
+    min_sep = min_pair_separation(positions)
     return FormationMetrics(
         distance_errors=distance_errors,
         shape_errors=shape_errors,

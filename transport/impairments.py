@@ -437,7 +437,7 @@ class _ImpairedSubscription:
                 self.on_close()
 
 
-def _hand_over(sub: _ImpairedSubscription, batch: list[Delivery],
+def _hand_over(sub: _ImpairedSubscription, batch: Sequence[Delivery],
                first_error: BaseException | None) -> BaseException | None:
     """Give ``batch`` to ``sub``'s batch callback; the first exception so far, kept."""
     assert sub.batch is not None

@@ -38,9 +38,9 @@ from __future__ import annotations
 import bisect
 import functools
 import threading
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from types import MappingProxyType
-from typing import Protocol
+from typing import Protocol, overload
 
 from transport.base import Delivery, Subscription, Transport
 from transport.keys import sender_of
@@ -53,22 +53,50 @@ class SharedRelease:
     keys, in release order: one object, shared by every receiver of the hub (``stream``)
     that takes them. A receiver's batch holds those of them on its keys."""
 
-    __slots__ = ("stream", "tick", "deliveries", "__weakref__")
+    __slots__ = ("stream", "tick", "deliveries", "key_counts", "keys", "__weakref__")
 
     def __init__(self, stream: object, tick: int, deliveries: tuple[Delivery, ...]) -> None:
         self.stream = stream
         self.tick = tick
         self.deliveries = deliveries
+        self.key_counts: dict[str, int] = {}  # copies per key
+        for delivery in deliveries:
+            self.key_counts[delivery.key] = self.key_counts.get(delivery.key, 0) + 1
+        self.keys = frozenset(self.key_counts)
 
 
-class ReleasedBatch(list[Delivery]):
-    """A receiver's copies of one :class:`SharedRelease` (those on its keys, in order)."""
+class ReleasedBatch(Sequence[Delivery]):
+    """A receiver's copies of one :class:`SharedRelease`: those not on the keys ``skip``
+    (the release's keys it does not listen to), in order; listed when first read."""
 
-    __slots__ = ("release",)
+    __slots__ = ("release", "_skip", "_length", "_items")
 
-    def __init__(self, deliveries: list[Delivery], release: SharedRelease) -> None:
-        super().__init__(deliveries)
+    def __init__(self, release: SharedRelease, skip: frozenset[str]) -> None:
         self.release = release
+        self._skip = skip
+        self._length = len(release.deliveries) - sum(release.key_counts[k] for k in skip)
+        self._items: list[Delivery] | None = None
+
+    def _listed(self) -> list[Delivery]:
+        if self._items is None:
+            skip = self._skip
+            self._items = [d for d in self.release.deliveries if d.key not in skip]
+        return self._items
+
+    def __len__(self) -> int:
+        return self._length
+
+    @overload
+    def __getitem__(self, index: int) -> Delivery: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[Delivery]: ...
+
+    def __getitem__(self, index: int | slice) -> Delivery | list[Delivery]:
+        return self._listed()[index]
+
+    def __iter__(self) -> Iterator[Delivery]:
+        return iter(self._listed())
 
 
 class LinkDelays(Protocol):
@@ -154,6 +182,8 @@ class ReceiptHub:
         self._subscribing: set[str] = set()  # keys whose subscription is being declared
         # key -> its receivers (by id, in registration order: a dict leaves one in O(1))
         self._by_key: dict[str, dict[int, HubReceiver]] = {}
+        # key -> its receivers told of each arrival (not reading the view), by id
+        self._told: dict[str, dict[int, HubReceiver]] = {}
         self._receivers: dict[int, HubReceiver] = {}
         self._latest_now: int | None = None  # the most advanced receiver's tick gate
         # release tick -> (its copies as first taken, entries then) or None: not shared (a
@@ -192,6 +222,7 @@ class ReceiptHub:
         new_keys = []
         for key in receiver.keys:
             self._by_key.setdefault(key, {})[id(receiver)] = receiver
+            self._told.setdefault(key, {})[id(receiver)] = receiver
             if key not in self._subs and key not in self._subscribing:
                 self._subscribing.add(key)
                 new_keys.append(key)
@@ -219,6 +250,8 @@ class ReceiptHub:
         if not self.can_share_arrivals(receiver):
             raise ValueError("this receiver came after arrivals on its keys")
         receiver.view_only = True
+        for key in receiver.keys:
+            self._told.get(key, {}).pop(id(receiver), None)
         return self._view
 
     def set_nudge(self, receiver: HubReceiver, nudge: Callable[[], None] | None) -> None:
@@ -260,6 +293,7 @@ class ReceiptHub:
         del self._receivers[id(receiver)]
         self._nudged.pop(id(receiver), None)
         for key in receiver.keys:
+            self._told.get(key, {}).pop(id(receiver), None)
             listeners = self._by_key.get(key, {})
             listeners.pop(id(receiver), None)
             if not listeners:
@@ -311,8 +345,9 @@ class ReceiptHub:
             due = self._due[release] = []
             bisect.insort(self._release_ticks, release)
         due.append((number, delivery.key, sender, delivery, None))
-        for receiver in listeners:
-            if not receiver.view_only:
+        told = self._told.get(delivery.key)
+        if told:
+            for receiver in told.values():
                 for watcher in receiver.owner._arrival_watchers:
                     watcher(sender, sent)
 
@@ -341,7 +376,7 @@ class ReceiptHub:
             for watcher in receiver.owner._arrival_watchers:
                 watcher(sender, delivery.sent_tick)
 
-    def take(self, receiver: HubReceiver, tick: int) -> list[Delivery]:
+    def take(self, receiver: HubReceiver, tick: int) -> Sequence[Delivery]:
         """The copies due for ``receiver`` at its tick gate ``tick`` (release tick <= tick,
         not taken before), in release order."""
         previous = receiver.now
@@ -351,16 +386,20 @@ class ReceiptHub:
         ticks = self._release_ticks
         start = 0 if previous is None else bisect.bisect_right(ticks, previous)
         stop = bisect.bisect_right(ticks, tick)
-        out: list[Delivery] = []
         keys, since = receiver.keys, receiver.since
-        for release in ticks[start:stop]:
-            out += [delivery for number, key, _, delivery, target in self._due[release]
-                    if number >= since and (target is receiver if target is not None
-                                            else key in keys)]
-        if stop - start == 1 and out:  # one tick's copies: shared, if all are for everyone
+        out: Sequence[Delivery] | None = None
+        if stop - start == 1:  # one tick's copies: shared, if all are for everyone
             shared = self._shared_release(ticks[start])
             if shared is not None and since <= self._due[ticks[start]][0][0]:
-                out = ReleasedBatch(out, shared)
+                batch = ReleasedBatch(shared, shared.keys - keys)
+                out = batch if len(batch) else []
+        if out is None:
+            listed: list[Delivery] = []
+            for release in ticks[start:stop]:
+                listed += [delivery for number, key, _, delivery, target in self._due[release]
+                           if number >= since and (target is receiver if target is not None
+                                                   else key in keys)]
+            out = listed
         self._takes += 1
         if self._takes >= len(self._receivers):  # about once a round of every receiver
             self._forget_released()
@@ -439,6 +478,7 @@ class ReceiptHub:
             sub.close()
         self._subs.clear()
         self._by_key.clear()
+        self._told.clear()
         for layer in self._key_layers:
             await layer.close()
         self._key_layers.clear()

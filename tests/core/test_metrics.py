@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from swarm_async.metrics import (
+    min_pair_separation,
     formation_metrics,
     obstacle_clearance,
     settle_time,
@@ -91,3 +92,17 @@ def test_min_separation_and_obstacle_clearance():
     centers = np.array([[0.0, -50.0]])  # UAV 1 (origin) is nearest: 50 m - 20 m
     assert obstacle_clearance(positions, centers, np.array([20.0])) == pytest.approx(30.0)
     assert obstacle_clearance(positions, np.empty((0, 2)), np.empty(0)) is None
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_least_separation_is_the_least_of_every_pairs_distances(seed: int) -> None:
+    from itertools import combinations
+
+    rng = np.random.default_rng(seed)
+    n, ticks = int(rng.integers(2, 25)), int(rng.integers(1, 40))
+    positions = {int(i): rng.normal(scale=80.0, size=(ticks, 2))
+                 for i in rng.permutation(60)[:n]}
+    pairwise = min(float(np.hypot(*(positions[a] - positions[b]).T).min())
+                   for a, b in combinations(sorted(positions), 2))
+    assert min_pair_separation(positions) == pairwise  # the same number, bit for bit
+    assert min_pair_separation({1: positions[next(iter(positions))]}) == math.inf
