@@ -177,6 +177,12 @@ class ReceiptHub:
         self._due: dict[int, list[tuple[int, str, int, Delivery, HubReceiver | None]]] = {}
         self._takes = 0  # tick gates since the queue was last trimmed
         self._key_arrivals: dict[str, int] = {}  # key -> messages taken in on it
+        self._arrivals_version = 0  # changes of _key_arrivals
+        self._arrivals_snapshot: tuple[int, dict[str, int]] = (-1, {})
+        # release tick -> (entries then, all for everyone, first arrival number, copies per
+        # sender, copies per key, the keys): pending's per-release counts
+        self._summaries: dict[int, tuple[int, bool, int, dict[int, int], dict[str, int],
+                                         frozenset[str]]] = {}
         self._release_ticks: list[int] = []  # the ticks of _due, ascending
         self._subs: dict[str, Subscription] = {}  # key -> the hub's one subscription
         self._subscribing: set[str] = set()  # keys whose subscription is being declared
@@ -287,21 +293,36 @@ class ReceiptHub:
         if receiver.closed:
             return
         receiver.held_at_close = self.pending(receiver)
-        receiver.arrived_at_close = {key: self._key_arrivals.get(key, 0) for key in receiver.keys}
+        receiver.arrived_at_close = self._arrivals_now()
         receiver.rejected_cache = (-1, self.rejected_counts(receiver))  # no more after
         receiver.closed = True
-        del self._receivers[id(receiver)]
-        self._nudged.pop(id(receiver), None)
+        rid = id(receiver)
+        del self._receivers[rid]
+        self._nudged.pop(rid, None)
+        told, by_key = self._told, self._by_key
         for key in receiver.keys:
-            self._told.get(key, {}).pop(id(receiver), None)
-            listeners = self._by_key.get(key, {})
-            listeners.pop(id(receiver), None)
+            told_on_key = told.get(key)
+            if told_on_key:
+                told_on_key.pop(rid, None)
+            listeners = by_key.get(key)
+            if listeners is None:
+                continue
+            listeners.pop(rid, None)
             if not listeners:
-                self._by_key.pop(key, None)
+                del by_key[key]
                 sub = self._subs.pop(key, None)
                 if sub is not None:
                     sub.close()
         self._forget_released()
+
+    def _arrivals_now(self) -> dict[str, int]:
+        """``key -> messages taken in on it`` so far: one copy per change, shared (read
+        only) by the receivers that leave meanwhile (every agent at a run's end)."""
+        version, snapshot = self._arrivals_snapshot
+        if version != self._arrivals_version:
+            snapshot = dict(self._key_arrivals)
+            self._arrivals_snapshot = (self._arrivals_version, snapshot)
+        return snapshot
 
     def _on_arrival(self, delivery: Delivery) -> None:
         """The hub's subscription callback (loop thread): queue the message once, tell each
@@ -312,6 +333,7 @@ class ReceiptHub:
             return
         listeners = by_id.values()
         self._key_arrivals[delivery.key] = self._key_arrivals.get(delivery.key, 0) + 1
+        self._arrivals_version += 1
         sent = delivery.sent_tick
         if sent is not None:
             newest = self._newest_sent.get(delivery.key)
@@ -427,11 +449,11 @@ class ReceiptHub:
         delivered = arrived - still queued)."""
         now = receiver.arrived_at_close
         if now is None:
-            now = {key: self._key_arrivals.get(key, 0) for key in receiver.keys}
+            now = self._key_arrivals
         waiting = receiver.held_at_close if receiver.closed else self.pending(receiver)
         counts: dict[int, tuple[int, int, int]] = {}
-        for key, total in now.items():
-            arrived = total - receiver.arrived_before.get(key, 0)
+        for key in receiver.keys:
+            arrived = now.get(key, 0) - receiver.arrived_before.get(key, 0)
             sender = sender_of(key)
             if arrived and sender is not None:
                 a, d, late = counts.get(sender, (0, 0, 0))
@@ -446,7 +468,33 @@ class ReceiptHub:
         start = 0 if receiver.now is None else bisect.bisect_right(ticks, receiver.now)
         counts: dict[int, int] = {}
         for release in ticks[start:]:
-            for number, key, sender, delivery, target in self._due[release]:
+            entries = self._due[release]
+            summary = self._summaries.get(release)
+            if summary is None or summary[0] != len(entries):
+                by_sender: dict[int, int] = {}
+                by_key: dict[str, int] = {}
+                for _, key, sender, _, _ in entries:
+                    by_sender[sender] = by_sender.get(sender, 0) + 1
+                    by_key[key] = by_key.get(key, 0) + 1
+                summary = (len(entries), all(entry[4] is None for entry in entries),
+                           entries[0][0], by_sender, by_key, frozenset(by_key))
+                self._summaries[release] = summary
+            _, for_everyone, first, by_sender, by_key, keys = summary
+            if for_everyone and receiver.since <= first:
+                # every copy of the release less those on keys it does not listen to
+                if not counts:
+                    counts = dict(by_sender)
+                else:
+                    for sender, n in by_sender.items():
+                        counts[sender] = counts.get(sender, 0) + n
+                for key in keys - receiver.keys:
+                    skipped = sender_of(key)
+                    assert skipped is not None
+                    counts[skipped] -= by_key[key]
+                    if not counts[skipped]:
+                        del counts[skipped]
+                continue
+            for number, key, sender, delivery, target in entries:
                 if number >= receiver.since and (target is receiver if target is not None
                                                  else key in receiver.keys):
                     counts[sender] = counts.get(sender, 0) + 1
@@ -458,6 +506,7 @@ class ReceiptHub:
         if not self._receivers:
             self._due.clear()
             self._shared.clear()
+            self._summaries.clear()
             self._release_ticks.clear()
             return
         gates = [r.now for r in self._receivers.values() if r.now is not None]
@@ -469,6 +518,7 @@ class ReceiptHub:
             for release in self._release_ticks[:cut]:
                 del self._due[release]
                 self._shared.pop(release, None)
+                self._summaries.pop(release, None)
             del self._release_ticks[:cut]
 
     async def close(self) -> None:
