@@ -86,6 +86,11 @@ class AgentCounters:
     aged: int = 0  # predictions older than this agent's tick by more than the horizon
 
 
+#: an agent takes a release from the process's board when it hears at least this many
+#: other UAVs (fewer: digesting and tabling a release costs more than it saves)
+BOARD_MIN_OTHERS = 16
+
+
 class UavAgent:
     """One UAV over any :class:`Transport` (in a run, the impaired transport of this receiver:
     its tick gate, arrival notices and link counters are those of the Transport interface)."""
@@ -126,7 +131,7 @@ class UavAgent:
         self._not_others = (self.uav, *self.neighbour_ids)
         # the index of the next release of the process's board this agent takes (None: it
         # has taken something else, so the board's verdicts are not its own)
-        self._board_next: int | None = 0
+        self._board_next: int | None = 0 if len(self.other_ids) >= BOARD_MIN_OTHERS else None
         self._board: Board | None = None  # the board of the releases it takes
         self.coord = Coordination.of(scenario, uav)
         if join_target is not None:

@@ -32,9 +32,10 @@ def block(n: int, duration_s: float, **overrides: Any) -> Scenario:
     return with_overrides(sc, transport="memory", clock="lockstep", **overrides)
 
 
-async def fly(sc: Scenario, out: Path, *, board: bool) -> dict[str, int]:
+async def fly(sc: Scenario, out: Path, *, board: bool, small: bool = True) -> dict[str, int]:
     """One run; with ``board=False`` no agent gets a board (every copy taken in on its
-    own, the others read from their dictionary). Returns how often each path ran."""
+    own, the others read from their dictionary); ``small``: agents that hear few others
+    take the board too. Returns how often each path ran."""
     used = {"digest": 0, "each": 0, "table": 0}
     take, each, table = (uav_module.UavAgent._take_digest, uav_module.UavAgent._receive_each,
                          uav_module.UavAgent._others_table)
@@ -58,6 +59,8 @@ async def fly(sc: Scenario, out: Path, *, board: bool) -> dict[str, int]:
         mp.setattr(uav_module.UavAgent, "_others_table", counted_table)
         if not board:
             mp.setattr(uav_module, "board_of", lambda *args: None)
+        elif small:  # the board also for agents hearing fewer than it pays for
+            mp.setattr(uav_module, "BOARD_MIN_OTHERS", 0)
         async with asyncio.timeout(240):
             outcome = await run_single_process(sc, out)
     assert not outcome.interrupted
@@ -75,8 +78,11 @@ def logs(out: Path) -> tuple[bytes, list[dict[str, Any]], dict[str, Any]]:
 
 
 CASES = {
-    # 12 UAVs in hard mode: every agent hears 11, the table keeps them apart
-    "block": lambda: block(12, 20.0),
+    # 24 UAVs in hard mode: every agent hears 23 (the board's own threshold), the table
+    # keeps them apart
+    "block": lambda: block(24, 10.0),
+    # 12: below the threshold, the board taken all the same
+    "small block": lambda: block(12, 20.0),
     # on_event publishing: heartbeats and markers beside the predictions (releases the
     # board digests but every agent takes copy by copy, staying in step with it)
     "on_event": lambda: block(8, 20.0, publish="on_event"),
@@ -91,11 +97,11 @@ CASES = {
 async def test_a_run_with_the_board_writes_the_logs_of_one_without_it(
         tmp_path: Path, case: str) -> None:
     sc = CASES[case]()
-    with_board = await fly(sc, tmp_path / "board", board=True)
+    with_board = await fly(sc, tmp_path / "board", board=True, small=case != "block")
     without = await fly(sc, tmp_path / "own", board=False)
     assert logs(tmp_path / "board") == logs(tmp_path / "own")
     assert without["digest"] == 0 and without["table"] == 0
-    if case == "block":  # every release digested, every keep-out from the table
+    if case in ("block", "small block"):  # every release digested, keep-outs from the table
         assert with_board["each"] == 0 and with_board["digest"] > 0
         assert with_board["table"] > 0
     elif case == "on_event":  # heartbeats: copy by copy
@@ -164,3 +170,8 @@ def test_a_rejected_copy_leaves_a_release_to_the_copy_by_copy_path() -> None:
     digest = board.digest(release(stream, 1, prediction(1, 1, 0), foreign))
     assert digest is not None and not digest.only_predictions
     assert digest.on_key == {1: 1, 2: 1} and digest.newest_orders == {1: (0, 1)}
+
+
+async def test_agents_that_hear_few_others_keep_off_the_board(tmp_path: Path) -> None:
+    used = await fly(block(8, 5.0), tmp_path / "run", board=True, small=False)
+    assert used["digest"] == 0 and used["table"] == 0 and used["each"] > 0
