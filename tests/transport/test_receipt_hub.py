@@ -17,6 +17,7 @@ from transport import (
     LinkImpairment,
     MemoryBus,
     MemoryTransport,
+    liveliness_key,
     prediction_key,
 )
 from transport.auth import AuthenticatedTransport, RunKey, Signer
@@ -301,3 +302,97 @@ async def test_receivers_registering_at_once_share_one_subscription_per_key() ->
         for r in receivers:
             r.transport.advance_to(1)
     assert [r.batches for r in receivers] == [[1], [], [1], [1], [1]]
+
+
+@pytest.mark.zenoh
+@pytest.mark.parametrize("together", [True, False], ids=["at once", "one by one"])
+@pytest.mark.parametrize("order", [(1, 2), (2, 1)], ids=["1 first", "2 first"])
+async def test_a_two_agent_hub_counts_a_remote_forgers_copies_as_a_lone_receiver_does(
+        order: tuple[int, int], together: bool) -> None:
+    """The lab network's forging-client test in one process, over real Zenoh: a router, the
+    client session of a two-agent ``uav`` process (UAVs 1 and 2 through one hub, in either
+    registration order), a lone receiver (UAV 3) on a client session of its own, and an
+    intruder client answering each of UAV 1's messages with four copies on UAV 1's key (bare,
+    sealed with another key, the genuine envelope on another payload, a replay). UAV 2 (whose
+    hub layer on key 1 hears UAV 1 locally, the intruder through the router) counts every
+    copy, as UAV 3 does; UAV 1 (not on key 1) none."""
+    from transport.auth import ENVELOPE_BYTES
+    from transport.keys import run_prefix
+    from transport.zenoh_transport import ZenohTransport, free_tcp_port, loopback_endpoint
+
+    async with asyncio.timeout(30):
+        ep = loopback_endpoint(free_tcp_port())
+        router = await ZenohTransport.open(listen=[ep], mode="router")
+        host, lone, intruder = [await ZenohTransport.open(connect=[ep], mode="client")
+                                for _ in range(3)]
+        signer = Signer(RunKey.generate())
+        policy = plain_policy()
+        hub = ReceiptHub(host, policy, checked=lambda t: AuthenticatedTransport(
+            t, signer, close_inner=False))
+        agents = {i: ImpairedTransport(AuthenticatedTransport(host, signer, close_inner=False),
+                                       policy, i, hub=hub) for i in (1, 2)}
+        agents[3] = ImpairedTransport(AuthenticatedTransport(lone, Signer(signer.key)),
+                                      policy, 3)
+        keys = {j: prediction_key(RUN, j) for j in (1, 2, 3)}
+        got = {i: 0 for i in agents}
+        own: set[bytes] = set()  # the intruder hears itself
+        sealer = Signer(RunKey.generate())
+        sends: set[asyncio.Task[None]] = set()
+
+        def forge(d: Delivery) -> None:
+            if d.payload in own:
+                return
+            text = b"forged" * 20
+            for copy in (text, sealer.seal(d.key, text, d.sent_tick),
+                         d.payload[:ENVELOPE_BYTES] + text, d.payload):
+                own.add(copy)
+                task = asyncio.create_task(intruder.publish(d.key, copy, sent_tick=d.sent_tick))
+                sends.add(task)
+                task.add_done_callback(sends.discard)
+
+        await intruder.subscribe(keys[1], forge)
+
+        async def subscribe(i: int) -> None:
+            def count(batch: Sequence[Delivery]) -> None:
+                got[i] += len(batch)
+            await agents[i].subscribe_batches([keys[j] for j in keys if j != i], count)
+
+        if together:
+            await asyncio.gather(*(subscribe(i) for i in order))
+        else:
+            for i in order:
+                await subscribe(i)
+        await subscribe(3)
+        # ready when each session's token is seen through the router: a session's
+        # subscriptions went before its token on its one link (no fixed sleep)
+        for name, session in (("host", host), ("lone", lone), ("intruder", intruder)):
+            await session.declare_liveliness(liveliness_key(RUN, name))
+        for watcher, names in ((intruder, {"host", "lone"}), (host, {"intruder"})):
+            seen: set[str] = set()
+            await watcher.subscribe_liveliness(
+                f"{run_prefix(RUN)}/alive/*",
+                lambda key, alive, seen=seen: seen.add(key.rsplit("/", 1)[-1]))
+            while not names <= seen:
+                await asyncio.sleep(0.005)
+        ticks = 4
+        for tick in range(ticks):
+            for j in (*order, 3):
+                await agents[j].publish(keys[j], b"genuine %d %d" % (j, tick), sent_tick=tick)
+            # this tick's copies reach both receivers (or, should one never count them, the
+            # counts are compared below after 5 s)
+            loop = asyncio.get_running_loop()
+            until = loop.time() + 5
+            while loop.time() < until and (sends or any(
+                    sum(agents[i].rejected_counts().values()) < 4 * (tick + 1) for i in (2, 3))):
+                await asyncio.sleep(0.005)
+            for t in agents.values():
+                t.advance_to(tick + 1)
+        counts = {i: t.rejected_counts() for i, t in agents.items()}
+        for t in agents.values():
+            await t.close()
+        await hub.close()
+        for session in (intruder, lone, host, router):
+            await session.close()
+    assert got == {1: 2 * ticks, 2: 2 * ticks, 3: 2 * ticks}  # every genuine message, once
+    assert counts[1] == {}
+    assert counts[2] == counts[3] == {"unauthenticated": 3 * ticks, "replay": ticks}
