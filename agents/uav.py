@@ -16,6 +16,7 @@ import dataclasses
 import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 from pydantic import ValidationError
@@ -428,42 +429,39 @@ class UavAgent:
         # which an agent paused in one process took in as they came
         since = tick - 1 if self._handled_tick < 0 else min(tick - 1, self._handled_tick)
         view = self._arrivals_view
-        if view is not None:  # the same test on the process's table (key -> newest)
-            newest = view.get
+        # newest sent tick arrived per heard UAV: the process's table (key -> newest), read
+        # by key, or this agent's own (told of each arrival)
+        newest: Callable[[Any, int], int]
+        heard: list[Any]
+        if view is not None:
+            newest, heard = cast(Callable[[Any, int], int], view.get), self._heard_keys
             # nothing to wait for unless some newest lies in [since - 1, tick - 1): found in
             # the sorted newest ticks (C loops; the common case at every tick)
-            values = sorted(map(newest, self._heard_keys, itertools.repeat(-1)))
+            values = sorted(map(newest, heard, itertools.repeat(-1)))
             first = bisect.bisect_left(values, since - 1)
             if first == len(values) or values[first] >= tick - 1:
                 return
-            expected_keys = [k for k in self._heard_keys if newest(k, -1) >= since - 1]
-            self.transport.nudge_on_arrival(self._arrival.set)
-            try:
-                while any(newest(k, -1) < tick - 1 for k in expected_keys):
-                    remaining = deadline - loop.time()
-                    if remaining <= 0:
-                        return
-                    self._arrival.clear()
-                    try:
-                        await asyncio.wait_for(self._arrival.wait(), remaining)
-                    except TimeoutError:
-                        return
-            finally:
+        else:
+            newest, heard = cast(Callable[[Any, int], int], self.arrived.get), list(self.arrived)
+        expected = [k for k in heard if newest(k, -1) >= since - 1]
+        try:
+            while any(newest(k, -1) < tick - 1 for k in expected):
+                remaining = deadline - loop.time()
+                if remaining <= 0:
+                    return
+                self._arrival.clear()
+                self._waiting = True
+                if view is not None:
+                    self.transport.nudge_on_arrival(self._arrival.set)
+                try:
+                    await asyncio.wait_for(self._arrival.wait(), remaining)
+                except TimeoutError:
+                    return
+                finally:
+                    self._waiting = False
+        finally:
+            if view is not None:
                 self.transport.nudge_on_arrival(None)
-            return
-        expected = [j for j, n in self.arrived.items() if n >= since - 1]
-        while any(self.arrived[j] < tick - 1 for j in expected):
-            remaining = deadline - loop.time()
-            if remaining <= 0:
-                return
-            self._arrival.clear()
-            self._waiting = True
-            try:
-                await asyncio.wait_for(self._arrival.wait(), remaining)
-            except TimeoutError:
-                return
-            finally:
-                self._waiting = False
 
     async def handle_tick(self, msg: StateMsg) -> None:
         tick = msg.tick
