@@ -17,6 +17,12 @@ FLIGHT_S = 8.0  # simulated seconds of every attack test (16 ticks of Example I)
 # arrives late; in a loaded CI run (other tests beside it on two cores) three did. A
 # receiver counts the copies of every other round.
 LATE_ROUNDS = 4
+# Since the receipt hub a lockstep flight of Example I takes ~1.7 s, and the forger answers
+# its 15 rounds within ~0.6 s of it: on a loaded machine its copies can lag that long, and
+# two clean-clone CI runs counted 0 and 16 of ~60 at one receiver though the flight was
+# clean. Over several hosts the bound takes the rounds answered this long before the world
+# ended (and a second flight if the first still falls short: a miscount fails both).
+TRANSIT_S = 0.3
 
 
 def forger_rounds_by(progress: Path, end: float) -> int:
