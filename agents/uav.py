@@ -417,7 +417,7 @@ class UavAgent:
             for s in subs:
                 s.close()
 
-    async def _await_neighbours(self, tick: int) -> None:
+    async def _await_neighbours(self, tick: int, resumed: Sequence[int] = ()) -> None:
         """Lockstep: wait (bounded) until each neighbour's tick-1 prediction has arrived."""
         if self.scenario.clock.mode != "lockstep" or tick == 0:
             return
@@ -433,17 +433,27 @@ class UavAgent:
         # by key, or this agent's own (told of each arrival)
         newest: Callable[[Any, int], int]
         heard: list[Any]
+        # and for the UAVs the world says are back this tick (they answered the last tick,
+        # after a pause or a restart): their newest is older than since - 1
+        back = [j for j in resumed if j != self.uav and j in self.arrived]
+        late: list[Any]
         if view is not None:
             newest, heard = cast(Callable[[Any, int], int], view.get), self._heard_keys
+            late = [prediction_key(self.run_id, j) for j in back]
             # nothing to wait for unless some newest lies in [since - 1, tick - 1): found in
             # the sorted newest ticks (C loops; the common case at every tick)
             values = sorted(map(newest, heard, itertools.repeat(-1)))
             first = bisect.bisect_left(values, since - 1)
-            if first == len(values) or values[first] >= tick - 1:
+            if ((first == len(values) or values[first] >= tick - 1)
+                    and all(newest(k, -1) >= tick - 1 for k in late)):
                 return
         else:
             newest, heard = cast(Callable[[Any, int], int], self.arrived.get), list(self.arrived)
+            late = back
         expected = [k for k in heard if newest(k, -1) >= since - 1]
+        if late:
+            have = set(expected)
+            expected += [k for k in late if k not in have]
         try:
             while any(newest(k, -1) < tick - 1 for k in expected):
                 remaining = deadline - loop.time()
@@ -465,7 +475,7 @@ class UavAgent:
 
     async def handle_tick(self, msg: StateMsg) -> None:
         tick = msg.tick
-        await self._await_neighbours(tick)
+        await self._await_neighbours(tick, msg.resumed)
         self._handled_tick = tick
         with stage("receive_decode"):  # held neighbour messages released now
             self.transport.advance_to(tick)

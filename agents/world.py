@@ -137,6 +137,8 @@ class World:
                                       transport_name=transport_name, deployment=deployment)
         self._controls: dict[int, ControlMsg] = {}
         self._answered_upto = 0  # self.ids[:it] have answered this tick (_all_answered)
+        self._answered_before: frozenset[int] = frozenset()  # those that answered tick k - 2
+        self._back_now: list[int] = []  # answered tick k - 1, not k - 2 (StateMsg.resumed)
         self._answered = asyncio.Event()
         self._alive_changed = asyncio.Event()
         self.tick = 0
@@ -410,6 +412,9 @@ class World:
         sc = self.sc
         ts = sc.run.ts_s
         self.count_transport_rejections()
+        answered = frozenset(self._controls)  # the agents that answered tick k - 1
+        self._back_now = sorted(answered - self._answered_before) if k >= 2 else []
+        self._answered_before = answered
         self._controls = {}
         self._answered_upto = 0
         self._answered.clear()
@@ -474,7 +479,8 @@ class World:
             traffic = [sensed_info(j) for j in sensed[i]]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=vec4(measured[i]), obstacles=seen, traffic=traffic,
-                           link_loss=self.env.loss_into(i, self._heard_by(i)))
+                           link_loss=self.env.loss_into(i, self._heard_by(i)),
+                           resumed=self._back_now)
             payload = encode_validated(msg)  # every part made by validation
             self._state_payloads[i] = payload
             count("state_messages")

@@ -266,6 +266,9 @@ class StateMsg(Envelope):
     # [network.radio]: the chance that a message from each other UAV (sender id) to this UAV
     # is lost, from the true positions at ``tick``: the receiver's link-quality input
     link_loss: dict[int, Annotated[float, Field(ge=0.0, le=1.0)]] = {}
+    # lockstep: the UAVs that answered the tick before this one but not the one before that
+    # (back from a pause or a restart): the lockstep wait also waits for their last message
+    resumed: list[Annotated[int, Field(ge=1)]] = []
 
 
 class HandoverNote(Wire):

@@ -30,6 +30,7 @@ from tests.agents.conftest import (
     ROOT,
     assert_whole_ticks,
     events_of,
+    example1,
     rows_of,
     run_cli,
     run_in_memory,
@@ -325,3 +326,28 @@ async def test_a_process_fault_nobody_confirms_is_an_event_not_a_hang(tmp_path: 
     unconfirmed = [e for e in events_of(tmp_path) if e["type"] == "fault_unconfirmed"]
     assert [(e["tick"], e["kind"], e["uav"]) for e in unconfirmed] == [(100, "pause", 2)]
     assert "0.3 s" in unconfirmed[0]["reason"]
+
+
+async def test_the_world_names_the_uavs_back_from_a_pause_or_a_restart(tmp_path: Path) -> None:
+    """StateMsg.resumed at tick k: the UAVs that answered tick k - 1 but not k - 2 (the
+    lockstep wait of the others also waits for their message of tick k - 1)."""
+    from agents.runner import run_single_process
+
+    sc = example1(duration_s=30.0, clock="lockstep", faults=[
+        {"kind": "pause", "uav": 2, "at_s": 5.0, "duration_s": 2.0},
+        {"kind": "kill", "uav": 3, "at_s": 10.0}, {"kind": "restart", "uav": 3, "at_s": 15.0}])
+    seen: dict[int, list[int]] = {}
+    send = World._send_states
+
+    async def recorded(self, k: int) -> None:  # type: ignore[no-untyped-def]
+        seen[k] = list(self._back_now)
+        await send(self, k)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(World, "_send_states", recorded)
+        async with asyncio.timeout(120):
+            outcome = await run_single_process(sc, tmp_path / "run")
+    assert not outcome.interrupted
+    back = {k: v for k, v in seen.items() if v}
+    # paused for ticks 10-13, answering 14 again; killed at 20, answering from 30 on
+    assert back == {15: [2], 31: [3]}, back
