@@ -310,31 +310,30 @@ class UavAgent:
 
     def _receive_each(self, deliveries: Sequence[Delivery]) -> None:
         """:meth:`_on_predictions` one delivery at a time."""
-        if True:
-            run_id, max_bytes, horizon = self.run_id, self.max_bytes, self._horizon
-            others, counters, traffic = self._other_set, self.counters, self.traffic
-            receive_other = self.coord.receive_other
-            for delivery in deliveries:
-                said = heard(delivery, run_id, max_bytes, horizon)
-                msg = said.message
-                if msg is None:
-                    assert said.rejected is not None
-                    self._reject(said.rejected)
-                    continue
-                prediction = said.prediction
-                if prediction is not None and prediction.uav in others:
-                    # the common case (N - 1 - neighbours of them per tick): another UAV's
-                    # prediction, what _receive_broadcast does for it, without its calls
-                    if self._last_tick - prediction.tick > horizon:
-                        counters.aged += 1  # _note_aged's
-                    traffic["predictions_received"] += 1
-                    traffic["prediction_bytes_received"] += len(delivery.payload)
-                    if receive_other(prediction, said.order):  # type: ignore[arg-type]
-                        counters.received += 1
-                    else:
-                        counters.stale += 1
-                    continue
-                self._receive_broadcast(msg, len(delivery.payload))
+        run_id, max_bytes, horizon = self.run_id, self.max_bytes, self._horizon
+        others, counters, traffic = self._other_set, self.counters, self.traffic
+        receive_other = self.coord.receive_other
+        for delivery in deliveries:
+            said = heard(delivery, run_id, max_bytes, horizon)
+            msg = said.message
+            if msg is None:
+                assert said.rejected is not None
+                self._reject(said.rejected)
+                continue
+            prediction = said.prediction
+            if prediction is not None and prediction.uav in others:
+                # the common case (N - 1 - neighbours of them per tick): another UAV's
+                # prediction, what _receive_broadcast does for it, without its calls
+                if self._last_tick - prediction.tick > horizon:
+                    counters.aged += 1  # _note_aged's
+                traffic["predictions_received"] += 1
+                traffic["prediction_bytes_received"] += len(delivery.payload)
+                if receive_other(prediction, said.order):  # type: ignore[arg-type]
+                    counters.received += 1
+                else:
+                    counters.stale += 1
+                continue
+            self._receive_broadcast(msg, len(delivery.payload))
 
     def _receive_broadcast(self, msg: Wire, size: int) -> None:
         """One decoded broadcast of a neighbour (or another UAV's, not a prediction)."""

@@ -282,7 +282,8 @@ async def test_what_the_hubs_checks_drop_is_counted_for_each_receiver_as_its_own
 
 
 class _SlowSubscribe(MemoryTransport):
-    """A memory transport whose subscribe yields to the loop first, as a Zenoh one does."""
+    """A memory transport whose subscribe yields to the loop first (the interface lets any
+    transport do so; over Zenoh the chain to the hub does not, a helper found)."""
 
     async def subscribe(self, key_expr, callback):  # type: ignore[no-untyped-def, override]
         await asyncio.sleep(0)
