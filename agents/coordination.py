@@ -51,7 +51,7 @@ from swarm_async.obstacles import (
     nearest_uav_to_line_of_travel,
 )
 from swarm_async.paths import VirtualPath
-from swarm_async.build import guidance_params, initial_states, nominal_path
+from swarm_async.build import guidance_params, initial_state, nominal_path
 from swarm_async.scenario import Obstacle, Scenario
 from swarm_async.vtg import GuidanceParams, VirtualTarget, anchored_target, initial_target
 from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, StateRows, TargetInfo
@@ -148,7 +148,7 @@ class Coordination:
         """UAV ``uav``'s coordination at the start of a run: the nominal path, no obstacle
         known, the default tracker owning the target it starts from."""
         path = nominal_path(scenario)
-        start = initial_states(scenario)[scenario.vtg.default_tracker]
+        start = initial_state(scenario, scenario.vtg.default_tracker)
         guidance = guidance_params(scenario)
         return cls(
             uav=uav, default_tracker=scenario.vtg.default_tracker, ts=scenario.run.ts_s,

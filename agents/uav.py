@@ -41,6 +41,7 @@ from transport.keys import (
     control_key,
     liveliness_key,
     prediction_key,
+    prediction_keys,
     world_key,
     world_state_key,
 )
@@ -141,7 +142,7 @@ class UavAgent:
         self.rejections: list[str] = []
         # newest tick whose prediction reached this host from each UAV (pre-impairment)
         self.arrived: dict[int, int] = {j: -1 for j in [*self.neighbour_ids, *self.other_ids]}
-        self._heard_keys = [prediction_key(self.run_id, j) for j in self.arrived]
+        self._heard_keys = prediction_keys(self.run_id, list(self.arrived))
         self._arrivals_view: Mapping[str, int] | None = None  # the process's, when shared
         self._states: asyncio.Queue[StateMsg | ByeMsg] = asyncio.Queue()
         self._arrival = asyncio.Event()
@@ -385,9 +386,7 @@ class UavAgent:
         subs = [await t.subscribe(world_state_key(self.run_id, self.uav), self._on_state)]
         subs.append(await t.subscribe(world_key(self.run_id, "bye"), self._on_state))
         t.watch_arrivals(self._on_neighbour_arrival)
-        subs.append(await t.subscribe_batches(
-            [prediction_key(self.run_id, j) for j in [*self.neighbour_ids, *self.other_ids]],
-            self._on_predictions))
+        subs.append(await t.subscribe_batches(list(self._heard_keys), self._on_predictions))
         # the process's table of the newest arrivals, when it keeps one for this agent:
         # read at the lockstep wait instead of a notice per arrival here
         self._arrivals_view = t.shared_arrivals()

@@ -35,10 +35,19 @@ def nominal_path(scenario: Scenario) -> VirtualPath:
 
 
 def initial_states(scenario: Scenario) -> dict[int, NDArray[np.float64]]:
+    """Every UAV's state [x, y, v, psi] at tick 0 (m, m, m/s, rad), by id."""
     return {
         u.id: np.array([u.position_m[0], u.position_m[1], u.speed_mps, u.heading_rad])
         for u in scenario.uavs
     }
+
+
+def initial_state(scenario: Scenario, uav: int) -> NDArray[np.float64]:
+    """UAV ``uav``'s entry of :func:`initial_states` (KeyError if it is not in the scenario)."""
+    for u in scenario.uavs:
+        if u.id == uav:
+            return np.array([u.position_m[0], u.position_m[1], u.speed_mps, u.heading_rad])
+    raise KeyError(uav)
 
 
 def guidance_params(scenario: Scenario) -> GuidanceParams:

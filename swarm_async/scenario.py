@@ -668,7 +668,7 @@ class Scenario(Strict, ScenarioEdits):
 
     @property
     def uav_ids(self) -> list[int]:
-        return sorted(u.id for u in self.uavs)
+        return list(_topology_of(self)[0])
 
     def _data(self) -> dict[str, Any]:
         """The JSON form the typed overrides patch (:class:`ScenarioEdits`)."""
@@ -680,9 +680,7 @@ class Scenario(Strict, ScenarioEdits):
 
     def neighbours(self, uav: int) -> list[int]:
         """Ids of the UAVs joined to ``uav`` by a formation edge, sorted."""
-        out = {e.b for e in self.formation.edges if e.a == uav}
-        out |= {e.a for e in self.formation.edges if e.b == uav}
-        return sorted(out)
+        return list(_topology_of(self)[1].get(uav, ()))
 
     @property
     def n_max(self) -> int:
@@ -837,3 +835,27 @@ def fault_problems(entry: dict[str, Any]) -> list[str]:
 
 
 _FAULT_ADAPTER: TypeAdapter[Any] = TypeAdapter(FaultSpec)
+
+
+#: the last scenarios' (sorted UAV ids, neighbours by UAV), by identity: a scenario is frozen,
+#: and every agent of a process asks its own and its neighbours' ids of the same one (at
+#: N = 1,000 the scans made start-up O(N^2) in Python). Held strongly, so an id is not reused.
+_TOPOLOGIES: dict[int, tuple[Scenario, tuple[tuple[int, ...], dict[int, tuple[int, ...]]]]] = {}
+_TOPOLOGIES_KEPT = 8
+
+
+def _topology_of(scenario: Scenario) -> tuple[tuple[int, ...], dict[int, tuple[int, ...]]]:
+    """``scenario``'s sorted UAV ids and each UAV's sorted neighbours (see _TOPOLOGIES)."""
+    kept = _TOPOLOGIES.get(id(scenario))
+    if kept is not None and kept[0] is scenario:
+        return kept[1]
+    joined: dict[int, set[int]] = {}
+    for edge in scenario.formation.edges:
+        joined.setdefault(edge.a, set()).add(edge.b)
+        joined.setdefault(edge.b, set()).add(edge.a)
+    topology = (tuple(sorted(u.id for u in scenario.uavs)),
+                {uav: tuple(sorted(ends)) for uav, ends in joined.items()})
+    if len(_TOPOLOGIES) >= _TOPOLOGIES_KEPT:
+        del _TOPOLOGIES[next(iter(_TOPOLOGIES))]
+    _TOPOLOGIES[id(scenario)] = (scenario, topology)
+    return topology

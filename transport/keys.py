@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import functools
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 from typing import ParamSpec
 
@@ -33,6 +33,7 @@ __all__ = [
     "chunks_intersect",
     "uav_key",
     "prediction_key",
+    "prediction_keys",
     "control_key",
     "world_key",
     "world_state_key",
@@ -241,6 +242,29 @@ def uav_key(run_id: str, uav: int, topic: str) -> str:
 def prediction_key(run_id: str, uav: int) -> str:
     """``swarm/<run_id>/uav/<uav>/prediction``."""
     return uav_key(run_id, uav, "prediction")
+
+
+def prediction_keys(run_id: str, uavs: Sequence[int]) -> list[str]:
+    """:func:`prediction_key` of each of ``uavs``, in order (a receiver of every other UAV
+    asks for N - 1 of them: one table lookup each once built)."""
+    table = _prediction_key_table(run_id)
+    return [table[uav] if type(uav) is int and uav in table else _new_prediction_key(
+        run_id, uav, table) for uav in uavs]
+
+
+def _new_prediction_key(run_id: str, uav: int, table: dict[int, str]) -> str:
+    """:func:`prediction_key` (validated: ValueError), kept in ``table`` for a plain int
+    (not a bool, which equals an int but is no UAV id)."""
+    key = prediction_key(run_id, uav)
+    if type(uav) is int:
+        table[uav] = key
+    return key
+
+
+@lru_cache(maxsize=64)
+def _prediction_key_table(run_id: str) -> dict[int, str]:
+    """``uav -> prediction_key(run_id, uav)``, filled by :func:`prediction_keys`."""
+    return {}
 
 
 @_built_once

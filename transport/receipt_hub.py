@@ -213,24 +213,37 @@ class ReceiptHub:
     async def register(self, receiver: HubReceiver) -> None:
         """Deliver the messages on ``receiver.keys`` arriving from now on to ``receiver``
         (whose tick gate is ``receiver.now``: a copy due by then is delivered at once)."""
+        keys = receiver.keys
         receiver.since = self._arrivals
-        receiver.arrived_before = {key: self._key_arrivals.get(key, 0) for key in receiver.keys}
+        # (only the keys with arrivals: the others' count is 0; none at a run's start)
+        receiver.arrived_before = {key: n for key, n in self._key_arrivals.items()
+                                   if key in keys}
         if receiver.now is not None and (self._latest_now is None
                                          or receiver.now > self._latest_now):
             self._latest_now = receiver.now
-        self._receivers[id(receiver)] = receiver
+        rid = id(receiver)
+        self._receivers[rid] = receiver
         with self._rejected_lock:  # what was dropped before it came is not its own
-            receiver.rejected_before = {key: dict(self._rejected[key])
-                                        for key in receiver.keys if key in self._rejected}
+            receiver.rejected_before = {key: dict(counts)
+                                        for key, counts in self._rejected.items() if key in keys}
         # every key taken for this receiver before the first await: a receiver registering
         # meanwhile (agents of a process start together) neither subscribes a key again
         # nor misses one
         new_keys = []
-        for key in receiver.keys:
-            self._by_key.setdefault(key, {})[id(receiver)] = receiver
-            self._told.setdefault(key, {})[id(receiver)] = receiver
-            if key not in self._subs and key not in self._subscribing:
-                self._subscribing.add(key)
+        by_key, told, subs, subscribing = self._by_key, self._told, self._subs, self._subscribing
+        for key in keys:
+            listeners = by_key.get(key)
+            if listeners is None:
+                by_key[key] = {rid: receiver}
+            else:
+                listeners[rid] = receiver
+            told_on_key = told.get(key)
+            if told_on_key is None:
+                told[key] = {rid: receiver}
+            else:
+                told_on_key[rid] = receiver
+            if key not in subs and key not in subscribing:
+                subscribing.add(key)
                 new_keys.append(key)
         for key in new_keys:
             layer = self._inner
@@ -256,8 +269,11 @@ class ReceiptHub:
         if not self.can_share_arrivals(receiver):
             raise ValueError("this receiver came after arrivals on its keys")
         receiver.view_only = True
+        rid, told = id(receiver), self._told
         for key in receiver.keys:
-            self._told.get(key, {}).pop(id(receiver), None)
+            told_on_key = told.get(key)
+            if told_on_key:
+                told_on_key.pop(rid, None)
         return self._view
 
     def set_nudge(self, receiver: HubReceiver, nudge: Callable[[], None] | None) -> None:
@@ -300,10 +316,12 @@ class ReceiptHub:
         del self._receivers[rid]
         self._nudged.pop(rid, None)
         told, by_key = self._told, self._by_key
+        view_only = receiver.view_only  # then told of nothing: no key of _told names it
         for key in receiver.keys:
-            told_on_key = told.get(key)
-            if told_on_key:
-                told_on_key.pop(rid, None)
+            if not view_only:
+                told_on_key = told.get(key)
+                if told_on_key:
+                    told_on_key.pop(rid, None)
             listeners = by_key.get(key)
             if listeners is None:
                 continue

@@ -61,6 +61,21 @@ def test_example1_accessors_convert_units():
     assert sc.n_max == sc.mpc.horizon == 10  # n_max defaults to the horizon
 
 
+def test_ids_and_neighbours_are_each_scenarios_own_and_callers_may_change_the_lists():
+    sc = load_scenario(GOOD)
+    data = sc.model_dump(mode="json")
+    data["uavs"] = data["uavs"][:2]
+    data["formation"]["edges"] = [e for e in data["formation"]["edges"]
+                                  if {e["a"], e["b"]} <= {1, 2}]
+    fewer = parse_scenario(data, "two")
+    assert (fewer.uav_ids, fewer.neighbours(2), fewer.neighbours(1)) == ([1, 2], [1], [2])
+    assert (sc.uav_ids, sc.neighbours(2)) == ([1, 2, 3], [1, 3])  # the first one's unchanged
+    ids, joined = sc.uav_ids, sc.neighbours(2)
+    ids.append(99)
+    joined.clear()
+    assert (sc.uav_ids, sc.neighbours(2), sc.neighbours(7)) == ([1, 2, 3], [1, 3], [])
+
+
 def test_example2_cases_are_example1_with_other_triggers_and_states():
     cases = {c: load_scenario(ROOT / "scenarios" / f"paper_example2_case_{c}.toml") for c in "abcd"}
     ex1 = load_scenario(GOOD)

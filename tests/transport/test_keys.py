@@ -12,6 +12,7 @@ from transport.keys import (
     key_matches,
     liveliness_key,
     prediction_key,
+    prediction_keys,
     run_id_of,
     run_wildcard,
     sender_of,
@@ -152,6 +153,18 @@ def test_bad_uav_and_topic_rejected() -> None:
         uav_key("r", 1, "a/b")
     with pytest.raises(ValueError, match="role"):
         liveliness_key("r", "")
+
+
+def test_prediction_keys_are_the_builders_keys_in_order_and_still_validated() -> None:
+    assert prediction_keys("pk-run", [3, 1, 2]) == [prediction_key("pk-run", j) for j in (3, 1, 2)]
+    assert prediction_keys("pk-run", [1, 3]) == [prediction_key("pk-run", j) for j in (1, 3)]
+    assert prediction_keys("pk-other", [1]) == ["swarm/pk-other/uav/1/prediction"]
+    with pytest.raises(ValueError, match="UAV id"):  # a bool equals 1, but is no UAV id
+        prediction_keys("pk-run", [True])  # type: ignore[list-item]
+    with pytest.raises(ValueError, match="UAV id"):
+        prediction_keys("pk-run", [-1])
+    with pytest.raises(ValueError, match="run id"):
+        prediction_keys("a b", [1])
 
 
 def test_parsers() -> None:
