@@ -474,12 +474,13 @@ class World:
             seen_by = {i: [] for i in self.ids}
             for row, m in zip(*(index.tolist() for index in np.nonzero(within))):
                 seen_by[self.ids[row]].append(infos[m])
+        radio = self.env.loss is not None  # else no link loss to tell (not N - 1 ids a UAV)
         for i in self.ids:
             seen = seen_by.get(i, [])
             traffic = [sensed_info(j) for j in sensed[i]]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=vec4(measured[i]), obstacles=seen, traffic=traffic,
-                           link_loss=self.env.loss_into(i, self._heard_by(i)),
+                           link_loss=self.env.loss_into(i, self._heard_by(i)) if radio else {},
                            resumed=self._back_now)
             payload = encode_validated(msg)  # every part made by validation
             self._state_payloads[i] = payload

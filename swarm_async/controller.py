@@ -235,7 +235,7 @@ class LocalController:
         self.hard = sc.safety.mode == "hard"
         self.triggers = TriggerSet(sc.trigger, sc.n_max, safety_check=self.hard)
         self.edges = {}
-        for e in sc.formation.edges:
+        for e in sc.edges_of(self.uav):
             if e.a == self.uav:
                 self.edges[e.b] = (e.distance_m, e.angle_rad)
             elif e.b == self.uav:

@@ -682,6 +682,10 @@ class Scenario(Strict, ScenarioEdits):
         """Ids of the UAVs joined to ``uav`` by a formation edge, sorted."""
         return list(_topology_of(self)[1].get(uav, ()))
 
+    def edges_of(self, uav: int) -> list[EdgeConfig]:
+        """The formation edges with ``uav`` at one end, in the file's order."""
+        return list(_topology_of(self)[2].get(uav, ()))
+
     @property
     def n_max(self) -> int:
         return self.trigger.n_max or self.mpc.horizon
@@ -840,21 +844,29 @@ _FAULT_ADAPTER: TypeAdapter[Any] = TypeAdapter(FaultSpec)
 #: the last scenarios' (sorted UAV ids, neighbours by UAV), by identity: a scenario is frozen,
 #: and every agent of a process asks its own and its neighbours' ids of the same one (at
 #: N = 1,000 the scans made start-up O(N^2) in Python). Held strongly, so an id is not reused.
-_TOPOLOGIES: dict[int, tuple[Scenario, tuple[tuple[int, ...], dict[int, tuple[int, ...]]]]] = {}
+_Topology = tuple[tuple[int, ...], dict[int, tuple[int, ...]],
+                  dict[int, tuple[EdgeConfig, ...]]]
+_TOPOLOGIES: dict[int, tuple[Scenario, _Topology]] = {}
 _TOPOLOGIES_KEPT = 8
 
 
-def _topology_of(scenario: Scenario) -> tuple[tuple[int, ...], dict[int, tuple[int, ...]]]:
-    """``scenario``'s sorted UAV ids and each UAV's sorted neighbours (see _TOPOLOGIES)."""
+def _topology_of(scenario: Scenario) -> _Topology:
+    """``scenario``'s sorted UAV ids, each UAV's sorted neighbours and its edges in the
+    file's order (see _TOPOLOGIES)."""
     kept = _TOPOLOGIES.get(id(scenario))
     if kept is not None and kept[0] is scenario:
         return kept[1]
     joined: dict[int, set[int]] = {}
+    edges_of: dict[int, list[EdgeConfig]] = {}
     for edge in scenario.formation.edges:
         joined.setdefault(edge.a, set()).add(edge.b)
         joined.setdefault(edge.b, set()).add(edge.a)
+        edges_of.setdefault(edge.a, []).append(edge)
+        if edge.b != edge.a:
+            edges_of.setdefault(edge.b, []).append(edge)
     topology = (tuple(sorted(u.id for u in scenario.uavs)),
-                {uav: tuple(sorted(ends)) for uav, ends in joined.items()})
+                {uav: tuple(sorted(ends)) for uav, ends in joined.items()},
+                {uav: tuple(edges) for uav, edges in edges_of.items()})
     if len(_TOPOLOGIES) >= _TOPOLOGIES_KEPT:
         del _TOPOLOGIES[next(iter(_TOPOLOGIES))]
     _TOPOLOGIES[id(scenario)] = (scenario, topology)

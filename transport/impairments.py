@@ -72,7 +72,7 @@ from transport.base import BatchCallback, Delivery, DeliveryCallback, Liveliness
 from transport.base import Subscription, Transport
 from transport.base import LinkCounters
 from transport.capacity import SenderQueue
-from transport.keys import sender_of
+from transport.keys import sender_of, senders_of
 from transport.receipt_hub import HubReceiver, ReceiptHub
 
 __all__ = [
@@ -860,8 +860,8 @@ class ImpairedTransport(Transport):
 
         sub = _ImpairedSubscription(each, self._subs, callback)
         self._subs[id(sub)] = sub
-        senders = [sender_of(k) if "*" not in k else None for k in key_exprs]
-        if self._hub is not None and all(j is not None and j != self._receiver for j in senders):
+        senders = senders_of(key_exprs)
+        if self._hub is not None and None not in senders and self._receiver not in senders:
             # other UAVs' keys, taken in once for the process; this transport only takes its
             # copies out (a wildcard, a world key or its own key: its own subscription below)
             receiver = HubReceiver(self._receiver, frozenset(key_exprs), self, each)

@@ -41,6 +41,7 @@ __all__ = [
     "run_prefix",
     "run_wildcard",
     "sender_of",
+    "senders_of",
     "run_id_of",
 ]
 
@@ -305,6 +306,12 @@ def sender_of(key: str) -> int | None:
     """The UAV id for keys ``swarm/<run_id>/uav/<i>/...`` (at least one chunk after ``<i>``), else None.
     Cached per key (it is asked for every message received)."""
     return _sender_of(key) if isinstance(key, str) else None
+
+
+def senders_of(key_exprs: Sequence[str]) -> list[int | None]:
+    """:func:`sender_of` of each of ``key_exprs``, None for one with a wildcard (it names no
+    one sender)."""
+    return [None if type(k) is not str or "*" in k else _sender_of(k) for k in key_exprs]
 
 
 @lru_cache(maxsize=8192)

@@ -76,6 +76,17 @@ def test_ids_and_neighbours_are_each_scenarios_own_and_callers_may_change_the_li
     assert (sc.uav_ids, sc.neighbours(2), sc.neighbours(7)) == ([1, 2, 3], [1, 3], [])
 
 
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.name for p in SCENARIOS])
+def test_ids_neighbours_and_edges_of_each_uav_are_read_off_the_formation(path):
+    sc = load_scenario(path)
+    edges = sc.formation.edges
+    assert sc.uav_ids == sorted(u.id for u in sc.uavs)
+    for uav in [*sc.uav_ids, max(sc.uav_ids) + 1]:
+        assert sc.edges_of(uav) == [e for e in edges if uav in (e.a, e.b)]
+        assert sc.neighbours(uav) == sorted({e.b for e in edges if e.a == uav}
+                                            | {e.a for e in edges if e.b == uav})
+
+
 def test_example2_cases_are_example1_with_other_triggers_and_states():
     cases = {c: load_scenario(ROOT / "scenarios" / f"paper_example2_case_{c}.toml") for c in "abcd"}
     ex1 = load_scenario(GOOD)
