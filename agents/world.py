@@ -11,7 +11,6 @@ paces ticks at Ts / speed and applies a late agent's stored plan.
 from __future__ import annotations
 
 import asyncio
-import itertools
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -194,11 +193,13 @@ class World:
         while upto < len(ids) and ids[upto] in controls:
             upto += 1
         self._answered_upto = upto
-        return all(
-            i in controls or not self.records[i].alive
-            or self.faults.down(i, self.tick)
-            for i in itertools.islice(ids, upto, None)
-        )
+        # from upto by index (islice would step over the first upto ids at every control)
+        records, faults, tick = self.records, self.faults, self.tick
+        for position in range(upto, len(ids)):
+            i = ids[position]
+            if not (i in controls or not records[i].alive or faults.down(i, tick)):
+                return False
+        return True
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
         parsed = parse_agent_role(key.rsplit("/", 1)[-1])
