@@ -38,6 +38,7 @@ from __future__ import annotations
 import bisect
 import functools
 import threading
+from collections import Counter
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from types import MappingProxyType
 from typing import Protocol, overload
@@ -186,11 +187,14 @@ class ReceiptHub:
         self._release_ticks: list[int] = []  # the ticks of _due, ascending
         self._subs: dict[str, Subscription] = {}  # key -> the hub's one subscription
         self._subscribing: set[str] = set()  # keys whose subscription is being declared
-        # key -> its receivers (by id, in registration order: a dict leaves one in O(1))
-        self._by_key: dict[str, dict[int, HubReceiver]] = {}
-        # key -> its receivers told of each arrival (not reading the view), by id
-        self._told: dict[str, dict[int, HubReceiver]] = {}
+        # key -> how many receivers listen on it (a Counter: counted in C at registration)
+        self._listening: Counter[str] = Counter()
+        # the receivers by id, in registration order; and those of them told of each
+        # arrival (not reading the view). A key's listeners are the receivers with it among
+        # their keys, in this order: kept per receiver, not per key (every receiver of a
+        # process hears every other UAV, so a per-key table cost N^2 entries to build)
         self._receivers: dict[int, HubReceiver] = {}
+        self._told: dict[int, HubReceiver] = {}
         self._latest_now: int | None = None  # the most advanced receiver's tick gate
         # release tick -> (its copies as first taken, entries then) or None: not shared (a
         # copy for one receiver alone in it, or one added after it was first taken)
@@ -226,25 +230,15 @@ class ReceiptHub:
         with self._rejected_lock:  # what was dropped before it came is not its own
             receiver.rejected_before = {key: dict(counts)
                                         for key, counts in self._rejected.items() if key in keys}
+        self._told[rid] = receiver
         # every key taken for this receiver before the first await: a receiver registering
         # meanwhile (agents of a process start together) neither subscribes a key again
         # nor misses one
-        new_keys = []
-        by_key, told, subs, subscribing = self._by_key, self._told, self._subs, self._subscribing
-        for key in keys:
-            listeners = by_key.get(key)
-            if listeners is None:
-                by_key[key] = {rid: receiver}
-            else:
-                listeners[rid] = receiver
-            told_on_key = told.get(key)
-            if told_on_key is None:
-                told[key] = {rid: receiver}
-            else:
-                told_on_key[rid] = receiver
-            if key not in subs and key not in subscribing:
-                subscribing.add(key)
-                new_keys.append(key)
+        self._listening.update(keys)
+        subs, subscribing = self._subs, self._subscribing
+        new_keys = [] if keys <= subs.keys() else [
+            key for key in keys if key not in subs and key not in subscribing]
+        subscribing.update(new_keys)
         for key in new_keys:
             layer = self._inner
             if self._checked is not None:
@@ -269,11 +263,7 @@ class ReceiptHub:
         if not self.can_share_arrivals(receiver):
             raise ValueError("this receiver came after arrivals on its keys")
         receiver.view_only = True
-        rid, told = id(receiver), self._told
-        for key in receiver.keys:
-            told_on_key = told.get(key)
-            if told_on_key:
-                told_on_key.pop(rid, None)
+        self._told.pop(id(receiver), None)
         return self._view
 
     def set_nudge(self, receiver: HubReceiver, nudge: Callable[[], None] | None) -> None:
@@ -315,22 +305,17 @@ class ReceiptHub:
         rid = id(receiver)
         del self._receivers[rid]
         self._nudged.pop(rid, None)
-        told, by_key = self._told, self._by_key
-        view_only = receiver.view_only  # then told of nothing: no key of _told names it
+        self._told.pop(rid, None)
+        listening, subs = self._listening, self._subs
         for key in receiver.keys:
-            if not view_only:
-                told_on_key = told.get(key)
-                if told_on_key:
-                    told_on_key.pop(rid, None)
-            listeners = by_key.get(key)
-            if listeners is None:
+            left = listening[key] - 1
+            if left > 0:
+                listening[key] = left
                 continue
-            listeners.pop(rid, None)
-            if not listeners:
-                del by_key[key]
-                sub = self._subs.pop(key, None)
-                if sub is not None:
-                    sub.close()
+            del listening[key]
+            sub = subs.pop(key, None)
+            if sub is not None:
+                sub.close()
         self._forget_released()
 
     def _arrivals_now(self) -> dict[str, int]:
@@ -346,10 +331,8 @@ class ReceiptHub:
         """The hub's subscription callback (loop thread): queue the message once, tell each
         listening receiver of its arrival, hand it at once to one already past its release."""
         sender = sender_of(delivery.key)
-        by_id = self._by_key.get(delivery.key)
-        if sender is None or not by_id:
+        if sender is None or not self._listening.get(delivery.key):
             return
-        listeners = by_id.values()
         self._key_arrivals[delivery.key] = self._key_arrivals.get(delivery.key, 0) + 1
         self._arrivals_version += 1
         sent = delivery.sent_tick
@@ -362,7 +345,7 @@ class ReceiptHub:
                     if delivery.key in receiver.keys and receiver.nudge is not None:
                         receiver.nudge()
         if sent is None:  # no sender tick: each receiver's own "now" is the base
-            for receiver in listeners:
+            for receiver in self._listeners(delivery.key):
                 base = receiver.now if receiver.now is not None else 0
                 self._queue_one(receiver, sender, delivery, base)
             return
@@ -370,14 +353,14 @@ class ReceiptHub:
         self._arrivals += 1
         delay = self._policy.uniform_delay_ticks
         if delay is None:  # per-link delays: each receiver its own release
-            for receiver in listeners:
+            for receiver in self._listeners(delivery.key):
                 own = sent + 1 + self._policy.delay_ticks(sender, receiver.receiver)
                 self._place(receiver, number, delivery, sender, own)
             return
         release = sent + 1 + delay
         latest = self._latest_now
         if latest is not None and release <= latest:  # some receiver is already past it
-            for receiver in listeners:
+            for receiver in self._listeners(delivery.key):
                 self._place(receiver, number, delivery, sender, release)
             return
         due = self._due.get(release)
@@ -385,11 +368,16 @@ class ReceiptHub:
             due = self._due[release] = []
             bisect.insort(self._release_ticks, release)
         due.append((number, delivery.key, sender, delivery, None))
-        told = self._told.get(delivery.key)
-        if told:
-            for receiver in told.values():
-                for watcher in receiver.owner._arrival_watchers:
-                    watcher(sender, sent)
+        if self._told:
+            key = delivery.key
+            for receiver in list(self._told.values()):
+                if key in receiver.keys:
+                    for watcher in receiver.owner._arrival_watchers:
+                        watcher(sender, sent)
+
+    def _listeners(self, key: str) -> list[HubReceiver]:
+        """The receivers listening on ``key``, in registration order."""
+        return [receiver for receiver in self._receivers.values() if key in receiver.keys]
 
     def _queue_one(self, receiver: HubReceiver, sender: int, delivery: Delivery,
                    base: int) -> None:
@@ -545,7 +533,7 @@ class ReceiptHub:
         for sub in self._subs.values():
             sub.close()
         self._subs.clear()
-        self._by_key.clear()
+        self._listening.clear()
         self._told.clear()
         for layer in self._key_layers:
             await layer.close()
