@@ -120,9 +120,15 @@ class RunTelemetry:
         self.rejected = 0  # messages to the world rejected (controls, join requests)
         self.join_refused = 0
         self.started_wall = time.monotonic()
+        self.flight_started_wall: float | None = None  # when tick 0 began (flight_begins)
         self._min_sep: float | None = None  # smallest separation seen by a snapshot, m
         self._min_clear: float | None = None  # smallest obstacle clearance seen, m
         self._minima_upto = 0  # ticks folded into those two
+
+    def flight_begins(self) -> None:
+        """Every agent is in: the first tick begins now (what came before is start-up)."""
+        if self.flight_started_wall is None:
+            self.flight_started_wall = time.monotonic()
 
     @property
     def ticks_recorded(self) -> int:
@@ -338,10 +344,13 @@ class RunTelemetry:
                 traffic=traffic_counts(msg),
                 missed_ticks=s.missed,
             )
+        ended = time.monotonic()
         return RunSummary(
             scenario=sc.run.name, seed=sc.run.seed, run_id=self.run_id,
             transport=self.transport_name, clock=sc.clock.mode, deployment=self.deployment,
-            ticks=n, sim_time_s=n * ts, wall_time_s=time.monotonic() - self.started_wall,
+            ticks=n, sim_time_s=n * ts, wall_time_s=ended - self.started_wall,
+            join_wait_s=(ended if self.flight_started_wall is None
+                         else self.flight_started_wall) - self.started_wall,
             complete=complete, trigger=list(sc.trigger.conditions), publish=sc.network.publish,
             solves_total=sum(s.solves for s in self.stats.values()),
             uavs=uavs, formation=formation,

@@ -279,6 +279,7 @@ class World:
         reason = "finished"
         try:
             await self._wait_for_agents()
+            self.telemetry.flight_begins()
             loop = asyncio.get_running_loop()
             t0 = loop.time()
             for k in range(sc.run.ticks):

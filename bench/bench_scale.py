@@ -13,9 +13,10 @@ apex on wedge5's path, a tree of edges) in lockstep for ``--duration`` simulated
   Skipped sizes are printed and listed.
 
 Columns: ``wall_s`` the whole run as the caller sees it (start-up included), ``flight_s`` the
-world's own wall time (summary ``wall_time_s``: from the world's start, so under ``launch`` it
-includes its wait for every UAV to join, but not the interpreter start-ups before),
-``wall_per_sim_s = flight_s / sim_s`` and ``rtf = sim_s / flight_s`` (real-time factor: > 1 is
+world's wall time from its first tick to its end (summary ``wall_time_s - join_wait_s``),
+``startup_s = wall_s - flight_s`` everything before the first tick (interpreters, sessions,
+subscriptions, and ``join_wait_s``: the world's wait for every agent to join, which holds
+the agents' own setup), ``wall_per_sim_s = flight_s / sim_s`` and ``rtf = sim_s / flight_s`` (real-time factor: > 1 is
 faster than real time). For memory runs also ``cpu_s`` (CPU seconds of the process, solver
 threads included) and ``loop_cpu_us_per_uav_tick`` (CPU of the event-loop thread, which runs
 the world, the bus and every agent's message handling, per UAV per tick): CPU times barely
@@ -105,13 +106,14 @@ async def fly(n: int, trigger: str, deployment: str, duration: float, out: Path)
     loop_cpu, cpu = time.thread_time() - loop_cpu0, time.process_time() - cpu0
     s = outcome.summary
     sim = float(s.sim_time_s)
-    flight = float(s.wall_time_s)
+    flight = float(s.wall_time_s) - float(s.join_wait_s)
     return {
         "n": n, "trigger": trigger, "deployment": deployment,
         "sim_s": sim, "wall_s": round(wall, 6), "flight_s": round(flight, 6),
         "wall_per_sim_s": round(flight / sim, 4) if sim else None,
         "rtf": round(sim / flight, 3) if flight else None,
         "startup_s": round(wall - flight, 3),
+        "join_wait_s": round(float(s.join_wait_s), 3),
         "solves": s.solves_total,
         "solve_ms_median": s.solve_time_ms.median,
         "missed_ticks": sum(u.missed_ticks for u in s.uavs.values()),

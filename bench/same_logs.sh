@@ -8,7 +8,7 @@
 # seed 118 (a block of 7, hard mode, a handover at 33.5 s and fallbacks) for 60 s at bursty
 # loss 0.5 and a 4-tick delay, the evidence sweeps' workload (stale plans, every UAV heard).
 # Compared: trajectory.csv and virtual_path.csv byte for byte; events.jsonl and
-# summary.json as JSON, without the wall-clock fields (solve_ms; wall_time_s,
+# summary.json as JSON, without the wall-clock fields (solve_ms; wall_time_s, join_wait_s,
 # solve_time_ms, run_id). Exit 0 if all are the same, 1 otherwise (each difference named).
 # The solver kernel is compiled in each tree before its runs; a lockstep wait that still
 # ran out (agent_missed on a very loaded machine) makes a run differ: run again before
@@ -54,7 +54,7 @@ python3 - "$work/a" "$work/b" <<'PY'
 import json, sys
 from pathlib import Path
 a_root, b_root = map(Path, sys.argv[1:])
-WALL_SUMMARY = ("wall_time_s", "solve_time_ms", "run_id")
+WALL_SUMMARY = ("wall_time_s", "join_wait_s", "solve_time_ms", "run_id")
 def events(d):
     out = []
     for line in (d / "events.jsonl").read_text().splitlines():

@@ -152,6 +152,10 @@ class RunSummary(_Record):
     ticks: int
     sim_time_s: float
     wall_time_s: float
+    # of wall_time_s, what the world spent waiting for every agent before its first tick (the
+    # start-up of the agents: their processes, sessions and subscriptions); the flight
+    # proper is wall_time_s - join_wait_s
+    join_wait_s: float = 0.0
     complete: bool
     trigger: list[str]
     publish: str

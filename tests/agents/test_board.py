@@ -24,7 +24,7 @@ from transport.messages import PredictionMsg, StateRows, encode
 from transport.receipt_hub import SharedRelease
 
 HORIZON = 10
-PER_RUN = {"run_id", "wall_time_s", "solve_time_ms"}
+PER_RUN = {"run_id", "wall_time_s", "join_wait_s", "solve_time_ms"}
 
 
 def block(n: int, duration_s: float, **overrides: Any) -> Scenario:

@@ -42,7 +42,7 @@ async def test_same_seed_same_trajectory_bytes(tmp_path: Path, clean_short_run: 
     assert len(a.splitlines()) == len(b.splitlines()) == 1 + 3 * 80
     assert a == b
     # the summaries differ only in what is per run or measured in wall time
-    per_run = {"run_id", "wall_time_s", "solve_time_ms"}
+    per_run = {"run_id", "wall_time_s", "join_wait_s", "solve_time_ms"}
     first, second = summary_of(clean_short_run), summary_of(again)
     assert first.run_id != second.run_id
     assert first.model_dump(exclude=per_run) == second.model_dump(exclude=per_run)

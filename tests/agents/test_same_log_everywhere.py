@@ -19,7 +19,7 @@ from tests.agents.conftest import ROOT, events_of, run_cli, summary_of
 EXAMPLE3 = ROOT / "scenarios" / "paper_example3_obstacles.toml"
 # 80 s covers the first obstacle and both handovers around it
 IMPAIRED = ["--duration", "80", "--loss", "0.3", "--delay-ticks", "2", "--no-dashboard"]
-PER_RUN = {"run_id", "wall_time_s", "solve_time_ms", "transport", "deployment", "dead_processes"}
+PER_RUN = {"run_id", "wall_time_s", "join_wait_s", "solve_time_ms", "transport", "deployment", "dead_processes"}
 
 
 def timing_fallbacks(out: Path) -> list[str]:

@@ -18,7 +18,7 @@ from agents.wiring import run_world, world_of
 from tests.agents.conftest import ROOT, cli_env, events_of, example1, summary_of
 from transport.memory import MemoryBus, MemoryTransport
 
-PER_RUN = {"run_id", "wall_time_s", "solve_time_ms"}
+PER_RUN = {"run_id", "wall_time_s", "join_wait_s", "solve_time_ms"}
 
 
 def _events(out: Path) -> list[dict]:

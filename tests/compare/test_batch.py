@@ -15,7 +15,7 @@ from swarm_async.scenario import load_scenario, with_overrides
 ROOT = Path(__file__).resolve().parents[2]
 CASE_A = ROOT / "scenarios" / "paper_example2_case_a.toml"
 #: what differs between two flights of one seed: the wall clock and the random run id
-WALL_CLOCK = {"run_id", "wall_time_s", "solve_time_ms"}
+WALL_CLOCK = {"run_id", "wall_time_s", "join_wait_s", "solve_time_ms"}
 
 
 def batch(out: Path) -> list[BatchRun]:

@@ -10,6 +10,7 @@ import json
 import re
 import signal
 import sys
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -189,12 +190,15 @@ def test_a_realtime_run_over_processes(tmp_path: Path, procs: Procs) -> None:
     out = tmp_path / "rt"
     rt = ("--clock", "realtime", "--speed", "1", "--duration", "6")
     procs.start("world", world_args(endpoint, out, *rt))
+    time.sleep(1.5)  # the UAVs come later: the world waits for them before its first tick
     procs.start("uavs", uav_args(endpoint, "1-3", *rt))
     assert procs.wait("world", 90) == 0, procs.log("world")
     assert procs.wait("uavs", 30) == 0, procs.log("uavs")
     s = summary_of(out)
     assert s.clock == "realtime" and s.complete and s.ticks == 12
-    assert s.wall_time_s >= 0.9 * s.sim_time_s  # paced at speed 1, not faster
+    # the wait for them is reported apart from the flight, which is paced at speed 1
+    assert 1.5 <= s.join_wait_s < s.wall_time_s
+    assert s.wall_time_s - s.join_wait_s >= 0.9 * s.sim_time_s
     for uid, u in s.uavs.items():  # a tick lasts 0.5 s: even a loaded machine answers most
         assert u.solves > 0 and u.missed_ticks < 6, (uid, u)
 
