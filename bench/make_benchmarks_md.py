@@ -158,15 +158,19 @@ def scale_section(entry: dict[str, Any]) -> list[str]:
         "",
         f"Formation blocks of N UAVs (`swarm_async/formations.py`), {_f(r.get('duration_s'), 'g')} s "
         f"simulated, lockstep, {r.get('solver_threads', '-')} solver threads, {r.get('cpus', '-')} CPUs "
-        f"(load average {r.get('load_average_1min', '-')} at the end).",
+        f"(load average {r.get('load_average_1min', '-')} at the end). Wall time of the flight "
+        "(the world's first tick to its end) per simulated second, and the start-up before it "
+        "(with the world's wait for every agent to join, where the JSON has it).",
         "",
-        "| N | trigger | deployment | wall s per simulated s | x real time | solves | missed UAV-ticks |",
-        "|---|---|---|---|---|---|---|",
+        "| N | trigger | deployment | sim s | wall s per simulated s | x real time | start-up s "
+        "| solves | missed UAV-ticks |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in r.get("rows", []):
         trig = "{E2,E4,E5}" if row["trigger"] == "event" else "E1"
-        out.append(f"| {row['n']} | {trig} | {row['deployment']} | {_f(row['wall_per_sim_s'], '.3f')} "
-                   f"| {_f(row['rtf'], '.1f')} | {row['solves']} | {row['missed_ticks']} |")
+        out.append(f"| {row['n']} | {trig} | {row['deployment']} | {_f(row.get('sim_s'), 'g')} "
+                   f"| {_f(row['wall_per_sim_s'], '.3f')} | {_f(row['rtf'], '.1f')} "
+                   f"| {_f(row.get('startup_s'), '.1f')} | {row['solves']} | {row['missed_ticks']} |")
     growth = r.get("growth_exponent") or {}
     if growth:
         out += ["", "Growth of the wall time in N (log-log slope; 1 = linear): "
