@@ -52,7 +52,7 @@ from swarm_async.obstacles import (
 )
 from swarm_async.paths import VirtualPath
 from swarm_async.build import guidance_params, initial_state, nominal_path
-from swarm_async.scenario import Obstacle, Scenario
+from swarm_async.scenario import Obstacle, Scenario, once_per_scenario
 from swarm_async.vtg import GuidanceParams, VirtualTarget, anchored_target, initial_target
 from transport.messages import LeaseInfo, ObstacleInfo, PredictionMsg, StateRows, TargetInfo
 
@@ -148,13 +148,12 @@ class Coordination:
         """UAV ``uav``'s coordination at the start of a run: the nominal path, no obstacle
         known, the default tracker owning the target it starts from."""
         path = nominal_path(scenario)
-        start = initial_state(scenario, scenario.vtg.default_tracker)
         guidance = guidance_params(scenario)
         return cls(
             uav=uav, default_tracker=scenario.vtg.default_tracker, ts=scenario.run.ts_s,
             margin=scenario.obstacles.handover_margin_ticks,
             lead_m=scenario.obstacles.handover_lead_m, guidance=guidance, nominal_path=path,
-            target=initial_target(path, start[:2], float(start[2]), guidance),
+            target=_start_target(scenario),
             target_owner=scenario.vtg.default_tracker,
         )
 
@@ -445,3 +444,12 @@ class Coordination:
             infos = [obstacle_info(o) for o in sorted(self.obstacles.values(), key=lambda o: o.id)]
             made = self._obstacle_infos = (known, infos)
         return list(made[1])
+
+
+@once_per_scenario  # every agent of a process starts from it; the projection costs ~1 ms
+def _start_target(scenario: Scenario) -> VirtualTarget:
+    """The virtual target at tick 0: ahead of the default tracker's start on the nominal
+    path (a VirtualTarget is frozen)."""
+    start = initial_state(scenario, scenario.vtg.default_tracker)
+    return initial_target(nominal_path(scenario), start[:2], float(start[2]),
+                          guidance_params(scenario))

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Literal
 from pydantic import Field
 
 from agents.roles import agent_role, parse_agent_role
-from swarm_async.scenario import Scenario
+from swarm_async.scenario import Scenario, once_per_scenario
 from transport.base import Delivery, Subscription, Transport
 from transport.keys import liveliness_key, run_id_of, run_prefix, uav_key
 from transport.messages import MessageRejected, TargetInfo, Wire, decode, encode
@@ -60,6 +60,7 @@ JOIN_RETRY_S = 0.2
 FIND_GRACE_S = 1.0
 
 
+@once_per_scenario  # every agent of a process asks it; at 1,000 UAVs the dump takes ms
 def scenario_hash(scenario: Scenario) -> str:
     """SHA-256 (first 16 hex digits) of the validated scenario, command-line overrides
     applied, as canonical JSON: two hosts agree iff they fly the same scenario."""

@@ -6,11 +6,13 @@ accessors (``*_rad`` properties). UAV ids are 1-based. Every model forbids unkno
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from collections.abc import Callable
+from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import (
     BaseModel,
@@ -841,21 +843,42 @@ def fault_problems(entry: dict[str, Any]) -> list[str]:
 _FAULT_ADAPTER: TypeAdapter[Any] = TypeAdapter(FaultSpec)
 
 
-#: the last scenarios' (sorted UAV ids, neighbours by UAV), by identity: a scenario is frozen,
-#: and every agent of a process asks its own and its neighbours' ids of the same one (at
-#: N = 1,000 the scans made start-up O(N^2) in Python). Held strongly, so an id is not reused.
+_T = TypeVar("_T")
+
+#: scenarios whose derived facts :func:`once_per_scenario` keeps, per function
+SCENARIOS_KEPT = 8
+
+
+def once_per_scenario(fact: Callable[[Scenario], _T]) -> Callable[[Scenario], _T]:
+    """``fact(scenario)`` computed once per scenario object (for the last
+    :data:`SCENARIOS_KEPT`): a scenario is frozen, and every agent of a process asks the same
+    facts of the same one (at N = 1,000, asked afresh, they made start-up O(N^2)). The
+    scenario is held, so its id is not reused while its fact is kept; the fact must not be
+    changed by its callers."""
+    kept: dict[int, tuple[Scenario, _T]] = {}
+
+    @functools.wraps(fact)
+    def once(scenario: Scenario) -> _T:
+        known = kept.get(id(scenario))
+        if known is not None and known[0] is scenario:
+            return known[1]
+        value = fact(scenario)
+        if len(kept) >= SCENARIOS_KEPT:
+            del kept[next(iter(kept))]
+        kept[id(scenario)] = (scenario, value)
+        return value
+
+    return once
+
+
 _Topology = tuple[tuple[int, ...], dict[int, tuple[int, ...]],
                   dict[int, tuple[EdgeConfig, ...]]]
-_TOPOLOGIES: dict[int, tuple[Scenario, _Topology]] = {}
-_TOPOLOGIES_KEPT = 8
 
 
+@once_per_scenario
 def _topology_of(scenario: Scenario) -> _Topology:
     """``scenario``'s sorted UAV ids, each UAV's sorted neighbours and its edges in the
-    file's order (see _TOPOLOGIES)."""
-    kept = _TOPOLOGIES.get(id(scenario))
-    if kept is not None and kept[0] is scenario:
-        return kept[1]
+    file's order."""
     joined: dict[int, set[int]] = {}
     edges_of: dict[int, list[EdgeConfig]] = {}
     for edge in scenario.formation.edges:
@@ -864,10 +887,6 @@ def _topology_of(scenario: Scenario) -> _Topology:
         edges_of.setdefault(edge.a, []).append(edge)
         if edge.b != edge.a:
             edges_of.setdefault(edge.b, []).append(edge)
-    topology = (tuple(sorted(u.id for u in scenario.uavs)),
-                {uav: tuple(sorted(ends)) for uav, ends in joined.items()},
-                {uav: tuple(edges) for uav, edges in edges_of.items()})
-    if len(_TOPOLOGIES) >= _TOPOLOGIES_KEPT:
-        del _TOPOLOGIES[next(iter(_TOPOLOGIES))]
-    _TOPOLOGIES[id(scenario)] = (scenario, topology)
-    return topology
+    return (tuple(sorted(u.id for u in scenario.uavs)),
+            {uav: tuple(sorted(ends)) for uav, ends in joined.items()},
+            {uav: tuple(edges) for uav, edges in edges_of.items()})

@@ -12,7 +12,7 @@ import numpy as np
 
 from agents.coordination import Coordination
 from agents.hosts import start_uav_incarnation
-from agents.join import JoinDesk, agent_role, parse_agent_role
+from agents.join import JoinDesk, agent_role, parse_agent_role, scenario_hash
 from agents.recorder import Recorder
 from agents.world import World
 from swarm_async.build import guidance_params, initial_states, nominal_path
@@ -32,6 +32,15 @@ def test_agent_roles_round_trip() -> None:
 def prediction(sender: int, seq: int, tick: int, incarnation: int) -> PredictionMsg:
     return PredictionMsg(run_id="r", sender=sender, seq=seq, tick=tick, tracker=False,
                          states=[(0.0, 0.0, 20.0, 0.0)] * 11, incarnation=incarnation)
+
+
+def test_the_scenario_hash_names_the_scenario_flown_whichever_object_holds_it() -> None:
+    sc = example1()
+    same = example1()  # another object, the same scenario
+    other = example1(duration_s=20.0)
+    assert sc is not same and scenario_hash(sc) == scenario_hash(same) == scenario_hash(sc)
+    assert scenario_hash(other) != scenario_hash(sc)
+    assert len(scenario_hash(sc)) == 16
 
 
 def test_a_newer_incarnation_supersedes_older_sequence_numbers() -> None:
