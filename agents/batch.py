@@ -9,10 +9,8 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
-import contextlib
-import gc
 import multiprocessing
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,40 +30,11 @@ class BatchRun:
     scenario_file: Path | None = None
 
 
-#: objects allocated (net) between two young-generation collections during a run (Python's
-#: default is 700: a tick's messages, arrays and models trip it tens of times a second)
-RUN_GC_THRESHOLD = 10_000
-
-
-@contextlib.contextmanager
-def run_collector() -> Iterator[None]:
-    """The cyclic garbage collector for one run of a batch: the young generation collected
-    every :data:`RUN_GC_THRESHOLD` allocations during the run, and after it the run's own
-    garbage (its loop, agents and world refer to each other) collected. What the process held
-    before its first run (imported modules, compiled kernels: never garbage) is frozen once,
-    so neither scans it again. Changes no result: only when unreachable cycles are freed (no
-    run reads object identities)."""
-    global _frozen
-    if not _frozen:
-        gc.freeze()
-        _frozen = True
-    threshold = gc.get_threshold()
-    gc.set_threshold(RUN_GC_THRESHOLD, *threshold[1:])
-    try:
-        yield
-    finally:
-        gc.set_threshold(*threshold)
-        gc.collect()
-
-
-_frozen = False  # run_collector froze this process's objects
-
-
 def fly(run: BatchRun) -> RunSummary:
-    """Fly one run in a loop of its own (what a worker process does); its summary."""
-    with run_collector():
-        return asyncio.run(run_single_process(run.scenario, run.run_dir,
-                                              run.scenario_file)).summary
+    """Fly one run in a loop of its own (what a worker process does); its summary (each run
+    under :func:`agents.collector.run_collector`, as every run_single_process)."""
+    return asyncio.run(run_single_process(run.scenario, run.run_dir,
+                                          run.scenario_file)).summary
 
 
 async def fly_batch(runs: Sequence[BatchRun], jobs: int = 1) -> list[RunSummary]:
@@ -82,9 +51,8 @@ async def fly_batch(runs: Sequence[BatchRun], jobs: int = 1) -> list[RunSummary]
     if jobs == 1 or len(runs) <= 1:
         summaries = []
         for r in runs:
-            with run_collector():
-                summaries.append(
-                    (await run_single_process(r.scenario, r.run_dir, r.scenario_file)).summary)
+            summaries.append(
+                (await run_single_process(r.scenario, r.run_dir, r.scenario_file)).summary)
         return summaries
     loop = asyncio.get_running_loop()
     context = multiprocessing.get_context("spawn")

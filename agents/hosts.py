@@ -27,6 +27,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from agents.collector import run_collector
 from agents.fault_injector import ProcessFaultBarrier
 from agents.join import JoinError, find_run, request_join, world_token_key
 from agents.runner import RunOutcome, default_out_dir, finish_command, new_run_id
@@ -160,21 +161,22 @@ async def serve_world(
         on_run_id(run_id)
     link = secured(transport, signer, scenario, close_inner=False)
     try:
-        async with world_of(scenario, link, out_dir, run_id=run_id,
-                            scenario_file=scenario_file, transport_name=transport_name,
-                            deployment=deployment, startup_timeout_s=startup_timeout_s,
-                            served=True, allow_missing=allow_missing,
-                            authenticated=signer is not None) as world:
-            pause_on_signals(world)  # launch's dashboard 'p'
-            barrier = ProcessFaultBarrier(world) if launcher_faults and world.faults else None
-            if barrier is not None:
-                await barrier.start()
-                world.before_tick = barrier
-            try:
-                return await run_world(world, stop or asyncio.Event(), view)
-            finally:
+        with run_collector():  # the collector of a run (agents/collector.py)
+            async with world_of(scenario, link, out_dir, run_id=run_id,
+                                scenario_file=scenario_file, transport_name=transport_name,
+                                deployment=deployment, startup_timeout_s=startup_timeout_s,
+                                served=True, allow_missing=allow_missing,
+                                authenticated=signer is not None) as world:
+                pause_on_signals(world)  # launch's dashboard 'p'
+                barrier = ProcessFaultBarrier(world) if launcher_faults and world.faults else None
                 if barrier is not None:
-                    barrier.close()
+                    await barrier.start()
+                    world.before_tick = barrier
+                try:
+                    return await run_world(world, stop or asyncio.Event(), view)
+                finally:
+                    if barrier is not None:
+                        barrier.close()
     finally:
         if link is not transport:
             await link.close()
@@ -301,67 +303,69 @@ async def serve_uavs(
         if not alive:  # the world's token vanished: normally just after its bye
             gone.set()
 
-    watch = await session.subscribe_liveliness(world_token_key(run_id), on_world)
-    gone_task = asyncio.create_task(gone.wait())
-    try:
-        if processes is not None:
-            await processes.start(session)
-        joins = [start_uav_incarnation(scenario, i, session, run_id, executor=executor,
-                                       startup_timeout_s=startup_timeout_s, signer=signer,
-                                       hub=hub)
-                 for i in ids]
-        results = await asyncio.gather(*joins, return_exceptions=True)
-        running += [r for r in results if isinstance(r, UavIncarnation)]
-        for r in results:
-            if isinstance(r, BaseException):
-                raise r  # every join of this process must succeed
-        tasks = {r.task for r in running}
-        grace = scenario.clock.deadline_s + WORLD_GONE_GRACE_S
-        loop = asyncio.get_running_loop()
-        gone_at: float | None = None
-        while not stopper.done():  # until the world's bye has ended every agent
-            for t in tasks:
-                if t.done() and not t.cancelled() and t.exception() is not None:
-                    raise t.exception()  # type: ignore[misc]
-            pending = {t for t in tasks if not t.done()}
-            if not pending:
-                if processes is None or processes.done():
-                    break
-                # the children leave at the bye too (or by their own grace when the world
-                # went without one); a child left stopped or a restart never due: bounded
-                if gone.is_set():
-                    gone_at = loop.time() if gone_at is None else gone_at
-                    if loop.time() - gone_at > grace:
+    with run_collector():  # the collector of a run (agents/collector.py)
+        watch = await session.subscribe_liveliness(world_token_key(run_id), on_world)
+        gone_task = asyncio.create_task(gone.wait())
+        try:
+            if processes is not None:
+                await processes.start(session)
+            joins = [start_uav_incarnation(scenario, i, session, run_id, executor=executor,
+                                           startup_timeout_s=startup_timeout_s, signer=signer,
+                                           hub=hub)
+                     for i in ids]
+            results = await asyncio.gather(*joins, return_exceptions=True)
+            running += [r for r in results if isinstance(r, UavIncarnation)]
+            for r in results:
+                if isinstance(r, BaseException):
+                    raise r  # every join of this process must succeed
+            tasks = {r.task for r in running}
+            grace = scenario.clock.deadline_s + WORLD_GONE_GRACE_S
+            loop = asyncio.get_running_loop()
+            gone_at: float | None = None
+            while not stopper.done():  # until the world's bye has ended every agent
+                for t in tasks:
+                    if t.done() and not t.cancelled() and t.exception() is not None:
+                        raise t.exception()  # type: ignore[misc]
+                pending = {t for t in tasks if not t.done()}
+                if not pending:
+                    if processes is None or processes.done():
                         break
-                await asyncio.wait({stopper}, timeout=0.1)
-                continue
-            if gone.is_set():
-                # an agent busy with its tick takes the bye afterwards; a world that died
-                # (killed, host down) never sends one: do not wait forever
-                await asyncio.wait(pending | {stopper}, timeout=grace,
-                                   return_when=asyncio.FIRST_COMPLETED)
-                if all(t.done() for t in tasks) or stopper.done():
+                    # the children leave at the bye too (or by their own grace when the world
+                    # went without one); a child left stopped or a restart never due: bounded
+                    if gone.is_set():
+                        gone_at = loop.time() if gone_at is None else gone_at
+                        if loop.time() - gone_at > grace:
+                            break
+                    await asyncio.wait({stopper}, timeout=0.1)
                     continue
-                if not any(t.done() for t in pending):
-                    raise WorldGone(f"the world of run {run_id!r} went away without saying bye")
-                continue
-            await asyncio.wait(pending | {stopper, gone_task}, return_when=asyncio.FIRST_COMPLETED)
-        failed = processes.failures() if processes is not None else []
-        if failed:
-            raise UavProcessFailed(f"UAV process(es) {', '.join(failed)} of this host left "
-                                   f"with an error (their output is above)")
-        return run_id
-    finally:
-        watch.close()
-        gone_task.cancel()
-        stopper.cancel()
-        for r in running:
-            await r.stop()
-        if hub is not None:
-            await hub.close()  # its checking layers, never the shared session
-        if processes is not None:
-            await processes.close()
-        executor.shutdown(wait=True, cancel_futures=True)
+                if gone.is_set():
+                    # an agent busy with its tick takes the bye afterwards; a world that died
+                    # (killed, host down) never sends one: do not wait forever
+                    await asyncio.wait(pending | {stopper}, timeout=grace,
+                                       return_when=asyncio.FIRST_COMPLETED)
+                    if all(t.done() for t in tasks) or stopper.done():
+                        continue
+                    if not any(t.done() for t in pending):
+                        raise WorldGone(f"the world of run {run_id!r} went away without saying bye")
+                    continue
+                await asyncio.wait(pending | {stopper, gone_task},
+                                   return_when=asyncio.FIRST_COMPLETED)
+            failed = processes.failures() if processes is not None else []
+            if failed:
+                raise UavProcessFailed(f"UAV process(es) {', '.join(failed)} of this host left "
+                                       f"with an error (their output is above)")
+            return run_id
+        finally:
+            watch.close()
+            gone_task.cancel()
+            stopper.cancel()
+            for r in running:
+                await r.stop()
+            if hub is not None:
+                await hub.close()  # its checking layers, never the shared session
+            if processes is not None:
+                await processes.close()
+            executor.shutdown(wait=True, cancel_futures=True)
 
 
 # --------------------------------------------------------------------------- commands

@@ -18,6 +18,7 @@ from contextlib import AsyncExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
+from agents.collector import run_collector
 from agents.fault_injector import Restarter
 from agents.solver_pool import solver_pool_for
 from agents.uav import UavAgent
@@ -134,6 +135,7 @@ async def run_single_process(
     if authenticate or (authenticate is None and kind == "zenoh"):
         signer = Signer(run_key or RunKey.generate())
     async with AsyncExitStack() as stack:
+        stack.enter_context(run_collector())  # the collector of a run (agents/collector.py)
         if kind == "memory" and bus is None:
             bus = MemoryBus()
         world_t, agent_inner = await _open_sessions(scenario, ports, bus, stack, signer,
