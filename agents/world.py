@@ -11,7 +11,7 @@ paces ticks at Ts / speed and applies a late agent's stored plan.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -476,13 +476,12 @@ class World:
             seen_by = {i: [] for i in self.ids}
             for row, m in zip(*(index.tolist() for index in np.nonzero(within))):
                 seen_by[self.ids[row]].append(infos[m])
-        radio = self.env.loss is not None  # else no link loss to tell (not N - 1 ids a UAV)
         for i in self.ids:
             seen = seen_by.get(i, [])
             traffic = [sensed_info(j) for j in sensed[i]]
             msg = StateMsg(run_id=self.run_id, tick=k, t=k * ts, uav=i,
                            state=vec4(measured[i]), obstacles=seen, traffic=traffic,
-                           link_loss=self.env.loss_into(i, self._heard_by(i)) if radio else {},
+                           link_loss=self.env.loss_into(i, self._heard_by(i)),
                            resumed=self._back_now)
             payload = encode_validated(msg)  # every part made by validation
             self._state_payloads[i] = payload
@@ -490,10 +489,11 @@ class World:
             count("state_bytes", len(payload))
             await self.transport.publish(world_state_key(self.run_id, i), payload, sent_tick=k)
 
-    def _heard_by(self, i: int) -> list[int]:
+    def _heard_by(self, i: int) -> Iterator[int]:
         """The UAVs whose predictions UAV ``i`` hears (every other one: its neighbours
-        shape its formation, all keep it apart): the senders of its link-loss input."""
-        return [j for j in self.ids if j != i]
+        shape its formation, all keep it apart): the senders of its link-loss input, listed
+        only when read (without radio nothing reads them: not N - 1 ids per UAV and tick)."""
+        return (j for j in self.ids if j != i)
 
     def _sensed_traffic(self) -> dict[int, list[int]]:
         """``i -> ids j`` (sorted) of the other UAVs within ``mpc.traffic_range_m`` of UAV i,

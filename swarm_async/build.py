@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from swarm_async.model import euler_step
 from swarm_async.tick_math import rk4_step
 from swarm_async.paths import VirtualPath
-from swarm_async.scenario import Scenario
+from swarm_async.scenario import Scenario, UavConfig
 from swarm_async.vtg import GuidanceParams
 
 # spawn keys separate the independent random streams drawn from the scenario seed
@@ -34,19 +34,21 @@ def nominal_path(scenario: Scenario) -> VirtualPath:
     )
 
 
+def _state_at_start(u: UavConfig) -> NDArray[np.float64]:
+    """``u``'s state [x, y, v, psi] at tick 0 (m, m, m/s, rad)."""
+    return np.array([u.position_m[0], u.position_m[1], u.speed_mps, u.heading_rad])
+
+
 def initial_states(scenario: Scenario) -> dict[int, NDArray[np.float64]]:
-    """Every UAV's state [x, y, v, psi] at tick 0 (m, m, m/s, rad), by id."""
-    return {
-        u.id: np.array([u.position_m[0], u.position_m[1], u.speed_mps, u.heading_rad])
-        for u in scenario.uavs
-    }
+    """Every UAV's state at tick 0, by id."""
+    return {u.id: _state_at_start(u) for u in scenario.uavs}
 
 
 def initial_state(scenario: Scenario, uav: int) -> NDArray[np.float64]:
     """UAV ``uav``'s entry of :func:`initial_states` (KeyError if it is not in the scenario)."""
     for u in scenario.uavs:
         if u.id == uav:
-            return np.array([u.position_m[0], u.position_m[1], u.speed_mps, u.heading_rad])
+            return _state_at_start(u)
     raise KeyError(uav)
 
 

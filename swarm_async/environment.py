@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
@@ -88,9 +88,9 @@ class Environment:
             self.shadowing.step()
         return self.loss
 
-    def loss_into(self, receiver: int, senders: list[int]) -> dict[int, float]:
+    def loss_into(self, receiver: int, senders: Iterable[int]) -> dict[int, float]:
         """``sender -> chance of loss`` of the links from ``senders`` into ``receiver`` now
-        (empty without radio)."""
+        (empty without radio, ``senders`` then not read)."""
         if self.loss is None:
             return {}
         r = self.row[receiver]

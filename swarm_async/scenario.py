@@ -10,8 +10,8 @@ import functools
 import json
 import math
 import tomllib
-from pathlib import Path
 from collections.abc import Callable
+from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import (
@@ -885,8 +885,7 @@ def _topology_of(scenario: Scenario) -> _Topology:
         joined.setdefault(edge.a, set()).add(edge.b)
         joined.setdefault(edge.b, set()).add(edge.a)
         edges_of.setdefault(edge.a, []).append(edge)
-        if edge.b != edge.a:
-            edges_of.setdefault(edge.b, []).append(edge)
+        edges_of.setdefault(edge.b, []).append(edge)  # a != b (EdgeConfig's check)
     return (tuple(sorted(u.id for u in scenario.uavs)),
             {uav: tuple(sorted(ends)) for uav, ends in joined.items()},
             {uav: tuple(edges) for uav, edges in edges_of.items()})

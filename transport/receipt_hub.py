@@ -41,7 +41,7 @@ import threading
 from collections import Counter
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from types import MappingProxyType
-from typing import Protocol, overload
+from typing import NamedTuple, Protocol, overload
 
 from transport.base import Delivery, Subscription, Transport
 from transport.keys import sender_of
@@ -56,14 +56,19 @@ class SharedRelease:
 
     __slots__ = ("stream", "tick", "deliveries", "key_counts", "keys", "__weakref__")
 
-    def __init__(self, stream: object, tick: int, deliveries: tuple[Delivery, ...]) -> None:
+    def __init__(self, stream: object, tick: int, deliveries: tuple[Delivery, ...],
+                 key_counts: dict[str, int] | None = None) -> None:
+        """``key_counts``: the copies per key of ``deliveries`` when already counted (read
+        only; counted here if None)."""
         self.stream = stream
         self.tick = tick
         self.deliveries = deliveries
-        self.key_counts: dict[str, int] = {}  # copies per key
-        for delivery in deliveries:
-            self.key_counts[delivery.key] = self.key_counts.get(delivery.key, 0) + 1
-        self.keys = frozenset(self.key_counts)
+        if key_counts is None:
+            key_counts = {}
+            for delivery in deliveries:
+                key_counts[delivery.key] = key_counts.get(delivery.key, 0) + 1
+        self.key_counts = key_counts  # copies per key
+        self.keys = frozenset(key_counts)
 
 
 class ReleasedBatch(Sequence[Delivery]):
@@ -98,6 +103,17 @@ class ReleasedBatch(Sequence[Delivery]):
 
     def __iter__(self) -> Iterator[Delivery]:
         return iter(self._listed())
+
+
+class _ReleaseSummary(NamedTuple):
+    """What the copies queued for one release tick come to (made once per change)."""
+
+    entries: int  # copies queued when it was made
+    for_everyone: bool  # none of them is for one receiver alone
+    first: int  # arrival number of the first
+    by_sender: dict[int, int]  # copies per sender
+    by_key: dict[str, int]  # copies per key
+    keys: frozenset[str]
 
 
 class LinkDelays(Protocol):
@@ -180,10 +196,8 @@ class ReceiptHub:
         self._key_arrivals: dict[str, int] = {}  # key -> messages taken in on it
         self._arrivals_version = 0  # changes of _key_arrivals
         self._arrivals_snapshot: tuple[int, dict[str, int]] = (-1, {})
-        # release tick -> (entries then, all for everyone, first arrival number, copies per
-        # sender, copies per key, the keys): pending's per-release counts
-        self._summaries: dict[int, tuple[int, bool, int, dict[int, int], dict[str, int],
-                                         frozenset[str]]] = {}
+        # release tick -> what its copies come to (pending's counts, the shared release's)
+        self._summaries: dict[int, _ReleaseSummary] = {}
         self._release_ticks: list[int] = []  # the ticks of _due, ascending
         self._subs: dict[str, Subscription] = {}  # key -> the hub's one subscription
         self._subscribing: set[str] = set()  # keys whose subscription is being declared
@@ -443,12 +457,29 @@ class ReceiptHub:
                 return None if known is None else known[0]
             self._shared[release] = None
             return None
-        if any(target is not None for *_, target in entries):
+        summary = self._summary(release)
+        if not summary.for_everyone:
             self._shared[release] = None
             return None
-        shared = SharedRelease(self, release, tuple(entry[3] for entry in entries))
+        shared = SharedRelease(self, release, tuple(entry[3] for entry in entries),
+                               summary.by_key)
         self._shared[release] = (shared, len(entries))
         return shared
+
+    def _summary(self, release: int) -> _ReleaseSummary:
+        """What the copies queued for ``release`` come to, made again when more were queued."""
+        entries = self._due[release]
+        summary = self._summaries.get(release)
+        if summary is None or summary.entries != len(entries):
+            by_sender: dict[int, int] = {}
+            by_key: dict[str, int] = {}
+            for _, key, sender, _, _ in entries:
+                by_sender[sender] = by_sender.get(sender, 0) + 1
+                by_key[key] = by_key.get(key, 0) + 1
+            summary = _ReleaseSummary(len(entries), all(entry[4] is None for entry in entries),
+                                      entries[0][0], by_sender, by_key, frozenset(by_key))
+            self._summaries[release] = summary
+        return summary
 
     def link_counts(self, receiver: HubReceiver) -> dict[int, tuple[int, int, int]]:
         """Per sender: ``(arrived, delivered, late)`` copies of ``receiver`` (none is lost:
@@ -475,17 +506,7 @@ class ReceiptHub:
         counts: dict[int, int] = {}
         for release in ticks[start:]:
             entries = self._due[release]
-            summary = self._summaries.get(release)
-            if summary is None or summary[0] != len(entries):
-                by_sender: dict[int, int] = {}
-                by_key: dict[str, int] = {}
-                for _, key, sender, _, _ in entries:
-                    by_sender[sender] = by_sender.get(sender, 0) + 1
-                    by_key[key] = by_key.get(key, 0) + 1
-                summary = (len(entries), all(entry[4] is None for entry in entries),
-                           entries[0][0], by_sender, by_key, frozenset(by_key))
-                self._summaries[release] = summary
-            _, for_everyone, first, by_sender, by_key, keys = summary
+            _, for_everyone, first, by_sender, by_key, keys = self._summary(release)
             if for_everyone and receiver.since <= first:
                 # every copy of the release less those on keys it does not listen to
                 if not counts:
