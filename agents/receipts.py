@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import bisect
 import weakref
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,7 @@ from transport.keys import sender_of
 from transport.receipt_hub import SharedRelease
 from transport.messages import MessageRejected, PredictionMsg, StateRows, Wire, decode_broadcast
 
-__all__ = ["Board", "Heard", "ReleaseDigest", "SenderItems", "board_of", "heard"]
+__all__ = ["Board", "Heard", "ReleaseDigest", "SenderItems", "Without", "board_of", "heard"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,7 +93,9 @@ class ReleaseDigest:
     them: ``index`` (the board's count of releases before it); ``only_predictions``: every
     copy a prediction that passed the checks; the newest order and prediction of each
     sender that sent a newer one; per sender its items; the totals; every item's tick,
-    sorted; and per sender the copies on its key (any kind)."""
+    sorted; per sender the copies on its key (any kind); and the board's newest
+    prediction and order of every UAV after it (``predictions_after``, ``orders_after``:
+    never changed once made, so a receiver may hold them as what it holds itself)."""
 
     index: int
     only_predictions: bool
@@ -104,6 +107,8 @@ class ReleaseDigest:
     payload_bytes: int
     sorted_ticks: tuple[int, ...]
     on_key: dict[int | None, int]
+    predictions_after: dict[int, NeighbourPrediction]
+    orders_after: dict[int, tuple[int, int]]
 
     def aged(self, limit_tick: int) -> int:
         """Items whose tick is below ``limit_tick``."""
@@ -163,7 +168,8 @@ class Board:
         if self.last_tick is not None and release.tick <= self.last_tick:
             return None
         run_id, max_bytes, horizon = self.limits
-        orders = self.orders
+        # a new table per release (the one before stays as the digest before left it)
+        orders = self.orders = dict(self.orders)
         newest_orders: dict[int, tuple[int, int]] = {}
         newest_predictions: dict[int, NeighbourPrediction] = {}
         items: dict[int, list[tuple[int, bool, int, int]]] = {}
@@ -187,7 +193,7 @@ class Board:
             items.setdefault(sender, []).append(
                 (prediction.tick, newer, len(delivery.payload), position))
             ticks.append(prediction.tick)
-        self._newest.update(newest_predictions)
+        self._newest = {**self._newest, **newest_predictions}
         by_sender = {
             sender: SenderItems(len(rows), sum(1 for r in rows if r[1]), sum(r[2] for r in rows),
                                 tuple(r[0] for r in rows), tuple(r[3] for r in rows))
@@ -196,7 +202,8 @@ class Board:
         digest = ReleaseDigest(
             index, only_predictions, newest_orders, newest_predictions, by_sender,
             sum(s.count for s in by_sender.values()), sum(s.newer for s in by_sender.values()),
-            sum(s.payload_bytes for s in by_sender.values()), tuple(sorted(ticks)), on_key)
+            sum(s.payload_bytes for s in by_sender.values()), tuple(sorted(ticks)), on_key,
+            self._newest, orders)
         self.history.append(digest)
         self._by_tick[release.tick] = digest
         self.last_tick = release.tick
@@ -215,6 +222,31 @@ class Board:
             return False
         return all(all(j == uav for j in digest.on_key)
                    for digest in self.history[since - self.first: until - self.first])
+
+
+class Without(Mapping[int, NeighbourPrediction]):
+    """A read-only view of ``held`` less the ``excluded`` ids (``held`` is never changed:
+    a digest's ``predictions_after``), in ``held``'s order."""
+
+    __slots__ = ("_held", "_excluded")
+
+    def __init__(self, held: Mapping[int, NeighbourPrediction], excluded: frozenset[int]) -> None:
+        self._held, self._excluded = held, excluded
+
+    def __getitem__(self, uav: int) -> NeighbourPrediction:
+        if uav in self._excluded:
+            raise KeyError(uav)
+        return self._held[uav]
+
+    def __iter__(self) -> Iterator[int]:
+        excluded = self._excluded
+        return (uav for uav in self._held if uav not in excluded)
+
+    def __len__(self) -> int:
+        return len(self._held) - sum(1 for uav in self._excluded if uav in self._held)
+
+    def __contains__(self, uav: object) -> bool:
+        return uav not in self._excluded and uav in self._held
 
 
 # the boards of the hubs of this process (one per hub: a run's)

@@ -22,7 +22,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from agents.coordination import Coordination
-from agents.receipts import Board, ReleaseDigest, board_of, heard
+from agents.receipts import Board, ReleaseDigest, Without, board_of, heard
 from agents.roles import agent_role
 from swarm_async.build import agent_rng
 from swarm_async.controller import Decision, Observation, OthersTable
@@ -36,7 +36,7 @@ from swarm_async.publish import (
 )
 from swarm_async.scenario import Scenario
 from swarm_async.stage_clock import count, stage
-from transport.base import Delivery, Transport
+from transport.base import ArrivalsView, Delivery, Transport
 from transport.keys import (
     control_key,
     liveliness_key,
@@ -131,6 +131,12 @@ class UavAgent:
         self._neighbour_set = frozenset(self.neighbour_ids)
         # the UAVs whose predictions are not this UAV's others: itself and its neighbours
         self._not_others = (self.uav, *self.neighbour_ids)
+        self._not_other_set = frozenset(self._not_others)
+        # while it takes the board's releases: the digest whose tables after it are what
+        # this agent holds of the others (its predictions_after and orders_after less
+        # _not_others; held, not copied: coord.others and other_order are made from them
+        # only when something else needs them, _own_others). None: coord's own tables
+        self._others_held: ReleaseDigest | None = None
         # the index of the next release of the process's board this agent takes (None: it
         # has taken something else, so the board's verdicts are not its own)
         self._board_next: int | None = 0 if len(self.other_ids) >= BOARD_MIN_OTHERS else None
@@ -143,7 +149,8 @@ class UavAgent:
         # newest tick whose prediction reached this host from each UAV (pre-impairment)
         self.arrived: dict[int, int] = {j: -1 for j in [*self.neighbour_ids, *self.other_ids]}
         self._heard_keys = prediction_keys(self.run_id, list(self.arrived))
-        self._arrivals_view: Mapping[str, int] | None = None  # the process's, when shared
+        self._own_key = prediction_key(self.run_id, uav)
+        self._arrivals_view: ArrivalsView | None = None  # the process's, when shared
         self._states: asyncio.Queue[StateMsg | ByeMsg] = asyncio.Queue()
         self._arrival = asyncio.Event()
         self._waiting = False  # in the lockstep wait: an arrival sets _arrival
@@ -286,12 +293,9 @@ class UavAgent:
             newer -= items.newer
             payload_bytes -= items.payload_bytes
             aged -= sum(1 for t in items.ticks if t < limit)
-        coord.others.update(digest.newest_predictions)
-        coord.other_order.update(digest.newest_orders)
-        for j in excluded:
-            if j in digest.newest_orders:  # never one of this UAV's others
-                del coord.others[j]
-                del coord.other_order[j]
+        # what it held was the board's before this release (it took each of them), so
+        # what it holds now is the board's after it (less its neighbours and itself)
+        self._others_held = digest
         counters.aged += aged
         traffic["predictions_received"] += count
         traffic["prediction_bytes_received"] += payload_bytes
@@ -309,8 +313,20 @@ class UavAgent:
                 assert said.message is not None
                 self._receive_broadcast(said.message, len(delivery.payload))
 
+    def _own_others(self) -> None:
+        """Make coord's tables of the others (coord.others, coord.other_order) from the
+        board's digest this agent holds them by, when it does."""
+        held = self._others_held
+        if held is None:
+            return
+        excluded = self._not_other_set
+        self.coord.others = {j: p for j, p in held.predictions_after.items() if j not in excluded}
+        self.coord.other_order = {j: o for j, o in held.orders_after.items() if j not in excluded}
+        self._others_held = None
+
     def _receive_each(self, deliveries: Sequence[Delivery]) -> None:
         """:meth:`_on_predictions` one delivery at a time."""
+        self._own_others()
         run_id, max_bytes, horizon = self.run_id, self.max_bytes, self._horizon
         others, counters, traffic = self._other_set, self.counters, self.traffic
         receive_other = self.coord.receive_other
@@ -438,12 +454,23 @@ class UavAgent:
         if view is not None:
             newest, heard = cast(Callable[[Any, int], int], view.get), self._heard_keys
             late = [prediction_key(self.run_id, j) for j in back]
-            # nothing to wait for unless some newest lies in [since - 1, tick - 1): found in
-            # the sorted newest ticks (C loops; the common case at every tick)
-            values = sorted(map(newest, heard, itertools.repeat(-1)))
-            first = bisect.bisect_left(values, since - 1)
-            if ((first == len(values) or values[first] >= tick - 1)
-                    and all(newest(k, -1) >= tick - 1 for k in late)):
+            # nothing to wait for unless some heard key's newest lies in [since - 1,
+            # tick - 1) (the common case at every tick). The view counts its keys by
+            # newest tick: none there but this UAV's own key settles it at once (a heard key
+            # not in the view, newest -1, lies below since - 1 >= 0); else the heard keys'
+            # sorted newest ticks say (C loops)
+            if since >= 1:
+                own = newest(self._own_key, -1)
+                maybe = view.count_newest_between(since - 1, tick - 1) - (
+                    since - 1 <= own < tick - 1)
+                settled = maybe == 0
+            else:
+                settled = False
+            if not settled:
+                values = sorted(map(newest, heard, itertools.repeat(-1)))
+                first = bisect.bisect_left(values, since - 1)
+                settled = first == len(values) or values[first] >= tick - 1
+            if settled and all(newest(k, -1) >= tick - 1 for k in late):
                 return
         else:
             newest, heard = cast(Callable[[Any, int], int], self.arrived.get), list(self.arrived)
@@ -515,7 +542,8 @@ class UavAgent:
             target=self.coord.current_target(tick),
             is_tracker=is_tracker,
             obstacles=tuple(self.coord.obstacles.values()),
-            others=dict(self.coord.others),
+            others=(dict(self.coord.others) if self._others_held is None
+                    else Without(self._others_held.predictions_after, self._not_other_set)),
             others_table=self._others_table(),
             traffic={**{t.uav: np.asarray(t.state, dtype=float) for t in msg.traffic},
                      **lost_traffic},

@@ -45,6 +45,7 @@ from swarm_async.tick_math import (
     align_neighbours,
     extrapolated_positions,
     reachable_keepouts,
+    reachable_keepouts_among,
     rollout_from,
 )
 from swarm_async.triggers import TriggerContext, TriggerSet
@@ -440,10 +441,12 @@ class LocalController:
             # the same selection from the arrays: no edge, none excluded, still reaching
             ages_all = tick - others_table.ticks
             chosen = ages_all < others_table.states.shape[1]
-            for j in (*others_table.exclude, *self._edge_ids):
-                position = int(np.searchsorted(others_table.ids, j))
-                if position < others_table.ids.shape[0] and others_table.ids[position] == j:
-                    chosen[position] = False
+            table_ids = others_table.ids
+            left_out = np.array((*others_table.exclude, *self._edge_ids), dtype=np.int64)
+            places = np.searchsorted(table_ids, left_out)
+            inside = places < table_ids.shape[0]
+            places = places[inside]
+            chosen[places[table_ids[places] == left_out[inside]]] = False
             picked = np.flatnonzero(chosen)
             if picked.shape[0]:
                 picked_ages = ages_all[picked]
@@ -455,8 +458,8 @@ class LocalController:
                     rows_from = np.maximum(np.arange(base, int(picked_ages.max()) + 1), 0)
                     arrays = (arrays[0][rows_from], arrays[1][rows_from], arrays[2][rows_from],
                               arrays[3][rows_from])
-                positions, kept_radii = reachable_keepouts(
-                    others_table.states[picked], others_table.ticks[picked], others_table.ids[picked] < self.uav,
+                positions, kept_radii = reachable_keepouts_among(
+                    others_table.states, others_table.ticks, table_ids, picked, int(self.uav),
                     int(obs.tick), horizon + 1, float(ts),
                     np.ascontiguousarray(here, dtype=np.float64), min(base, 0), arrays[0],
                     arrays[1], arrays[2], arrays[3], float(floor))

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 __all__ = ["aligned_positions", "align_neighbours", "extrapolated_positions", "reachable_keepouts",
-           "rollout_from", "rk4_step"]
+           "reachable_keepouts_among", "rollout_from", "rk4_step"]
 
 
 class _Prediction(Protocol):
@@ -190,4 +190,61 @@ def reachable_keepouts(states: Array, first_ticks: NDArray[np.int64], lower_ids:
     positions = np.empty((n, count - 1, 2))
     for m in range(n):
         positions[m] = aligned[kept[m], 1:]
+    return positions, radii[:n].copy()
+
+
+
+@njit(cache=True)
+def reachable_keepouts_among(states: Array, first_ticks: NDArray[np.int64],
+                             ids: NDArray[np.int64], picked: NDArray[np.int64], uav: int,
+                             tick: int, count: int, ts: float, here: Array, age_base: int,
+                             reach_limits: Array, inflated: Array, yielded: Array,
+                             yield_ages: NDArray[np.bool_], floor: float) -> tuple[Array, Array]:
+    """:func:`reachable_keepouts` of the predictions ``states[picked]`` (their first ticks
+    ``first_ticks[picked]``, a lower id where ``ids[picked] < uav``), read in place: the
+    same numbers, with the gap now worked out first and only the kept UAVs aligned over the
+    horizon (a table of every UAV's prediction is neither copied nor aligned whole)."""
+    last = states.shape[1] - 1
+    n_all = picked.shape[0]
+    kept = np.empty(n_all, np.int64)
+    radii = np.empty(n_all)
+    n = 0
+    for m in range(n_all):
+        j = picked[m]
+        index = tick - first_ticks[j]
+        if index > last:
+            v, theta = states[j, last, 2], states[j, last, 3]
+            cos_t, sin_t = math.cos(theta), math.sin(theta)
+            steps = float(index - last)
+            x = states[j, last, 0] + steps * ts * v * cos_t
+            y = states[j, last, 1] + steps * ts * v * sin_t
+        else:
+            row = min(max(index, 0), last)
+            x = states[j, row, 0]
+            y = states[j, row, 1]
+        gap = np.hypot(x - here[0], y - here[1])
+        a = tick - first_ticks[j] - age_base
+        if gap > reach_limits[a]:
+            continue
+        if ids[j] < uav and yield_ages[a]:
+            radii[n] = yielded[a]
+        else:
+            radii[n] = max(floor, min(inflated[a], gap))
+        kept[n] = j
+        n += 1
+    positions = np.empty((n, count - 1, 2))
+    for m in range(n):
+        j = kept[m]
+        v, theta = states[j, last, 2], states[j, last, 3]
+        cos_t, sin_t = math.cos(theta), math.sin(theta)
+        for c in range(1, count):
+            index = tick + c - first_ticks[j]
+            if index > last:
+                steps = float(index - last)
+                positions[m, c - 1, 0] = states[j, last, 0] + steps * ts * v * cos_t
+                positions[m, c - 1, 1] = states[j, last, 1] + steps * ts * v * sin_t
+            else:
+                row = min(max(index, 0), last)
+                positions[m, c - 1, 0] = states[j, row, 0]
+                positions[m, c - 1, 1] = states[j, row, 1]
     return positions, radii[:n].copy()

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import asyncio
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
@@ -46,6 +46,7 @@ from transport.keys import sender_of
 
 __all__ = [
     "ArrivalCallback",
+    "ArrivalsView",
     "BatchCallback",
     "Delivery",
     "LinkCounters",
@@ -97,6 +98,33 @@ byte), run before the key, the sender tick or anything else of a message is read
 
 ArrivalCallback = Callable[[int, int | None], None]
 """Called with ``(sender_uav, sent_tick)`` for every UAV message reaching a receiver."""
+
+
+class ArrivalsView(Mapping[str, int]):
+    """A live, read-only ``key -> newest sent tick`` table (:meth:`Transport.shared_arrivals`)
+    that also counts its keys by their newest tick, kept by its owner as it changes."""
+
+    __slots__ = ("_newest", "_by_tick", "get")
+
+    def __init__(self, newest: dict[str, int], by_tick: dict[int, int]) -> None:
+        self._newest, self._by_tick = newest, by_tick
+        self.get = newest.get  # type: ignore[method-assign]  # the C lookup
+
+    def __getitem__(self, key: str) -> int:
+        return self._newest[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._newest)
+
+    def __len__(self) -> int:
+        return len(self._newest)
+
+    def count_newest_between(self, first: int, stop: int) -> int:
+        """How many keys have their newest sent tick in ``[first, stop)``."""
+        by_tick = self._by_tick
+        if stop - first <= len(by_tick):
+            return sum(by_tick.get(t, 0) for t in range(first, stop))
+        return sum(n for t, n in by_tick.items() if first <= t < stop)
 
 
 @dataclass(slots=True)
@@ -253,7 +281,7 @@ class Transport(ABC):
         held or delivered. Default: right after each delivery (arrival is delivery)."""
         self._arrival_watchers = (*self._arrival_watchers, callback)
 
-    def shared_arrivals(self) -> Mapping[str, int] | None:
+    def shared_arrivals(self) -> ArrivalsView | None:
         """Instead of :meth:`watch_arrivals` notices from now on: a live, read-only view of
         ``key -> newest sent tick`` of the messages that reached this endpoint on the UAV
         keys it subscribed (the newest its watchers would have been told of; it may hold

@@ -69,7 +69,7 @@ from typing import Union
 import numpy as np
 
 from transport.base import BatchCallback, Delivery, DeliveryCallback, LivelinessCallback
-from transport.base import Subscription, Transport
+from transport.base import ArrivalsView, Subscription, Transport
 from transport.base import LinkCounters
 from transport.capacity import SenderQueue
 from transport.keys import sender_of, senders_of
@@ -570,7 +570,7 @@ class ImpairedTransport(Transport):
         if any("*" in k or sender_of(k) not in (None, self._receiver) for k in key_exprs):
             self._own_uav_subscriptions += 1
 
-    def shared_arrivals(self) -> Mapping[str, int] | None:
+    def shared_arrivals(self) -> ArrivalsView | None:
         """The hub's arrivals view (:meth:`Transport.shared_arrivals`) when every UAV key
         this transport listens to goes through the hub and each registration came before
         anything arrived on its keys; else None."""

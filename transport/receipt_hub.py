@@ -40,10 +40,9 @@ import functools
 import threading
 from collections import Counter
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from types import MappingProxyType
 from typing import NamedTuple, Protocol, overload
 
-from transport.base import Delivery, Subscription, Transport
+from transport.base import ArrivalsView, Delivery, Subscription, Transport
 from transport.keys import sender_of
 
 __all__ = ["LinkDelays", "ReceiptHub", "HubReceiver", "ReleasedBatch", "SharedRelease"]
@@ -215,8 +214,10 @@ class ReceiptHub:
         self._shared: dict[int, tuple[SharedRelease, int] | None] = {}
         # key -> the newest sent tick that reached the hub on it (arrivals_view), and the
         # view-only receivers with a nudge set (by id)
+        # (and how many keys have each newest tick)
         self._newest_sent: dict[str, int] = {}
-        self._view = MappingProxyType(self._newest_sent)
+        self._newest_by_tick: dict[int, int] = {}
+        self._view = ArrivalsView(self._newest_sent, self._newest_by_tick)
         self._nudged: dict[int, HubReceiver] = {}
 
     @staticmethod
@@ -270,7 +271,7 @@ class ReceiptHub:
         hub on them since has reached it (:meth:`arrivals_view`)."""
         return not receiver.closed and not any(receiver.arrived_before.values())
 
-    def arrivals_view(self, receiver: HubReceiver) -> Mapping[str, int]:
+    def arrivals_view(self, receiver: HubReceiver) -> ArrivalsView:
         """For a receiver that :meth:`can_share_arrivals`: the live view ``key -> newest sent
         tick`` of every arrival on the hub's keys; from now on ``receiver``'s owner is no
         longer told of each arrival (:meth:`set_nudge` instead)."""
@@ -354,6 +355,14 @@ class ReceiptHub:
             newest = self._newest_sent.get(delivery.key)
             if newest is None or sent > newest:
                 self._newest_sent[delivery.key] = sent
+                by_tick = self._newest_by_tick
+                if newest is not None:
+                    left = by_tick[newest] - 1
+                    if left:
+                        by_tick[newest] = left
+                    else:
+                        del by_tick[newest]
+                by_tick[sent] = by_tick.get(sent, 0) + 1
             if self._nudged:
                 for receiver in list(self._nudged.values()):
                     if delivery.key in receiver.keys and receiver.nudge is not None:

@@ -13,6 +13,7 @@ from swarm_async.tick_math import (
     align_neighbours,
     extrapolated_positions,
     reachable_keepouts,
+    reachable_keepouts_among,
     rk4_step,
     rollout_from,
 )
@@ -111,3 +112,27 @@ def test_reachable_keepouts_are_the_numpy_reach_test_and_keepout_radius_of_each(
                 if ids[k] < me and yields_here else max(60.0 + safety.separation_margin_m,
                                                         min(table, float(gaps[k]))))
         assert rule == one
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_keepouts_read_from_a_whole_table_equal_those_of_the_picked_rows_copied(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    ts, tick, me, count, rows = 0.5, 40, 17, 11, 11
+    ids = np.arange(0, 60, dtype=np.int64)
+    first_ticks = rng.integers(25, 42, ids.shape[0]).astype(np.int64)  # some past their end
+    states = rng.normal(0.0, 300.0, (ids.shape[0], rows, 4))
+    picked = np.flatnonzero(rng.random(ids.shape[0]) < 0.6).astype(np.int64)
+    here = rng.normal(0.0, 200.0, 2)
+    ages = tick - first_ticks[picked]
+    base = min(int(ages.min()), 0)
+    size = int(ages.max()) - base + 1
+    reach = rng.uniform(200.0, 600.0, size)
+    inflated, yielded = rng.uniform(65.0, 200.0, size), rng.uniform(65.0, 300.0, size)
+    yield_ages = rng.random(size) < 0.5
+    copied = reachable_keepouts(states[picked], first_ticks[picked], ids[picked] < me, tick, count,
+                                ts, here, base, reach, inflated, yielded, yield_ages, 65.0)
+    in_place = reachable_keepouts_among(states, first_ticks, ids, picked, me, tick, count, ts, here,
+                                        base, reach, inflated, yielded, yield_ages, 65.0)
+    assert 0 < copied[1].shape[0] < picked.shape[0]  # some kept, some beyond reach
+    assert in_place[0].tobytes() == copied[0].tobytes()
+    assert in_place[1].tobytes() == copied[1].tobytes()
