@@ -45,7 +45,7 @@ from swarm_async.tick_math import (
     align_neighbours,
     extrapolated_positions,
     reachable_keepouts,
-    reachable_keepouts_among,
+    reachable_keepouts_of_table,
     rollout_from,
 )
 from swarm_async.triggers import TriggerContext, TriggerSet
@@ -253,6 +253,7 @@ class LocalController:
             sc.vtg.t_h_line_s, sc.vtg.t_h_arc_s, sc.vtg.k_v, lim.v_min, lim.v_max
         )
         self._edge_ids = tuple(sorted(self.edges))
+        self._left_out_ids: tuple[tuple[int, ...], NDArray[np.int64]] | None = None
         self._edge_arrays = {}
         self._obstacle_arrays = None
         self._age_keepout_lists = ([], [], [], [])
@@ -439,33 +440,18 @@ class LocalController:
         others_table = obs.others_table
         if others_table is not None:
             # the same selection from the arrays: no edge, none excluded, still reaching
-            ages_all = tick - others_table.ticks
-            chosen = ages_all < others_table.states.shape[1]
-            table_ids = others_table.ids
-            left_out = np.array((*others_table.exclude, *self._edge_ids), dtype=np.int64)
-            places = np.searchsorted(table_ids, left_out)
-            inside = places < table_ids.shape[0]
-            places = places[inside]
-            chosen[places[table_ids[places] == left_out[inside]]] = False
-            picked = np.flatnonzero(chosen)
-            if picked.shape[0]:
-                picked_ages = ages_all[picked]
-                floor = keepout_floor(separation, safety)
-                self._age_keepout_rows(int(picked_ages.max()))
-                arrays = self._age_keepout_arrays
-                base = int(picked_ages.min())
-                if base < 0:  # predictions from later ticks: rows from age base on, as age 0
-                    rows_from = np.maximum(np.arange(base, int(picked_ages.max()) + 1), 0)
-                    arrays = (arrays[0][rows_from], arrays[1][rows_from], arrays[2][rows_from],
-                              arrays[3][rows_from])
-                positions, kept_radii = reachable_keepouts_among(
-                    others_table.states, others_table.ticks, table_ids, picked, int(self.uav),
-                    int(obs.tick), horizon + 1, float(ts),
-                    np.ascontiguousarray(here, dtype=np.float64), min(base, 0), arrays[0],
-                    arrays[1], arrays[2], arrays[3], float(floor))
-                if kept_radii.shape[0]:
-                    blocks.append(positions)
-                    radii.append(kept_radii)
+            # (compiled, in place; the per-age tables cover every age a reaching
+            # prediction can have: below its rows)
+            self._age_keepout_rows(others_table.states.shape[1] - 1)
+            arrays = self._age_keepout_arrays
+            positions, kept_radii = reachable_keepouts_of_table(
+                others_table.states, others_table.ticks, others_table.ids,
+                self._left_out(others_table.exclude), int(self.uav), int(obs.tick),
+                horizon + 1, float(ts), np.ascontiguousarray(here, dtype=np.float64),
+                arrays[0], arrays[1], arrays[2], arrays[3], float(keepout_floor(separation, safety)))
+            if kept_radii.shape[0]:
+                blocks.append(positions)
+                radii.append(kept_radii)
             heard = {}  # taken from the table
         other_ids: list[int] = []
         predictions: list[NeighbourPrediction] = []
@@ -542,6 +528,15 @@ class LocalController:
             "terminal_loiter": safety.terminal_loiter,
             "speed_saturation": True,
         }
+
+    def _left_out(self, exclude: tuple[int, ...]) -> NDArray[np.int64]:
+        """The ids a table's reader skips (``exclude``) and this UAV's partners, ascending
+        (made once per ``exclude``)."""
+        cached = self._left_out_ids
+        if cached is None or cached[0] != exclude:
+            cached = self._left_out_ids = (exclude, np.array(
+                sorted({*exclude, *self._edge_ids}), dtype=np.int64))
+        return cached[1]
 
     def _age_keepout_rows(self, oldest: int) -> tuple[list[float], list[float], list[float],
                                                        list[bool]]:

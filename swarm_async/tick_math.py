@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 __all__ = ["aligned_positions", "align_neighbours", "extrapolated_positions", "reachable_keepouts",
-           "reachable_keepouts_among", "rollout_from", "rk4_step"]
+           "reachable_keepouts_of_table", "rollout_from", "rk4_step"]
 
 
 class _Prediction(Protocol):
@@ -194,39 +194,39 @@ def reachable_keepouts(states: Array, first_ticks: NDArray[np.int64], lower_ids:
 
 
 
+
 @njit(cache=True)
-def reachable_keepouts_among(states: Array, first_ticks: NDArray[np.int64],
-                             ids: NDArray[np.int64], picked: NDArray[np.int64], uav: int,
-                             tick: int, count: int, ts: float, here: Array, age_base: int,
-                             reach_limits: Array, inflated: Array, yielded: Array,
-                             yield_ages: NDArray[np.bool_], floor: float) -> tuple[Array, Array]:
-    """:func:`reachable_keepouts` of the predictions ``states[picked]`` (their first ticks
-    ``first_ticks[picked]``, a lower id where ``ids[picked] < uav``), read in place: the
-    same numbers, with the gap now worked out first and only the kept UAVs aligned over the
-    horizon (a table of every UAV's prediction is neither copied nor aligned whole)."""
+def reachable_keepouts_of_table(states: Array, first_ticks: NDArray[np.int64],
+                                ids: NDArray[np.int64], left_out: NDArray[np.int64], uav: int,
+                                tick: int, count: int, ts: float, here: Array,
+                                reach_limits: Array, inflated: Array, yielded: Array,
+                                yield_ages: NDArray[np.bool_],
+                                floor: float) -> tuple[Array, Array]:
+    """:func:`reachable_keepouts` of the rows of a table of every UAV's prediction (``ids``
+    ascending) that are not ``left_out`` (ascending) and still reach ``tick`` (an age below
+    the rows), read in place: the same numbers, with the per-age tables indexed by the age
+    itself (a prediction from a later tick at age 0), the gap now worked out first and only
+    the kept UAVs aligned over the horizon (the table is neither copied nor aligned whole)."""
     last = states.shape[1] - 1
-    n_all = picked.shape[0]
+    n_all = states.shape[0]
     kept = np.empty(n_all, np.int64)
     radii = np.empty(n_all)
     n = 0
-    for m in range(n_all):
-        j = picked[m]
+    skip = 0  # the next left-out id not yet passed
+    for j in range(n_all):
+        uav_j = ids[j]
+        while skip < left_out.shape[0] and left_out[skip] < uav_j:
+            skip += 1
+        if skip < left_out.shape[0] and left_out[skip] == uav_j:
+            continue
         index = tick - first_ticks[j]
-        if index > last:
-            v, theta = states[j, last, 2], states[j, last, 3]
-            cos_t, sin_t = math.cos(theta), math.sin(theta)
-            steps = float(index - last)
-            x = states[j, last, 0] + steps * ts * v * cos_t
-            y = states[j, last, 1] + steps * ts * v * sin_t
-        else:
-            row = min(max(index, 0), last)
-            x = states[j, row, 0]
-            y = states[j, row, 1]
-        gap = np.hypot(x - here[0], y - here[1])
-        a = tick - first_ticks[j] - age_base
+        if index > last:  # the plan ended before this tick: it says nothing of now
+            continue
+        a = max(index, 0)  # its row now (a prediction from a later tick: its first)
+        gap = np.hypot(states[j, a, 0] - here[0], states[j, a, 1] - here[1])
         if gap > reach_limits[a]:
             continue
-        if ids[j] < uav and yield_ages[a]:
+        if uav_j < uav and yield_ages[a]:
             radii[n] = yielded[a]
         else:
             radii[n] = max(floor, min(inflated[a], gap))

@@ -13,7 +13,7 @@ from swarm_async.tick_math import (
     align_neighbours,
     extrapolated_positions,
     reachable_keepouts,
-    reachable_keepouts_among,
+    reachable_keepouts_of_table,
     rk4_step,
     rollout_from,
 )
@@ -114,25 +114,31 @@ def test_reachable_keepouts_are_the_numpy_reach_test_and_keepout_radius_of_each(
         assert rule == one
 
 
+
 @pytest.mark.parametrize("seed", range(8))
-def test_keepouts_read_from_a_whole_table_equal_those_of_the_picked_rows_copied(seed: int) -> None:
+def test_keepouts_read_from_a_whole_table_equal_those_of_its_chosen_rows_copied(seed: int) -> None:
     rng = np.random.default_rng(seed)
     ts, tick, me, count, rows = 0.5, 40, 17, 11, 11
-    ids = np.arange(0, 60, dtype=np.int64)
+    ids = np.sort(rng.choice(200, 60, replace=False)).astype(np.int64)
     first_ticks = rng.integers(25, 42, ids.shape[0]).astype(np.int64)  # some past their end
     states = rng.normal(0.0, 300.0, (ids.shape[0], rows, 4))
-    picked = np.flatnonzero(rng.random(ids.shape[0]) < 0.6).astype(np.int64)
+    left_out = np.sort(rng.choice(ids, 6, replace=False)).astype(np.int64)
     here = rng.normal(0.0, 200.0, 2)
-    ages = tick - first_ticks[picked]
-    base = min(int(ages.min()), 0)
-    size = int(ages.max()) - base + 1
-    reach = rng.uniform(200.0, 600.0, size)
+    size = 2 * rows
+    reach = rng.uniform(200.0, 600.0, size)  # per-age tables, indexed by the age
     inflated, yielded = rng.uniform(65.0, 200.0, size), rng.uniform(65.0, 300.0, size)
     yield_ages = rng.random(size) < 0.5
-    copied = reachable_keepouts(states[picked], first_ticks[picked], ids[picked] < me, tick, count,
-                                ts, here, base, reach, inflated, yielded, yield_ages, 65.0)
-    in_place = reachable_keepouts_among(states, first_ticks, ids, picked, me, tick, count, ts, here,
-                                        base, reach, inflated, yielded, yield_ages, 65.0)
+    # the rows chosen as the controller chose them before: not left out, still reaching
+    ages = tick - first_ticks
+    picked = np.flatnonzero((ages < rows) & ~np.isin(ids, left_out))
+    assert (ages[picked] < 0).any() and (ages >= rows).any()  # later ticks; plans ended
+    base = int(ages[picked].min())
+    at = np.maximum(np.arange(base, int(ages[picked].max()) + 1), 0)  # from age base, as age 0
+    copied = reachable_keepouts(states[picked], first_ticks[picked], ids[picked] < me, tick,
+                                count, ts, here, min(base, 0), reach[at], inflated[at],
+                                yielded[at], yield_ages[at], 65.0)
+    in_place = reachable_keepouts_of_table(states, first_ticks, ids, left_out, me, tick, count, ts,
+                                           here, reach, inflated, yielded, yield_ages, 65.0)
     assert 0 < copied[1].shape[0] < picked.shape[0]  # some kept, some beyond reach
     assert in_place[0].tobytes() == copied[0].tobytes()
     assert in_place[1].tobytes() == copied[1].tobytes()
