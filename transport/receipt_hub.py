@@ -140,7 +140,7 @@ class HubReceiver:
 
     __slots__ = ("receiver", "keys", "since", "now", "deliver_now", "owner", "closed",
                  "late", "held_at_close", "arrived_before", "arrived_at_close",
-                 "rejected_before", "rejected_cache", "view_only", "nudge")
+                 "rejected_before", "rejected_cache", "view_only", "nudge", "unheard")
 
     def __init__(self, receiver: int, keys: frozenset[str], owner: Transport,
                  deliver_now: Callable[[Delivery], None]) -> None:
@@ -163,6 +163,8 @@ class HubReceiver:
         # being told of each arrival; ``nudge``: what to call at an arrival meanwhile
         self.view_only = False
         self.nudge: Callable[[], None] | None = None
+        # (the hub's key version, the hub's keys it does not listen to) when worked out
+        self.unheard: tuple[int, frozenset[str]] | None = None
 
 
 class ReceiptHub:
@@ -211,7 +213,10 @@ class ReceiptHub:
         self._latest_now: int | None = None  # the most advanced receiver's tick gate
         # release tick -> (its copies as first taken, entries then) or None: not shared (a
         # copy for one receiver alone in it, or one added after it was first taken)
-        self._shared: dict[int, tuple[SharedRelease, int] | None] = {}
+        self._shared: dict[int, tuple[SharedRelease, int, int] | None] = {}
+        # changes of the set of keys listened to (any, and the keys left: none listens)
+        self._keys_version = 0
+        self._keys_dropped = 0
         # key -> the newest sent tick that reached the hub on it (arrivals_view), and the
         # view-only receivers with a nudge set (by id)
         # (and how many keys have each newest tick)
@@ -250,6 +255,7 @@ class ReceiptHub:
         # meanwhile (agents of a process start together) neither subscribes a key again
         # nor misses one
         self._listening.update(keys)
+        self._keys_version += 1
         subs, subscribing = self._subs, self._subscribing
         new_keys = [] if keys <= subs.keys() else [
             key for key in keys if key not in subs and key not in subscribing]
@@ -328,6 +334,8 @@ class ReceiptHub:
                 listening[key] = left
                 continue
             del listening[key]
+            self._keys_version += 1
+            self._keys_dropped += 1
             sub = subs.pop(key, None)
             if sub is not None:
                 sub.close()
@@ -442,7 +450,7 @@ class ReceiptHub:
         if stop - start == 1:  # one tick's copies: shared, if all are for everyone
             shared = self._shared_release(ticks[start])
             if shared is not None and since <= self._due[ticks[start]][0][0]:
-                batch = ReleasedBatch(shared, shared.keys - keys)
+                batch = ReleasedBatch(shared, self._unheard_in(receiver, ticks[start], shared))
                 out = batch if len(batch) else []
         if out is None:
             listed: list[Delivery] = []
@@ -455,6 +463,23 @@ class ReceiptHub:
         if self._takes >= len(self._receivers):  # about once a round of every receiver
             self._forget_released()
         return out
+
+    def _unheard_in(self, receiver: HubReceiver, release: int,
+                    shared: SharedRelease) -> frozenset[str]:
+        """The keys of ``shared`` (the copies released at ``release``) that ``receiver``
+        does not listen to: ``shared.keys - receiver.keys``, found among the few keys
+        the hub listens to for others alone (every receiver hears every other UAV) while
+        no key was left since the release was made (its keys are all still listened to)."""
+        known = self._shared.get(release)
+        if known is None or known[2] != self._keys_dropped:
+            return shared.keys - receiver.keys
+        unheard = receiver.unheard
+        if unheard is None or unheard[0] != self._keys_version:
+            keys = receiver.keys
+            unheard = receiver.unheard = (
+                self._keys_version, frozenset(k for k in self._listening if k not in keys))
+        release_keys = shared.keys
+        return frozenset(k for k in unheard[1] if k in release_keys)
 
     def _shared_release(self, release: int) -> SharedRelease | None:
         """The copies due at ``release`` as one :class:`SharedRelease`, made at its first
@@ -472,7 +497,9 @@ class ReceiptHub:
             return None
         shared = SharedRelease(self, release, tuple(entry[3] for entry in entries),
                                summary.by_key)
-        self._shared[release] = (shared, len(entries))
+        # (the count of keys left then, when every key of it was still listened to)
+        self._shared[release] = (shared, len(entries), self._keys_dropped
+                                 if shared.keys <= self._listening.keys() else -1)
         return shared
 
     def _summary(self, release: int) -> _ReleaseSummary:
