@@ -19,8 +19,12 @@ from collections.abc import Iterator
 
 __all__ = ["RUN_GC_THRESHOLD", "run_collector"]
 
-#: objects allocated (net) between two young-generation collections while runs fly
-RUN_GC_THRESHOLD = 10_000
+#: objects allocated (net) between two young-generation collections while runs fly (at
+#: N = 1,000 a tick keeps some 10^5 objects alive a while: a pass every 10^4 allocations
+#: found most of them alive and moved them on, so the middle generation's passes rescanned
+#: them; 10 s blocks, back to back: N = 1,000 flew 0.47-0.49x real time at 10^4 and
+#: 0.51-0.53x at 10^5 or 2 x 10^5, with N = 100 and 300 unchanged within the noise)
+RUN_GC_THRESHOLD = 100_000
 
 _frozen = False  # run_collector froze this process's objects
 _depth = 0  # runs flying now (several may share one loop: their thresholds are set once)
