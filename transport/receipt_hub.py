@@ -202,8 +202,10 @@ class ReceiptHub:
         self._release_ticks: list[int] = []  # the ticks of _due, ascending
         self._subs: dict[str, Subscription] = {}  # key -> the hub's one subscription
         self._subscribing: set[str] = set()  # keys whose subscription is being declared
-        # key -> how many receivers listen on it (a Counter: counted in C at registration)
+        # key -> how many receivers came listening on it, and how many of them left (both
+        # Counters, counted in C); a key none listens to any more is in neither
         self._listening: Counter[str] = Counter()
+        self._left: Counter[str] = Counter()
         # the receivers by id, in registration order; and those of them told of each
         # arrival (not reading the view). A key's listeners are the receivers with it among
         # their keys, in this order: kept per receiver, not per key (every receiver of a
@@ -327,13 +329,10 @@ class ReceiptHub:
         del self._receivers[rid]
         self._nudged.pop(rid, None)
         self._told.pop(rid, None)
-        listening, subs = self._listening, self._subs
-        for key in receiver.keys:
-            left = listening[key] - 1
-            if left > 0:
-                listening[key] = left
-                continue
-            del listening[key]
+        listening, left, subs = self._listening, self._left, self._subs
+        left.update(receiver.keys)
+        for key in [key for key in receiver.keys if left[key] == listening[key]]:
+            del listening[key], left[key]
             self._keys_version += 1
             self._keys_dropped += 1
             sub = subs.pop(key, None)
@@ -591,6 +590,7 @@ class ReceiptHub:
             sub.close()
         self._subs.clear()
         self._listening.clear()
+        self._left.clear()
         self._told.clear()
         for layer in self._key_layers:
             await layer.close()
