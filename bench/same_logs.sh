@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Do two revisions write the same logs for the same seeds? For refactors that must not
-# change behaviour: flies five fixed-seed lockstep runs in memory with each revision's code
+# change behaviour: flies six fixed-seed lockstep runs in memory with each revision's code
 # and compares them.
 #   bash bench/same_logs.sh BASE [REV]     (REV default: the working tree)
 # The runs: Example I (60 s); Example III at 20 % loss and a 1-tick delay; obstacle_on_path
 # with on_event publishing; wedge5 (40 s) with a kill, a restart and a partition; generated
 # seed 118 (a block of 7, hard mode, a handover at 33.5 s and fallbacks) for 60 s at bursty
-# loss 0.5 and a 4-tick delay, the evidence sweeps' workload (stale plans, every UAV heard).
+# loss 0.5 and a 4-tick delay, the evidence sweeps' workload (stale plans, every UAV heard);
+# block50 (20 s) with UAV 7 paused from 4 s to 7 s: 50 agents on the process's board
+# (agents/receipts.py), one of them falling behind and leaving it.
 # Compared: trajectory.csv and virtual_path.csv byte for byte; events.jsonl and
 # summary.json as JSON, without the wall-clock fields (solve_ms; wall_time_s, join_wait_s,
 # solve_time_ms, run_id). Exit 0 if all are the same, 1 otherwise (each difference named).
@@ -46,6 +48,8 @@ fly() {  # fly CODE_TREE OUT_DIR
   (cd "$code" && PYTHONPATH="$code" python -m swarm_async.cli generate --seed 118 --n-min 3 \
      --n-max 20 --out "$out/gen118.toml" >/dev/null)
   run "$out/gen118.toml" --duration 60 --loss 0.5 --burst-length 5 --delay-ticks 4 --out "$out/gen"
+  run scenarios/block50.toml --duration 20 --fault "kind=pause,uav=7,at_s=4,duration_s=3" \
+      --out "$out/block"
 }
 fly "$work/base" "$work/a"
 fly "$tree" "$work/b"
@@ -64,7 +68,7 @@ def summary(d):
     s = json.loads((d / "summary.json").read_text())
     return {k: v for k, v in s.items() if k not in WALL_SUMMARY}
 problems = []
-for run in ("ex1", "ex3", "oop", "wedge", "gen"):
+for run in ("ex1", "ex3", "oop", "wedge", "gen", "block"):
     a, b = a_root / run, b_root / run
     for name in ("trajectory.csv", "virtual_path.csv"):
         if (a / name).read_bytes() != (b / name).read_bytes():
