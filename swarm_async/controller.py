@@ -134,7 +134,8 @@ class Observation:
     is_tracker: bool
     obstacles: Sequence[Obstacle] = ()
     traffic: Mapping[int, Array] = field(default_factory=dict)  # sensed UAVs' states (any)
-    # the newest predictions of UAVs that are no neighbours (hard mode keeps apart from them)
+    # the newest predictions of UAVs that are no neighbours (hard mode keeps apart from them;
+    # read only: it may be a view of a table the agents of a process share)
     others: Mapping[int, NeighbourPrediction] = field(default_factory=dict)
     new_obstacle: bool = False
     tracker_changed: bool = False

@@ -4,8 +4,10 @@ and its prediction, and still gets every rejection to count as its own."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from agents.receipts import heard
+from agents.receipts import Without, heard
+from swarm_async.controller import NeighbourPrediction
 from transport.base import Delivery
 from transport.messages import HeartbeatMsg, PredictionMsg, StateRows, encode
 
@@ -55,3 +57,15 @@ def test_a_broadcast_that_is_no_prediction_has_no_prediction_kept() -> None:
     beat = HeartbeatMsg(run_id="run-a", sender=2, tick=7, seq=3)
     said = heard(delivery(encode(beat)), "run-a", 65536, HORIZON)
     assert said.message == beat and said.prediction is None and said.order is None
+
+
+def test_a_table_without_some_ids_reads_as_the_table_less_them() -> None:
+    held = {j: NeighbourPrediction(j, 3, np.zeros((2, 4))) for j in (5, 1, 9, 4, 7)}
+    view = Without(held, frozenset({9, 4, 12}))
+    expected = {j: p for j, p in held.items() if j not in (9, 4)}
+    assert list(view) == list(expected)  # the table's order
+    assert dict(view) == expected and len(view) == 3
+    assert 5 in view and 9 not in view and 12 not in view
+    assert view.get(4) is None and view[1] is held[1]
+    with pytest.raises(KeyError):
+        view[9]

@@ -211,6 +211,11 @@ async def test_the_hubs_arrivals_view_holds_the_newest_each_receiver_was_told_of
             key = prediction_key(RUN, sender)  # type: ignore[arg-type]
             told[key] = max(told.get(key, -1), tick)  # type: ignore[arg-type]
     assert told and dict(view) == told
+    # and it counts its keys by newest tick: every window's count is the count of the table
+    for first in range(-1, 22):
+        for stop in (first, first + 1, first + 3, 40):
+            assert view.count_newest_between(first, stop) == sum(
+                1 for t in told.values() if first <= t < stop)
     assert not any(kind == "arrival" for kind, *_ in hubbed.seen)  # read, not told
     assert len(nudges) == ticked
     assert late.transport.shared_arrivals() is None
