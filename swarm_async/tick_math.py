@@ -157,6 +157,19 @@ def rk4_step(state: Array, control: Array, ts: float, substeps: int) -> Array:
     return x
 
 
+@njit(cache=True, inline="always")
+def _kept_radius(gap: float, a: int, lower: bool, reach_limits: Array, inflated: Array,
+                 yielded: Array, yield_ages: NDArray[np.bool_], floor: float) -> float:
+    """The keep-out radius (m) of a prediction at row ``a`` of the per-age tables whose gap
+    now is ``gap`` (m), from a lower id if ``lower``; -1.0 when it is beyond the reach limit
+    of that age (a kept radius is never below ``floor`` > 0)."""
+    if gap > reach_limits[a]:
+        return -1.0
+    if lower and yield_ages[a]:
+        return float(yielded[a])
+    return float(max(floor, min(inflated[a], gap)))
+
+
 @njit(cache=True)
 def reachable_keepouts(states: Array, first_ticks: NDArray[np.int64], lower_ids: NDArray[np.bool_],
                        tick: int, count: int, ts: float, here: Array, age_base: int,
@@ -178,21 +191,17 @@ def reachable_keepouts(states: Array, first_ticks: NDArray[np.int64], lower_ids:
     n = 0
     for j in range(n_all):
         gap = np.hypot(aligned[j, 0, 0] - here[0], aligned[j, 0, 1] - here[1])
-        a = tick - first_ticks[j] - age_base
-        if gap > reach_limits[a]:
+        radius = _kept_radius(gap, tick - first_ticks[j] - age_base, lower_ids[j], reach_limits,
+                              inflated, yielded, yield_ages, floor)
+        if radius < 0.0:
             continue
-        if lower_ids[j] and yield_ages[a]:
-            radii[n] = yielded[a]
-        else:
-            radii[n] = max(floor, min(inflated[a], gap))
+        radii[n] = radius
         kept[n] = j
         n += 1
     positions = np.empty((n, count - 1, 2))
     for m in range(n):
         positions[m] = aligned[kept[m], 1:]
     return positions, radii[:n].copy()
-
-
 
 
 @njit(cache=True)
@@ -224,12 +233,11 @@ def reachable_keepouts_of_table(states: Array, first_ticks: NDArray[np.int64],
             continue
         a = max(index, 0)  # its row now (a prediction from a later tick: its first)
         gap = np.hypot(states[j, a, 0] - here[0], states[j, a, 1] - here[1])
-        if gap > reach_limits[a]:
+        radius = _kept_radius(gap, a, uav_j < uav, reach_limits, inflated, yielded, yield_ages,
+                              floor)
+        if radius < 0.0:
             continue
-        if uav_j < uav and yield_ages[a]:
-            radii[n] = yielded[a]
-        else:
-            radii[n] = max(floor, min(inflated[a], gap))
+        radii[n] = radius
         kept[n] = j
         n += 1
     positions = np.empty((n, count - 1, 2))
