@@ -44,7 +44,6 @@ from swarm_async.stage_clock import stage
 from swarm_async.tick_math import (
     align_neighbours,
     extrapolated_positions,
-    reachable_keepouts,
     reachable_keepouts_of_table,
     rollout_from,
 )
@@ -57,6 +56,8 @@ from swarm_async.vtg import (
 )
 
 Array = NDArray[np.float64]
+
+_NO_IDS: NDArray[np.int64] = np.zeros(0, dtype=np.int64)  # no id left out
 
 
 @dataclass(frozen=True, init=False)
@@ -482,18 +483,14 @@ class LocalController:
             self._age_keepout_rows(max(ages_list))
             if same_shape:
                 # the alignment, gaps, reach test and keepout_radius of each at once, compiled
+                # (as from the board's table: these reach this tick, none is left out)
                 table = self._age_keepout_arrays
-                base = min(ages_list)
-                if base < 0:  # predictions from later ticks: rows from age base on, as age 0
-                    rows_from = np.maximum(np.arange(base, max(ages_list) + 1), 0)
-                    table = (table[0][rows_from], table[1][rows_from], table[2][rows_from],
-                             table[3][rows_from])
-                positions, kept_radii = reachable_keepouts(
+                positions, kept_radii = reachable_keepouts_of_table(
                     np.array([p.states for p in predictions], dtype=np.float64),
                     tick - np.array(ages_list, dtype=np.int64),  # each prediction's tick
-                    np.array(other_ids) < self.uav, int(obs.tick), horizon + 1, float(ts),
-                    np.ascontiguousarray(here, dtype=np.float64), min(base, 0), table[0],
-                    table[1], table[2], table[3], float(floor))
+                    np.array(other_ids, dtype=np.int64), _NO_IDS, int(self.uav), int(obs.tick),
+                    horizon + 1, float(ts), np.ascontiguousarray(here, dtype=np.float64),
+                    table[0], table[1], table[2], table[3], float(floor))
                 if kept_radii.shape[0]:
                     blocks.append(positions)
                     radii.append(kept_radii)

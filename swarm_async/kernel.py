@@ -685,7 +685,7 @@ def _warm_up_tick_path() -> None:
     from swarm_async.tick_math import (
         aligned_positions,
         extrapolated_positions,
-        reachable_keepouts,
+        reachable_keepouts_of_table,
         rk4_step,
         rollout_from,
     )
@@ -693,9 +693,10 @@ def _warm_up_tick_path() -> None:
     state = np.array([0.0, 0.0, 20.0, 0.0])
     aligned_positions(np.zeros((1, 3, 4)), np.zeros(1, dtype=np.int64), 0, 2, 0.5)
     extrapolated_positions(np.zeros((1, 4)), np.ones(2), 0.5)
-    reachable_keepouts(np.zeros((1, 3, 4)), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.bool_),
-                       0, 3, 0.5, np.zeros(2), 0, np.ones(1), np.ones(1), np.ones(1),
-                       np.zeros(1, dtype=np.bool_), 1.0)
+    reachable_keepouts_of_table(np.zeros((1, 3, 4)), np.zeros(1, dtype=np.int64),
+                                np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64), 1, 0, 3,
+                                0.5, np.zeros(2), np.ones(1), np.ones(1), np.ones(1),
+                                np.zeros(1, dtype=np.bool_), 1.0)
     rollout_from(state, np.zeros((2, 2)), 0.5, 10.0, 30.0)
     rk4_step(state, np.zeros(2), 0.5, 4)
     path = VirtualPath.from_pieces((0.0, 0.0), 0.0, [("line", 10.0), ("arc", 5.0, 1.0)])

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-__all__ = ["aligned_positions", "align_neighbours", "extrapolated_positions", "reachable_keepouts",
+__all__ = ["aligned_positions", "align_neighbours", "extrapolated_positions",
            "reachable_keepouts_of_table", "rollout_from", "rk4_step"]
 
 
@@ -171,51 +171,24 @@ def _kept_radius(gap: float, a: int, lower: bool, reach_limits: Array, inflated:
 
 
 @njit(cache=True)
-def reachable_keepouts(states: Array, first_ticks: NDArray[np.int64], lower_ids: NDArray[np.bool_],
-                       tick: int, count: int, ts: float, here: Array, age_base: int,
-                       reach_limits: Array, inflated: Array, yielded: Array,
-                       yield_ages: NDArray[np.bool_], floor: float) -> tuple[Array, Array]:
-    """The keep-outs of other UAVs' predictions ``states`` (K, M, 4), prediction j starting
-    at tick ``first_ticks[j]``: each aligned over ticks ``tick .. tick + count - 1``
-    (:func:`aligned_positions`), dropped when its gap now to ``here`` is beyond the reach
-    limit of its age, else kept at a radius: for an age where the UAV yields
-    (``yield_ages``) to a lower id (``lower_ids[j]``), the ``yielded`` radius of that age,
-    else the ``inflated`` radius of that age limited to the gap now, never below ``floor``
-    (the per-age tables indexed by age - ``age_base``, made by
-    :func:`swarm_async.safety.keepout_radius`). Returns the kept UAVs' positions over
-    ticks ``tick + 1 ..`` (n, count - 1, 2) and their radii (n,), in the given order."""
-    aligned = aligned_positions(states, first_ticks, tick, count, ts)
-    n_all = states.shape[0]
-    kept = np.empty(n_all, np.int64)
-    radii = np.empty(n_all)
-    n = 0
-    for j in range(n_all):
-        gap = np.hypot(aligned[j, 0, 0] - here[0], aligned[j, 0, 1] - here[1])
-        radius = _kept_radius(gap, tick - first_ticks[j] - age_base, lower_ids[j], reach_limits,
-                              inflated, yielded, yield_ages, floor)
-        if radius < 0.0:
-            continue
-        radii[n] = radius
-        kept[n] = j
-        n += 1
-    positions = np.empty((n, count - 1, 2))
-    for m in range(n):
-        positions[m] = aligned[kept[m], 1:]
-    return positions, radii[:n].copy()
-
-
-@njit(cache=True)
 def reachable_keepouts_of_table(states: Array, first_ticks: NDArray[np.int64],
                                 ids: NDArray[np.int64], left_out: NDArray[np.int64], uav: int,
                                 tick: int, count: int, ts: float, here: Array,
                                 reach_limits: Array, inflated: Array, yielded: Array,
                                 yield_ages: NDArray[np.bool_],
                                 floor: float) -> tuple[Array, Array]:
-    """:func:`reachable_keepouts` of the rows of a table of every UAV's prediction (``ids``
-    ascending) that are not ``left_out`` (ascending) and still reach ``tick`` (an age below
-    the rows), read in place: the same numbers, with the per-age tables indexed by the age
-    itself (a prediction from a later tick at age 0), the gap now worked out first and only
-    the kept UAVs aligned over the horizon (the table is neither copied nor aligned whole)."""
+    """The keep-outs of the other UAVs' predictions in a table ``states`` (K, M, 4) of ids
+    ``ids`` (ascending), prediction j starting at tick ``first_ticks[j]``: the rows not
+    ``left_out`` (ascending) whose plan still reaches ``tick`` (an age below M), each
+    dropped when its gap now to ``here`` (its row of that age, a prediction from a later
+    tick at its first) is beyond the reach limit of its age, else kept at a radius: for an
+    age where the UAV yields (``yield_ages``) to a lower id than ``uav``, the ``yielded``
+    radius of that age, else the ``inflated`` radius of that age limited to the gap now,
+    never below ``floor`` (the per-age tables indexed by the age, a later tick's as age 0;
+    made by :func:`swarm_async.safety.keepout_radius`). Returns the kept UAVs' positions
+    over ticks ``tick + 1 .. tick + count - 1`` (n, count - 1, 2; :func:`aligned_positions`'s
+    numbers, aligned for the kept ones alone) and their radii (n,), in table order. The
+    table is read in place."""
     last = states.shape[1] - 1
     n_all = states.shape[0]
     kept = np.empty(n_all, np.int64)

@@ -10,9 +10,9 @@ from swarm_async.model import extrapolate, integrate_exact, rollout
 from swarm_async.safety import keepout_radius, prediction_staleness_s
 from swarm_async.scenario import LimitsConfig, SafetyConfig
 from swarm_async.tick_math import (
+    aligned_positions,
     align_neighbours,
     extrapolated_positions,
-    reachable_keepouts,
     reachable_keepouts_of_table,
     rk4_step,
     rollout_from,
@@ -78,28 +78,30 @@ def test_reachable_keepouts_are_the_numpy_reach_test_and_keepout_radius_of_each(
         seed: int, safety: SafetyConfig) -> None:
     rng = np.random.default_rng(seed)
     limits, ts, tick, me, count = LimitsConfig(), 0.5, 40, 5, 11
-    predictions = [NeighbourPrediction(j, int(rng.integers(20, 41)),
+    predictions = [NeighbourPrediction(j, int(rng.integers(27, 41)),
                                        rng.normal(0.0, 250.0, (count, 4)))
-                   for j in range(1, 13) if j != me]
+                   for j in range(1, 20) if j != me]
     here = rng.normal(0.0, 200.0, 2)
-    ages = [tick - p.tick for p in predictions]
-    base = min(ages)
-    size = max(ages) - base + 1
-    reach = rng.uniform(200.0, 600.0, size)  # any per-age limits
+    ages = [tick - p.tick for p in predictions]  # 0 .. 13: some plans (11 rows) ended
+    size = max(ages) + 1
+    reach = rng.uniform(200.0, 600.0, size)  # any per-age limits, indexed by the age
     inflated, yielded = rng.uniform(65.0, 200.0, size), rng.uniform(65.0, 300.0, size)
     yield_ages = rng.random(size) < 0.5
-    ids = np.array([p.uav for p in predictions])
-    positions, radii = reachable_keepouts(
+    ids = np.array([p.uav for p in predictions], dtype=np.int64)
+    positions, radii = reachable_keepouts_of_table(
         np.array([p.states for p in predictions]), np.array([p.tick for p in predictions]),
-        ids < me, tick, count, ts, here, base, reach, inflated, yielded, yield_ages, 65.0)
+        ids, np.zeros(0, dtype=np.int64), me, tick, count, ts, here, reach, inflated, yielded,
+        yield_ages, 65.0)
     aligned = align_neighbours(predictions, tick, count, ts)
     offsets = aligned[:, 0] - here
     gaps = np.hypot(offsets[:, 0], offsets[:, 1])
-    kept = [k for k in range(len(predictions)) if not gaps[k] > reach[ages[k] - base]]
-    assert kept and len(kept) < len(predictions)  # some kept, some beyond reach
+    kept = [k for k in range(len(predictions))
+            if ages[k] < count and not gaps[k] > reach[ages[k]]]
+    assert any(a >= count for a in ages)  # some plans ended: skipped
+    assert kept and len(kept) < len([a for a in ages if a < count])  # some beyond reach
     assert positions.tobytes() == aligned[kept, 1:].tobytes()
-    want = [yielded[ages[k] - base] if ids[k] < me and yield_ages[ages[k] - base]
-            else max(65.0, min(inflated[ages[k] - base], float(gaps[k]))) for k in kept]
+    want = [yielded[ages[k]] if ids[k] < me and yield_ages[ages[k]]
+            else max(65.0, min(inflated[ages[k]], float(gaps[k]))) for k in kept]
     assert radii.tolist() == want
     # the per-age tables as the controller makes them: keepout_radius of each, bit for bit
     for k in kept:
@@ -114,9 +116,9 @@ def test_reachable_keepouts_are_the_numpy_reach_test_and_keepout_radius_of_each(
         assert rule == one
 
 
-
 @pytest.mark.parametrize("seed", range(8))
-def test_keepouts_read_from_a_whole_table_equal_those_of_its_chosen_rows_copied(seed: int) -> None:
+def test_keepouts_from_a_table_skip_its_left_out_ids_and_ended_plans_and_read_later_ticks_as_age_0(
+        seed: int) -> None:
     rng = np.random.default_rng(seed)
     ts, tick, me, count, rows = 0.5, 40, 17, 11, 11
     ids = np.sort(rng.choice(200, 60, replace=False)).astype(np.int64)
@@ -128,17 +130,18 @@ def test_keepouts_read_from_a_whole_table_equal_those_of_its_chosen_rows_copied(
     reach = rng.uniform(200.0, 600.0, size)  # per-age tables, indexed by the age
     inflated, yielded = rng.uniform(65.0, 200.0, size), rng.uniform(65.0, 300.0, size)
     yield_ages = rng.random(size) < 0.5
-    # the rows chosen as the controller chose them before: not left out, still reaching
     ages = tick - first_ticks
-    picked = np.flatnonzero((ages < rows) & ~np.isin(ids, left_out))
+    picked = np.flatnonzero((ages < rows) & ~np.isin(ids, left_out))  # not left out, reaching
     assert (ages[picked] < 0).any() and (ages >= rows).any()  # later ticks; plans ended
-    base = int(ages[picked].min())
-    at = np.maximum(np.arange(base, int(ages[picked].max()) + 1), 0)  # from age base, as age 0
-    copied = reachable_keepouts(states[picked], first_ticks[picked], ids[picked] < me, tick,
-                                count, ts, here, min(base, 0), reach[at], inflated[at],
-                                yielded[at], yield_ages[at], 65.0)
-    in_place = reachable_keepouts_of_table(states, first_ticks, ids, left_out, me, tick, count, ts,
-                                           here, reach, inflated, yielded, yield_ages, 65.0)
-    assert 0 < copied[1].shape[0] < picked.shape[0]  # some kept, some beyond reach
-    assert in_place[0].tobytes() == copied[0].tobytes()
-    assert in_place[1].tobytes() == copied[1].tobytes()
+    aligned = aligned_positions(states[picked], first_ticks[picked], tick, count, ts)
+    gaps = np.hypot(aligned[:, 0, 0] - here[0], aligned[:, 0, 1] - here[1])
+    at = np.maximum(ages[picked], 0)  # a later tick's prediction as age 0
+    kept = [k for k in range(picked.shape[0]) if not gaps[k] > reach[at[k]]]
+    assert 0 < len(kept) < picked.shape[0]  # some kept, some beyond reach
+    positions, radii = reachable_keepouts_of_table(states, first_ticks, ids, left_out, me, tick,
+                                                   count, ts, here, reach, inflated, yielded,
+                                                   yield_ages, 65.0)
+    assert positions.tobytes() == aligned[kept, 1:].tobytes()
+    want = [yielded[at[k]] if ids[picked[k]] < me and yield_ages[at[k]]
+            else max(65.0, min(inflated[at[k]], float(gaps[k]))) for k in kept]
+    assert radii.tolist() == want
