@@ -213,15 +213,15 @@ class ReceiptHub:
         self._receivers: dict[int, HubReceiver] = {}
         self._told: dict[int, HubReceiver] = {}
         self._latest_now: int | None = None  # the most advanced receiver's tick gate
-        # release tick -> (its copies as first taken, entries then) or None: not shared (a
-        # copy for one receiver alone in it, or one added after it was first taken)
+        # release tick -> (its copies as first taken, entries then, the count of keys left
+        # then or -1 if a key of it was already left) or None: not shared (a copy for one
+        # receiver alone in it, or one added after it was first taken)
         self._shared: dict[int, tuple[SharedRelease, int, int] | None] = {}
         # changes of the set of keys listened to (any, and the keys left: none listens)
         self._keys_version = 0
         self._keys_dropped = 0
-        # key -> the newest sent tick that reached the hub on it (arrivals_view), and the
-        # view-only receivers with a nudge set (by id)
-        # (and how many keys have each newest tick)
+        # key -> the newest sent tick that reached the hub on it (arrivals_view), how many
+        # keys have each newest tick, and the view-only receivers with a nudge set (by id)
         self._newest_sent: dict[str, int] = {}
         self._newest_by_tick: dict[int, int] = {}
         self._view = ArrivalsView(self._newest_sent, self._newest_by_tick)
