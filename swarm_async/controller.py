@@ -450,7 +450,8 @@ class LocalController:
                 others_table.states, others_table.ticks, others_table.ids,
                 self._left_out(others_table.exclude), int(self.uav), int(obs.tick),
                 horizon + 1, float(ts), np.ascontiguousarray(here, dtype=np.float64),
-                arrays[0], arrays[1], arrays[2], arrays[3], float(keepout_floor(separation, safety)))
+                arrays[0], arrays[1], arrays[2], arrays[3],
+                float(keepout_floor(separation, safety)))
             if kept_radii.shape[0]:
                 blocks.append(positions)
                 radii.append(kept_radii)
