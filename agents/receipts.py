@@ -195,8 +195,10 @@ class Board:
             ticks.append(prediction.tick)
         self._newest = {**self._newest, **newest_predictions}
         by_sender = {
-            sender: SenderItems(len(rows), sum(1 for r in rows if r[1]), sum(r[2] for r in rows),
-                                tuple(r[0] for r in rows), tuple(r[3] for r in rows))
+            sender: SenderItems(1, int(rows[0][1]), rows[0][2], (rows[0][0],), (rows[0][3],))
+            if len(rows) == 1  # the common case: one prediction per sender and release
+            else SenderItems(len(rows), sum(1 for r in rows if r[1]), sum(r[2] for r in rows),
+                             tuple(r[0] for r in rows), tuple(r[3] for r in rows))
             for sender, rows in items.items()}
         index = self.first + len(self.history)
         digest = ReleaseDigest(

@@ -205,7 +205,11 @@ def reachable_keepouts_of_table(states: Array, first_ticks: NDArray[np.int64],
         if index > last:  # the plan ended before this tick: it says nothing of now
             continue
         a = max(index, 0)  # its row now (a prediction from a later tick: its first)
-        gap = np.hypot(states[j, a, 0] - here[0], states[j, a, 1] - here[1])
+        dx, dy = states[j, a, 0] - here[0], states[j, a, 1] - here[1]
+        beyond = reach_limits[a] * (1.0 + 1e-9)  # hypot >= max(|dx|, |dy|) within an ulp
+        if abs(dx) > beyond or abs(dy) > beyond:
+            continue  # beyond reach on one axis: the test below would drop it too
+        gap = np.hypot(dx, dy)
         radius = _kept_radius(gap, a, uav_j < uav, reach_limits, inflated, yielded, yield_ages,
                               floor)
         if radius < 0.0:
