@@ -38,10 +38,12 @@ count.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.receipts import Without
 from swarm_async.controller import NeighbourPrediction
 from swarm_async.obstacles import (
     DetourHeading,
@@ -123,9 +125,15 @@ class Coordination:
     neighbour_incarnation: dict[int, int] = field(default_factory=dict)
     neighbour_tracker: dict[int, bool] = field(default_factory=dict)
     # the newest prediction of every other UAV that is no formation neighbour (hard safety:
-    # collision coupling is geometry, not the formation graph), by (incarnation, seq)
-    others: dict[int, NeighbourPrediction] = field(default_factory=dict)
-    other_order: dict[int, tuple[int, int]] = field(default_factory=dict)
+    # collision coupling is geometry, not the formation graph), by (incarnation, seq): the
+    # ``others`` and ``other_order`` properties (held, hold_others: made from tables shared by
+    # the agents of a process only when read)
+    _others: dict[int, NeighbourPrediction] = field(default_factory=dict, init=False, repr=False)
+    _other_order: dict[int, tuple[int, int]] = field(default_factory=dict, init=False,
+                                                      repr=False)
+    _held_others: tuple[Mapping[int, NeighbourPrediction], Mapping[int, tuple[int, int]],
+                        frozenset[int]] | None = field(
+        default=None, init=False, repr=False, compare=False)
     obstacles: dict[int, Obstacle] = field(default_factory=dict)
     path: VirtualPath = field(init=False)
     detours: tuple[DetourHeading, ...] = ()  # each detour of ``path`` and the path it cut
@@ -224,6 +232,43 @@ class Coordination:
             self._receive_lease(info, msg.tick)
         return True
 
+    def hold_others(self, predictions: Mapping[int, NeighbourPrediction],
+                    orders: Mapping[int, tuple[int, int]], excluded: frozenset[int]) -> None:
+        """From now on the others are ``predictions`` and ``orders`` less the ``excluded`` ids
+        (tables shared by the agents of a process and never changed, agents.receipts.Board's):
+        held, not copied, until something needs this UAV's own (:attr:`others`,
+        :attr:`other_order`, :meth:`receive_other`)."""
+        self._held_others = (predictions, orders, excluded)
+
+    def _own_others(self) -> None:
+        """This UAV's own tables of the others, made from the held ones if it holds them."""
+        held = self._held_others
+        if held is not None:
+            predictions, orders, excluded = held
+            self._others = {j: p for j, p in predictions.items() if j not in excluded}
+            self._other_order = {j: o for j, o in orders.items() if j not in excluded}
+            self._held_others = None
+
+    @property
+    def others(self) -> dict[int, NeighbourPrediction]:
+        """Every other UAV's newest prediction, by id (this UAV's own table)."""
+        self._own_others()
+        return self._others
+
+    @property
+    def other_order(self) -> dict[int, tuple[int, int]]:
+        """The ``(incarnation, seq)`` order of each of :attr:`others`."""
+        self._own_others()
+        return self._other_order
+
+    def others_now(self) -> Mapping[int, NeighbourPrediction]:
+        """:attr:`others` as they are now, for reading only: a view of the held tables when
+        it holds them (nothing copied), else a copy of its own."""
+        held = self._held_others
+        if held is not None:
+            return Without(held[0], held[2])
+        return dict(self._others)
+
     def receive_other_prediction(self, msg: PredictionMsg) -> bool:
         """Keep the newest prediction of a UAV that is no neighbour, for separation only
         (its target, leases and obstacles are not taken: those are the neighbours'
@@ -234,11 +279,13 @@ class Coordination:
     def receive_other(self, prediction: NeighbourPrediction, order: tuple[int, int]) -> bool:
         """:meth:`receive_other_prediction` of a message already made into ``prediction``
         (shared by every receiver of a process), its ``(incarnation, seq)`` ``order``."""
+        if self._held_others is not None:
+            self._own_others()
         sender = prediction.uav
-        if order <= self.other_order.get(sender, (-1, -1)):
+        if order <= self._other_order.get(sender, (-1, -1)):
             return False
-        self.other_order[sender] = order
-        self.others[sender] = prediction
+        self._other_order[sender] = order
+        self._others[sender] = prediction
         return True
 
     def _consider_target(self, info: TargetInfo) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from agents.coordination import Coordination
-from agents.receipts import Board, ReleaseDigest, Without, board_of, heard
+from agents.receipts import Board, ReleaseDigest, board_of, heard
 from agents.roles import agent_role
 from swarm_async.build import agent_rng
 from swarm_async.controller import Decision, Observation, OthersTable
@@ -132,11 +132,6 @@ class UavAgent:
         # the UAVs whose predictions are not this UAV's others: itself and its neighbours
         self._not_others = (self.uav, *self.neighbour_ids)
         self._not_other_set = frozenset(self._not_others)
-        # while it takes the board's releases: the digest whose tables after it are what
-        # this agent holds of the others (its predictions_after and orders_after less
-        # _not_others; held, not copied: coord.others and other_order are made from them
-        # only when something else needs them, _own_others). None: coord's own tables
-        self._others_held: ReleaseDigest | None = None
         # the index of the next release of the process's board this agent takes (None: it
         # has taken something else, so the board's verdicts are not its own)
         self._board_next: int | None = 0 if len(self.other_ids) >= BOARD_MIN_OTHERS else None
@@ -295,7 +290,7 @@ class UavAgent:
             aged -= sum(1 for t in items.ticks if t < limit)
         # what it held was the board's before this release (it took each of them), so
         # what it holds now is the board's after it (less its neighbours and itself)
-        self._others_held = digest
+        coord.hold_others(digest.predictions_after, digest.orders_after, self._not_other_set)
         counters.aged += aged
         traffic["predictions_received"] += count
         traffic["prediction_bytes_received"] += payload_bytes
@@ -313,20 +308,8 @@ class UavAgent:
                 assert said.message is not None
                 self._receive_broadcast(said.message, len(delivery.payload))
 
-    def _own_others(self) -> None:
-        """Make coord's tables of the others (coord.others, coord.other_order) from the
-        board's digest this agent holds them by, when it does."""
-        held = self._others_held
-        if held is None:
-            return
-        excluded = self._not_other_set
-        self.coord.others = {j: p for j, p in held.predictions_after.items() if j not in excluded}
-        self.coord.other_order = {j: o for j, o in held.orders_after.items() if j not in excluded}
-        self._others_held = None
-
     def _receive_each(self, deliveries: Sequence[Delivery]) -> None:
         """:meth:`_on_predictions` one delivery at a time."""
-        self._own_others()
         run_id, max_bytes, horizon = self.run_id, self.max_bytes, self._horizon
         others, counters, traffic = self._other_set, self.counters, self.traffic
         receive_other = self.coord.receive_other
@@ -542,8 +525,7 @@ class UavAgent:
             target=self.coord.current_target(tick),
             is_tracker=is_tracker,
             obstacles=tuple(self.coord.obstacles.values()),
-            others=(dict(self.coord.others) if self._others_held is None
-                    else Without(self._others_held.predictions_after, self._not_other_set)),
+            others=self.coord.others_now(),
             others_table=self._others_table(),
             traffic={**{t.uav: np.asarray(t.state, dtype=float) for t in msg.traffic},
                      **lost_traffic},

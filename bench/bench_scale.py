@@ -14,9 +14,10 @@ apex on wedge5's path, a tree of edges) in lockstep for ``--duration`` simulated
 
 Columns: ``wall_s`` the whole run as the caller sees it (start-up included), ``flight_s`` the
 world's wall time from its first tick to its end (summary ``wall_time_s - join_wait_s``),
-``startup_s = wall_s - flight_s`` everything before the first tick (interpreters, sessions,
-subscriptions, and ``join_wait_s``: the world's wait for every agent to join, which holds
-the agents' own setup), ``wall_per_sim_s = flight_s / sim_s`` and ``rtf = sim_s / flight_s`` (real-time factor: > 1 is
+``startup_s = wall_s - flight_s`` everything outside the flight: before the first tick
+(interpreters, sessions, subscriptions, and ``join_wait_s``: the world's wait for every agent
+to join, which holds the agents' own setup) and the closing after the world's summary,
+``wall_per_sim_s = flight_s / sim_s`` and ``rtf = sim_s / flight_s`` (real-time factor: > 1 is
 faster than real time). For memory runs also ``cpu_s`` (CPU seconds of the process, solver
 threads included) and ``loop_cpu_us_per_uav_tick`` (CPU of the event-loop thread, which runs
 the world, the bus and every agent's message handling, per UAV per tick): CPU times barely

@@ -249,7 +249,7 @@ def measure(n: int, trigger: str, duration: float, keep: int,
         # the flight proper: the world's first tick to its end (not the agents' start-up)
         "rtf": (round(s.sim_time_s / (s.wall_time_s - s.join_wait_s), 3)
                 if s.wall_time_s > s.join_wait_s else None),
-        "startup_s": round(s.join_wait_s, 3),
+        "join_wait_s": round(s.join_wait_s, 3),  # the world's wait for its agents
         "cpu_s": round(cpu, 3), "loop_cpu_s": round(loop_cpu, 3),
         "loop_us_per_uav_tick": us(loop_cpu),
         "controller_us_per_uav_tick": us(controller_cpu),

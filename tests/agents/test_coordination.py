@@ -229,3 +229,20 @@ def test_two_detours_close_together_are_leased_one_after_the_other():
     leases = sorted((lease.info for lease in owner.owned_leases.values()), key=lambda l: l.start)
     assert [(lease.obstacle, lease.holder) for lease in leases] == [(first.id, 1), (second.id, 3)]
     assert leases[0].start < leases[0].end == leases[1].start < leases[1].end
+
+
+def test_held_tables_of_the_others_read_and_take_predictions_as_its_own_would() -> None:
+    def pred(j: int, tick: int) -> NeighbourPrediction:
+        return NeighbourPrediction(j, tick, np.full((2, 4), float(j)))
+
+    shared = {j: pred(j, 5) for j in (1, 2, 7, 9)}  # a board's tables: never changed
+    orders = {j: (0, 5) for j in shared}
+    coord = coordination(2)
+    coord.hold_others(shared, orders, frozenset({2, 3}))
+    view = coord.others_now()
+    assert dict(view) == {1: shared[1], 7: shared[7], 9: shared[9]} and 2 not in view
+    assert not coord.receive_other(pred(7, 5), (0, 5))  # not newer than the held order
+    assert coord.receive_other(pred(7, 6), (0, 6))
+    assert coord.others[7].tick == 6 and coord.other_order == {1: (0, 5), 7: (0, 6), 9: (0, 5)}
+    assert shared[7].tick == 5 and orders[7] == (0, 5)  # the shared tables are untouched
+    assert coord.others_now() == coord.others and coord.others_now() is not coord.others
